@@ -1,0 +1,124 @@
+"""Triangle meshes: the record :func:`refshade.tessellate` returns, and vertex normals."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._scene import ColorMaterial, Material
+from .lighting import normalize
+
+
+@dataclass
+class Mesh:
+    """One object's triangles in world coordinates.
+
+    Attributes
+    ----------
+    positions : (V, 3) float
+    normals : (V, 3) float
+        Unit vertex normals as used by Gouraud and Phong shading (zero where the
+        adjacent polygon normals cancel).
+    faces : (F, 3) int
+        Counter-clockwise seen from the front, in drawing order.
+    material_ids : (F,) int
+        Index into ``materials`` (front) and ``back_materials`` per face.
+    materials, back_materials : list of Material
+    colors : (V, 4) float or None
+        Per-vertex RGBA, used when ``color_material`` is set (GL_COLOR_MATERIAL).
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    material_ids: np.ndarray
+    materials: list[Material]
+    back_materials: list[Material] = field(default_factory=list)
+    colors: np.ndarray | None = None
+    color_material: ColorMaterial | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.back_materials:
+            self.back_materials = [Material()] * len(self.materials)
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        """Unit polygon normals (right-hand rule on the winding); zero for degenerate faces."""
+        p = self.positions[self.faces]
+        return normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+
+
+def corner_angles(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Interior angle of each triangle at each of its corners, (F, 3), in radians.
+
+    ``atan2(|a x b|, a . b)`` stays accurate for slivers where ``acos`` would not.
+    """
+    p = positions[faces]
+    angles = np.empty(faces.shape, dtype=np.float64)
+    for k in range(3):
+        a = p[:, (k + 1) % 3] - p[:, k]
+        b = p[:, (k + 2) % 3] - p[:, k]
+        angles[:, k] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1))
+    return angles
+
+
+def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Vertex normals as the average of the adjacent polygons' normals.
+
+    The lecture (Gouraud shading, step 1) averages the normals of the polygons
+    meeting at a vertex. Each triangle's unit normal is weighted by its angle at
+    the vertex, so that a quad split into two triangles counts once, whatever
+    its diagonal; degenerate triangles contribute nothing. A vertex whose
+    normals cancel gets the zero vector (lit by ambient and emission only).
+
+    Parameters
+    ----------
+    positions : (V, 3) float
+    faces : (F, 3) int
+
+    Returns
+    -------
+    (V, 3) float, unit or zero.
+    """
+    p = positions[faces]
+    unit_face = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    weights = corner_angles(positions, faces)
+    n = np.zeros((len(positions), 3))
+    corners = faces.ravel()
+    contributions = (unit_face[:, None, :] * weights[:, :, None]).reshape(-1, 3)
+    for axis in range(3):
+        n[:, axis] = np.bincount(corners, contributions[:, axis], minlength=len(positions))
+    # a sum whose length is a rounding residue of cancelling normals is no direction
+    scale = np.bincount(corners, weights.ravel(), minlength=len(positions))
+    length = np.linalg.norm(n, axis=-1)
+    n[length <= 1e-9 * np.maximum(scale, 1e-300)] = 0.0
+    return normalize(n)
+
+
+def weld(positions: np.ndarray, faces: np.ndarray, material_ids: np.ndarray,
+         tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge coincident vertices, average normals over the merged surface, split by material.
+
+    Vertices closer than ``tolerance`` (on a grid of that size) become one for
+    the normal average, so a smooth surface built from patches is smooth across
+    the seams; afterwards each vertex is duplicated once per material touching
+    it, because OpenGL lights a vertex with the material of the primitive that
+    carries it (Gouraud needs one colour per vertex and material).
+
+    Returns
+    -------
+    positions (V', 3), normals (V', 3), faces (F, 3)
+    """
+    keys = np.round(positions / tolerance).astype(np.int64)
+    _, first, geometric = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    geometric = geometric.ravel()
+    welded_positions = positions[first]
+    welded_faces = geometric[faces]
+    normals = vertex_normals(welded_positions, welded_faces)
+    corner_material = np.broadcast_to(material_ids[:, None], faces.shape)
+    pair = welded_faces.astype(np.int64) * (int(material_ids.max(initial=0)) + 1) + corner_material
+    unique_pairs, final = np.unique(pair.ravel(), return_inverse=True)
+    vertex = unique_pairs // (int(material_ids.max(initial=0)) + 1)
+    return welded_positions[vertex], normals[vertex], final.reshape(faces.shape)

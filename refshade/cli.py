@@ -1,0 +1,63 @@
+"""Command line: ``refshade render [SCENE] -o OUT.png`` (more subcommands as they land)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ._scene import FLAT_MODES, METHODS, SPECULAR_MODELS, SceneError
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError("width and height must be positive")
+    return w, h
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="refshade", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a scene file (default: the built-in die) to PNG")
+    r.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
+    r.add_argument("-o", "--output", help="PNG to write (default: SCENE_NAME.png)")
+    r.add_argument("--method", choices=METHODS, help="override shading.method")
+    r.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
+    r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
+    r.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
+    r.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
+    return parser
+
+
+def _render(args) -> int:
+    from . import builtin_scene_path, load_scene, render, save_image
+
+    path = Path(args.scene) if args.scene else builtin_scene_path("die")
+    scene = load_scene(path)
+    width, height = args.size if args.size else (None, None)
+    image = render(scene, method=args.method, specular=args.specular, flat=args.flat,
+                   supersample=args.supersample, width=width, height=height)
+    out = Path(args.output) if args.output else Path(f"{path.stem}.png")
+    save_image(image, out)
+    print(f"wrote {out} ({image.shape[1]}x{image.shape[0]})")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return {"render": _render}[args.command](args)
+    except SceneError as exc:
+        print(f"refshade: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"refshade: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

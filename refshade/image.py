@@ -1,0 +1,49 @@
+"""Image conventions: 8-bit quantisation as OpenGL's, and PNG writing that never leaves half a file."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def to_8bit(image: np.ndarray) -> np.ndarray:
+    """``round(clip(c, 0, 1) * 255)`` as uint8: OpenGL's conversion of a colour to an
+    8-bit fixed-point framebuffer value (OpenGL 2.1, section 2.14.9, round to nearest)."""
+    image = np.asarray(image, dtype=np.float64)
+    if not np.all(np.isfinite(image)):
+        raise ValueError("image holds NaN or infinite values")
+    return np.rint(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def save_image(image: np.ndarray, path: str | os.PathLike) -> Path:
+    """Write an (H, W, 3) linear image in [0, 1] as an 8-bit RGB PNG, atomically.
+
+    The PNG is written to a temporary file beside ``path`` and renamed over it,
+    so an interrupted or failed write leaves no partial or zero-byte file.
+    """
+    from PIL import Image
+
+    path = Path(path)
+    pixels = to_8bit(image)
+    if pixels.ndim != 3 or pixels.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) image, got shape {pixels.shape}")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            Image.fromarray(pixels, "RGB").save(f, format="PNG")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_image(path: str | os.PathLike) -> np.ndarray:
+    """Read an 8-bit PNG as (H, W, 3) float64 in [0, 1] (alpha dropped)."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0

@@ -1,0 +1,248 @@
+"""Triangle rasterisation in NumPy: clipping, coverage, depth, perspective-correct weights.
+
+The conventions are OpenGL 2.1's, chapter 3 and section 2.12-2.13:
+
+* Clip space to window: ``x_w = (x/w + 1) W / 2``; refshade's image row 0 is the
+  top, so the image y is ``(1 - y/w) H / 2``. Pixel (x, y) is sampled at its
+  centre ``(x + 0.5, y + 0.5)``.
+* Triangles are clipped (section 2.13) against the near and far planes and a
+  guard band around the viewport (the guard band only bounds coordinates; it is
+  invisible). Clipped pieces keep the winding and draw order of their triangle
+  and carry their vertices as weights of the original three, so attributes are
+  interpolated from the original vertices.
+* Coverage uses window coordinates snapped to 1/256 pixel and exact integer
+  edge functions, with a top-left rule for samples exactly on an edge: two
+  triangles that share an edge produce each of its pixels exactly once (3.5.1).
+* Facing (3.5.1): counter-clockwise in window coordinates (y up) is front.
+* Depth: window z interpolated linearly in screen space (3.5.1, eq. 3.9); the
+  nearest fragment wins, the first drawn on a tie (GL_LESS).
+* Attributes: perspective-correct barycentric weights (3.5.1, eq. 3.8).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SUBPIXEL_BITS = 8
+SUBPIXEL = 1 << SUBPIXEL_BITS
+GUARD_BAND = 4.0
+CANDIDATES_PER_CHUNK = 1 << 21
+
+
+@dataclass
+class Fragments:
+    """The visible fragment of every covered pixel.
+
+    Attributes
+    ----------
+    pixel : (K,) int64
+        Flat index ``y * width + x`` (row 0 at the top), increasing.
+    face : (K,) int64
+        Index of the original triangle.
+    weights : (K, 3) float64
+        Perspective-correct barycentric weights of the triangle's three vertices.
+    front : (K,) bool
+        Whether the triangle is front-facing in the window.
+    """
+
+    pixel: np.ndarray
+    face: np.ndarray
+    weights: np.ndarray
+    front: np.ndarray
+    width: int
+    height: int
+
+
+def _clip_planes() -> np.ndarray:
+    """Planes ``dot(plane, (x, y, z, w)) >= 0`` of the clip volume (with the guard band)."""
+    g = GUARD_BAND
+    return np.array([
+        [0, 0, 1, 1],        # near: z >= -w
+        [0, 0, -1, 1],       # far: z <= w
+        [-1, 0, 0, g], [1, 0, 0, g], [0, -1, 0, g], [0, 1, 0, g],
+    ], dtype=np.float64)
+
+
+def _gather(a: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Rows of ``a`` (T, 3, ...) with the three vertices reordered per row by ``order`` (T, 3)."""
+    return np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - 2)), axis=1)
+
+
+def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray, plane: np.ndarray):
+    """Clip triangles (T, 3, 4) against one plane, keeping winding, weights and draw order."""
+    d = tri @ plane
+    inside = d >= 0.0
+    count = inside.sum(axis=1)
+    if np.all(count == 3):
+        return tri, weights, origin
+    pieces = [(tri[count == 3], weights[count == 3], origin[count == 3])]
+
+    def lerp(a, b, da, db):
+        t = (da / (da - db))[:, None]
+        return a + t * (b - a)
+
+    one = count == 1
+    if np.any(one):
+        first = np.argmax(inside[one], axis=1)
+        order = (first[:, None] + np.arange(3)) % 3
+        p, w, dd = _gather(tri[one], order), _gather(weights[one], order), np.take_along_axis(
+            d[one], order, axis=1)
+        a, b, c = (p[:, k] for k in range(3))
+        wa, wb, wc = (w[:, k] for k in range(3))
+        da, db, dc = (dd[:, k] for k in range(3))
+        pieces.append((np.stack([a, lerp(a, b, da, db), lerp(a, c, da, dc)], 1),
+                       np.stack([wa, lerp(wa, wb, da, db), lerp(wa, wc, da, dc)], 1),
+                       origin[one]))
+    two = count == 2
+    if np.any(two):
+        first = np.argmin(inside[two], axis=1)           # the outside vertex
+        order = (first[:, None] + np.arange(3)) % 3
+        p, w, dd = _gather(tri[two], order), _gather(weights[two], order), np.take_along_axis(
+            d[two], order, axis=1)
+        o, a, b = (p[:, k] for k in range(3))
+        wo, wa, wb = (w[:, k] for k in range(3))
+        do, da, db = (dd[:, k] for k in range(3))
+        pbo, poa = lerp(b, o, db, do), lerp(a, o, da, do)
+        wbo, woa = lerp(wb, wo, db, do), lerp(wa, wo, da, do)
+        pieces.append((np.stack([a, b, pbo], 1), np.stack([wa, wb, wbo], 1), origin[two]))
+        pieces.append((np.stack([a, pbo, poa], 1), np.stack([wa, wbo, woa], 1), origin[two]))
+    tri, weights, origin = (np.concatenate(x) for x in zip(*pieces))
+    order = np.argsort(origin, kind="stable")
+    return tri[order], weights[order], origin[order]
+
+
+def clip_to_window(clip: np.ndarray, faces: np.ndarray):
+    """Clip every triangle against the clip volume; only the triangles that cross a plane pay.
+
+    Returns clip coordinates (T, 3, 4), weights of the original vertices (T, 3, 3)
+    and the original triangle index (T,).
+    """
+    planes = _clip_planes()
+    distance = clip @ planes.T                                      # (V, planes)
+    corner = distance[faces]                                        # (F, 3, planes)
+    outside_all = np.any(np.all(corner < 0.0, axis=1), axis=1)
+    crossing = np.any(corner < 0.0, axis=(1, 2)) & ~outside_all
+    origin = np.flatnonzero(~outside_all)
+    tri = clip[faces[origin]]
+    weights = np.broadcast_to(np.eye(3), (len(origin), 3, 3))
+    if np.any(crossing):
+        keep = ~crossing[origin]
+        c_origin = origin[~keep]
+        c_tri, c_weights = clip[faces[c_origin]], np.broadcast_to(np.eye(3), (len(c_origin), 3, 3))
+        for plane in planes:
+            c_tri, c_weights, c_origin = clip_triangles(c_tri, c_weights, c_origin, plane)
+        tri = np.concatenate([tri[keep], c_tri])
+        weights = np.concatenate([weights[keep], c_weights])
+        origin = np.concatenate([origin[keep], c_origin])
+        order = np.argsort(origin, kind="stable")
+        tri, weights, origin = tri[order], weights[order], origin[order]
+    return tri, weights, origin
+
+
+def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
+              cull: str = "none") -> Fragments:
+    """Visible fragments of triangles given by clip-space vertices.
+
+    Parameters
+    ----------
+    clip : (V, 4) float
+        Clip coordinates ``P V M [x, y, z, 1]`` of the vertices.
+    faces : (F, 3) int
+        Triangles in drawing order.
+    cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
+    """
+    tri, weights, origin = clip_to_window(np.asarray(clip, np.float64), np.asarray(faces))
+    w = tri[..., 3]
+    x = (tri[..., 0] / w + 1.0) * (0.5 * width)
+    y = (1.0 - tri[..., 1] / w) * (0.5 * height)
+    z = 0.5 * (tri[..., 2] / w + 1.0)
+
+    fx = np.rint(x * SUBPIXEL).astype(np.int64)
+    fy = np.rint(y * SUBPIXEL).astype(np.int64)
+    area = (fx[:, 1] - fx[:, 0]) * (fy[:, 2] - fy[:, 0]) - (fy[:, 1] - fy[:, 0]) * (fx[:, 2] - fx[:, 0])
+    front = area < 0                   # y points down in the image: counter-clockwise in the window
+    keep = area != 0
+    if cull == "back":
+        keep &= front
+    elif cull == "front":
+        keep &= ~front
+    if not np.all(keep):
+        tri, weights, origin, front = tri[keep], weights[keep], origin[keep], front[keep]
+        x, y, z, w, fx, fy, area = x[keep], y[keep], z[keep], w[keep], fx[keep], fy[keep], area[keep]
+    # positive orientation for coverage: swap vertices 1 and 2 of the others
+    flip = area < 0
+    swap = np.where(flip[:, None], [0, 2, 1], [0, 1, 2])
+    x, y, z, w, fx, fy = (np.take_along_axis(a, swap, axis=1) for a in (x, y, z, w, fx, fy))
+    weights = _gather(weights, swap)
+    area = np.abs(area)
+
+    # edge k is opposite vertex k: from vertex k+1 to vertex k+2
+    a_idx, b_idx = np.array([1, 2, 0]), np.array([2, 0, 1])
+    dx = fx[:, b_idx] - fx[:, a_idx]
+    dy = fy[:, b_idx] - fy[:, a_idx]
+    top_left = (dy < 0) | ((dy == 0) & (dx > 0))
+    edge_a, edge_b = -dy, dx
+    edge_c = dy * fx[:, a_idx] - dx * fy[:, a_idx] + top_left - 1     # E >= 0 means covered
+
+    half = SUBPIXEL // 2
+    x0 = np.clip(-((half - fx.min(axis=1)) // SUBPIXEL), 0, width)
+    x1 = np.clip((fx.max(axis=1) - half) // SUBPIXEL, -1, width - 1)
+    y0 = np.clip(-((half - fy.min(axis=1)) // SUBPIXEL), 0, height)
+    y1 = np.clip((fy.max(axis=1) - half) // SUBPIXEL, -1, height - 1)
+    nx = np.maximum(x1 - x0 + 1, 0)
+    ny = np.maximum(y1 - y0 + 1, 0)
+    counts = nx * ny
+    end = np.cumsum(counts)
+    start = end - counts
+    total = int(end[-1]) if len(end) else 0
+
+    pixels, depths, tris = [], [], []
+    for k0 in range(0, total, CANDIDATES_PER_CHUNK):
+        k1 = min(k0 + CANDIDATES_PER_CHUNK, total)
+        t0 = int(np.searchsorted(end, k0, side="right"))
+        t1 = int(np.searchsorted(start, k1, side="left"))
+        ids = np.arange(t0, t1)
+        in_chunk = np.minimum(end[ids], k1) - np.maximum(start[ids], k0)
+        t = np.repeat(ids, in_chunk)
+        local = np.arange(k0, k1) - start[t]
+        row_len = nx[t]
+        px = x0[t] + local % row_len
+        py = y0[t] + local // row_len
+        sx = px * SUBPIXEL + half
+        sy = py * SUBPIXEL + half
+        covered = np.ones(len(t), dtype=bool)
+        for e in range(3):
+            covered &= edge_a[t, e] * sx + edge_b[t, e] * sy + edge_c[t, e] >= 0
+        t, px, py = t[covered], px[covered], py[covered]
+        lam = _screen_weights(x[t], y[t], px + 0.5, py + 0.5)
+        pixels.append(py * width + px)
+        depths.append(np.sum(lam * z[t], axis=1).astype(np.float32))
+        tris.append(t)
+    if not pixels:
+        empty = np.zeros(0, dtype=np.int64)
+        return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width, height)
+    pixel, depth, t = np.concatenate(pixels), np.concatenate(depths), np.concatenate(tris)
+    order = np.lexsort((depth, pixel))        # stable: the first drawn wins a depth tie
+    pixel_sorted = pixel[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = pixel_sorted[1:] != pixel_sorted[:-1]
+    winner = order[first]
+    pixel, t = pixel[winner], t[winner]
+    lam = _screen_weights(x[t], y[t], (pixel % width) + 0.5, (pixel // width) + 0.5)
+    perspective = lam / w[t]
+    perspective /= np.sum(perspective, axis=1, keepdims=True)
+    original = np.einsum("ki,kij->kj", perspective, weights[t])
+    return Fragments(pixel=pixel, face=origin[t], weights=original, front=front[t],
+                     width=width, height=height)
+
+
+def _screen_weights(x: np.ndarray, y: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """Screen-space barycentric weights (K, 3) of points (px, py) in triangles (K, 3) of x, y."""
+    x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
+    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
+    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+    l1 = ((px - x0) * (y2 - y0) - (py - y0) * (x2 - x0)) / area
+    l2 = ((x1 - x0) * (py - y0) - (y1 - y0) * (px - x0)) / area
+    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)

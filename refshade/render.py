@@ -1,0 +1,159 @@
+"""The pipeline on one page: scene -> meshes -> eye space -> fragments -> colours -> image.
+
+    tessellate(scene)              world-space meshes, one per object
+    prepare(scene, meshes)         eye space, materials as arrays, lights in eye space
+    rasterize(clip, faces, ...)    the visible fragment of each pixel
+    flat / gouraud / phong         a colour per fragment
+    box filter                     supersampled pixels averaged
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ._mesh import Mesh
+from ._scene import METHODS, SPECULAR_MODELS, FLAT_MODES, Scene, SceneError
+from .lighting import EyeLight, normalize
+from .raster import rasterize
+from .shading import COLOR_MODES, MaterialTable, ShadingInput, flat_shading, gouraud_shading, \
+    phong_shading
+from .shapes import object_mesh, transform_mesh
+from .transforms import apply_point, look_at, perspective
+
+IMPLEMENTED_METHODS = ("flat", "gouraud", "phong")
+
+
+def tessellate(scene: Scene) -> list[Mesh]:
+    """One :class:`Mesh` per object, in world coordinates, in the scene's order."""
+    return [transform_mesh(object_mesh(obj, scene.source, f"objects[{i}]"), obj)
+            for i, obj in enumerate(scene.objects)]
+
+
+def eye_lights(scene: Scene, view: np.ndarray) -> list[EyeLight]:
+    """Lights transformed by the view matrix, as glLight right after gluLookAt (OpenGL 2.1, 2.14.1)."""
+    lights = []
+    for light in scene.lights:
+        s = view[:3, :3] @ np.asarray(light.spot_direction, dtype=np.float64)
+        lights.append(EyeLight(
+            position=view @ np.asarray(light.position, dtype=np.float64),
+            ambient=np.asarray(light.ambient[:3]), diffuse=np.asarray(light.diffuse[:3]),
+            specular=np.asarray(light.specular[:3]), spot_direction=s / np.linalg.norm(s),
+            spot_exponent=light.spot_exponent, spot_cutoff=light.spot_cutoff,
+            attenuation=(light.constant_attenuation, light.linear_attenuation,
+                         light.quadratic_attenuation)))
+    return lights
+
+
+def _color_slots(mesh: Mesh, face: str) -> np.ndarray | None:
+    """Per-vertex flags of the material slots that track the vertex colour on one side."""
+    cm = mesh.color_material
+    if cm is None or mesh.colors is None or cm.face not in (face, "front_and_back"):
+        return None
+    slots = np.zeros(4, dtype=bool)
+    for name in COLOR_MODES[cm.mode]:
+        slots[("ambient", "diffuse", "specular", "emission").index(name)] = True
+    return np.broadcast_to(slots, (len(mesh.positions), 4))
+
+
+def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
+    """All meshes as one, in eye space, with material tables and eye-space lights."""
+    positions, normals, faces, ids, vertex_material = [], [], [], [], []
+    fronts, backs, colors, slot_front, slot_back = [], [], [], [], []
+    vertex_offset = material_offset = 0
+    any_colors = any(m.colors is not None and m.color_material is not None for m in meshes)
+    for mesh in meshes:
+        positions.append(apply_point(view, mesh.positions))
+        normals.append(mesh.normals @ view[:3, :3].T)
+        faces.append(mesh.faces + vertex_offset)
+        ids.append(mesh.material_ids + material_offset)
+        per_vertex = np.zeros(len(mesh.positions), dtype=np.int64)
+        per_vertex[mesh.faces] = mesh.material_ids[:, None]
+        vertex_material.append(per_vertex + material_offset)
+        fronts += mesh.materials
+        backs += mesh.back_materials
+        if any_colors:
+            v = len(mesh.positions)
+            colors.append(mesh.colors[:, :3] if mesh.colors is not None else np.zeros((v, 3)))
+            for side, out in (("front", slot_front), ("back", slot_back)):
+                s = _color_slots(mesh, side)
+                out.append(np.zeros((v, 4), dtype=bool) if s is None else s)
+        vertex_offset += len(mesh.positions)
+        material_offset += len(mesh.materials)
+    cat = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape))  # noqa: E731
+    return ShadingInput(
+        positions=cat(positions, (0, 3)), normals=cat(normals, (0, 3)),
+        faces=cat(faces, (0, 3)).astype(np.int64), material_ids=cat(ids, (0,)).astype(np.int64),
+        vertex_material=cat(vertex_material, (0,)).astype(np.int64),
+        front=MaterialTable.of(fronts), back=MaterialTable.of(backs),
+        lights=eye_lights(scene, view), global_ambient=np.asarray(scene.light_model.ambient[:3]),
+        local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
+        specular_model=specular_model,
+        colors=np.concatenate(colors) if any_colors else None,
+        color_front=np.concatenate(slot_front) if any_colors else None,
+        color_back=np.concatenate(slot_back) if any_colors else None)
+
+
+def with_overrides(scene: Scene, **overrides) -> Scene:
+    """The scene with shading or image settings replaced; ``None`` values are ignored.
+
+    Keys: ``method``, ``specular``, ``supersample``, ``flat``, ``cull``, ``width``, ``height``.
+    """
+    checks = {"method": METHODS, "specular": SPECULAR_MODELS, "flat": FLAT_MODES,
+              "cull": ("none", "back", "front")}
+    shading, image = {}, {}
+    for key, value in overrides.items():
+        if value is None:
+            continue
+        if key in checks and value not in checks[key]:
+            raise SceneError("<override>", key, f"must be one of {', '.join(checks[key])}; got {value!r}")
+        if key in ("width", "height", "supersample"):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise SceneError("<override>", key, f"must be a positive integer, got {value!r}")
+            (image if key != "supersample" else shading)[key] = int(value)
+        elif key in checks:
+            shading[key] = value
+        else:
+            raise SceneError("<override>", key, "unknown override")
+    return dataclasses.replace(scene, shading=dataclasses.replace(scene.shading, **shading),
+                               image=dataclasses.replace(scene.image, **image))
+
+
+def render(scene: Scene, *, method: str | None = None, specular: str | None = None,
+           supersample: int | None = None, flat: str | None = None, cull: str | None = None,
+           width: int | None = None, height: int | None = None) -> np.ndarray:
+    """Render a scene: (height, width, 3) float64, linear, clamped to [0, 1]; row 0 at the top.
+
+    Keyword arguments override the scene's ``[shading]`` and ``[image]`` settings.
+    """
+    scene = with_overrides(scene, method=method, specular=specular, supersample=supersample,
+                           flat=flat, cull=cull, width=width, height=height)
+    sh = scene.shading
+    if sh.method not in IMPLEMENTED_METHODS:
+        raise SceneError(scene.source, "shading.method",
+                         f'"{sh.method}" (the lecture\'s method 0, the equation on the true surface) '
+                         f"is not implemented yet; use one of {', '.join(IMPLEMENTED_METHODS)}")
+    cam, img = scene.camera, scene.image
+    ss = sh.supersample
+    width, height = img.width * ss, img.height * ss
+    view = look_at(cam.eye, cam.target, cam.up)
+    projection = perspective(cam.fovy, img.width / img.height, cam.near, cam.far)
+    data = prepare(scene, tessellate(scene), view, sh.specular)
+    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ projection.T
+    fragments = rasterize(clip, data.faces, width, height, cull=sh.cull)
+
+    image = np.empty((height * width, 3))
+    image[:] = scene.image.background
+    if len(fragments.pixel):
+        if sh.method == "flat":
+            colour = flat_shading(data, fragments, mode=sh.flat)
+        elif sh.method == "gouraud":
+            colour = gouraud_shading(data, fragments)
+        else:
+            colour = phong_shading(data, fragments)
+        image[fragments.pixel] = colour
+    image = image.reshape(height, width, 3)
+    if ss > 1:
+        image = image.reshape(img.height, ss, img.width, ss, 3).mean(axis=(1, 3))
+    return np.clip(image, 0.0, 1.0)

@@ -1,0 +1,193 @@
+"""The lecture's shading methods for polygon meshes, on rasterised fragments.
+
+* :func:`flat_shading`: constant shading, method 1 (one intensity per polygon
+  from its own normal), or OpenGL's GL_FLAT (the colour lit at the triangle's
+  last vertex, OpenGL 2.1 section 2.14.7).
+* :func:`gouraud_shading`: method 2 (vertex normals, vertex intensities,
+  clamped per vertex and interpolated, OpenGL 2.1 sections 2.14.1 and 3.5.1).
+* :func:`phong_shading`: method 3 (vertex normals interpolated, the
+  equation per pixel).
+
+Each takes a :class:`ShadingInput` (the scene's triangles in eye space and its
+materials) and the :class:`~refshade.raster.Fragments` to colour, and returns
+one RGB colour per fragment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .lighting import EyeLight, SurfaceMaterial, normalize, shade
+from .raster import Fragments
+
+COLOR_MODES = {"emission": ("emission",), "ambient": ("ambient",), "diffuse": ("diffuse",),
+               "specular": ("specular",), "ambient_and_diffuse": ("ambient", "diffuse")}
+
+
+@dataclass
+class MaterialTable:
+    """Materials as arrays: ``ambient``, ``diffuse``, ``specular``, ``emission`` (M, 3), ``shininess`` (M,)."""
+
+    ambient: np.ndarray
+    diffuse: np.ndarray
+    specular: np.ndarray
+    emission: np.ndarray
+    shininess: np.ndarray
+
+    @classmethod
+    def of(cls, materials) -> "MaterialTable":
+        def rgb(name):
+            return np.array([getattr(m, name)[:3] for m in materials], dtype=np.float64).reshape(-1, 3)
+
+        return cls(rgb("ambient"), rgb("diffuse"), rgb("specular"), rgb("emission"),
+                   np.array([m.shininess for m in materials], dtype=np.float64))
+
+    def at(self, index: np.ndarray, colors: np.ndarray | None = None,
+           color_slots: np.ndarray | None = None) -> SurfaceMaterial:
+        """Materials ``index`` (...), with GL_COLOR_MATERIAL applied where ``color_slots`` says.
+
+        ``color_slots`` (..., 4) bool marks, per point, which of ambient, diffuse,
+        specular, emission track the current colour ``colors`` (..., 3).
+        """
+        fields = {k: getattr(self, k)[index] for k in ("ambient", "diffuse", "specular", "emission")}
+        if colors is not None and color_slots is not None:
+            for slot, name in enumerate(("ambient", "diffuse", "specular", "emission")):
+                mask = color_slots[..., slot]
+                if np.any(mask):
+                    fields[name] = np.where(mask[..., None], colors, fields[name])
+        return SurfaceMaterial(shininess=self.shininess[index], **fields)
+
+
+@dataclass
+class ShadingInput:
+    """Everything the shading methods need, in eye space, for all objects together.
+
+    Attributes
+    ----------
+    positions, normals : (V, 3) eye-space vertices and unit vertex normals
+    faces : (F, 3) int
+    material_ids : (F,) int, into ``front`` and ``back``
+    vertex_material : (V,) int, the material of the faces using each vertex
+    colors : (V, 3) or None, per-vertex colours (GL_COLOR_MATERIAL)
+    color_front, color_back : (V, 4) bool or None, slots following the colour per side
+    lights, global_ambient, local_viewer, two_side, specular_model : the light set-up
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    material_ids: np.ndarray
+    vertex_material: np.ndarray
+    front: MaterialTable
+    back: MaterialTable
+    lights: list[EyeLight]
+    global_ambient: np.ndarray
+    local_viewer: bool = False
+    two_side: bool = False
+    specular_model: str = "blinn"
+    colors: np.ndarray | None = None
+    color_front: np.ndarray | None = None
+    color_back: np.ndarray | None = None
+
+    def light(self, p, n, material: SurfaceMaterial) -> np.ndarray:
+        return shade(p, n, material, self.lights, self.global_ambient,
+                     local_viewer=self.local_viewer, specular_model=self.specular_model)
+
+    def sides(self, front_facing: np.ndarray):
+        """Which fragments use the back material (two-sided lighting and a back face)."""
+        return ~front_facing if self.two_side else np.zeros_like(front_facing)
+
+
+def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate) -> np.ndarray:
+    """Run ``evaluate(select, table, slots, sign)`` for the front and back subsets, merge."""
+    if not np.any(use_back):
+        return evaluate(slice(None), data.front, data.color_front, 1.0)
+    out = np.empty(use_back.shape + (3,))
+    front = ~use_back
+    if np.any(front):
+        out[front] = evaluate(front, data.front, data.color_front, 1.0)
+    out[use_back] = evaluate(use_back, data.back, data.color_back, -1.0)
+    return out
+
+
+def vertex_colors(data: ShadingInput, vertices: np.ndarray, back: bool) -> np.ndarray:
+    """Lit, clamped colours of ``vertices`` with the front (or back, normal reversed) material."""
+    table, slots = (data.back, data.color_back) if back else (data.front, data.color_front)
+    colors = None if data.colors is None else data.colors[vertices]
+    material = table.at(data.vertex_material[vertices], colors,
+                        None if slots is None else slots[vertices])
+    n = -data.normals[vertices] if back else data.normals[vertices]
+    return data.light(data.positions[vertices], n, material)
+
+
+def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
+    """Method 2: light the vertices, clamp, interpolate the colours perspective-correctly.
+
+    The lecture's Gouraud steps 1-4; OpenGL 2.1 section 2.14.1 (lighting per
+    vertex), 2.14.8 (clamping per vertex) and 3.5.1 (eq. 3.8, interpolation).
+    Under two-sided lighting the vertices of back faces are lit with the back
+    material and the reversed normal (2.14.1).
+    """
+    use_back = data.sides(fragments.front)
+    corners = data.faces[fragments.face]
+
+    def evaluate(select, table, slots, sign):
+        used = np.unique(corners[select])
+        lit = np.zeros((len(data.positions), 3))
+        lit[used] = vertex_colors(data, used, back=sign < 0)
+        return np.einsum("ki,kic->kc", fragments.weights[select], lit[corners[select]])
+
+    return _two_sided(data, use_back, evaluate)
+
+
+def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon") -> np.ndarray:
+    """Method 1, constant shading: one colour per triangle.
+
+    ``mode = "polygon"``: the lecture's constant shading, the equation at the
+    polygon's centroid with the polygon's own normal (right-hand rule on its
+    counter-clockwise winding). ``mode = "provoking"``: OpenGL's GL_FLAT
+    (section 2.14.7): the colour lit at the triangle's last vertex with that
+    vertex's normal, as Gouraud would light it.
+    """
+    use_back = data.sides(fragments.front)
+
+    def evaluate(select, table, slots, sign):
+        faces, inverse = np.unique(fragments.face[select], return_inverse=True)
+        corners = data.faces[faces]
+        if mode == "provoking":
+            colour = vertex_colors(data, corners[:, 2], back=sign < 0)
+        else:
+            p = data.positions[corners]
+            n = sign * normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+            colors = None if data.colors is None else data.colors[corners].mean(axis=1)
+            face_slots = None if slots is None else slots[corners[:, 0]]
+            material = table.at(data.material_ids[faces], colors, face_slots)
+            colour = data.light(p.mean(axis=1), n, material)
+        return colour[inverse.ravel()]
+
+    return _two_sided(data, use_back, evaluate)
+
+
+def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
+    """Method 3: interpolate position and normal, normalise, evaluate the equation per pixel.
+
+    The lecture's Phong shading steps 1-4; the normal and eye-space position
+    are interpolated perspective-correctly (OpenGL 2.1, 3.5.1, eq. 3.8), the
+    normal renormalised, then :func:`refshade.lighting.shade` runs per pixel.
+    """
+    use_back = data.sides(fragments.front)
+    corners = data.faces[fragments.face]
+
+    def evaluate(select, table, slots, sign):
+        w = fragments.weights[select][..., None]
+        c = corners[select]
+        p = np.sum(w * data.positions[c], axis=1)
+        n = sign * normalize(np.sum(w * data.normals[c], axis=1))
+        colors = None if data.colors is None else np.sum(w * data.colors[c], axis=1)
+        fragment_slots = None if slots is None else slots[c[:, 0]]
+        material = table.at(data.material_ids[fragments.face[select]], colors, fragment_slots)
+        return data.light(p, n, material)
+
+    return _two_sided(data, use_back, evaluate)

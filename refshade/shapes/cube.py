@@ -1,0 +1,41 @@
+"""Axis-aligned cube centred at the origin, each face an n x n grid, sharp edges."""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEFAULTS = {"size": 2.0, "subdivisions": 1}
+
+# (normal, u, v) with u x v = normal, so that (u, v)-counter-clockwise quads face outwards
+FACE_FRAMES = (
+    ((1, 0, 0), (0, 0, -1), (0, 1, 0)),
+    ((-1, 0, 0), (0, 0, 1), (0, 1, 0)),
+    ((0, 1, 0), (1, 0, 0), (0, 0, -1)),
+    ((0, -1, 0), (1, 0, 0), (0, 0, 1)),
+    ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
+    ((0, 0, -1), (-1, 0, 0), (0, 1, 0)),
+)
+
+
+def grid_quads(nu: int, nv: int) -> np.ndarray:
+    """Counter-clockwise triangles (2 per cell) of an (nu+1) x (nv+1) point grid, u fastest."""
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="xy")
+    a = (j * (nu + 1) + i).ravel()
+    b, c, d = a + 1, a + nu + 2, a + nu + 1
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
+
+
+def cube_triangles(size: float, subdivisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, normals (the face normal at every vertex: edges stay sharp) and faces."""
+    half = size / 2.0
+    t = np.linspace(-half, half, subdivisions + 1)
+    u, v = np.meshgrid(t, t, indexing="xy")
+    cells = grid_quads(subdivisions, subdivisions)
+    positions, normals, faces = [], [], []
+    for normal, du, dv in FACE_FRAMES:
+        normal, du, dv = (np.array(x, dtype=np.float64) for x in (normal, du, dv))
+        p = half * normal + u.reshape(-1, 1) * du + v.reshape(-1, 1) * dv
+        faces.append(cells + sum(len(q) for q in positions))
+        positions.append(p)
+        normals.append(np.broadcast_to(normal, p.shape))
+    return np.concatenate(positions), np.concatenate(normals), np.concatenate(faces)

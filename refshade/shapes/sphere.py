@@ -1,0 +1,35 @@
+"""UV sphere: ``segments`` around the y axis, ``rings`` from pole to pole."""
+
+from __future__ import annotations
+
+import numpy as np
+
+DEFAULTS = {"radius": 1.0, "segments": 48, "rings": 24}
+
+
+def sphere_triangles(radius: float, segments: int, rings: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (V, 3) and counter-clockwise (outward) faces (F, 3) of a UV sphere.
+
+    Poles are single vertices on +y and -y; every band between two latitudes is
+    a ring of quads split into two triangles, the caps are triangle fans.
+    """
+    theta = np.linspace(0.0, np.pi, rings + 1)[1:-1]            # polar angle from +y
+    phi = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    t, f = np.meshgrid(theta, phi, indexing="ij")
+    ring_points = np.stack([np.sin(t) * np.cos(f), np.cos(t), -np.sin(t) * np.sin(f)], axis=-1)
+    positions = radius * np.concatenate([[[0.0, 1.0, 0.0]], ring_points.reshape(-1, 3),
+                                         [[0.0, -1.0, 0.0]]])
+    north, south = 0, len(positions) - 1
+    j = np.arange(segments)
+    j1 = (j + 1) % segments
+
+    def at(ring, k):
+        return 1 + ring * segments + k
+
+    faces = [np.stack([np.full(segments, north), at(0, j), at(0, j1)], axis=1)]
+    for ring in range(rings - 2):
+        a, b, c, d = at(ring, j), at(ring + 1, j), at(ring + 1, j1), at(ring, j1)
+        faces += [np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)]
+    last = rings - 2
+    faces.append(np.stack([at(last, j), np.full(segments, south), at(last, j1)], axis=1))
+    return positions, np.concatenate(faces).astype(np.int64)

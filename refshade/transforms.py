@@ -1,0 +1,85 @@
+"""4x4 matrices of the OpenGL 2.1 / GLU pipeline (column vectors, ``M @ [x, y, z, 1]``)."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import numpy as np
+
+
+def look_at(eye, target, up) -> np.ndarray:
+    """``gluLookAt``: world to eye coordinates, the eye at the origin looking down -z.
+
+    GLU 1.3 specification, section 4.1: f = normalize(target - eye),
+    s = normalize(f x up), u = s x f; rows s, u, -f, then a translation by -eye.
+    """
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    f = target - eye
+    f = f / np.linalg.norm(f)
+    s = np.cross(f, up)
+    s = s / np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective(fovy: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """``gluPerspective`` (GLU 1.3, section 4.1): eye to clip coordinates.
+
+    f = cot(fovy / 2); diag(f / aspect, f, (far + near) / (near - far), 0) with
+    m[2, 3] = 2 far near / (near - far) and m[3, 2] = -1.
+    """
+    f = 1.0 / np.tan(np.radians(fovy) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def translation(t) -> np.ndarray:
+    """``glTranslate`` (OpenGL 2.1, section 2.11.2)."""
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def rotation(angle_degrees: float, axis) -> np.ndarray:
+    """``glRotate(angle, x, y, z)`` (OpenGL 2.1, section 2.11.2): right-handed about the unit axis."""
+    x, y, z = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    c, s = np.cos(np.radians(angle_degrees)), np.sin(np.radians(angle_degrees))
+    r = np.array([
+        [x * x * (1 - c) + c, x * y * (1 - c) - z * s, x * z * (1 - c) + y * s],
+        [y * x * (1 - c) + z * s, y * y * (1 - c) + c, y * z * (1 - c) - x * s],
+        [z * x * (1 - c) - y * s, z * y * (1 - c) + x * s, z * z * (1 - c) + c],
+    ])
+    m = np.eye(4)
+    m[:3, :3] = r
+    return m
+
+
+def scaling(s) -> np.ndarray:
+    """``glScale`` (OpenGL 2.1, section 2.11.2)."""
+    return np.diag([*s, 1.0])
+
+
+def model_matrix(translate, rotate: Iterable, scale) -> np.ndarray:
+    """glTranslate, then each glRotate in order, then glScale: ``M = T R_1 ... R_k S``."""
+    m = translation(translate)
+    for angle, *axis in rotate:
+        m = m @ rotation(angle, axis)
+    return m @ scaling(scale)
+
+
+def normal_matrix(m: np.ndarray) -> np.ndarray:
+    """Inverse transpose of the upper 3x3 (OpenGL 2.1, section 2.11.3, normal transformation)."""
+    return np.linalg.inv(m[:3, :3]).T
+
+
+def apply_point(m: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``(M @ [p, 1])[:3]`` for an affine ``M`` and points (..., 3)."""
+    return p @ m[:3, :3].T + m[:3, 3]

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Installs what a fresh machine lacks for refshade, then the project into .venv.
+#   ./setup.sh            core + validation stack + test tools (what CI and the README use)
+#   REFSHADE_MINIMAL=1 ./setup.sh   core + test tools only (no OSMesa, Mitsuba, pyrender)
+# Idempotent: a second run only checks.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+PYTHON=${PYTHON:-python3}
+VENV=.venv
+SYSTEM_PACKAGES=(libosmesa6 libllvm19)
+
+missing=()
+if [ -z "${REFSHADE_MINIMAL:-}" ]; then
+  for pkg in "${SYSTEM_PACKAGES[@]}"; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
+  done
+fi
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "setup: installing system packages: ${missing[*]}"
+    DEBIAN_FRONTEND=noninteractive apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  else
+    echo "setup: system packages missing: ${missing[*]}" >&2
+    echo "setup: run 'sudo apt-get install ${missing[*]}' (Debian 12), or set REFSHADE_MINIMAL=1;" >&2
+    echo "setup: the OpenGL and Mitsuba LLVM cross-checks skip until they are installed." >&2
+  fi
+fi
+
+[ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
+PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
+
+if [ -z "${REFSHADE_MINIMAL:-}" ]; then
+  "${PIP[@]}" install -e ".[validation,test]"
+  # pyrender 0.1.45 pins PyOpenGL==3.1.0, whose OSMesa binding lacks
+  # OSMesaCreateContextAttribs. Its real dependencies are listed in the
+  # 'validation' extra with PyOpenGL>=3.1.10; pyrender itself goes in without
+  # its pin. This keeps the anchor exactly the released 0.1.45 shaders.
+  "$VENV/bin/python" -c "import importlib.metadata as m; m.version('pyrender')" 2>/dev/null \
+    || "${PIP[@]}" install --no-deps "pyrender==0.1.45"
+else
+  "${PIP[@]}" install -e ".[test]"
+fi
+echo "setup: ready ($VENV)"
