@@ -141,18 +141,24 @@ def clip_to_window(clip: np.ndarray, faces: np.ndarray):
     return tri, weights, origin
 
 
-def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-              cull: str = "none") -> Fragments:
-    """Visible fragments of triangles given by clip-space vertices.
+@dataclass
+class _Setup:
+    """Triangles after clipping and culling, positively oriented, with edge functions."""
 
-    Parameters
-    ----------
-    clip : (V, 4) float
-        Clip coordinates ``P V M [x, y, z, 1]`` of the vertices.
-    faces : (F, 3) int
-        Triangles in drawing order.
-    cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
-    """
+    x: np.ndarray            # (T, 3) image coordinates, float
+    y: np.ndarray
+    z: np.ndarray            # window depth in [0, 1]
+    w: np.ndarray            # clip w
+    weights: np.ndarray      # (T, 3, 3) weights of the original vertices
+    origin: np.ndarray       # (T,) original triangle
+    front: np.ndarray        # (T,) front-facing
+    edges: np.ndarray        # (3, T, 3): a, b, c of E = a sx + b sy + c per edge (fixed point)
+    box: np.ndarray          # (4, T): first column, first row, columns, rows
+
+
+def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
+                    cull: str = "none") -> _Setup:
+    """Clip, project to the window, cull, snap to the sub-pixel grid, set up edge functions."""
     tri, weights, origin = clip_to_window(np.asarray(clip, np.float64), np.asarray(faces))
     w = tri[..., 3]
     x = (tri[..., 0] / w + 1.0) * (0.5 * width)
@@ -172,53 +178,76 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
         tri, weights, origin, front = tri[keep], weights[keep], origin[keep], front[keep]
         x, y, z, w, fx, fy, area = x[keep], y[keep], z[keep], w[keep], fx[keep], fy[keep], area[keep]
     # positive orientation for coverage: swap vertices 1 and 2 of the others
-    flip = area < 0
-    swap = np.where(flip[:, None], [0, 2, 1], [0, 1, 2])
+    swap = np.where((area < 0)[:, None], [0, 2, 1], [0, 1, 2])
     x, y, z, w, fx, fy = (np.take_along_axis(a, swap, axis=1) for a in (x, y, z, w, fx, fy))
     weights = _gather(weights, swap)
-    area = np.abs(area)
 
-    # edge k is opposite vertex k: from vertex k+1 to vertex k+2
+    # edge k is opposite vertex k, from vertex k+1 to vertex k+2; E >= 0 means covered,
+    # and the -1 on edges that are neither top nor left makes E = 0 count only on those
     a_idx, b_idx = np.array([1, 2, 0]), np.array([2, 0, 1])
     dx = fx[:, b_idx] - fx[:, a_idx]
     dy = fy[:, b_idx] - fy[:, a_idx]
     top_left = (dy < 0) | ((dy == 0) & (dx > 0))
-    edge_a, edge_b = -dy, dx
-    edge_c = dy * fx[:, a_idx] - dx * fy[:, a_idx] + top_left - 1     # E >= 0 means covered
+    edges = np.stack([-dy, dx, dy * fx[:, a_idx] - dx * fy[:, a_idx] + top_left - 1])
 
     half = SUBPIXEL // 2
     x0 = np.clip(-((half - fx.min(axis=1)) // SUBPIXEL), 0, width)
     x1 = np.clip((fx.max(axis=1) - half) // SUBPIXEL, -1, width - 1)
     y0 = np.clip(-((half - fy.min(axis=1)) // SUBPIXEL), 0, height)
     y1 = np.clip((fy.max(axis=1) - half) // SUBPIXEL, -1, height - 1)
-    nx = np.maximum(x1 - x0 + 1, 0)
-    ny = np.maximum(y1 - y0 + 1, 0)
+    box = np.stack([x0, y0, np.maximum(x1 - x0 + 1, 0), np.maximum(y1 - y0 + 1, 0)])
+    return _Setup(x, y, z, w, weights, origin, front, edges, box)
+
+
+def covered_samples(setup: _Setup, width: int):
+    """Yield (pixel, triangle) pairs of every covered sample, chunk by chunk, in draw order.
+
+    Candidates are the pixels of each triangle's bounding box, generated for all
+    triangles at once (no loop over triangles) and bounded in number per chunk.
+    """
+    x0, y0, nx, ny = setup.box
     counts = nx * ny
     end = np.cumsum(counts)
     start = end - counts
     total = int(end[-1]) if len(end) else 0
-
-    pixels, depths, tris = [], [], []
+    a, b, c = setup.edges
+    half = SUBPIXEL // 2
     for k0 in range(0, total, CANDIDATES_PER_CHUNK):
         k1 = min(k0 + CANDIDATES_PER_CHUNK, total)
         t0 = int(np.searchsorted(end, k0, side="right"))
         t1 = int(np.searchsorted(start, k1, side="left"))
         ids = np.arange(t0, t1)
-        in_chunk = np.minimum(end[ids], k1) - np.maximum(start[ids], k0)
-        t = np.repeat(ids, in_chunk)
+        t = np.repeat(ids, np.minimum(end[ids], k1) - np.maximum(start[ids], k0))
         local = np.arange(k0, k1) - start[t]
         row_len = nx[t]
         px = x0[t] + local % row_len
         py = y0[t] + local // row_len
         sx = px * SUBPIXEL + half
         sy = py * SUBPIXEL + half
-        covered = np.ones(len(t), dtype=bool)
-        for e in range(3):
-            covered &= edge_a[t, e] * sx + edge_b[t, e] * sy + edge_c[t, e] >= 0
-        t, px, py = t[covered], px[covered], py[covered]
-        lam = _screen_weights(x[t], y[t], px + 0.5, py + 0.5)
-        pixels.append(py * width + px)
-        depths.append(np.sum(lam * z[t], axis=1).astype(np.float32))
+        covered = a[t, 0] * sx + b[t, 0] * sy + c[t, 0] >= 0
+        for e in (1, 2):
+            covered &= a[t, e] * sx + b[t, e] * sy + c[t, e] >= 0
+        yield py[covered] * width + px[covered], t[covered]
+
+
+def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
+              cull: str = "none") -> Fragments:
+    """Visible fragments of triangles given by clip-space vertices.
+
+    Parameters
+    ----------
+    clip : (V, 4) float
+        Clip coordinates ``P V M [x, y, z, 1]`` of the vertices.
+    faces : (F, 3) int
+        Triangles in drawing order.
+    cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
+    """
+    s = setup_triangles(clip, faces, width, height, cull)
+    pixels, depths, tris = [], [], []
+    for pixel, t in covered_samples(s, width):
+        lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
+        pixels.append(pixel)
+        depths.append(np.sum(lam * s.z[t], axis=1).astype(np.float32))
         tris.append(t)
     if not pixels:
         empty = np.zeros(0, dtype=np.int64)
@@ -230,11 +259,11 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     first[1:] = pixel_sorted[1:] != pixel_sorted[:-1]
     winner = order[first]
     pixel, t = pixel[winner], t[winner]
-    lam = _screen_weights(x[t], y[t], (pixel % width) + 0.5, (pixel // width) + 0.5)
-    perspective = lam / w[t]
+    lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
+    perspective = lam / s.w[t]
     perspective /= np.sum(perspective, axis=1, keepdims=True)
-    original = np.einsum("ki,kij->kj", perspective, weights[t])
-    return Fragments(pixel=pixel, face=origin[t], weights=original, front=front[t],
+    original = np.einsum("ki,kij->kj", perspective, s.weights[t])
+    return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
                      width=width, height=height)
 
 

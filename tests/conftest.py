@@ -1,0 +1,35 @@
+import numpy as np
+import pytest
+
+import refshade
+
+
+@pytest.fixture
+def quad_scene():
+    """A factory for one-object scenes: an inline mesh, directional light, 64x64."""
+
+    def make(positions, faces, *, lights=None, material=None, shading=None, light_model=None,
+             camera=None, size=(64, 64), extra=None, **obj):
+        scene = {
+            "image": {"width": size[0], "height": size[1]},
+            "camera": camera or {"eye": [0, 0, 3], "fovy": 60.0},
+            "lights": lights if lights is not None else [{"position": [0, 0, 1, 0]}],
+            "objects": [{"shape": "mesh", "positions": positions, "faces": faces,
+                         "material": material or {}, **obj}],
+        }
+        if shading:
+            scene["shading"] = shading
+        if light_model:
+            scene["light_model"] = light_model
+        scene.update(extra or {})
+        return refshade.scene_from_dict(scene)
+
+    return make
+
+
+SQUARE = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+SQUARE_FACES = [[0, 1, 2], [0, 2, 3]]
+
+
+def rng(seed=0):
+    return np.random.default_rng(seed)
