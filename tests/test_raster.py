@@ -167,3 +167,29 @@ def test_look_at_is_glu():
     view = look_at([1, 2, 3], [1, 2, 0], [0, 1, 0])
     np.testing.assert_allclose(view @ [1, 2, 3, 1], [0, 0, 0, 1])
     np.testing.assert_allclose(view @ [1, 2, 0, 1], [0, 0, -3, 1])
+
+
+@pytest.mark.parametrize("shape", [{"shape": "die", "bevel": 0.2, "subdivisions": 3},
+                                   {"shape": "cube", "subdivisions": 5},
+                                   {"shape": "sphere", "segments": 40, "rings": 20}])
+def test_front_faces_of_a_closed_convex_mesh_cover_each_pixel_once(shape):
+    """No cracks, no double hits: the front of a convex closed mesh is one layer."""
+    import refshade
+    from refshade.render import prepare
+
+    scene = refshade.scene_from_dict({"image": {"width": 96, "height": 72},
+                                      "camera": {"eye": [2.5, 2.0, 4.0]},
+                                      "objects": [{**shape, "rotate": [[17.0, 1, 2, 3]]}]})
+    view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
+    data = prepare(scene, refshade.tessellate(scene), view, "blinn")
+    clip = clip_of(data.positions, np.eye(4), perspective(40.0, 96 / 72, 0.1, 100.0))
+    s = raster.setup_triangles(clip, data.faces, 96, 72, cull="back")
+    pixels = np.concatenate([p for p, _ in raster.covered_samples(s, 96)])
+    assert len(pixels) == len(np.unique(pixels)) > 1000
+    # and the silhouette has no holes: every row of it is one run of pixels
+    mask = np.zeros(96 * 72, bool)
+    mask[pixels] = True
+    for row in mask.reshape(72, 96):
+        if row.any():
+            run = np.flatnonzero(row)
+            assert run[-1] - run[0] + 1 == len(run)
