@@ -11,7 +11,7 @@ The conventions are OpenGL 2.1's, chapter 3 and section 2.12-2.13:
   and carry their vertices as weights of the original three, so attributes are
   interpolated from the original vertices.
 * Coverage uses window coordinates snapped to 1/256 pixel and exact integer
-  edge functions, with a top-left rule for samples exactly on an edge: two
+  edge functions, with a bottom-left rule for samples exactly on an edge: two
   triangles that share an edge produce each of its pixels exactly once (3.5.1).
 * Facing (3.5.1): counter-clockwise in window coordinates (y up) is front.
 * Depth: window z interpolated linearly in screen space (3.5.1, eq. 3.9); the
@@ -45,6 +45,11 @@ class Fragments:
         Perspective-correct barycentric weights of the triangle's three vertices.
     front : (K,) bool
         Whether the triangle is front-facing in the window.
+    edge_margin : (K,) float
+        Distance in pixels from the sample to the nearest edge of its triangle.
+        Below a snapping step (1/256 pixel) another rasteriser may give the
+        sample to the neighbouring triangle: cross-checks use it to tell such
+        ties from real disagreements.
     """
 
     pixel: np.ndarray
@@ -53,6 +58,7 @@ class Fragments:
     front: np.ndarray
     width: int
     height: int
+    edge_margin: np.ndarray | None = None
 
 
 def _clip_planes() -> np.ndarray:
@@ -183,12 +189,14 @@ def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int
     weights = _gather(weights, swap)
 
     # edge k is opposite vertex k, from vertex k+1 to vertex k+2; E >= 0 means covered,
-    # and the -1 on edges that are neither top nor left makes E = 0 count only on those
+    # and the -1 on edges that are neither bottom nor left makes E = 0 count only on those.
+    # Positive area in y-down image coordinates runs clockwise on the screen: left edges
+    # go up (dy < 0), bottom edges go left (dy = 0, dx < 0).
     a_idx, b_idx = np.array([1, 2, 0]), np.array([2, 0, 1])
     dx = fx[:, b_idx] - fx[:, a_idx]
     dy = fy[:, b_idx] - fy[:, a_idx]
-    top_left = (dy < 0) | ((dy == 0) & (dx > 0))
-    edges = np.stack([-dy, dx, dy * fx[:, a_idx] - dx * fy[:, a_idx] + top_left - 1])
+    bottom_left = (dy < 0) | ((dy == 0) & (dx < 0))
+    edges = np.stack([-dy, dx, dy * fx[:, a_idx] - dx * fy[:, a_idx] + bottom_left - 1])
 
     half = SUBPIXEL // 2
     x0 = np.clip(-((half - fx.min(axis=1)) // SUBPIXEL), 0, width)
@@ -251,7 +259,8 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
         tris.append(t)
     if not pixels:
         empty = np.zeros(0, dtype=np.int64)
-        return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width, height)
+        return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width, height,
+                         np.zeros(0))
     pixel, depth, t = np.concatenate(pixels), np.concatenate(depths), np.concatenate(tris)
     order = np.lexsort((depth, pixel))        # stable: the first drawn wins a depth tie
     pixel_sorted = pixel[order]
@@ -264,7 +273,16 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     perspective /= np.sum(perspective, axis=1, keepdims=True)
     original = np.einsum("ki,kij->kj", perspective, s.weights[t])
     return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
-                     width=width, height=height)
+                     width=width, height=height, edge_margin=_edge_margin(s, t, pixel, width))
+
+
+def _edge_margin(s: _Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:
+    """Pixels from each sample to the nearest edge of its (snapped) triangle."""
+    a, b, c = (e[t].astype(np.float64) for e in s.edges)
+    sx = (pixel % width) * SUBPIXEL + SUBPIXEL // 2
+    sy = (pixel // width) * SUBPIXEL + SUBPIXEL // 2
+    distance = (a * sx[:, None] + b * sy[:, None] + c) / np.hypot(a, b)
+    return distance.min(axis=1) / SUBPIXEL
 
 
 def _screen_weights(x: np.ndarray, y: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:

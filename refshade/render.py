@@ -127,8 +127,30 @@ def render(scene: Scene, *, method: str | None = None, specular: str | None = No
 
     Keyword arguments override the scene's ``[shading]`` and ``[image]`` settings.
     """
-    scene = with_overrides(scene, method=method, specular=specular, supersample=supersample,
-                           flat=flat, cull=cull, width=width, height=height)
+    return render_detailed(scene, method=method, specular=specular, supersample=supersample,
+                           flat=flat, cull=cull, width=width, height=height).image
+
+
+@dataclasses.dataclass
+class Rendered:
+    """A render with what cross-checks need besides the image.
+
+    Attributes
+    ----------
+    image : (H, W, 3) float64 in [0, 1]
+    coverage : (H, W) share of each pixel's samples that an object covers
+    edge_margin : (H, W) smallest distance, in pixels, from a sample of the pixel to an
+        edge of the triangle that owns it (inf where nothing is drawn)
+    """
+
+    image: np.ndarray
+    coverage: np.ndarray
+    edge_margin: np.ndarray
+
+
+def render_detailed(scene: Scene, **overrides) -> Rendered:
+    """:func:`render`, with coverage and edge margins (see :class:`Rendered`)."""
+    scene = with_overrides(scene, **overrides)
     sh = scene.shading
     if sh.method not in IMPLEMENTED_METHODS:
         raise SceneError(scene.source, "shading.method",
@@ -145,6 +167,8 @@ def render(scene: Scene, *, method: str | None = None, specular: str | None = No
 
     image = np.empty((height * width, 3))
     image[:] = scene.image.background
+    coverage = np.zeros(height * width)
+    margin = np.full(height * width, np.inf)
     if len(fragments.pixel):
         if sh.method == "flat":
             colour = flat_shading(data, fragments, mode=sh.flat)
@@ -153,7 +177,13 @@ def render(scene: Scene, *, method: str | None = None, specular: str | None = No
         else:
             colour = phong_shading(data, fragments)
         image[fragments.pixel] = colour
+        coverage[fragments.pixel] = 1.0
+        margin[fragments.pixel] = fragments.edge_margin
     image = image.reshape(height, width, 3)
+    coverage = coverage.reshape(height, width)
+    margin = margin.reshape(height, width)
     if ss > 1:
         image = image.reshape(img.height, ss, img.width, ss, 3).mean(axis=(1, 3))
-    return np.clip(image, 0.0, 1.0)
+        coverage = coverage.reshape(img.height, ss, img.width, ss).mean(axis=(1, 3))
+        margin = margin.reshape(img.height, ss, img.width, ss).min(axis=(1, 3))
+    return Rendered(np.clip(image, 0.0, 1.0), coverage, margin)

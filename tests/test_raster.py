@@ -41,7 +41,7 @@ def test_shared_edges_cover_each_pixel_exactly_once(seed):
     pixels = raw_coverage(ndc_quad_clip(points, w, h), faces, w, h)
     assert len(pixels) == len(np.unique(pixels)), "a pixel was produced twice"
     # and no pixel inside the polygon is missed: compare with the union of triangles
-    # tested in floating point, away from any edge (ties are the top-left rule's business)
+    # tested in floating point, away from any edge (ties are the fill rule's business)
     py, px = np.mgrid[0:h, 0:w] + 0.5
     inside_all, near_edge = np.zeros((h, w), bool), np.zeros((h, w), bool)
     for f in faces:
@@ -59,15 +59,15 @@ def test_shared_edges_cover_each_pixel_exactly_once(seed):
     assert not np.any(covered[~inside_all & ~near_edge])
 
 
-def test_axis_aligned_edges_through_pixel_centres_follow_the_top_left_rule():
-    """A square whose edges run exactly through pixel centres: left and top edges are in."""
+def test_axis_aligned_edges_through_pixel_centres_follow_the_bottom_left_rule():
+    """A square whose edges run exactly through pixel centres: left and bottom edges are in."""
     w = h = 16
     points = np.array([[4.5, 4.5], [10.5, 4.5], [10.5, 10.5], [4.5, 10.5]])
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     pixels = raw_coverage(ndc_quad_clip(points, w, h), faces, w, h)
     assert len(pixels) == len(np.unique(pixels))
     ys, xs = np.divmod(pixels, w)
-    assert set(xs) == set(range(4, 10)) and set(ys) == set(range(4, 10))   # 6 x 6, not 7 x 7
+    assert set(xs) == set(range(4, 10)) and set(ys) == set(range(5, 11))   # 6 x 6, not 7 x 7
     assert len(pixels) == 36
 
 

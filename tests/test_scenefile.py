@@ -38,13 +38,20 @@ def test_opengl_defaults():
     assert scene.camera.eye == (0.0, 0.0, 5.0) and scene.camera.fovy == 40.0
 
 
-@pytest.mark.skipif(not SPEC.exists(), reason="shared/spec/scene-format.md is not beside this checkout")
-def test_the_spec_example_loads(tmp_path):
+EXAMPLE = Path(__file__).parent / "data" / "scene-format-example.toml"
+
+
+def test_the_spec_example_loads():
     """The annotated example of scene-format.md is itself a valid scene."""
-    text = SPEC.read_text()
-    block = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
-    scene = refshade.load_scene(write(tmp_path, block))
+    scene = refshade.load_scene(EXAMPLE)
     assert scene.objects[0].shape == "die" and len(scene.lights) == 1
+    assert scene.lights[0] == Light()
+
+
+@pytest.mark.skipif(not SPEC.exists(), reason="shared/spec/scene-format.md is not beside this checkout")
+def test_the_example_copy_is_the_spec_text():
+    block = re.search(r"```toml\n(.*?)```", SPEC.read_text(), re.S).group(1)
+    assert EXAMPLE.read_text().split("\n", 1)[1] == block
 
 
 def test_rgb_means_alpha_one():

@@ -1,0 +1,120 @@
+"""Agreement between refshade and a peer renderer's 8-bit image, in levels of 255."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+import refshade
+from refshade.raster import SUBPIXEL
+from refshade.render import render_detailed
+
+# Bounds of the OpenGL cross-check (issue: "to one level in 255")
+OPENGL_BOUNDS = {"share_within_1": 0.999, "max_levels": 3, "share_one_only": 0.005,
+                 "share_edge_ties": 0.001}
+
+TIE_MARGIN = 1.0 / SUBPIXEL
+"""A sample closer than one snapping step to its triangle's edge is a coverage tie: a
+peer that transforms vertices in float32 (Mesa does) may snap a vertex to the
+neighbouring 1/256 pixel and give the sample to the triangle across the edge."""
+
+
+@dataclass
+class LevelAgreement:
+    """Per-pixel difference between two 8-bit images.
+
+    Attributes
+    ----------
+    both : pixels covered by both renderers
+    share_within_1 : share of ``both`` whose largest channel difference is <= 1 level
+    max_levels : largest channel difference over ``both``
+    share_one_only : pixels covered by exactly one renderer, over the union
+    edge_ties : pixels left out of the two statistics above because they are coverage
+        ties (:data:`TIE_MARGIN`) and the peer's colour there is, within a level, the
+        colour refshade gives a neighbouring pixel: the sample went to the triangle
+        across the edge, nothing else
+    """
+
+    scene: str
+    method: str
+    both: int
+    share_within_1: float
+    max_levels: int
+    share_one_only: float
+    edge_ties: int
+    difference: np.ndarray = dataclasses.field(repr=False)
+
+    def passes(self, bounds=OPENGL_BOUNDS) -> bool:
+        return (self.share_within_1 >= bounds["share_within_1"]
+                and self.max_levels <= bounds["max_levels"]
+                and self.share_one_only <= bounds["share_one_only"]
+                and self.edge_ties <= bounds["share_edge_ties"] * max(self.both, 1))
+
+    def row(self) -> str:
+        verdict = "pass" if self.passes() else "FAIL"
+        return (f"{self.scene:<28} {self.method:<8} {self.both:>7} {100 * self.share_within_1:>8.3f}% "
+                f"{self.max_levels:>4} {100 * self.share_one_only:>7.3f}% {self.edge_ties:>5}  {verdict}")
+
+
+HEADER = (f"{'scene':<28} {'method':<8} {'pixels':>7} {'<=1 lvl':>9} {'max':>4} {'1 only':>8} "
+          f"{'ties':>5}")
+
+
+def _neighbour_distance(ours: np.ndarray, theirs: np.ndarray) -> np.ndarray:
+    """Per pixel, the smallest largest-channel difference between ``theirs`` and one of
+    the 8 neighbours of the pixel in ``ours``."""
+    h, w, _ = ours.shape
+    padded = np.pad(ours.astype(np.int16), ((1, 1), (1, 1), (0, 0)), mode="edge")
+    best = np.full((h, w), np.iinfo(np.int16).max, dtype=np.int16)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                shifted = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+                best = np.minimum(best, np.abs(shifted - theirs.astype(np.int16)).max(axis=2))
+    return best
+
+
+def level_agreement(name: str, method: str, ours: np.ndarray, our_cover: np.ndarray,
+                    theirs: np.ndarray, their_cover: np.ndarray,
+                    edge_margin: np.ndarray | None = None) -> LevelAgreement:
+    """Compare two 8-bit images over the pixels both cover (see :class:`LevelAgreement`)."""
+    both = our_cover & their_cover
+    union = our_cover | their_cover
+    diff = np.abs(ours.astype(np.int16) - theirs.astype(np.int16)).max(axis=2)
+    diff = np.where(both, diff, 0)
+    ties = np.zeros_like(both)
+    if edge_margin is not None:
+        ties = both & (diff > 1) & (edge_margin < TIE_MARGIN)
+        ties &= _neighbour_distance(ours, theirs) <= 1
+    counted = both & ~ties
+    n = int(counted.sum())
+    return LevelAgreement(
+        scene=name, method=method, both=int(both.sum()),
+        share_within_1=float((diff[counted] <= 1).mean()) if n else 1.0,
+        max_levels=int(diff[counted].max()) if n else 0,
+        share_one_only=float((union & ~both).sum() / max(int(union.sum()), 1)),
+        edge_ties=int(ties.sum()), difference=diff)
+
+
+def like_for_like(scene: refshade.Scene, method: str) -> refshade.Scene:
+    """The refshade settings that match what OpenGL computes: Blinn, one sample, GL_FLAT."""
+    shading = dataclasses.replace(scene.shading, method=method, specular="blinn", supersample=1,
+                                  flat="provoking")
+    return dataclasses.replace(scene, shading=shading)
+
+
+def compare_opengl(scene: refshade.Scene, methods=("gouraud", "flat")) -> list[LevelAgreement]:
+    """refshade's Gouraud and GL_FLAT renders against Mesa's, level by level."""
+    from . import opengl
+
+    results = []
+    for method in methods:
+        matched = like_for_like(scene, method)
+        ours = render_detailed(matched)
+        gl = opengl.render(matched, method)
+        results.append(level_agreement(scene.name or scene.source, method,
+                                       refshade.to_8bit(ours.image), ours.coverage > 0,
+                                       gl.image, gl.covered, ours.edge_margin))
+    return results

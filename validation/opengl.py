@@ -1,0 +1,189 @@
+"""Mesa's fixed-function OpenGL through OSMesa: the first independent witness.
+
+The scene is drawn with legacy OpenGL 2.1 calls from the meshes that
+:func:`refshade.tessellate` returns: the same projection and view matrices
+(gluPerspective / gluLookAt equivalents, :mod:`refshade.transforms`) loaded with
+glLoadMatrixd, lights set by glLight right after the view matrix (so their
+positions are world coordinates, as in refshade), glLightModel, glMaterial per
+run of equal material, glColorMaterial with vertex colours, glShadeModel.
+
+Known differences, which the comparison accounts for (``KNOWN_DEVIATIONS``):
+
+* shininess above 128 is not accepted by OpenGL (GL_INVALID_VALUE): such a
+  scene is "not applicable";
+* the spot cone: Mesa tests ``cos(cutoff) < -l.s`` (strict), the specification
+  and refshade ``>=``; only a point exactly on the cone differs;
+* Mesa 22.3's shininess-0 path multiplies the specular by ``n.l`` when a
+  light's attenuation is not (1, 0, 0); refshade follows the specification;
+* rounding ties: Mesa's pow is polynomial, so a value within ~1e-6 of a
+  rounding boundary may land on the other 8-bit level.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+import refshade
+from refshade.transforms import look_at, perspective
+
+INSTALL_HINT = "OSMesa is missing: run ./setup.sh as root (apt-get install libosmesa6) " \
+               "and install PyOpenGL >= 3.1.10"
+MAX_SHININESS = 128.0
+
+KNOWN_DEVIATIONS = {
+    "spot_boundary": "Mesa's spot cone test is strict (cos(cutoff) < -l.s); the spec's is >=",
+    "shininess_zero_attenuated": "Mesa multiplies a shininess-0 specular by n.l when attenuation "
+                                 "is not (1, 0, 0); refshade follows the specification",
+    "rounding_tie": "Mesa's polynomial pow can flip a value at a rounding boundary by one level",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def unavailable() -> str | None:
+    """Why the OpenGL harness cannot run here, or None when it can (tries a 1x1 context)."""
+    if os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa") != "osmesa":
+        return "PYOPENGL_PLATFORM is set to something other than osmesa"
+    try:
+        from OpenGL import GL, osmesa
+        context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+        if not context:
+            return INSTALL_HINT
+        osmesa.OSMesaDestroyContext(context)
+    except Exception as exc:  # ImportError, or PyOpenGL's null-function errors without libOSMesa
+        return f"{INSTALL_HINT} ({type(exc).__name__}: {exc})"
+    return None
+
+
+def can_render(scene: refshade.Scene, method: str) -> str | None:
+    """None when Mesa can render ``scene`` with ``method`` like for like, else the reason."""
+    if method not in ("gouraud", "flat"):
+        return f"OpenGL's fixed function has no per-pixel lighting ({method!r})"
+    for i, mesh in enumerate(refshade.tessellate(scene)):
+        for m in (*mesh.materials, *mesh.back_materials):
+            if m.shininess > MAX_SHININESS:
+                return (f"objects[{i}]: shininess {m.shininess:g} > 128, which OpenGL refuses "
+                        "(GL_INVALID_VALUE)")
+    return None
+
+
+@dataclass
+class GLImage:
+    """Mesa's 8-bit image (H, W, 3), top row first, and which pixels a triangle covered."""
+
+    image: np.ndarray
+    covered: np.ndarray
+
+
+_COLOR_FACE = {"front": "GL_FRONT", "back": "GL_BACK", "front_and_back": "GL_FRONT_AND_BACK"}
+_COLOR_MODE = {"emission": "GL_EMISSION", "ambient": "GL_AMBIENT", "diffuse": "GL_DIFFUSE",
+               "specular": "GL_SPECULAR", "ambient_and_diffuse": "GL_AMBIENT_AND_DIFFUSE"}
+
+
+def _set_material(GL, face, material: refshade.Material) -> None:
+    GL.glMaterialfv(face, GL.GL_AMBIENT, material.ambient)
+    GL.glMaterialfv(face, GL.GL_DIFFUSE, material.diffuse)
+    GL.glMaterialfv(face, GL.GL_SPECULAR, material.specular)
+    GL.glMaterialfv(face, GL.GL_EMISSION, material.emission)
+    GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
+
+
+def render(scene: refshade.Scene, method: str = "gouraud") -> GLImage:
+    """Draw ``scene`` with Mesa's fixed-function pipeline (GL_SMOOTH or GL_FLAT)."""
+    reason = unavailable() or can_render(scene, method)
+    if reason:
+        raise RuntimeError(reason)
+    from OpenGL import GL, osmesa
+
+    width, height = scene.image.width, scene.image.height
+    context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+    if not context:
+        raise RuntimeError("OSMesaCreateContextExt failed")
+    buffer = (ctypes.c_ubyte * (width * height * 4))()     # must outlive the context's use
+    try:
+        if not osmesa.OSMesaMakeCurrent(context, buffer, GL.GL_UNSIGNED_BYTE, width, height):
+            raise RuntimeError("OSMesaMakeCurrent failed")
+        _draw(GL, scene, method, width, height)
+        GL.glFinish()
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+        rgb = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+        depth = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+    finally:
+        osmesa.OSMesaDestroyContext(context)
+    image = np.frombuffer(rgb, dtype=np.uint8).reshape(height, width, 3)[::-1].copy()
+    depth = np.asarray(depth, dtype=np.float32).reshape(height, width)[::-1]
+    return GLImage(image=image, covered=depth < 1.0)
+
+
+def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int) -> None:
+    cam = scene.camera
+    GL.glViewport(0, 0, width, height)
+    GL.glDisable(GL.GL_DITHER)
+    GL.glEnable(GL.GL_DEPTH_TEST)
+    GL.glDepthFunc(GL.GL_LESS)
+    GL.glClearColor(*scene.image.background, 1.0)
+    GL.glClearDepth(1.0)
+    GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+    GL.glMatrixMode(GL.GL_PROJECTION)
+    GL.glLoadMatrixd(perspective(cam.fovy, width / height, cam.near, cam.far).T.ravel())
+    GL.glMatrixMode(GL.GL_MODELVIEW)
+    GL.glLoadMatrixd(look_at(cam.eye, cam.target, cam.up).T.ravel())
+
+    GL.glEnable(GL.GL_LIGHTING)
+    lm = scene.light_model
+    GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, lm.ambient)
+    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(lm.local_viewer))
+    GL.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, int(lm.two_side))
+    for i, light in enumerate(scene.lights):
+        gl_light = GL.GL_LIGHT0 + i
+        GL.glEnable(gl_light)
+        GL.glLightfv(gl_light, GL.GL_POSITION, light.position)
+        GL.glLightfv(gl_light, GL.GL_AMBIENT, light.ambient)
+        GL.glLightfv(gl_light, GL.GL_DIFFUSE, light.diffuse)
+        GL.glLightfv(gl_light, GL.GL_SPECULAR, light.specular)
+        GL.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, light.spot_direction)
+        GL.glLightf(gl_light, GL.GL_SPOT_EXPONENT, light.spot_exponent)
+        GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, light.spot_cutoff)
+        GL.glLightf(gl_light, GL.GL_CONSTANT_ATTENUATION, light.constant_attenuation)
+        GL.glLightf(gl_light, GL.GL_LINEAR_ATTENUATION, light.linear_attenuation)
+        GL.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, light.quadratic_attenuation)
+
+    GL.glShadeModel(GL.GL_FLAT if method == "flat" else GL.GL_SMOOTH)
+    if scene.shading.cull != "none":
+        GL.glEnable(GL.GL_CULL_FACE)
+        GL.glCullFace(GL.GL_BACK if scene.shading.cull == "back" else GL.GL_FRONT)
+
+    GL.glEnableClientState(GL.GL_VERTEX_ARRAY)
+    GL.glEnableClientState(GL.GL_NORMAL_ARRAY)
+    for mesh in refshade.tessellate(scene):
+        positions = np.ascontiguousarray(mesh.positions, dtype=np.float64)
+        normals = np.ascontiguousarray(mesh.normals, dtype=np.float64)
+        GL.glVertexPointer(3, GL.GL_DOUBLE, 0, positions)
+        GL.glNormalPointer(GL.GL_DOUBLE, 0, normals)
+        use_colors = mesh.color_material is not None and mesh.colors is not None
+        if use_colors:
+            colors = np.ascontiguousarray(mesh.colors, dtype=np.float64)
+            GL.glEnableClientState(GL.GL_COLOR_ARRAY)
+            GL.glColorPointer(4, GL.GL_DOUBLE, 0, colors)
+        faces = np.ascontiguousarray(mesh.faces, dtype=np.uint32)
+        ids = mesh.material_ids
+        starts = np.flatnonzero(np.diff(ids, prepend=-1))
+        ends = np.append(starts[1:], len(ids))
+        for start, end in zip(starts, ends):
+            # glMaterial while GL_COLOR_MATERIAL is off, so the tracked slots are not overwritten
+            GL.glDisable(GL.GL_COLOR_MATERIAL)
+            _set_material(GL, GL.GL_FRONT, mesh.materials[ids[start]])
+            _set_material(GL, GL.GL_BACK, mesh.back_materials[ids[start]])
+            if use_colors:
+                GL.glColorMaterial(getattr(GL, _COLOR_FACE[mesh.color_material.face]),
+                                   getattr(GL, _COLOR_MODE[mesh.color_material.mode]))
+                GL.glEnable(GL.GL_COLOR_MATERIAL)
+            run = np.ascontiguousarray(faces[start:end])
+            GL.glDrawElements(GL.GL_TRIANGLES, run.size, GL.GL_UNSIGNED_INT, run)
+        if use_colors:
+            GL.glDisableClientState(GL.GL_COLOR_ARRAY)
+            GL.glDisable(GL.GL_COLOR_MATERIAL)
