@@ -166,7 +166,11 @@ def colour(value: Any, key: str, source: str) -> tuple[float, float, float, floa
 
 def array_of(shape_tail: tuple[int, ...], dtype: type, *, min_rows: int = 1,
              alt_tail: tuple[int, ...] | None = None) -> Check:
-    """A rectangular array (rows of ``shape_tail`` numbers) as a NumPy array."""
+    """A rectangular array (rows of ``shape_tail`` numbers) as a NumPy array.
+
+    With ``alt_tail``, rows may also have that length; they are padded with 1
+    (RGB rows of a colour array become RGBA with alpha 1).
+    """
 
     def check(value: Any, key: str, source: str) -> np.ndarray:
         if not isinstance(value, list):
@@ -184,9 +188,8 @@ def array_of(shape_tail: tuple[int, ...], dtype: type, *, min_rows: int = 1,
                 if not ok:
                     kind = "a finite number" if dtype is float else "an integer"
                     raise SceneError(source, f"{key}[{i}][{j}]", f"must be {kind}, got {x!r}")
-        lengths = {len(row) for row in value}
-        if len(lengths) > 1:
-            raise SceneError(source, key, "rows must all have the same length")
+        if alt_tail:
+            value = [row + [1.0] * (shape_tail[0] - len(row)) for row in value]
         return np.array(value, dtype=np.float64 if dtype is float else np.int64)
 
     return check

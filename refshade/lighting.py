@@ -127,7 +127,9 @@ def spot(l: np.ndarray, s: np.ndarray, cutoff: float, exponent: float) -> np.nda
     if cutoff == 180.0:
         return np.ones(np.shape(l)[:-1])
     cos_spot = -dot(l, s)
-    inside = cos_spot >= np.cos(np.radians(cutoff))
+    # cos(radians(90)) is 6e-17, not 0: a point exactly on a 90 degree cone must be inside
+    cos_cutoff = 0.0 if cutoff == 90.0 else np.cos(np.radians(cutoff))
+    inside = cos_spot >= cos_cutoff
     return np.where(inside, np.power(np.maximum(cos_spot, 0.0), exponent), 0.0)
 
 

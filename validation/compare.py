@@ -15,6 +15,10 @@ from refshade.render import render_detailed
 OPENGL_BOUNDS = {"share_within_1": 0.999, "max_levels": 3, "share_one_only": 0.005,
                  "share_edge_ties": 0.001}
 
+ROUNDING_TIE = 0.01
+"""A value within this many levels of a rounding boundary (k + 1/2) may round either way in
+a peer that computes in float32: a one-level difference there is a rounding tie."""
+
 TIE_MARGIN = 1.0 / SUBPIXEL
 """A sample closer than one snapping step to its triangle's edge is a coverage tie: a
 peer that transforms vertices in float32 (Mesa does) may snap a vertex to the
@@ -31,6 +35,9 @@ class LevelAgreement:
     share_within_1 : share of ``both`` whose largest channel difference is <= 1 level
     max_levels : largest channel difference over ``both``
     share_one_only : pixels covered by exactly one renderer, over the union
+    off_tie_one_level : channels that differ by one level although refshade's value
+        (``exact``) is more than :data:`ROUNDING_TIE` from a rounding boundary; -1
+        when no exact image was given
     edge_ties : pixels left out of the two statistics above because they are coverage
         ties (:data:`TIE_MARGIN`) and the peer's colour there is, within a level, the
         colour refshade gives a neighbouring pixel: the sample went to the triangle
@@ -45,6 +52,7 @@ class LevelAgreement:
     share_one_only: float
     edge_ties: int
     difference: np.ndarray = dataclasses.field(repr=False)
+    off_tie_one_level: int = -1
 
     def passes(self, bounds=OPENGL_BOUNDS) -> bool:
         return (self.share_within_1 >= bounds["share_within_1"]
@@ -78,7 +86,8 @@ def _neighbour_distance(ours: np.ndarray, theirs: np.ndarray) -> np.ndarray:
 
 def level_agreement(name: str, method: str, ours: np.ndarray, our_cover: np.ndarray,
                     theirs: np.ndarray, their_cover: np.ndarray,
-                    edge_margin: np.ndarray | None = None) -> LevelAgreement:
+                    edge_margin: np.ndarray | None = None,
+                    exact: np.ndarray | None = None) -> LevelAgreement:
     """Compare two 8-bit images over the pixels both cover (see :class:`LevelAgreement`)."""
     both = our_cover & their_cover
     union = our_cover | their_cover
@@ -89,13 +98,18 @@ def level_agreement(name: str, method: str, ours: np.ndarray, our_cover: np.ndar
         ties = both & (diff > 1) & (edge_margin < TIE_MARGIN)
         ties &= _neighbour_distance(ours, theirs) <= 1
     counted = both & ~ties
+    off_tie = -1
+    if exact is not None:
+        one_level = (np.abs(ours.astype(np.int16) - theirs.astype(np.int16)) == 1) & counted[..., None]
+        scaled = np.clip(exact, 0.0, 1.0) * 255.0
+        off_tie = int((one_level & (np.abs(scaled - np.floor(scaled) - 0.5) > ROUNDING_TIE)).sum())
     n = int(counted.sum())
     return LevelAgreement(
         scene=name, method=method, both=int(both.sum()),
         share_within_1=float((diff[counted] <= 1).mean()) if n else 1.0,
         max_levels=int(diff[counted].max()) if n else 0,
         share_one_only=float((union & ~both).sum() / max(int(union.sum()), 1)),
-        edge_ties=int(ties.sum()), difference=diff)
+        edge_ties=int(ties.sum()), difference=diff, off_tie_one_level=off_tie)
 
 
 def like_for_like(scene: refshade.Scene, method: str) -> refshade.Scene:
@@ -116,5 +130,5 @@ def compare_opengl(scene: refshade.Scene, methods=("gouraud", "flat")) -> list[L
         gl = opengl.render(matched, method)
         results.append(level_agreement(scene.name or scene.source, method,
                                        refshade.to_8bit(ours.image), ours.coverage > 0,
-                                       gl.image, gl.covered, ours.edge_margin))
+                                       gl.image, gl.covered, ours.edge_margin, ours.image))
     return results

@@ -13,8 +13,10 @@ Known differences, which the comparison accounts for (``KNOWN_DEVIATIONS``):
   scene is "not applicable";
 * the spot cone: Mesa tests ``cos(cutoff) < -l.s`` (strict), the specification
   and refshade ``>=``; only a point exactly on the cone differs;
-* Mesa 22.3's shininess-0 path multiplies the specular by ``n.l`` when a
-  light's attenuation is not (1, 0, 0); refshade follows the specification;
+* Mesa 22.3's shininess-0 path, when a light is attenuated (positional with
+  k != (1, 0, 0)) or a spot, evaluates the specular as ``(n.l)^(n.l)`` instead
+  of 1 (ffvertex_prog.c fills every component of LIT's input with n.l);
+  refshade follows the specification;
 * rounding ties: Mesa's pow is polynomial, so a value within ~1e-6 of a
   rounding boundary may land on the other 8-bit level.
 """
@@ -37,8 +39,8 @@ MAX_SHININESS = 128.0
 
 KNOWN_DEVIATIONS = {
     "spot_boundary": "Mesa's spot cone test is strict (cos(cutoff) < -l.s); the spec's is >=",
-    "shininess_zero_attenuated": "Mesa multiplies a shininess-0 specular by n.l when attenuation "
-                                 "is not (1, 0, 0); refshade follows the specification",
+    "shininess_zero_attenuated": "Mesa evaluates a shininess-0 specular of an attenuated light as "
+                                 "(n.l)^(n.l) instead of 1; refshade follows the specification",
     "rounding_tie": "Mesa's polynomial pow can flip a value at a rounding boundary by one level",
 }
 

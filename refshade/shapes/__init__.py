@@ -70,8 +70,6 @@ def check_shape_params(obj: SceneObject, path: str, source: str) -> None:
             if not resolved.is_file():
                 raise SceneError(source, key("path"), f"no such file: {resolved}")
             p["resolved_path"] = resolved
-        if "colors" in p and p["colors"].shape[1] == 3:
-            p["colors"] = np.concatenate([p["colors"], np.ones((len(p["colors"]), 1))], axis=1)
 
 
 def _load_mesh_file(path: Path, source: str, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -1,0 +1,178 @@
+"""Cross-check against Mesa's fixed-function OpenGL (OSMesa): one level in 255.
+
+Bounds (issue "to one level in 255"): at most 1 level of difference on at least
+99.9 % of the pixels both renderers cover, at most 3 levels anywhere, at most
+0.5 % of covered pixels covered by one renderer only. One level is what 8-bit
+rounding of two float computations of the same value can differ by (Mesa
+lights in float32, refshade in float64). Coverage ties (a sample within one
+1/256-pixel snapping step of an edge, given by Mesa to the triangle across the
+edge) are counted apart and limited to 0.1 % of pixels.
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refshade
+from validation import opengl
+from validation.compare import HEADER, compare_opengl, like_for_like
+
+REASON = opengl.unavailable()
+pytestmark = pytest.mark.skipif(REASON is not None, reason=f"{REASON}")
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+CATALOGUE = sorted((SCENES / "opengl").glob("*.toml")) + [SCENES / "die.toml",
+                                                           SCENES / "die-colored.toml"]
+
+
+def check(scene):
+    results = compare_opengl(scene)
+    print("\n" + HEADER + "\n" + "\n".join(r.row() for r in results))
+    for r in results:
+        assert r.both > 500, "the scene must actually cover something"
+        assert r.passes(), r.row()
+        # every one-level difference is a rounding tie: refshade's value within 1/100 of a
+        # level of k + 1/2, where Mesa's float32 arithmetic may round the other way
+        assert r.off_tie_one_level == 0, r.row()
+
+
+@pytest.mark.parametrize("path", CATALOGUE, ids=[p.stem for p in CATALOGUE])
+def test_catalogue_scene_agrees_with_mesa(path):
+    check(refshade.load_scene(path))
+
+
+def test_catalogue_exercises_every_opengl_feature():
+    scenes = [refshade.load_scene(p) for p in CATALOGUE]
+    lights = [l for s in scenes for l in s.lights]
+    objects = [o for s in scenes for o in s.objects]
+    assert any(l.position[3] == 0 for l in lights) and any(l.position[3] == 1 for l in lights)
+    assert any(l.is_spot and l.spot_exponent > 0 for l in lights)
+    assert any(l.linear_attenuation and l.quadratic_attenuation and l.constant_attenuation != 1
+               for l in lights)
+    assert any(any(l.ambient[:3]) for l in lights)
+    assert any(len(s.lights) == 8 for s in scenes)
+    assert any(s.light_model.local_viewer for s in scenes)
+    assert any(s.light_model.two_side for s in scenes)
+    assert any(s.shading.cull != "none" for s in scenes)
+    assert {o.color_material.mode for o in objects if o.color_material} >= {
+        "ambient_and_diffuse", "emission", "specular"}
+    assert any(o.material.emission[:3] != (0, 0, 0) for o in objects)
+
+
+def random_scene(g: np.random.Generator) -> refshade.Scene:
+    def colour(scale=1.0):
+        return [float(x) for x in g.uniform(0, scale, 3)] + [1.0]
+
+    lights = []
+    for i in range(int(g.integers(1, 4))):
+        positional = bool(g.integers(0, 2))
+        position = [float(x) for x in g.uniform(-3, 3, 3)] + [1.0 if positional else 0.0]
+        light = {"position": position, "ambient": colour(0.2), "diffuse": colour(),
+                 "specular": colour()}
+        if positional:
+            light.update(constant_attenuation=float(g.uniform(0.2, 1.5)),
+                         linear_attenuation=float(g.uniform(0, 0.5)),
+                         quadratic_attenuation=float(g.uniform(0, 0.3)))
+            if g.uniform() < 0.5:
+                light.update(spot_direction=[float(x) for x in -np.array(position[:3])
+                                             + g.normal(0, 0.5, 3)],
+                             spot_cutoff=float(g.uniform(10, 90)),
+                             spot_exponent=float(g.uniform(0, 128)))
+        lights.append(light)
+    material = {"ambient": colour(), "diffuse": colour(), "specular": colour(),
+                "emission": colour(0.1), "shininess": float(g.uniform(0.5, 128))}
+    shape = [{"shape": "sphere", "segments": 32, "rings": 16},
+             {"shape": "cube", "subdivisions": 6},
+             {"shape": "die", "subdivisions": 3}][int(g.integers(0, 3))]
+    return refshade.scene_from_dict({
+        "name": "random",
+        "image": {"width": 96, "height": 72},
+        "camera": {"eye": [float(x) for x in g.uniform(-1, 1, 3) + [0, 0, 4]], "fovy": 50.0},
+        "light_model": {"ambient": colour(0.3), "local_viewer": bool(g.integers(0, 2)),
+                        "two_side": bool(g.integers(0, 2))},
+        "lights": lights,
+        "objects": [{**shape, "material": material, "back_material": {"diffuse": colour()},
+                     "rotate": [[float(g.uniform(0, 360)), *map(float, g.normal(size=3))]]}],
+    })
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_random_lights_and_materials_agree_with_mesa(seed):
+    check(random_scene(np.random.default_rng(1000 + seed)))
+
+
+def _quad(material, lights, **extra):
+    return refshade.scene_from_dict({
+        "name": "quad", "image": {"width": 64, "height": 64},
+        "camera": {"eye": [0.0, 0.0, 5.0], "fovy": 40.0},
+        "light_model": {"ambient": [0.0, 0.0, 0.0]}, "lights": lights,
+        "objects": [{"shape": "cube", "size": 2.0, "subdivisions": 8, "scale": [1.0, 1.0, 0.001],
+                     "material": material}], **extra})
+
+
+def test_shininess_above_128_is_not_applicable():
+    scene = _quad({"specular": [1, 1, 1], "shininess": 1000.0}, [{}])
+    assert "128" in opengl.can_render(scene, "gouraud")
+    with pytest.raises(RuntimeError, match="128"):
+        opengl.render(scene, "gouraud")
+    assert np.all(np.isfinite(refshade.render(scene)))        # refshade itself renders it
+
+
+def test_spot_cone_boundary_is_the_only_difference():
+    """Points exactly on a 90 degree cone: inside by the spec (refshade), outside for Mesa."""
+    light = {"position": [0.0, 0.0, 0.0, 1.0], "spot_direction": [0.0, 0.0, -1.0],
+             "spot_cutoff": 90.0, "ambient": [0.5, 0.5, 0.5], "diffuse": [0, 0, 0],
+             "specular": [0, 0, 0]}
+    flat_plane = refshade.scene_from_dict({
+        "name": "cone", "image": {"width": 64, "height": 64},
+        "camera": {"eye": [0.0, 0.0, 5.0], "fovy": 40.0},
+        "lights": [light],
+        "objects": [{"shape": "mesh", "positions": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
+                     "faces": [[0, 1, 2], [0, 2, 3]]}]})
+    [ours] = compare_opengl(flat_plane, methods=("gouraud",))
+    gl = opengl.render(like_for_like(flat_plane, "gouraud"), "gouraud")
+    image = refshade.to_8bit(refshade.render(flat_plane, method="gouraud", supersample=1))
+    covered = gl.covered
+    # refshade: global ambient 0.2*0.2 + the light's ambient 0.5*0.2 (the vertices are inside)
+    assert np.all(image[covered] == round(0.14 * 255))
+    assert np.all(gl.image[covered] == round(0.04 * 255))     # Mesa: outside, no light ambient
+    # and with the vertices just outside the cone, both agree
+    outside = dataclasses.replace(flat_plane, lights=(dataclasses.replace(
+        flat_plane.lights[0], spot_cutoff=89.99),))
+    [agreement] = compare_opengl(outside, methods=("gouraud",))
+    assert agreement.passes() and not ours.passes()
+
+
+def test_mesa_shininess_zero_with_attenuation_is_the_known_deviation():
+    """Mesa 22.3 turns a shininess-0 specular into (n.l)^(n.l) when attenuation is on.
+
+    ffvertex_prog.c, material_shininess_is_zero: ``dots`` gets DP3(normal, VP) in
+    all four components, then LIT with attenuation reads y as n.h and w as the
+    exponent. The specification gives the full product s_cm s_cl wherever n.l > 0.
+    """
+    light = {"position": [0.5, 0.8, 1.5, 1.0], "constant_attenuation": 0.0,
+             "quadratic_attenuation": 0.25, "diffuse": [0, 0, 0], "specular": [0.5, 0.5, 0.5]}
+    material = {"ambient": [0, 0, 0], "diffuse": [0, 0, 0], "specular": [1, 1, 1], "shininess": 0.0}
+    scene = _quad(material, [light])
+    gl = opengl.render(like_for_like(scene, "gouraud"), "gouraud")
+    ours = refshade.to_8bit(refshade.render(scene, method="gouraud", supersample=1))
+    assert np.abs(ours[gl.covered].astype(int) - gl.image[gl.covered]).max() > 3
+    # Mesa's value predicted per vertex, att * s_cm s_cl * (n.l)^(n.l), drawn by refshade as
+    # the emission of an unlit mesh so that refshade's rasteriser does the interpolation
+    mesh = refshade.tessellate(scene)[0]
+    to_light = np.array(light["position"][:3]) - mesh.positions
+    d = np.linalg.norm(to_light, axis=1)
+    n_dot_l = np.maximum(np.sum(mesh.normals * to_light, axis=1) / d, 0)
+    predicted = 0.5 / (0.25 * d**2) * n_dot_l ** n_dot_l
+    colours = np.repeat(predicted[:, None], 3, axis=1)
+    prediction = refshade.scene_from_dict({
+        "image": {"width": 64, "height": 64}, "camera": {"eye": [0.0, 0.0, 5.0], "fovy": 40.0},
+        "light_model": {"ambient": [0, 0, 0]},
+        "objects": [{"shape": "mesh", "positions": mesh.positions.tolist(), "faces": mesh.faces.tolist(),
+                     "normals": mesh.normals.tolist(), "colors": colours.tolist(),
+                     "material": {"ambient": [0, 0, 0], "diffuse": [0, 0, 0]},
+                     "color_material": {"mode": "emission"}}]})
+    predicted_image = refshade.to_8bit(refshade.render(prediction, method="gouraud", supersample=1))
+    assert np.abs(predicted_image[gl.covered].astype(int) - gl.image[gl.covered]).max() <= 1
