@@ -30,13 +30,53 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
     r.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
     r.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
+    c = sub.add_parser("compare", help="compare refshade with a peer renderer on a scene")
+    c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
+    c.add_argument("--with", dest="peer", choices=("opengl",), default="opengl",
+                   help="peer renderer (opengl: Mesa fixed function through OSMesa)")
     return parser
 
 
-def _render(args) -> int:
-    from . import builtin_scene_path, load_scene, render, save_image
+def _scene_path(args) -> Path:
+    from . import builtin_scene_path
 
-    path = Path(args.scene) if args.scene else builtin_scene_path("die")
+    return Path(args.scene) if args.scene else builtin_scene_path("die")
+
+
+def _compare(args) -> int:
+    """Print one table row per shading method that the peer can render like for like."""
+    from . import load_scene
+
+    scene = load_scene(_scene_path(args))
+    try:
+        from validation import compare, opengl
+    except ImportError:
+        print("refshade: error: the validation harnesses are not installed (run ./setup.sh)",
+              file=sys.stderr)
+        return 2
+    reason = opengl.unavailable()
+    if reason:
+        print(f"refshade: error: {reason}", file=sys.stderr)
+        return 2
+    print(compare.HEADER)
+    failed = False
+    for method in ("gouraud", "flat"):
+        why_not = opengl.can_render(scene, method)
+        if why_not:
+            print(f"{scene.name or scene.source:<28} {method:<8} not applicable: {why_not}")
+            continue
+        [result] = compare.compare_opengl(scene, methods=(method,))
+        print(result.row())
+        failed |= not result.passes()
+    print("(flat compares refshade's flat = \"provoking\" with GL_FLAT; phong and the lecture's "
+          "constant shading have no fixed-function counterpart)")
+    return 1 if failed else 0
+
+
+def _render(args) -> int:
+    from . import load_scene, render, save_image
+
+    path = _scene_path(args)
     scene = load_scene(path)
     width, height = args.size if args.size else (None, None)
     image = render(scene, method=args.method, specular=args.specular, flat=args.flat,
@@ -50,7 +90,7 @@ def _render(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return {"render": _render}[args.command](args)
+        return {"render": _render, "compare": _compare}[args.command](args)
     except SceneError as exc:
         print(f"refshade: error: {exc}", file=sys.stderr)
         return 2

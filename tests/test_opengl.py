@@ -176,3 +176,23 @@ def test_mesa_shininess_zero_with_attenuation_is_the_known_deviation():
                      "color_material": {"mode": "emission"}}]})
     predicted_image = refshade.to_8bit(refshade.render(prediction, method="gouraud", supersample=1))
     assert np.abs(predicted_image[gl.covered].astype(int) - gl.image[gl.covered]).max() <= 1
+
+
+def test_cli_compare_prints_the_table(tmp_path):
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "refshade", "compare",
+                             str(SCENES / "opengl" / "spot.toml"), "--with", "opengl"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].split()[:3] == ["scene", "method", "pixels"]
+    assert [l.split()[1] for l in lines[1:3]] == ["gouraud", "flat"]
+    assert all(l.rstrip().endswith("pass") for l in lines[1:3])
+    shiny = tmp_path / "shiny.toml"
+    shiny.write_text('[image]\nwidth = 32\nheight = 32\n[[lights]]\n[[objects]]\nshape = "sphere"\n'
+                     "[objects.material]\nspecular = [1, 1, 1]\nshininess = 800.0\n")
+    result = subprocess.run([sys.executable, "-m", "refshade", "compare", str(shiny)],
+                            capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.count("not applicable") == 2
