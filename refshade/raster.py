@@ -255,7 +255,7 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     for pixel, t in covered_samples(s, width):
         lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
         pixels.append(pixel)
-        depths.append(np.sum(lam * s.z[t], axis=1).astype(np.float32))
+        depths.append(np.sum(lam * s.z[t], axis=1))
         tris.append(t)
     if not pixels:
         empty = np.zeros(0, dtype=np.int64)

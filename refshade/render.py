@@ -15,7 +15,8 @@ import numpy as np
 
 from ._mesh import Mesh
 from ._scene import METHODS, SPECULAR_MODELS, FLAT_MODES, Scene, SceneError
-from .lighting import EyeLight, normalize
+from .lighting import EyeLight
+from .limits import check_memory
 from .raster import rasterize
 from .shading import COLOR_MODES, MaterialTable, ShadingInput, flat_shading, gouraud_shading, \
     phong_shading
@@ -27,6 +28,7 @@ IMPLEMENTED_METHODS = ("flat", "gouraud", "phong")
 
 def tessellate(scene: Scene) -> list[Mesh]:
     """One :class:`Mesh` per object, in world coordinates, in the scene's order."""
+    check_memory(scene, image=False)
     return [transform_mesh(object_mesh(obj, scene.source, f"objects[{i}]"), obj)
             for i, obj in enumerate(scene.objects)]
 
@@ -156,6 +158,7 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
         raise SceneError(scene.source, "shading.method",
                          f'"{sh.method}" (the lecture\'s method 0, the equation on the true surface) '
                          f"is not implemented yet; use one of {', '.join(IMPLEMENTED_METHODS)}")
+    check_memory(scene)
     cam, img = scene.camera, scene.image
     ss = sh.supersample
     width, height = img.width * ss, img.height * ss

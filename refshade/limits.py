@@ -1,0 +1,68 @@
+"""Memory limits: refuse a render before allocating it, with the estimate in the message.
+
+The estimate is measured, not guessed: peak traced memory (tracemalloc) of
+refshade renders is about 200 bytes per sample (pixels times supersample^2:
+candidate pixels, fragments, per-pixel lighting temporaries) and about 640 bytes
+per triangle (tessellation, eye-space copies, clipping and set-up arrays). The
+constants below round those up.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from ._scene import Scene, SceneError
+from .shapes import die as die_shape
+from .shapes import sphere as sphere_shape
+
+BYTES_PER_SAMPLE = 256
+BYTES_PER_TRIANGLE = 700
+DEFAULT_LIMIT_GB = 4.0
+LIMIT_VARIABLE = "REFSHADE_MEMORY_LIMIT_GB"
+
+
+def memory_limit_bytes() -> float:
+    """The limit: ``REFSHADE_MEMORY_LIMIT_GB`` (GiB) if set, else 4 GiB."""
+    value = os.environ.get(LIMIT_VARIABLE)
+    try:
+        gb = float(value) if value else DEFAULT_LIMIT_GB
+    except ValueError:
+        gb = DEFAULT_LIMIT_GB
+    return gb * 2**30 if math.isfinite(gb) and gb > 0 else DEFAULT_LIMIT_GB * 2**30
+
+
+def triangle_count(obj) -> int:
+    """Triangles an object will tessellate into, from its parameters alone."""
+    p = obj.params
+    if obj.shape == "sphere":
+        q = {**sphere_shape.DEFAULTS, **p}
+        return 2 * q["segments"] * (q["rings"] - 1)
+    if obj.shape == "cube":
+        return 12 * p.get("subdivisions", 1) ** 2
+    if obj.shape == "die":
+        n = p.get("subdivisions", die_shape.DEFAULTS["subdivisions"])
+        per_axis = 5 * n if p.get("bevel", die_shape.DEFAULTS["bevel"]) > 0 else 3 * n
+        return 6 * 2 * per_axis**2 + 21 * 8 * n * n
+    return len(p["faces"]) if "faces" in p else 0     # a mesh file: known once read
+
+
+def check_memory(scene: Scene, *, image: bool = True) -> None:
+    """Raise :class:`SceneError` if the render (or, without ``image``, the tessellation)
+    would need more than the limit."""
+    limit = memory_limit_bytes()
+    samples = scene.image.width * scene.image.height * scene.shading.supersample**2 if image else 0
+    counts = [triangle_count(o) for o in scene.objects]
+    estimate = BYTES_PER_SAMPLE * samples + BYTES_PER_TRIANGLE * sum(counts)
+    if estimate <= limit:
+        return
+    if BYTES_PER_SAMPLE * samples >= BYTES_PER_TRIANGLE * sum(counts):
+        key = "image"
+        what = (f"{scene.image.width}x{scene.image.height} pixels x {scene.shading.supersample}^2 "
+                "samples")
+    else:
+        i = max(range(len(counts)), key=counts.__getitem__)
+        key, what = f"objects[{i}]", f"about {counts[i]:,} triangles"
+    raise SceneError(scene.source, key,
+                     f"{what} would need about {estimate / 2**30:.1f} GiB, over the limit of "
+                     f"{limit / 2**30:.1f} GiB (set {LIMIT_VARIABLE} to change it)")
