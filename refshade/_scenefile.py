@@ -354,7 +354,7 @@ def _six_materials(value: Any, key: str, source: str) -> tuple[Material, ...]:
     return tuple(read_material(m, f"{key}[{i}]", source) for i, m in enumerate(value))
 
 
-def read_object(data: Any, path: str, source: str) -> SceneObject:
+def read_object(data: Any, path: str, source: str, allow_outside_paths: bool = False) -> SceneObject:
     from .shapes import SHAPE_PARAMETERS, check_shape_params
 
     table = _Table(data, path, source)
@@ -373,7 +373,7 @@ def read_object(data: Any, path: str, source: str) -> SceneObject:
         params=_shape_params(table, shape),
     )
     table.finish()
-    check_shape_params(obj, path, source)
+    check_shape_params(obj, path, source, allow_outside_paths)
     return obj
 
 
@@ -386,8 +386,11 @@ def _table_array(value: Any, key: str, source: str, limit: int | None = None) ->
     return value
 
 
-def scene_from_dict(data: Any, source: str = "<dict>") -> Scene:
+def scene_from_dict(data: Any, source: str = "<dict>", *, allow_outside_paths: bool = False) -> Scene:
     """Build and validate a :class:`Scene` from the structure of a TOML scene file.
+
+    ``allow_outside_paths`` lets a mesh ``path`` leave the scene file's folder
+    (refused by default, so that a scene file cannot read arbitrary files).
 
     Raises
     ------
@@ -418,14 +421,15 @@ def scene_from_dict(data: Any, source: str = "<dict>") -> Scene:
     lights_data = root.get("lights", [], lambda v, k, s: _table_array(v, k, s, MAX_LIGHTS))
     lights = tuple(read_light(l, f"lights[{i}]", source, i) for i, l in enumerate(lights_data))
     objects_data = root.get("objects", [], _table_array)
-    objects = tuple(read_object(o, f"objects[{i}]", source) for i, o in enumerate(objects_data))
+    objects = tuple(read_object(o, f"objects[{i}]", source, allow_outside_paths)
+                    for i, o in enumerate(objects_data))
     root.finish()
     return Scene(image=image, camera=camera, shading=shading, light_model=light_model,
                  lights=lights, objects=objects, source=str(source), name=name)
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Read a TOML scene file (format 1).
+def load_scene(path: str | Path, *, allow_outside_paths: bool = False) -> Scene:
+    """Read a TOML scene file (format 1); see :func:`scene_from_dict` for the options.
 
     Raises
     ------
@@ -446,4 +450,4 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(str(path), "", f"not valid TOML: {exc}") from None
     except RecursionError:
         raise SceneError(str(path), "", "not valid TOML: nested too deeply") from None
-    return scene_from_dict(data, source=str(path))
+    return scene_from_dict(data, source=str(path), allow_outside_paths=allow_outside_paths)

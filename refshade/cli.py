@@ -30,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
     r.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
     r.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
+    r.add_argument("--allow-outside-paths", action="store_true",
+                   help="let mesh paths leave the scene file's folder")
     c = sub.add_parser("compare", help="compare refshade with a peer renderer on a scene")
     c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     c.add_argument("--with", dest="peer", choices=("opengl",), default="opengl",
@@ -77,7 +79,7 @@ def _render(args) -> int:
     from . import load_scene, render, save_image
 
     path = _scene_path(args)
-    scene = load_scene(path)
+    scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
     width, height = args.size if args.size else (None, None)
     image = render(scene, method=args.method, specular=args.specular, flat=args.flat,
                    supersample=args.supersample, width=width, height=height)

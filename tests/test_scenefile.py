@@ -174,3 +174,13 @@ def test_builtin_die_is_the_repository_scene():
     assert repo.read_bytes() == refshade.builtin_scene_path("die").read_bytes()
     scene = refshade.builtin_scene()
     assert isinstance(scene.lights[0], Light) and scene.objects[0].shape == "die"
+
+
+def test_mesh_path_outside_is_allowed_when_asked(tmp_path):
+    pytest.importorskip("trimesh")
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    sub = tmp_path / "scenes"
+    sub.mkdir()
+    path = write(sub, '[[objects]]\nshape = "mesh"\npath = "../tri.obj"\n')
+    scene = refshade.load_scene(path, allow_outside_paths=True)
+    assert len(refshade.tessellate(scene)[0].faces) == 1

@@ -30,7 +30,8 @@ SHAPE_PARAMETERS: dict[str, dict[str, Any]] = {
 DEFAULT_PIP_MATERIAL = Material(ambient=(0.02, 0.02, 0.02, 1.0), diffuse=(0.02, 0.02, 0.02, 1.0))
 
 
-def check_shape_params(obj: SceneObject, path: str, source: str) -> None:
+def check_shape_params(obj: SceneObject, path: str, source: str,
+                       allow_outside_paths: bool = False) -> None:
     """Cross-key checks that a single key's check cannot make."""
     p = obj.params
     key = lambda name: f"{path}.{name}"  # noqa: E731
@@ -64,9 +65,10 @@ def check_shape_params(obj: SceneObject, path: str, source: str) -> None:
         else:
             base = Path(source).parent if source != "<dict>" else Path.cwd()
             resolved = (base / p["path"]).resolve()
-            if base.resolve() not in resolved.parents:
+            if base.resolve() not in resolved.parents and not allow_outside_paths:
                 raise SceneError(source, key("path"),
-                                 f"'{p['path']}' is outside the scene file's folder ({base})")
+                                 f"'{p['path']}' is outside the scene file's folder ({base}); "
+                                 "allow it with --allow-outside-paths")
             if not resolved.is_file():
                 raise SceneError(source, key("path"), f"no such file: {resolved}")
             p["resolved_path"] = resolved
