@@ -7,7 +7,9 @@ length and range, every unknown key is refused, and each failure raises
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, Callable
@@ -36,10 +38,14 @@ from ._scene import (
 )
 
 MAX_IMAGE_SIDE = 16384
+MAX_MAGNITUDE = 1e30
+"""Every number in a scene is finite and at most this in magnitude, so that products of
+colours, distances and attenuation factors stay finite in float64 (no inf, no inf * 0)."""
 MAX_SUPERSAMPLE = 16
 MAX_SUBDIVISIONS = 512
 
 Check = Callable[[Any, str, str], Any]
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
 def _type_name(value: Any) -> str:
@@ -61,7 +67,8 @@ class _Table:
         self.used: set[str] = set()
 
     def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
+        shown = name if _BARE_KEY.match(name) else json.dumps(name)
+        return f"{self.path}.{shown}" if self.path else shown
 
     def get(self, name: str, default: Any, check: Check) -> Any:
         self.used.add(name)
@@ -89,9 +96,14 @@ def number(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False
     def check(value: Any, key: str, source: str) -> float:
         if not _is_number(value):
             raise SceneError(source, key, f"must be a number, got {_type_name(value)}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:
+            x = math.inf
         if not math.isfinite(x):
             raise SceneError(source, key, f"must be finite, got {value}")
+        if abs(x) > MAX_MAGNITUDE:
+            raise SceneError(source, key, f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {x:g}")
         if x in also:
             return x
         below = x <= lo if lo_open else x < lo
@@ -129,8 +141,8 @@ def text(value: Any, key: str, source: str) -> str:
 
 def choice(options: tuple[str, ...]) -> Check:
     def check(value: Any, key: str, source: str) -> str:
-        if value not in options or not isinstance(value, str):
-            shown = f'"{value}"' if isinstance(value, str) else _type_name(value)
+        if not isinstance(value, str) or value not in options:
+            shown = json.dumps(value) if isinstance(value, str) else _type_name(value)
             raise SceneError(source, key, f"must be one of {', '.join(options)}; got {shown}")
         return value
 
@@ -183,10 +195,11 @@ def array_of(shape_tail: tuple[int, ...], dtype: type, *, min_rows: int = 1,
                 want = " or ".join(str(t[0]) for t in tails)
                 raise SceneError(source, f"{key}[{i}]", f"must be an array of {want} numbers")
             for j, x in enumerate(row):
-                ok = (_is_number(x) and math.isfinite(x)) if dtype is float else (
-                    isinstance(x, int) and not isinstance(x, bool))
+                ok = (_is_number(x) and abs(x) <= MAX_MAGNITUDE) if dtype is float else (
+                    isinstance(x, int) and not isinstance(x, bool) and abs(x) < 2**62)
                 if not ok:
-                    kind = "a finite number" if dtype is float else "an integer"
+                    kind = (f"a finite number of magnitude at most {MAX_MAGNITUDE:g}"
+                            if dtype is float else "an integer")
                     raise SceneError(source, f"{key}[{i}][{j}]", f"must be {kind}, got {x!r}")
         if alt_tail:
             value = [row + [1.0] * (shape_tail[0] - len(row)) for row in value]
@@ -256,6 +269,11 @@ def read_light(data: Any, path: str, source: str, index: int) -> Light:
                                         number(0.0)),
     )
     table.finish()
+    w = light.position[3]
+    if w != 0.0 and abs(w) < 1.0 / MAX_MAGNITUDE:
+        raise SceneError(source, table.key("position") + "[3]",
+                         f"w must be 0 (directional) or at least {1 / MAX_MAGNITUDE:g} in magnitude, "
+                         f"got {w:g}")
     k = (light.constant_attenuation, light.linear_attenuation, light.quadratic_attenuation)
     if light.is_positional and not any(k):
         raise SceneError(source, table.key("constant_attenuation"),
@@ -270,7 +288,7 @@ def read_camera(data: Any, source: str) -> Camera:
         eye=table.get("eye", d.eye, vector(3)),
         target=table.get("target", d.target, vector(3)),
         up=table.get("up", d.up, vector(3, nonzero=True)),
-        fovy=table.get("fovy", d.fovy, number(0.0, 180.0, lo_open=True)),
+        fovy=table.get("fovy", d.fovy, number(1e-6, 180.0)),
         near=table.get("near", d.near, number(0.0, lo_open=True)),
         far=table.get("far", d.far, number(0.0, lo_open=True)),
     )
@@ -316,8 +334,9 @@ def _rotations(value: Any, key: str, source: str) -> tuple[tuple[float, ...], ..
 
 def _nonzero_scale(value: Any, key: str, source: str) -> tuple[float, ...]:
     s = vector(3)(value, key, source)
-    if not all(s):
-        raise SceneError(source, key, "scale factors must not be zero")
+    if not all(abs(f) >= 1.0 / MAX_MAGNITUDE for f in s):
+        raise SceneError(source, key, f"scale factors must be at least {1 / MAX_MAGNITUDE:g} "
+                                      "in magnitude (not zero)")
     return s
 
 

@@ -89,15 +89,21 @@ def _render(args) -> int:
     return 0
 
 
+def _one_line(text: str) -> str:
+    """Control characters (a key or value from the file may hold newlines) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return {"render": _render, "compare": _compare}[args.command](args)
     except SceneError as exc:
-        print(f"refshade: error: {exc}", file=sys.stderr)
+        print(f"refshade: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"refshade: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"refshade: error: {_one_line(where + str(exc.strerror or exc))}", file=sys.stderr)
         return 2
 
 

@@ -106,7 +106,8 @@ def attenuation(d: np.ndarray, k_c: float, k_l: float, k_q: float) -> np.ndarray
     ----------
     d : (...) distance from the point to the light
     """
-    denominator = k_c + k_l * d + k_q * np.square(d)
+    # a zero factor contributes nothing even where d is huge (0 * inf would be NaN)
+    denominator = k_c + (k_l * d if k_l else 0.0) + (k_q * np.square(d) if k_q else 0.0)
     return 1.0 / np.maximum(denominator, ATTENUATION_FLOOR)
 
 
