@@ -18,12 +18,12 @@ from ._scene import METHODS, SPECULAR_MODELS, FLAT_MODES, Scene, SceneError
 from .lighting import EyeLight
 from .limits import check_memory
 from .raster import rasterize
-from .shading import COLOR_MODES, MaterialTable, ShadingInput, flat_shading, gouraud_shading, \
-    phong_shading
+from .exact import trace
+from .shading import COLOR_MODES, MaterialTable, ShadingInput, exact_shading, flat_shading, \
+    gouraud_shading, phong_shading
 from .shapes import object_mesh, transform_mesh
 from .transforms import apply_point, look_at, perspective
 
-IMPLEMENTED_METHODS = ("flat", "gouraud", "phong")
 
 
 def tessellate(scene: Scene) -> list[Mesh]:
@@ -154,14 +154,13 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
     """:func:`render`, with coverage and edge margins (see :class:`Rendered`)."""
     scene = with_overrides(scene, **overrides)
     sh = scene.shading
-    if sh.method not in IMPLEMENTED_METHODS:
-        raise SceneError(scene.source, "shading.method",
-                         f'"{sh.method}" (the lecture\'s method 0, the equation on the true surface) '
-                         f"is not implemented yet; use one of {', '.join(IMPLEMENTED_METHODS)}")
     check_memory(scene)
     cam, img = scene.camera, scene.image
     ss = sh.supersample
     width, height = img.width * ss, img.height * ss
+    if sh.method == "exact":
+        image, coverage, margin = render_exact(scene, width, height)
+        return _box_filter(image, coverage, margin, ss, width, height)
     view = look_at(cam.eye, cam.target, cam.up)
     projection = perspective(cam.fovy, img.width / img.height, cam.near, cam.far)
     data = prepare(scene, tessellate(scene), view, sh.specular)
@@ -182,11 +181,29 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
         image[fragments.pixel] = colour
         coverage[fragments.pixel] = 1.0
         margin[fragments.pixel] = fragments.edge_margin
-    image = image.reshape(height, width, 3)
-    coverage = coverage.reshape(height, width)
-    margin = margin.reshape(height, width)
-    if ss > 1:
-        image = image.reshape(img.height, ss, img.width, ss, 3).mean(axis=(1, 3))
-        coverage = coverage.reshape(img.height, ss, img.width, ss).mean(axis=(1, 3))
-        margin = margin.reshape(img.height, ss, img.width, ss).min(axis=(1, 3))
+    return _box_filter(image, coverage, margin, ss, width, height)
+
+
+def render_exact(scene: Scene, width: int, height: int):
+    """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage, margin)."""
+    hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height)
+    data = ShadingInput(
+        positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
+        vertex_material=material, front=front_table, back=back_table,
+        lights=eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up)),
+        global_ambient=np.asarray(scene.light_model.ambient[:3]),
+        local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
+        specular_model=scene.shading.specular)
+    image = np.empty((width * height, 3))
+    image[:] = scene.image.background
+    image[hit] = exact_shading(data, front)
+    return image, hit.astype(np.float64), np.full(width * height, np.inf)
+
+
+def _box_filter(image, coverage, margin, ss, width, height) -> Rendered:
+    """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum."""
+    h, w = height // ss, width // ss
+    image = image.reshape(h, ss, w, ss, 3).mean(axis=(1, 3))
+    coverage = coverage.reshape(h, ss, w, ss).mean(axis=(1, 3))
+    margin = margin.reshape(h, ss, w, ss).min(axis=(1, 3))
     return Rendered(np.clip(image, 0.0, 1.0), coverage, margin)

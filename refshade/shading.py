@@ -191,3 +191,19 @@ def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
         return data.light(p, n, material)
 
     return _two_sided(data, use_back, evaluate)
+
+
+def exact_shading(data: ShadingInput, front_facing: np.ndarray) -> np.ndarray:
+    """Method 0: the equation at exact surface points (``data.positions``, ``data.normals``
+    hold one point per sample, ``data.material_ids`` its material).
+
+    Back-facing hits under two-sided lighting take the back material and the
+    reversed normal, as the other methods do.
+    """
+    use_back = data.sides(front_facing)
+
+    def evaluate(select, table, slots, sign):
+        material = table.at(data.material_ids[select])
+        return data.light(data.positions[select], sign * data.normals[select], material)
+
+    return _two_sided(data, use_back, evaluate)

@@ -154,13 +154,6 @@ def test_cli_prints_one_line_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
-def test_exact_method_is_refused_until_it_lands():
-    scene = refshade.scene_from_dict({"image": {"width": 8, "height": 8}, "objects": [{}],
-                                      "shading": {"method": "exact"}})
-    with pytest.raises(SceneError, match="method 0.*not implemented"):
-        refshade.render(scene)
-
-
 def test_bad_override_is_a_scene_error():
     scene = refshade.scene_from_dict({})
     with pytest.raises(SceneError, match="method"):

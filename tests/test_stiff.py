@@ -36,9 +36,12 @@ def replace_material(s, **changes):
 
 
 @pytest.mark.parametrize("path", ALL, ids=[p.stem for p in ALL])
-@pytest.mark.parametrize("method,model", METHODS)
+@pytest.mark.parametrize("method,model", METHODS + [("exact", "blinn"), ("exact", "phong")])
 def test_every_stiff_scene_renders_finite_and_clamped(path, method, model):
-    image = refshade.render(refshade.load_scene(path), method=method, specular=model)
+    s = refshade.load_scene(path)
+    if method == "exact" and any(o.shape == "mesh" for o in s.objects):
+        pytest.skip("a mesh has no exact surface")
+    image = refshade.render(s, method=method, specular=model)
     assert np.all(np.isfinite(image)) and image.min() >= 0.0 and image.max() <= 1.0
 
 

@@ -95,6 +95,17 @@ def _load_mesh_file(path: Path, source: str, key: str) -> tuple[np.ndarray, np.n
     return positions, faces, colors
 
 
+def object_materials(obj: SceneObject) -> list[Material]:
+    """The front materials an object's ``material_ids`` index: the die's are its body (or
+    six face materials, faces 1..6) then its pips; every other shape has one."""
+    if obj.shape != "die":
+        return [obj.material]
+    pip_material = obj.params.get("pip_material", DEFAULT_PIP_MATERIAL)
+    if "face_materials" in obj.params:
+        return [*obj.params["face_materials"], pip_material]
+    return [obj.material, pip_material]
+
+
 def object_mesh(obj: SceneObject, source: str = "<dict>", path: str = "objects[0]") -> Mesh:
     """Tessellate one object in its own coordinates (before the modelling transform)."""
     p = obj.params
@@ -112,13 +123,8 @@ def object_mesh(obj: SceneObject, source: str = "<dict>", path: str = "objects[0
         q = {**die.DEFAULTS, **p}
         raw, faces, numbers, pips = die.die_triangles(q["size"], q["bevel"], q["pip_radius"],
                                                       q["subdivisions"])
-        pip_material = p.get("pip_material", DEFAULT_PIP_MATERIAL)
-        if "face_materials" in p:
-            materials = [*p["face_materials"], pip_material]
-            ids = np.where(pips, 6, numbers - 1)
-        else:
-            materials = [obj.material, pip_material]
-            ids = pips.astype(np.int64)
+        materials = object_materials(obj)
+        ids = np.where(pips, 6, numbers - 1) if "face_materials" in p else pips.astype(np.int64)
         if q["bevel"] > 0.0:
             # one smooth surface: shared seams, normals averaged across faces and bevels
             positions, normals, faces = weld(raw, faces, ids, tolerance=q["size"] * 1e-9)
