@@ -36,7 +36,45 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     c.add_argument("--with", dest="peer", choices=("opengl",), default="opengl",
                    help="peer renderer (opengl: Mesa fixed function through OSMesa)")
+    w = sub.add_parser("sweep", help="error against run time of every method (CSV and plot)")
+    w.add_argument("-o", "--output", default="reports", help="folder for sweep.csv and sweep.png")
+    w.add_argument("--repeats", type=int, default=3, help="timed renders per point (median)")
+    w.add_argument("--quick", action="store_true", help="fewer levels and cases (a smoke run)")
+    f = sub.add_parser("figures", help="the lecture's figures and the Mach band measurement")
+    f.add_argument("-o", "--output", default="reports", help="folder for the PNG sheets")
     return parser
+
+
+def _figures(args) -> int:
+    from . import figures, machbands
+
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    for path in figures.write_sheets(out):
+        print(f"wrote {path}")
+    stats = machbands.write_report(out)
+    print(f"wrote {out / 'mach-bands.png'} and {out / 'mach-bands.csv'}")
+    print(f"{'method':<8} {'largest jump (levels)':>22} {'largest kink (levels/px)':>26}")
+    for s in stats:
+        print(f"{s.method:<8} {s.largest_jump:>22.3f} {s.largest_kink:>26.3f}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from . import sweep
+
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = sweep.default_cases()
+    kwargs = {}
+    if args.quick:
+        cases, kwargs = cases[:2], {"levels": (1, 4), "supersamples": (1, 2),
+                                    "reference_supersample": 4}
+    rows = sweep.run_sweep(cases, repeats=args.repeats, **kwargs)
+    csv_path = sweep.write_csv(rows, out / "sweep.csv")
+    png_path = sweep.plot(rows, out / "sweep.png")
+    print(f"wrote {csv_path} ({len(rows)} renders) and {png_path}")
+    return 0
 
 
 def _scene_path(args) -> Path:
@@ -97,7 +135,8 @@ def _one_line(text: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return {"render": _render, "compare": _compare}[args.command](args)
+        commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures}
+        return commands[args.command](args)
     except SceneError as exc:
         print(f"refshade: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2

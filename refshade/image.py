@@ -34,11 +34,18 @@ def save_image(image: np.ndarray, path: str | os.PathLike) -> Path:
     try:
         with os.fdopen(fd, "wb") as f:
             Image.fromarray(pixels, "RGB").save(f, format="PNG")
+        os.chmod(tmp, 0o666 & ~_umask())        # mkstemp makes 0600; a PNG is for everyone
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def load_image(path: str | os.PathLike) -> np.ndarray:

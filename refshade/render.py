@@ -17,7 +17,7 @@ from ._mesh import Mesh
 from ._scene import METHODS, SPECULAR_MODELS, FLAT_MODES, Scene, SceneError
 from .lighting import EyeLight
 from .limits import check_memory
-from .raster import rasterize
+from .raster import Fragments, rasterize
 from .exact import trace
 from .shading import COLOR_MODES, MaterialTable, ShadingInput, exact_shading, flat_shading, \
     gouraud_shading, phong_shading
@@ -161,11 +161,7 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
     if sh.method == "exact":
         image, coverage, margin = render_exact(scene, width, height)
         return _box_filter(image, coverage, margin, ss, width, height)
-    view = look_at(cam.eye, cam.target, cam.up)
-    projection = perspective(cam.fovy, img.width / img.height, cam.near, cam.far)
-    data = prepare(scene, tessellate(scene), view, sh.specular)
-    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ projection.T
-    fragments = rasterize(clip, data.faces, width, height, cull=sh.cull)
+    data, fragments = rasterize_scene(scene, width, height)
 
     image = np.empty((height * width, 3))
     image[:] = scene.image.background
@@ -182,6 +178,16 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
         coverage[fragments.pixel] = 1.0
         margin[fragments.pixel] = fragments.edge_margin
     return _box_filter(image, coverage, margin, ss, width, height)
+
+
+def rasterize_scene(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Fragments]:
+    """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
+    cam = scene.camera
+    view = look_at(cam.eye, cam.target, cam.up)
+    projection = perspective(cam.fovy, scene.image.width / scene.image.height, cam.near, cam.far)
+    data = prepare(scene, tessellate(scene), view, scene.shading.specular)
+    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ projection.T
+    return data, rasterize(clip, data.faces, width, height, cull=scene.shading.cull)
 
 
 def render_exact(scene: Scene, width: int, height: int):

@@ -1,0 +1,242 @@
+"""Error against run time: every method over tessellations and supersampling rates.
+
+The lecture ranks its methods: 0, the equation at every point ("very expensive"),
+1 constant, 2 Gouraud, 3 Phong. :func:`run_sweep` measures how far each gets from
+method 0 (the exact surface, supersampled: the ground truth) and how long it
+takes. Errors are in linear units over the whole image: RMSE, the largest
+absolute channel difference, and the share of pixels off by more than 1/255 in
+some channel. Times are the median of ``repeats`` warm renders.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import datetime
+import os
+import platform
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from ._scene import Scene
+from ._scenefile import scene_from_dict
+from .render import render
+from .scenes import builtin_scene
+
+METHODS = ("flat", "gouraud", "phong", "exact")
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scene of the sweep and how its tessellation is refined (level -> shape keys)."""
+
+    name: str
+    scene: Scene
+    refine: Callable[[int], dict]
+
+
+@dataclass
+class Row:
+    case: str
+    method: str
+    specular: str
+    level: int
+    triangles: int
+    supersample: int
+    seconds: float
+    rmse: float
+    max_abs: float
+    share_over_1_255: float
+
+
+def _with_params(scene: Scene, **params) -> Scene:
+    obj = scene.objects[0]
+    return dataclasses.replace(scene, objects=(dataclasses.replace(
+        obj, params={**obj.params, **params}),) + scene.objects[1:])
+
+
+def sphere_scene(shininess: float, specular: str, width: int = 128, height: int = 96) -> Scene:
+    """A lit sphere with a highlight of the given shininess (the lecture's n)."""
+    return scene_from_dict({
+        "name": f"sphere-n{shininess:g}-{specular}",
+        "image": {"width": width, "height": height},
+        "camera": {"eye": [0.0, 0.0, 4.0], "fovy": 35.0},
+        "shading": {"specular": specular},
+        "lights": [{"position": [2.0, 2.5, 3.0, 1.0]}],
+        "objects": [{"shape": "sphere", "material": {
+            "color": [0.8, 0.35, 0.2], "ka": 0.3, "kd": 0.8, "ks": 0.6, "n": shininess}}]})
+
+
+def default_cases(width: int = 128, height: int = 96) -> list[Case]:
+    """The die, a sphere, and the lecture's highlights n = 20, 100, 800 in both models."""
+    die = builtin_scene("die")
+    die = dataclasses.replace(die, image=dataclasses.replace(die.image, width=width, height=height))
+    cases = [Case("die", die, lambda k: {"subdivisions": k})]
+    for n in (20.0, 100.0, 800.0):
+        for model in ("blinn", "phong"):
+            s = sphere_scene(n, model, width, height)
+            cases.append(Case(s.name, s, lambda k: {"segments": 8 * k, "rings": 4 * k}))
+    return cases
+
+
+def image_error(image: np.ndarray, reference: np.ndarray) -> tuple[float, float, float]:
+    """RMSE, max |difference| and the share of pixels off by more than 1/255 (linear units)."""
+    diff = np.abs(image - reference)
+    return (float(np.sqrt(np.mean(diff**2))), float(diff.max()),
+            float(np.mean(diff.max(axis=-1) > 1.0 / 255.0)))
+
+
+def timed(fn, repeats: int):
+    """(result, median seconds) of ``repeats`` calls after one warm-up call."""
+    result = fn()
+    seconds = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fn()
+        seconds.append(time.perf_counter() - t0)
+    return result, statistics.median(seconds)
+
+
+def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2, 4),
+              reference_supersample: int = 8, repeats: int = 3, progress: bool = True) -> list[Row]:
+    """Render every case with every method, level and supersampling rate; measure each.
+
+    The exact method has no tessellation (level 0); the reference is the exact
+    method at ``reference_supersample``.
+    """
+    from .render import tessellate
+
+    cases = list(cases)
+    jobs = [(c, m, k, ss) for c in cases for m in METHODS
+            for k in ((0,) if m == "exact" else levels) for ss in supersamples]
+    bar = _progress(len(jobs) + len(cases), progress)
+    references = {}
+    for case in cases:
+        references[case.name] = render(case.scene, method="exact", supersample=reference_supersample)
+        bar.update(1)
+    rows = []
+    for case, method, level, ss in jobs:
+        scene = _with_params(case.scene, **case.refine(level)) if level else case.scene
+        image, seconds = timed(lambda: render(scene, method=method, supersample=ss), repeats)
+        rmse, max_abs, share = image_error(image, references[case.name])
+        triangles = sum(len(m.faces) for m in tessellate(scene)) if level else 0
+        rows.append(Row(case.name, method, scene.shading.specular, level, triangles, ss, seconds,
+                        rmse, max_abs, share))
+        bar.update(1)
+    bar.close()
+    return rows
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=total, desc="sweep", unit="render")
+
+
+def machine_description() -> dict[str, str]:
+    """What the timings were measured on."""
+    from . import __version__
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")),
+                       cpu)
+    except OSError:
+        pass
+    return {"date": datetime.datetime.now().isoformat(timespec="seconds"), "cpu": cpu,
+            "cores": str(os.cpu_count()), "python": platform.python_version(),
+            "numpy": np.__version__, "refshade": __version__, "system": platform.platform()}
+
+
+def write_csv(rows: list[Row], path: Path, info: dict[str, str] | None = None) -> Path:
+    """The rows as CSV, the machine and versions as ``# key: value`` lines on top."""
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "w", newline="") as f:
+        for key, value in (info or machine_description()).items():
+            f.write(f"# {key}: {value}\n")
+        writer = csv.writer(f)
+        fields = [field.name for field in dataclasses.fields(Row)]
+        writer.writerow(fields)
+        for row in rows:
+            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v
+                             for v in dataclasses.astuple(row)])
+    os.replace(tmp, path)
+    return path
+
+
+def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The points no other point beats in both time and error, by increasing time."""
+    front, best = [], np.inf
+    for t, e in sorted(points):
+        if e < best:
+            front.append((t, e))
+            best = e
+    return front
+
+
+COLOURS = {"flat": "#d95f02", "gouraud": "#1b9e77", "phong": "#7570b3", "exact": "#000000"}
+
+
+def plot(rows: list[Row], path: Path) -> Path:
+    """Log-log error (RMSE) against run time, a panel per case, a series per method and
+    supersampling rate (points joined from coarse to fine tessellation), the Pareto front
+    over all methods dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases = list(dict.fromkeys(r.case for r in rows))
+    cols = 4 if len(cases) > 4 else len(cases)
+    nrows = -(-len(cases) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4 * cols, 3.4 * nrows), squeeze=False)
+    for ax, case in zip(axes.ravel(), cases):
+        mine = [r for r in rows if r.case == case]
+        floor = min((r.rmse for r in mine if r.rmse > 0), default=1e-6) / 2
+        for method in METHODS:
+            series = [r for r in mine if r.method == method]
+            for ss, marker in zip(sorted({r.supersample for r in series}), "os^D"):
+                # joined in order of refinement, coarse to fine
+                pts = [(r.seconds, max(r.rmse, floor)) for r in
+                       sorted((r for r in series if r.supersample == ss), key=lambda r: r.level)]
+                ax.plot(*zip(*pts), marker=marker, ms=4, lw=1, color=COLOURS[method],
+                        label=f"{method} ss{ss}")
+        front = pareto_front([(r.seconds, max(r.rmse, floor)) for r in mine])
+        ax.plot(*zip(*front), "k--", lw=1.5, alpha=0.6, label="Pareto front")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(case, fontsize=10)
+        ax.set_xlabel("run time (s)")
+        ax.set_ylabel("RMSE vs exact")
+        ax.grid(True, which="both", alpha=0.2)
+    for ax in axes.ravel()[len(cases):]:
+        ax.axis("off")
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=7, fontsize=8)
+    fig.suptitle("Error against run time (reference: method 0, the exact surface, 8x8 supersampled)")
+    fig.tight_layout(rect=(0, 0.07, 1, 0.96))
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=80)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
