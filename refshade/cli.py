@@ -34,8 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="let mesh paths leave the scene file's folder")
     c = sub.add_parser("compare", help="compare refshade with a peer renderer on a scene")
     c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
-    c.add_argument("--with", dest="peer", choices=("opengl",), default="opengl",
-                   help="peer renderer (opengl: Mesa fixed function through OSMesa)")
+    c.add_argument("--with", dest="peer", choices=("opengl", "pyrender", "mitsuba", "all"),
+                   default="all", help="peer renderer: opengl (Mesa fixed function), pyrender "
+                   "(OSMesa), mitsuba (diffuse scenes) or all")
     w = sub.add_parser("sweep", help="error against run time of every method (CSV and plot)")
     w.add_argument("-o", "--output", default="reports", help="folder for sweep.csv and sweep.png")
     w.add_argument("--repeats", type=int, default=3, help="timed renders per point (median)")
@@ -84,32 +85,24 @@ def _scene_path(args) -> Path:
 
 
 def _compare(args) -> int:
-    """Print one table row per shading method that the peer can render like for like."""
+    """One table: a row per peer and comparison, "n/a" with the reason where it cannot apply."""
     from . import load_scene
 
     scene = load_scene(_scene_path(args))
     try:
-        from validation import compare, opengl
+        from validation import compare
     except ImportError:
         print("refshade: error: the validation harnesses are not installed (run ./setup.sh)",
               file=sys.stderr)
         return 2
-    reason = opengl.unavailable()
-    if reason:
-        print(f"refshade: error: {reason}", file=sys.stderr)
-        return 2
-    print(compare.HEADER)
+    peers = list(compare.PEERS) if args.peer == "all" else [args.peer]
     failed = False
-    for method in ("gouraud", "flat"):
-        why_not = opengl.can_render(scene, method)
-        if why_not:
-            print(f"{scene.name or scene.source:<28} {method:<8} not applicable: {why_not}")
-            continue
-        [result] = compare.compare_opengl(scene, methods=(method,))
-        print(result.row())
-        failed |= not result.passes()
-    print("(flat compares refshade's flat = \"provoking\" with GL_FLAT; phong and the lecture's "
-          "constant shading have no fixed-function counterpart)")
+    for peer in peers:
+        for row in compare.PEERS[peer](scene):
+            print(row.row())
+            failed |= row.verdict == "FAIL"
+    print("(opengl flat is refshade's flat = \"provoking\" against GL_FLAT; \"gap\" rows measure "
+          "how the lecture's model differs from the peer's and carry no bound)")
     return 1 if failed else 0
 
 

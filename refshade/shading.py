@@ -170,6 +170,14 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
     return _two_sided(data, use_back, evaluate)
 
 
+def interpolate(data: ShadingInput, fragments: Fragments, select=slice(None)):
+    """Eye-space position and unit normal at fragments, interpolated perspective-correctly
+    from the triangle's vertices (OpenGL 2.1, 3.5.1, eq. 3.8), the normal renormalised."""
+    w = fragments.weights[select][..., None]
+    c = data.faces[fragments.face[select]]
+    return np.sum(w * data.positions[c], axis=1), normalize(np.sum(w * data.normals[c], axis=1))
+
+
 def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     """Method 3: interpolate position and normal, normalise, evaluate the equation per pixel.
 
@@ -181,11 +189,11 @@ def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     corners = data.faces[fragments.face]
 
     def evaluate(select, table, slots, sign):
-        w = fragments.weights[select][..., None]
+        p, n = interpolate(data, fragments, select)
+        n = sign * n
         c = corners[select]
-        p = np.sum(w * data.positions[c], axis=1)
-        n = sign * normalize(np.sum(w * data.normals[c], axis=1))
-        colors = None if data.colors is None else np.sum(w * data.colors[c], axis=1)
+        colors = None if data.colors is None else np.einsum(
+            "ki,kic->kc", fragments.weights[select], data.colors[c])
         fragment_slots = None if slots is None else slots[c[:, 0]]
         material = table.at(data.material_ids[fragments.face[select]], colors, fragment_slots)
         return data.light(p, n, material)

@@ -132,3 +132,135 @@ def compare_opengl(scene: refshade.Scene, methods=("gouraud", "flat")) -> list[L
                                        refshade.to_8bit(ours.image), ours.coverage > 0,
                                        gl.image, gl.covered, ours.edge_margin, ours.image))
     return results
+
+
+# -- pyrender and Mitsuba: metrics records, model gap apart from implementation error ------
+
+PYRENDER_IMPLEMENTATION = {"ssim": 0.999, "levels": 2, "share": 0.99}
+PYRENDER_RASTERISATION = {"levels": 1, "share": 0.999}
+MITSUBA_BOUNDS = {"mean_abs": 0.005, "ssim": 0.999, "ciede2000_mean": 0.5}
+MITSUBA_SPP = 256
+"""At 256 samples per pixel Mitsuba's noise at a pixel straddling a pip edge (reflectance
+0.8 against 0.03, so a per-sample standard deviation up to 0.4) is 0.4 / 16 = 0.025, and
+far less inside faces: the interior's mean absolute error stays well under 0.005
+(measured 0.0011 on the matte die), and SSIM above 0.999 (0.9989 at 64 spp)."""
+REFERENCE_SUPERSAMPLE = 8
+
+
+@dataclass
+class PeerRow:
+    """One line of ``refshade compare``: a peer, which comparison, its verdict and numbers."""
+
+    scene: str
+    peer: str
+    comparison: str
+    verdict: str              # "pass", "FAIL", "gap" (model gap: reported, not bounded), "n/a"
+    numbers: dict = dataclasses.field(default_factory=dict)
+    note: str = ""
+
+    def row(self) -> str:
+        shown = "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                          for k, v in self.numbers.items())
+        return (f"{self.scene:<22} {self.peer:<9} {self.comparison:<15} {self.verdict:<5} {shown}"
+                + (f"  ({self.note})" if self.note else ""))
+
+
+def _levels(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    return np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2)[mask]
+
+
+def compare_pyrender(scene: refshade.Scene) -> list[PeerRow]:
+    """Model gap, implementation (NumPy prediction of pyrender's BRDF) and rasterisation."""
+    from . import pyrender
+    from .metrics import compare_images, interior_mask
+
+    name = scene.name or scene.source
+    reason = pyrender.can_render(scene)
+    if reason:
+        return [PeerRow(name, "pyrender", "all", "n/a", note=reason)]
+    single = dataclasses.replace(scene, shading=dataclasses.replace(scene.shading, supersample=1))
+    theirs = pyrender.render(single)
+    rows = []
+    # 1. the model gap: the lecture's Lambert + Phong against pyrender's PBR, both linear
+    lecture = render_detailed(single, specular="phong")
+    mask = interior_mask(lecture.coverage, theirs.covered.astype(float))
+    gap = compare_images(lecture.image, (theirs.image / 255.0) ** 2.2, mask)
+    rows.append(PeerRow(name, "pyrender", "model gap", "gap",
+                        {"ssim": gap.ssim, "dE2000": gap.ciede2000_mean, "mean_abs": gap.mean_abs},
+                        "lecture Phong vs metallic-roughness PBR, gamma 2.2 decoded"))
+    # 2. the implementation: pyrender's own model predicted in NumPy
+    predicted, covered = pyrender.predict(single)
+    mask = interior_mask(covered.astype(float), theirs.covered.astype(float))
+    levels = _levels(predicted, theirs.image, mask)
+    m = compare_images(predicted / 255.0, theirs.image / 255.0, mask)
+    b = PYRENDER_IMPLEMENTATION
+    ok = m.ssim >= b["ssim"] and np.mean(levels <= b["levels"]) >= b["share"]
+    rows.append(PeerRow(name, "pyrender", "implementation", "pass" if ok else "FAIL",
+                        {"ssim": m.ssim, "<=2 lvl": float(np.mean(levels <= 2)),
+                         "max lvl": int(levels.max())}))
+    # 3. rasterisation: refshade's vertex colours, pyrender's interpolation
+    drawn = pyrender.render_gouraud_colours(single)
+    ours = render_detailed(single, method="gouraud")
+    mask = interior_mask(ours.coverage, drawn.covered.astype(float))
+    levels = _levels(refshade.to_8bit(ours.image), drawn.image, mask)
+    b = PYRENDER_RASTERISATION
+    ok = np.mean(levels <= b["levels"]) >= b["share"]
+    rows.append(PeerRow(name, "pyrender", "rasterisation", "pass" if ok else "FAIL",
+                        {"<=1 lvl": float(np.mean(levels <= 1)), "max lvl": int(levels.max())}))
+    return rows
+
+
+def compare_mitsuba(scene: refshade.Scene, spp: int = MITSUBA_SPP) -> list[PeerRow]:
+    """refshade's exact method, box-filtered 8 x 8, against Mitsuba at ``spp``."""
+    from . import mitsuba
+    from .metrics import compare_images, interior_mask
+
+    name = scene.name or scene.source
+    reason = mitsuba.can_render(scene)
+    if reason:
+        return [PeerRow(name, "mitsuba", "diffuse", "n/a", note=reason)]
+    reference = render_detailed(scene, method="exact", supersample=REFERENCE_SUPERSAMPLE)
+    image, seconds = mitsuba.render(scene, spp=spp)
+    m = compare_images(reference.image, np.clip(image, 0.0, 1.0), interior_mask(reference.coverage))
+    b = MITSUBA_BOUNDS
+    ok = m.mean_abs <= b["mean_abs"] and m.ssim >= b["ssim"] and m.ciede2000_mean <= b["ciede2000_mean"]
+    return [PeerRow(name, "mitsuba", "diffuse", "pass" if ok else "FAIL",
+                    {"mean_abs": m.mean_abs, "ssim": m.ssim, "dE2000": m.ciede2000_mean,
+                     "spp": spp, "seconds": seconds}, f"{mitsuba.variant()}")]
+
+
+def compare_opengl_rows(scene: refshade.Scene) -> list[PeerRow]:
+    from . import opengl
+
+    name = scene.name or scene.source
+    reason = opengl.unavailable()
+    rows = []
+    for method in ("gouraud", "flat"):
+        why_not = reason or opengl.can_render(scene, method)
+        if why_not:
+            rows.append(PeerRow(name, "opengl", method, "n/a", note=why_not))
+            continue
+        [r] = compare_opengl(scene, methods=(method,))
+        rows.append(PeerRow(name, "opengl", method, "pass" if r.passes() else "FAIL",
+                            {"<=1 lvl": r.share_within_1, "max lvl": r.max_levels,
+                             "1 only": r.share_one_only, "ties": r.edge_ties}))
+    return rows
+
+
+PEERS = {"opengl": compare_opengl_rows, "pyrender": compare_pyrender, "mitsuba": compare_mitsuba}
+
+
+def mitsuba_convergence(scene: refshade.Scene, spps=(1, 4, 16, 64, 256, 1024)) -> list[dict]:
+    """Mitsuba's error against the exact reference, and its render time, at each spp."""
+    from . import mitsuba
+    from .metrics import compare_images, interior_mask
+
+    reference = render_detailed(scene, method="exact", supersample=REFERENCE_SUPERSAMPLE)
+    mask = interior_mask(reference.coverage)
+    rows = []
+    for spp in spps:
+        image, seconds = mitsuba.render(scene, spp=spp)
+        m = compare_images(reference.image, np.clip(image, 0.0, 1.0), mask)
+        rows.append({"spp": spp, "seconds": seconds, "rmse": m.rmse, "mean_abs": m.mean_abs,
+                     "ssim": m.ssim, "ciede2000_mean": m.ciede2000_mean})
+    return rows

@@ -1,0 +1,255 @@
+"""Mitsuba 3 for the diffuse cases: an independent Monte Carlo witness of Lambert's law.
+
+Mitsuba has no Phong BSDF, so only scenes of Lambert, ambient and emission under
+point or directional lights compare exactly (``anchors.md``). The mapping:
+
+* diffuse BSDF, reflectance = d_cm (f = d_cm / pi), one render per light, summed;
+* point light at the light's position, intensity = pi d_cli (irradiance
+  I cos / d^2 gives d_cm d_cli cos / d^2: OpenGL's k = (0, 0, 1), the lecture's 1/d^2);
+* directional light, ``direction`` = where the light travels (-L), irradiance = pi d_cli;
+* ambient: a separate render with reflectance = a_cm under a constant environment of
+  radiance a_cs, ``emitter_samples = 0, bsdf_samples = 1``: every unoccluded sample of a
+  convex object is exactly a_cm a_cs (zero variance); emission: one more render in
+  which the object is an area emitter of radiance e_cm, seen directly;
+* box pixel filter, ``fov_axis = "y"``, linear output (no ``convert_to_bitmap``).
+
+Pixels are averages over the pixel area, so the reference is refshade's exact method
+supersampled with a box filter. Only one convex object is applicable: Mitsuba
+shadows and occludes, OpenGL lighting does not.
+"""
+
+from __future__ import annotations
+
+import functools
+import glob
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import refshade
+from refshade.shapes import object_materials
+from refshade.transforms import model_matrix
+
+TESSELLATED_DIE_SUBDIVISIONS = 24
+
+
+def _find_libllvm() -> str | None:
+    """The newest libLLVM >= 16 on this machine (Dr.Jit's LLVM backend needs one)."""
+    best = None
+    for path in glob.glob("/usr/lib/*/libLLVM*.so*") + glob.glob("/usr/lib/llvm-*/lib/libLLVM*.so*"):
+        m = re.search(r"libLLVM[-.]?(?:so\.)?(\d+)", os.path.basename(path))
+        if m and int(m.group(1)) >= 16 and (best is None or int(m.group(1)) > best[0]):
+            best = (int(m.group(1)), path)
+    return best[1] if best else None
+
+
+_PROBE = """
+import mitsuba as mi
+mi.set_variant("llvm_ad_rgb")
+scene = mi.load_dict({"type": "scene", "integrator": {"type": "direct"}, "sensor": {"type": "perspective",
+    "film": {"type": "hdrfilm", "width": 4, "height": 4}}, "s": {"type": "sphere"}})
+mi.render(scene, spp=1)
+"""
+
+
+@functools.lru_cache(maxsize=1)
+def variant() -> str:
+    """``llvm_ad_rgb`` when Dr.Jit's LLVM backend works here (tried in a child process,
+    since a bad LLVM aborts the process), else ``scalar_rgb``."""
+    if "DRJIT_LIBLLVM_PATH" not in os.environ and _find_libllvm():
+        os.environ["DRJIT_LIBLLVM_PATH"] = _find_libllvm()
+    try:
+        ok = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, timeout=120,
+                            env=os.environ.copy()).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        ok = False
+    return "llvm_ad_rgb" if ok else "scalar_rgb"
+
+
+@functools.lru_cache(maxsize=1)
+def unavailable() -> str | None:
+    try:
+        import mitsuba  # noqa: F401
+    except ImportError as exc:
+        return f"mitsuba is not installed (./setup.sh installs it): {exc}"
+    return None
+
+
+def _mi():
+    import mitsuba as mi
+
+    if mi.variant() is None:
+        mi.set_variant(variant())
+    return mi
+
+
+def can_render(scene: refshade.Scene) -> str | None:
+    """None when Mitsuba renders ``scene`` with the same model, else why not."""
+    if unavailable():
+        return unavailable()
+    if len(scene.objects) != 1:
+        return "only one convex object: Mitsuba shadows and occludes, OpenGL lighting does not"
+    obj = scene.objects[0]
+    if obj.shape not in ("sphere", "cube", "die"):
+        return f"a {obj.shape} may be non-convex (self-shadowing) and has no exact reference"
+    if obj.shape == "sphere" and len(set(np.round(np.abs(obj.scale), 12))) != 1:
+        return "a non-uniformly scaled sphere (Mitsuba's sphere takes similarity transforms only)"
+    if scene.light_model.two_side:
+        return "two-sided lighting (a diffuse BSDF is one-sided)"
+    if scene.shading.cull != "none":
+        return "face culling"
+    if obj.color_material is not None:
+        return "glColorMaterial vertex colours"
+    materials = object_materials(obj)
+    for light_index, light in enumerate(scene.lights):
+        where = f"lights[{light_index}]"
+        if light.is_spot:
+            return f"{where}: a spot light (Mitsuba's spot has another falloff)"
+        if any(light.ambient[:3]):
+            return f"{where}: a light's own ambient term"
+        if light.is_positional and (light.constant_attenuation, light.linear_attenuation,
+                                    light.quadratic_attenuation) != (0.0, 0.0, 1.0):
+            return f"{where}: a point light's fall-off is 1/d^2 (k = (0, 0, 1)) in Mitsuba"
+        if min(light.diffuse[:3]) < 0:
+            return f"{where}: negative light"
+        for m in materials:
+            if any(np.multiply(m.specular[:3], light.specular[:3])):
+                return "a specular term: Mitsuba has no Phong BSDF"
+    for m in materials:
+        for name in ("diffuse", "ambient"):
+            if not all(0.0 <= c <= 1.0 for c in getattr(m, name)[:3]):
+                return f"a {name} reflectance outside [0, 1] is not physical"
+        if min(m.emission[:3]) < 0:
+            return "negative emission"
+    return None
+
+
+def _write_ply(path: Path, positions: np.ndarray, normals: np.ndarray, faces: np.ndarray) -> None:
+    vertex = np.empty(len(positions), dtype=[("p", "<f4", 3), ("n", "<f4", 3)])
+    vertex["p"], vertex["n"] = positions, normals
+    face = np.empty(len(faces), dtype=[("count", "u1"), ("index", "<i4", 3)])
+    face["count"], face["index"] = 3, faces
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(positions)}\n"
+              "property float x\nproperty float y\nproperty float z\n"
+              "property float nx\nproperty float ny\nproperty float nz\n"
+              f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    with open(path, "wb") as f:
+        f.write(header.encode())
+        f.write(vertex.tobytes())
+        f.write(face.tobytes())
+
+
+def _shapes(scene: refshade.Scene, reflectance: str, folder: Path, emission: bool) -> dict:
+    """Mitsuba shape dicts of the one object, with diffuse BSDFs of ``reflectance``."""
+    mi = _mi()
+    obj = scene.objects[0]
+    materials = object_materials(obj)
+
+    def bsdf(material):
+        return {"type": "diffuse", "reflectance": {"type": "rgb",
+                                                   "value": list(getattr(material, reflectance)[:3])}}
+
+    def emitter(material):
+        if emission and any(material.emission[:3]):
+            return {"emitter": {"type": "area", "radiance": {"type": "rgb",
+                                                             "value": list(material.emission[:3])}}}
+        return {}
+
+    m = model_matrix(obj.translate, obj.rotate, obj.scale)
+    if obj.shape == "sphere":
+        return {"object": {"type": "sphere", "radius": obj.params.get("radius", 1.0),
+                           "to_world": mi.ScalarTransform4f(m.tolist()), "bsdf": bsdf(materials[0]),
+                           **emitter(materials[0])}}
+    if obj.shape == "cube":
+        half = obj.params.get("size", 2.0) / 2.0
+        return {"object": {"type": "cube", "to_world": mi.ScalarTransform4f(
+            (m @ np.diag([half, half, half, 1.0])).tolist()), "bsdf": bsdf(materials[0]),
+            **emitter(materials[0])}}
+    # the die: a fine tessellation, one mesh per material (Mitsuba has one BSDF per shape)
+    mesh = refshade.tessellate(_refined(scene))[0]
+    shapes = {}
+    for index, material in enumerate(mesh.materials):
+        faces = mesh.faces[mesh.material_ids == index]
+        if not len(faces):
+            continue
+        used, compact = np.unique(faces, return_inverse=True)
+        path = folder / f"part{index}.ply"
+        _write_ply(path, mesh.positions[used], mesh.normals[used], compact.reshape(-1, 3))
+        shapes[f"part{index}"] = {"type": "ply", "filename": str(path), "bsdf": bsdf(material),
+                                  **emitter(material)}
+    return shapes
+
+
+def _refined(scene: refshade.Scene) -> refshade.Scene:
+    """The die tessellated finely enough that its facets stay below Mitsuba's noise."""
+    import dataclasses
+
+    obj = scene.objects[0]
+    fine = dataclasses.replace(obj, params={**obj.params,
+                                            "subdivisions": TESSELLATED_DIE_SUBDIVISIONS})
+    return dataclasses.replace(scene, objects=(fine,))
+
+
+def _sensor(scene: refshade.Scene, spp: int, seed: int) -> dict:
+    mi = _mi()
+    cam, img = scene.camera, scene.image
+    return {"type": "perspective", "fov": cam.fovy, "fov_axis": "y", "near_clip": cam.near,
+            "far_clip": cam.far,
+            "to_world": mi.ScalarTransform4f().look_at(origin=list(cam.eye), target=list(cam.target),
+                                                       up=list(cam.up)),
+            "film": {"type": "hdrfilm", "width": img.width, "height": img.height,
+                     "rfilter": {"type": "box"}, "pixel_format": "rgb"},
+            "sampler": {"type": "independent", "sample_count": spp, "seed": seed}}
+
+
+def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndarray, float]:
+    """Mitsuba's linear image (H, W, 3), top row first, and the render time in seconds
+    (all passes, scene loading excluded)."""
+    reason = can_render(scene)
+    if reason:
+        raise RuntimeError(reason)
+    mi = _mi()
+    total = np.zeros((scene.image.height, scene.image.width, 3))
+    seconds = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        passes = []
+        for light in scene.lights:
+            if not any(light.diffuse[:3]):
+                continue
+            value = {"type": "rgb", "value": list(np.pi * np.asarray(light.diffuse[:3]))}
+            if light.is_positional:
+                emitter = {"type": "point", "intensity": value,
+                           "position": list(np.asarray(light.position[:3]) / light.position[3])}
+            else:
+                emitter = {"type": "directional", "irradiance": value,
+                           "direction": list(-np.asarray(light.position[:3]))}
+            passes.append(({"light": emitter}, "diffuse", False,
+                           {"type": "direct", "hide_emitters": True}))
+        materials = object_materials(scene.objects[0])
+        if any(scene.light_model.ambient[:3]) and any(any(m.ambient[:3]) for m in materials):
+            environment = {"env": {"type": "constant", "radiance": {
+                "type": "rgb", "value": list(scene.light_model.ambient[:3])}}}
+            passes.append((environment, "ambient", False,
+                           {"type": "direct", "emitter_samples": 0, "bsdf_samples": 1,
+                            "hide_emitters": True}))
+        if any(any(m.emission[:3]) for m in materials):
+            # seen directly, with no other light: the emitted radiance, background black
+            passes.append(({}, "ambient", True,
+                           {"type": "direct", "emitter_samples": 0, "bsdf_samples": 1}))
+        for index, (emitters, reflectance, emission, integrator) in enumerate(passes):
+            description = {"type": "scene", "integrator": integrator,
+                           "sensor": _sensor(scene, spp, seed + 7919 * index), **emitters,
+                           **_shapes(scene, reflectance, folder, emission)}
+            loaded = mi.load_dict(description)
+            t0 = time.perf_counter()
+            image = np.array(mi.render(loaded, spp=spp, seed=seed + 7919 * index))
+            seconds += time.perf_counter() - t0
+            total += image[..., :3]
+    return total, seconds
