@@ -41,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("-o", "--output", default="reports", help="folder for sweep.csv and sweep.png")
     w.add_argument("--repeats", type=int, default=3, help="timed renders per point (median)")
     w.add_argument("--quick", action="store_true", help="fewer levels and cases (a smoke run)")
+    w.add_argument("--replot", action="store_true", help="redraw sweep.png from sweep.csv only")
     f = sub.add_parser("figures", help="the lecture's figures and the Mach band measurement")
     f.add_argument("-o", "--output", default="reports", help="folder for the PNG sheets")
     return parser
@@ -66,12 +67,23 @@ def _sweep(args) -> int:
 
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
+    if args.replot:
+        print(f"wrote {sweep.plot(sweep.read_csv(out / 'sweep.csv'), out / 'sweep.png')}")
+        return 0
     cases = sweep.default_cases()
     kwargs = {}
     if args.quick:
         cases, kwargs = cases[:2], {"levels": (1, 4), "supersamples": (1, 2),
                                     "reference_supersample": 4}
-    rows = sweep.run_sweep(cases, repeats=args.repeats, **kwargs)
+    peers = {}
+    try:
+        from validation import mitsuba
+    except ImportError:
+        mitsuba = None
+    if mitsuba is not None and mitsuba.unavailable() is None:
+        peers["mitsuba"] = (lambda s: mitsuba.can_render(s) is None, (1, 4, 16, 64, 256, 1024),
+                            lambda s, spp: mitsuba.render(s, spp=spp))
+    rows = sweep.run_sweep(cases, repeats=args.repeats, peers=peers, **kwargs)
     csv_path = sweep.write_csv(rows, out / "sweep.csv")
     png_path = sweep.plot(rows, out / "sweep.png")
     print(f"wrote {csv_path} ({len(rows)} renders) and {png_path}")

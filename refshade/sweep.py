@@ -76,7 +76,11 @@ def default_cases(width: int = 128, height: int = 96) -> list[Case]:
     """The die, a sphere, and the lecture's highlights n = 20, 100, 800 in both models."""
     die = builtin_scene("die")
     die = dataclasses.replace(die, image=dataclasses.replace(die.image, width=width, height=height))
-    cases = [Case("die", die, lambda k: {"subdivisions": k})]
+    matte = builtin_scene("die-matte")
+    matte = dataclasses.replace(matte, image=dataclasses.replace(matte.image, width=width,
+                                                                 height=height))
+    cases = [Case("die", die, lambda k: {"subdivisions": k}),
+             Case("die-matte", matte, lambda k: {"subdivisions": k})]
     for n in (20.0, 100.0, 800.0):
         for model in ("blinn", "phong"):
             s = sphere_scene(n, model, width, height)
@@ -102,19 +106,29 @@ def timed(fn, repeats: int):
     return result, statistics.median(seconds)
 
 
+Peer = Callable[[Scene, int], tuple[np.ndarray, float]]
+
+
 def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2, 4),
-              reference_supersample: int = 8, repeats: int = 3, progress: bool = True) -> list[Row]:
+              reference_supersample: int = 8, repeats: int = 3, progress: bool = True,
+              peers: dict[str, tuple[Callable[[Scene], bool], Iterable[int], Peer]] | None = None
+              ) -> list[Row]:
     """Render every case with every method, level and supersampling rate; measure each.
 
     The exact method has no tessellation (level 0); the reference is the exact
-    method at ``reference_supersample``.
+    method at ``reference_supersample``. ``peers`` adds other renderers: name ->
+    (applies to a scene?, levels such as sample counts, render(scene, level) ->
+    (linear image, seconds)); their rows have that name as method and supersample 0.
     """
     from .render import tessellate
 
     cases = list(cases)
     jobs = [(c, m, k, ss) for c in cases for m in METHODS
             for k in ((0,) if m == "exact" else levels) for ss in supersamples]
-    bar = _progress(len(jobs) + len(cases), progress)
+    peer_jobs = [(c, name, level, render_peer) for c in cases
+                 for name, (applies, peer_levels, render_peer) in (peers or {}).items()
+                 if applies(c.scene) for level in peer_levels]
+    bar = _progress(len(jobs) + len(cases) + len(peer_jobs), progress)
     references = {}
     for case in cases:
         references[case.name] = render(case.scene, method="exact", supersample=reference_supersample)
@@ -127,6 +141,16 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
         triangles = sum(len(m.faces) for m in tessellate(scene)) if level else 0
         rows.append(Row(case.name, method, scene.shading.specular, level, triangles, ss, seconds,
                         rmse, max_abs, share))
+        bar.update(1)
+    warmed = set()
+    for case, name, level, render_peer in peer_jobs:
+        if (case.name, name) not in warmed:          # JIT compilation and caches, untimed
+            render_peer(case.scene, level)
+            warmed.add((case.name, name))
+        runs = [render_peer(case.scene, level) for _ in range(repeats)]
+        image, seconds = runs[-1][0], statistics.median(r[1] for r in runs)
+        rmse, max_abs, share = image_error(np.clip(image, 0.0, 1.0), references[case.name])
+        rows.append(Row(case.name, name, "-", level, 0, 0, seconds, rmse, max_abs, share))
         bar.update(1)
     bar.close()
     return rows
@@ -183,6 +207,15 @@ def write_csv(rows: list[Row], path: Path, info: dict[str, str] | None = None) -
     return path
 
 
+def read_csv(path: Path) -> list[Row]:
+    """Rows written by :func:`write_csv` (the ``#`` header lines skipped)."""
+    with open(path, newline="") as f:
+        reader = csv.DictReader(line for line in f if not line.startswith("#"))
+        types = {field.name: field.type for field in dataclasses.fields(Row)}
+        convert = {"str": str, "int": int, "float": float}
+        return [Row(**{k: convert[types[k]](v) for k, v in row.items()}) for row in reader]
+
+
 def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """The points no other point beats in both time and error, by increasing time."""
     front, best = [], np.inf
@@ -193,7 +226,8 @@ def pareto_front(points: list[tuple[float, float]]) -> list[tuple[float, float]]
     return front
 
 
-COLOURS = {"flat": "#d95f02", "gouraud": "#1b9e77", "phong": "#7570b3", "exact": "#000000"}
+COLOURS = {"flat": "#d95f02", "gouraud": "#1b9e77", "phong": "#7570b3", "exact": "#000000",
+           "mitsuba": "#e7298a"}
 
 
 def plot(rows: list[Row], path: Path) -> Path:
@@ -204,6 +238,7 @@ def plot(rows: list[Row], path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     cases = list(dict.fromkeys(r.case for r in rows))
     cols = 4 if len(cases) > 4 else len(cases)
@@ -212,25 +247,33 @@ def plot(rows: list[Row], path: Path) -> Path:
     for ax, case in zip(axes.ravel(), cases):
         mine = [r for r in rows if r.case == case]
         floor = min((r.rmse for r in mine if r.rmse > 0), default=1e-6) / 2
-        for method in METHODS:
+        for method in dict.fromkeys([*METHODS, *(r.method for r in mine)]):
             series = [r for r in mine if r.method == method]
             for ss, marker in zip(sorted({r.supersample for r in series}), "os^D"):
                 # joined in order of refinement, coarse to fine
                 pts = [(r.seconds, max(r.rmse, floor)) for r in
                        sorted((r for r in series if r.supersample == ss), key=lambda r: r.level)]
-                ax.plot(*zip(*pts), marker=marker, ms=4, lw=1, color=COLOURS[method],
-                        label=f"{method} ss{ss}")
+                label = f"{method} ss{ss}" if ss else f"{method} (spp {series[0].level}.."\
+                    f"{series[-1].level})"
+                ax.plot(*zip(*pts), marker=marker if ss else "*", ms=4 if ss else 7, lw=1,
+                        color=COLOURS.get(method, "#666666"), label=label)
         front = pareto_front([(r.seconds, max(r.rmse, floor)) for r in mine])
         ax.plot(*zip(*front), "k--", lw=1.5, alpha=0.6, label="Pareto front")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_title(case, fontsize=10)
         ax.set_xlabel("run time (s)")
         ax.set_ylabel("RMSE vs exact")
         ax.grid(True, which="both", alpha=0.2)
     for ax in axes.ravel()[len(cases):]:
         ax.axis("off")
-    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    handles, labels = {}, {}
+    for ax in axes.ravel()[:len(cases)]:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    handles, labels = list(handles.values()), list(handles)
     fig.legend(handles, labels, loc="lower center", ncol=7, fontsize=8)
     fig.suptitle("Error against run time (reference: method 0, the exact surface, 8x8 supersampled)")
     fig.tight_layout(rect=(0, 0.07, 1, 0.96))

@@ -1,6 +1,7 @@
 """The error-against-run-time sweep, the Mach band measurement and the lecture's figures."""
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -41,6 +42,9 @@ def test_sweep_rows_csv_and_plot(tmp_path):
     table = list(csv.DictReader(l for l in lines if not l.startswith("#")))
     assert len(table) == len(rows) and float(table[0]["rmse"]) == pytest.approx(rows[0].rmse,
                                                                                 rel=1e-5)
+    assert sweep.read_csv(path)[5] == dataclasses.replace(rows[5], **{
+        k: float(f"{getattr(rows[5], k):.6g}") for k in ("seconds", "rmse", "max_abs",
+                                                         "share_over_1_255")})
     assert sweep.plot(rows, tmp_path / "sweep.png").stat().st_size > 10_000
 
 
