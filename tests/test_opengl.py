@@ -186,13 +186,13 @@ def test_cli_compare_prints_the_table(tmp_path):
                              str(SCENES / "opengl" / "spot.toml"), "--with", "opengl"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    lines = result.stdout.splitlines()
-    assert lines[0].split()[:3] == ["scene", "method", "pixels"]
-    assert [l.split()[1] for l in lines[1:3]] == ["gouraud", "flat"]
-    assert all(l.rstrip().endswith("pass") for l in lines[1:3])
+    rows = [l.split() for l in result.stdout.splitlines() if not l.startswith("(")]
+    assert [r[:4] for r in rows] == [["spot", "opengl", "gouraud", "pass"],
+                                     ["spot", "opengl", "flat", "pass"]]
     shiny = tmp_path / "shiny.toml"
     shiny.write_text('[image]\nwidth = 32\nheight = 32\n[[lights]]\n[[objects]]\nshape = "sphere"\n'
                      "[objects.material]\nspecular = [1, 1, 1]\nshininess = 800.0\n")
-    result = subprocess.run([sys.executable, "-m", "refshade", "compare", str(shiny)],
-                            capture_output=True, text=True)
-    assert result.returncode == 0 and result.stdout.count("not applicable") == 2
+    result = subprocess.run([sys.executable, "-m", "refshade", "compare", str(shiny),
+                             "--with", "opengl"], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.count(" n/a ") == 2
+    assert "128" in result.stdout
