@@ -42,8 +42,14 @@ a huge but finite factor (the lit result is clamped) instead of inf or NaN."""
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product over the last axis, broadcasting the leading ones."""
-    return np.einsum("...i,...i->...", a, b) if np.shape(a) == np.shape(b) else np.sum(
-        np.multiply(a, b), axis=-1)
+    a, b = np.asarray(a), np.asarray(b)
+    if b.ndim == 1:
+        return a @ b
+    if a.ndim == 1:
+        return b @ a
+    if a.shape == b.shape:
+        return np.einsum("...i,...i->...", a, b)
+    return np.sum(a * b, axis=-1)
 
 
 def normalize(v: np.ndarray) -> np.ndarray:

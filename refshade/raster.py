@@ -207,39 +207,78 @@ def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int
     return _Setup(x, y, z, w, weights, origin, front, edges, box)
 
 
-def covered_samples(setup: _Setup, width: int):
-    """Yield (pixel, triangle) pairs of every covered sample, chunk by chunk, in draw order.
+def _row_spans(setup: _Setup):
+    """Every (triangle, row) pair of the bounding boxes and the covered run of pixels on it.
 
-    Candidates are the pixels of each triangle's bounding box, generated for all
-    triangles at once (no loop over triangles) and bounded in number per chunk.
+    On a row, each edge function is affine in the column: E = A px + B with
+    A = 256 a, B = 128 a + b sy + c (exact integers), so E >= 0 is a half-line of
+    columns whose end is an exact floor division. Intersecting the three half-lines
+    and the box gives the run: no pixel outside the triangle is ever generated.
+    Returns (triangle, row, first column, count), in drawing order.
     """
     x0, y0, nx, ny = setup.box
-    counts = nx * ny
-    end = np.cumsum(counts)
-    start = end - counts
-    total = int(end[-1]) if len(end) else 0
+    tri = np.repeat(np.arange(len(nx)), ny)
+    first_row = np.cumsum(ny) - ny
+    row = y0[tri] + (np.arange(len(tri)) - first_row[tri])
+    sy = row * SUBPIXEL + SUBPIXEL // 2
+    lo = x0[tri].copy()
+    hi = x0[tri] + nx[tri] - 1
     a, b, c = setup.edges
-    half = SUBPIXEL // 2
-    for k0 in range(0, total, CANDIDATES_PER_CHUNK):
-        k1 = min(k0 + CANDIDATES_PER_CHUNK, total)
-        t0 = int(np.searchsorted(end, k0, side="right"))
-        t1 = int(np.searchsorted(start, k1, side="left"))
-        ids = np.arange(t0, t1)
-        t = np.repeat(ids, np.minimum(end[ids], k1) - np.maximum(start[ids], k0))
-        local = np.arange(k0, k1) - start[t]
-        row_len = nx[t]
-        px = x0[t] + local % row_len
-        py = y0[t] + local // row_len
-        sx = px * SUBPIXEL + half
-        sy = py * SUBPIXEL + half
-        covered = a[t, 0] * sx + b[t, 0] * sy + c[t, 0] >= 0
-        for e in (1, 2):
-            covered &= a[t, e] * sx + b[t, e] * sy + c[t, e] >= 0
-        yield py[covered] * width + px[covered], t[covered]
+    for e in range(3):
+        ae = a[tri, e]
+        big_a = ae * SUBPIXEL
+        big_b = ae * (SUBPIXEL // 2) + b[tri, e] * sy + c[tri, e]
+        rising, falling = ae > 0, ae < 0
+        safe = np.where(ae == 0, 1, big_a)
+        lo = np.where(rising, np.maximum(lo, -(big_b // safe)), lo)
+        hi = np.where(falling, np.minimum(hi, big_b // -safe), hi)
+        hi = np.where((ae == 0) & (big_b < 0), lo - 1, hi)
+    count = np.maximum(hi - lo + 1, 0)
+    keep = count > 0
+    return tri[keep], row[keep], lo[keep], count[keep]
+
+
+def covered_runs(setup: _Setup):
+    """Yield (triangle, px, py) arrays of every covered sample, chunk by chunk, in draw order.
+
+    Runs of covered pixels per (triangle, row) come from :func:`_row_spans` for all
+    triangles at once (no loop over triangles); a chunk holds at most
+    ``CANDIDATES_PER_CHUNK`` samples, but never splits a run.
+    """
+    tri, row, first, count = _row_spans(setup)
+    end = np.cumsum(count)
+    start = 0
+    while start < len(count):
+        base = end[start - 1] if start else 0
+        stop = max(int(np.searchsorted(end, base + CANDIDATES_PER_CHUNK, side="right")), start + 1)
+        n = count[start:stop]
+        offsets = np.arange(int(end[stop - 1] - base)) - np.repeat(end[start:stop] - n - base, n)
+        yield (np.repeat(tri[start:stop], n), np.repeat(first[start:stop], n) + offsets,
+               np.repeat(row[start:stop], n))
+        start = stop
+
+
+def covered_samples(setup: _Setup, width: int):
+    """Yield (pixel, triangle) pairs of every covered sample (see :func:`covered_runs`)."""
+    for t, px, py in covered_runs(setup):
+        yield py * width + px, t
+
+
+def _depth_planes(setup: _Setup) -> np.ndarray:
+    """Per triangle (z0, dz/dx, dz/dy) with z = z0 + dz/dx px + dz/dy py (window depth is
+    affine in window coordinates, OpenGL 2.1 eq. 3.9)."""
+    x, y, z = setup.x, setup.y, setup.z
+    ex1, ey1, ez1 = x[:, 1] - x[:, 0], y[:, 1] - y[:, 0], z[:, 1] - z[:, 0]
+    ex2, ey2, ez2 = x[:, 2] - x[:, 0], y[:, 2] - y[:, 0], z[:, 2] - z[:, 0]
+    area = ex1 * ey2 - ey1 * ex2
+    area = np.where(area == 0, 1.0, area)
+    dzdx = (ez1 * ey2 - ey1 * ez2) / area
+    dzdy = (ex1 * ez2 - ez1 * ex2) / area
+    return np.stack([z[:, 0] - dzdx * x[:, 0] - dzdy * y[:, 0], dzdx, dzdy], axis=1)
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-              cull: str = "none") -> Fragments:
+              cull: str = "none", margins: bool = False) -> Fragments:
     """Visible fragments of triangles given by clip-space vertices.
 
     Parameters
@@ -249,31 +288,38 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     faces : (F, 3) int
         Triangles in drawing order.
     cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
+    margins : also compute :attr:`Fragments.edge_margin` (for cross-checks)
     """
     s = setup_triangles(clip, faces, width, height, cull)
+    planes = _depth_planes(s)
+    zbuffer = np.full(width * height, np.inf)
     pixels, depths, tris = [], [], []
-    for pixel, t in covered_samples(s, width):
-        lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
+    for t, px, py in covered_runs(s):
+        pixel = py * width + px
+        plane = planes[t]
+        depth = plane[:, 0] + plane[:, 1] * (px + 0.5) + plane[:, 2] * (py + 0.5)
+        np.minimum.at(zbuffer, pixel, depth)
         pixels.append(pixel)
-        depths.append(np.sum(lam * s.z[t], axis=1))
+        depths.append(depth)
         tris.append(t)
     if not pixels:
         empty = np.zeros(0, dtype=np.int64)
         return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width, height,
                          np.zeros(0))
     pixel, depth, t = np.concatenate(pixels), np.concatenate(depths), np.concatenate(tris)
-    order = np.lexsort((depth, pixel))        # stable: the first drawn wins a depth tie
-    pixel_sorted = pixel[order]
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = pixel_sorted[1:] != pixel_sorted[:-1]
-    winner = order[first]
+    # the nearest fragment of each pixel; on a depth tie the first drawn (GL_LESS)
+    nearest = np.flatnonzero(depth == zbuffer[pixel])
+    first = np.full(width * height, len(pixel))
+    np.minimum.at(first, pixel[nearest], nearest)
+    winner = first[first < len(pixel)]
     pixel, t = pixel[winner], t[winner]
     lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
     perspective = lam / s.w[t]
     perspective /= np.sum(perspective, axis=1, keepdims=True)
     original = np.einsum("ki,kij->kj", perspective, s.weights[t])
     return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
-                     width=width, height=height, edge_margin=_edge_margin(s, t, pixel, width))
+                     width=width, height=height,
+                     edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
 
 
 def _edge_margin(s: _Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:

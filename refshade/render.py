@@ -10,6 +10,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+from pathlib import Path
 
 import numpy as np
 
@@ -27,10 +29,40 @@ from .transforms import apply_point, look_at, perspective
 
 
 def tessellate(scene: Scene) -> list[Mesh]:
-    """One :class:`Mesh` per object, in world coordinates, in the scene's order."""
+    """One :class:`Mesh` per object, in world coordinates, in the scene's order.
+
+    Meshes are memoised per object content (a small LRU cache), so that rendering
+    the same scene again skips tessellation as a GPU renderer keeps its buffers; their
+    arrays are read-only (copy them to modify).
+    """
     check_memory(scene, image=False)
-    return [transform_mesh(object_mesh(obj, scene.source, f"objects[{i}]"), obj)
+    return [_object_in_world(_fingerprint(obj), obj, scene.source, f"objects[{i}]")
             for i, obj in enumerate(scene.objects)]
+
+
+def _fingerprint(obj) -> tuple:
+    """Everything a tessellation depends on, hashable (arrays by shape and bytes)."""
+    def frozen(value):
+        if isinstance(value, Path):              # a mesh file: changes when the file does
+            stat = value.stat()
+            return (str(value), stat.st_mtime_ns, stat.st_size)
+        if isinstance(value, np.ndarray):
+            return (value.shape, value.dtype.str, value.tobytes())
+        if isinstance(value, (list, tuple)):
+            return tuple(frozen(v) for v in value)
+        return value if not isinstance(value, dict) else tuple(
+            (k, frozen(v)) for k, v in sorted(value.items()))
+
+    return (obj, frozen(obj.params))
+
+
+@functools.lru_cache(maxsize=16)
+def _object_in_world(fingerprint: tuple, obj, source: str, path: str) -> Mesh:
+    mesh = transform_mesh(object_mesh(obj, source, path), obj)
+    for array in (mesh.positions, mesh.normals, mesh.faces, mesh.material_ids, mesh.colors):
+        if array is not None:
+            array.setflags(write=False)
+    return mesh
 
 
 def eye_lights(scene: Scene, view: np.ndarray) -> list[EyeLight]:
@@ -129,8 +161,9 @@ def render(scene: Scene, *, method: str | None = None, specular: str | None = No
 
     Keyword arguments override the scene's ``[shading]`` and ``[image]`` settings.
     """
-    return render_detailed(scene, method=method, specular=specular, supersample=supersample,
-                           flat=flat, cull=cull, width=width, height=height).image
+    return render_detailed(scene, margins=False, method=method, specular=specular,
+                           supersample=supersample, flat=flat, cull=cull, width=width,
+                           height=height).image
 
 
 @dataclasses.dataclass
@@ -142,7 +175,8 @@ class Rendered:
     image : (H, W, 3) float64 in [0, 1]
     coverage : (H, W) share of each pixel's samples that an object covers
     edge_margin : (H, W) smallest distance, in pixels, from a sample of the pixel to an
-        edge of the triangle that owns it (inf where nothing is drawn)
+        edge of the triangle that owns it (inf where nothing is drawn, for the exact
+        method, and when margins were not asked for)
     """
 
     image: np.ndarray
@@ -150,8 +184,9 @@ class Rendered:
     edge_margin: np.ndarray
 
 
-def render_detailed(scene: Scene, **overrides) -> Rendered:
-    """:func:`render`, with coverage and edge margins (see :class:`Rendered`)."""
+def render_detailed(scene: Scene, *, margins: bool = True, **overrides) -> Rendered:
+    """:func:`render`, with coverage and (unless ``margins`` is false: they cost a little)
+    edge margins (see :class:`Rendered`)."""
     scene = with_overrides(scene, **overrides)
     sh = scene.shading
     check_memory(scene)
@@ -161,7 +196,7 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
     if sh.method == "exact":
         image, coverage, margin = render_exact(scene, width, height)
         return _box_filter(image, coverage, margin, ss, width, height)
-    data, fragments = rasterize_scene(scene, width, height)
+    data, fragments = rasterize_scene(scene, width, height, margins=margins)
 
     image = np.empty((height * width, 3))
     image[:] = scene.image.background
@@ -176,18 +211,21 @@ def render_detailed(scene: Scene, **overrides) -> Rendered:
             colour = phong_shading(data, fragments)
         image[fragments.pixel] = colour
         coverage[fragments.pixel] = 1.0
-        margin[fragments.pixel] = fragments.edge_margin
+        if fragments.edge_margin is not None:
+            margin[fragments.pixel] = fragments.edge_margin
     return _box_filter(image, coverage, margin, ss, width, height)
 
 
-def rasterize_scene(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Fragments]:
+def rasterize_scene(scene: Scene, width: int, height: int,
+                    margins: bool = False) -> tuple[ShadingInput, Fragments]:
     """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)
     projection = perspective(cam.fovy, scene.image.width / scene.image.height, cam.near, cam.far)
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
     clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ projection.T
-    return data, rasterize(clip, data.faces, width, height, cull=scene.shading.cull)
+    return data, rasterize(clip, data.faces, width, height, cull=scene.shading.cull,
+                           margins=margins)
 
 
 def render_exact(scene: Scene, width: int, height: int):
@@ -209,6 +247,9 @@ def render_exact(scene: Scene, width: int, height: int):
 def _box_filter(image, coverage, margin, ss, width, height) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum."""
     h, w = height // ss, width // ss
+    if ss == 1:
+        return Rendered(np.clip(image.reshape(h, w, 3), 0.0, 1.0, out=image.reshape(h, w, 3)),
+                        coverage.reshape(h, w), margin.reshape(h, w))
     image = image.reshape(h, ss, w, ss, 3).mean(axis=(1, 3))
     coverage = coverage.reshape(h, ss, w, ss).mean(axis=(1, 3))
     margin = margin.reshape(h, ss, w, ss).min(axis=(1, 3))

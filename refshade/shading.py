@@ -15,6 +15,7 @@ one RGB colour per fragment.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +91,11 @@ class ShadingInput:
     colors: np.ndarray | None = None
     color_front: np.ndarray | None = None
     color_back: np.ndarray | None = None
+
+    @functools.cached_property
+    def vertex_attributes(self) -> np.ndarray:
+        """(V, 6) positions and normals side by side, for one gather per interpolation."""
+        return np.concatenate([self.positions, self.normals], axis=1)
 
     def light(self, p, n, material: SurfaceMaterial) -> np.ndarray:
         return shade(p, n, material, self.lights, self.global_ambient,
@@ -173,9 +179,11 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
 def interpolate(data: ShadingInput, fragments: Fragments, select=slice(None)):
     """Eye-space position and unit normal at fragments, interpolated perspective-correctly
     from the triangle's vertices (OpenGL 2.1, 3.5.1, eq. 3.8), the normal renormalised."""
-    w = fragments.weights[select][..., None]
+    w = fragments.weights[select]
     c = data.faces[fragments.face[select]]
-    return np.sum(w * data.positions[c], axis=1), normalize(np.sum(w * data.normals[c], axis=1))
+    # one gather of positions and normals side by side, one weighted sum
+    both = np.einsum("ki,kic->kc", w, data.vertex_attributes[c])
+    return both[:, :3], normalize(both[:, 3:])
 
 
 def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:

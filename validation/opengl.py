@@ -94,34 +94,55 @@ def _set_material(GL, face, material: refshade.Material) -> None:
     GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
 
 
-def render(scene: refshade.Scene, method: str = "gouraud") -> GLImage:
-    """Draw ``scene`` with Mesa's fixed-function pipeline (GL_SMOOTH or GL_FLAT)."""
-    reason = unavailable() or can_render(scene, method)
-    if reason:
-        raise RuntimeError(reason)
-    from OpenGL import GL, osmesa
+class Renderer:
+    """An OSMesa context kept for repeated draws of one scene (the benchmark times
+    :meth:`draw`; :func:`render` is the one-shot form)."""
 
-    width, height = scene.image.width, scene.image.height
-    context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
-    if not context:
-        raise RuntimeError("OSMesaCreateContextExt failed")
-    buffer = (ctypes.c_ubyte * (width * height * 4))()     # must outlive the context's use
-    try:
-        if not osmesa.OSMesaMakeCurrent(context, buffer, GL.GL_UNSIGNED_BYTE, width, height):
+    def __init__(self, scene: refshade.Scene, method: str = "gouraud"):
+        reason = unavailable() or can_render(scene, method)
+        if reason:
+            raise RuntimeError(reason)
+        from OpenGL import GL, osmesa
+
+        self.GL, self.osmesa = GL, osmesa
+        self.scene, self.method = scene, method
+        self.width, self.height = scene.image.width, scene.image.height
+        self.context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+        if not self.context:
+            raise RuntimeError("OSMesaCreateContextExt failed")
+        self.buffer = (ctypes.c_ubyte * (self.width * self.height * 4))()   # outlives draws
+        self.meshes = refshade.tessellate(scene)
+
+    def draw(self) -> GLImage:
+        GL = self.GL
+        if not self.osmesa.OSMesaMakeCurrent(self.context, self.buffer, GL.GL_UNSIGNED_BYTE,
+                                             self.width, self.height):
             raise RuntimeError("OSMesaMakeCurrent failed")
-        _draw(GL, scene, method, width, height)
+        _draw(GL, self.scene, self.method, self.width, self.height, self.meshes)
         GL.glFinish()
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
-        rgb = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
-        depth = GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+        rgb = GL.glReadPixels(0, 0, self.width, self.height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+        depth = GL.glReadPixels(0, 0, self.width, self.height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
+        image = np.frombuffer(rgb, dtype=np.uint8).reshape(self.height, self.width, 3)[::-1].copy()
+        depth = np.asarray(depth, dtype=np.float32).reshape(self.height, self.width)[::-1]
+        return GLImage(image=image, covered=depth < 1.0)
+
+    def close(self) -> None:
+        if self.context:
+            self.osmesa.OSMesaDestroyContext(self.context)
+            self.context = None
+
+
+def render(scene: refshade.Scene, method: str = "gouraud") -> GLImage:
+    """Draw ``scene`` with Mesa's fixed-function pipeline (GL_SMOOTH or GL_FLAT)."""
+    renderer = Renderer(scene, method)
+    try:
+        return renderer.draw()
     finally:
-        osmesa.OSMesaDestroyContext(context)
-    image = np.frombuffer(rgb, dtype=np.uint8).reshape(height, width, 3)[::-1].copy()
-    depth = np.asarray(depth, dtype=np.float32).reshape(height, width)[::-1]
-    return GLImage(image=image, covered=depth < 1.0)
+        renderer.close()
 
 
-def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int) -> None:
+def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshes) -> None:
     cam = scene.camera
     GL.glViewport(0, 0, width, height)
     GL.glDisable(GL.GL_DITHER)
@@ -161,7 +182,7 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int) -> No
 
     GL.glEnableClientState(GL.GL_VERTEX_ARRAY)
     GL.glEnableClientState(GL.GL_NORMAL_ARRAY)
-    for mesh in refshade.tessellate(scene):
+    for mesh in meshes:
         positions = np.ascontiguousarray(mesh.positions, dtype=np.float64)
         normals = np.ascontiguousarray(mesh.normals, dtype=np.float64)
         GL.glVertexPointer(3, GL.GL_DOUBLE, 0, positions)

@@ -165,6 +165,26 @@ def _render(scene: refshade.Scene, pr_scene, flat: bool) -> PyrenderImage:
     return PyrenderImage(np.asarray(colour)[..., :3].copy(), np.asarray(depth) > 0)
 
 
+class Renderer:
+    """A pyrender scene and offscreen renderer kept for repeated draws (the benchmark)."""
+
+    def __init__(self, scene: refshade.Scene):
+        reason = can_render(scene)
+        if reason:
+            raise RuntimeError(reason)
+        pyrender = _import()
+        self.scene = _scene(scene)
+        self.renderer = pyrender.OffscreenRenderer(scene.image.width, scene.image.height)
+        self.flags = pyrender.RenderFlags.NONE
+
+    def draw(self) -> np.ndarray:
+        colour, _ = self.renderer.render(self.scene, flags=self.flags)
+        return colour
+
+    def close(self) -> None:
+        self.renderer.delete()
+
+
 def render(scene: refshade.Scene) -> PyrenderImage:
     """pyrender's own shading of the translated scene (8-bit, gamma 2.2 encoded)."""
     reason = can_render(scene)

@@ -1,0 +1,217 @@
+"""refshade against its peers on the same CPU, in one process, warm: medians and ratios.
+
+    .venv/bin/python bench/run.py            # prints the table, writes reports/bench.txt
+
+Scenes: the die (two lights) at 512^2 and 1024^2, the die tessellated to about 2k, 20k
+and 200k triangles, a sphere of about 100k triangles; refshade's flat / Gouraud / Phong
+against Mesa's fixed function (OSMesa, llvmpipe) and pyrender (OSMesa); refshade's exact
+method against Mitsuba on the matte die at equal error; the peak memory of a 1024^2
+Phong render and the cold `refshade render` from process start. Not a unit test: the
+numbers depend on the machine, so they are printed as ratios measured in the same run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import refshade  # noqa: E402
+from refshade import sweep  # noqa: E402
+
+REPEATS = int(os.environ.get("REFSHADE_BENCH_REPEATS", "5"))
+HEAVY = ("validation", "OpenGL", "pyrender", "mitsuba", "drjit", "skimage", "colour",
+         "matplotlib", "trimesh", "scipy")
+
+
+def median_seconds(fn, repeats=REPEATS) -> float:
+    fn()                                              # warm: caches, JIT, allocator
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def die(subdivisions: int, size: int) -> refshade.Scene:
+    s = refshade.builtin_scene("die")
+    obj = dataclasses.replace(s.objects[0], params={**s.objects[0].params,
+                                                    "subdivisions": subdivisions})
+    return dataclasses.replace(s, objects=(obj,), image=dataclasses.replace(
+        s.image, width=size, height=size), shading=dataclasses.replace(s.shading, supersample=1))
+
+
+def sphere(segments: int, rings: int, size: int) -> refshade.Scene:
+    s = sweep.sphere_scene(40.0, "blinn", size, size)
+    obj = dataclasses.replace(s.objects[0], params={"segments": segments, "rings": rings})
+    return dataclasses.replace(s, objects=(obj,))
+
+
+def triangles(scene) -> int:
+    return sum(len(m.faces) for m in refshade.tessellate(scene))
+
+
+def peers():
+    out = {}
+    try:
+        from validation import opengl
+        if opengl.unavailable() is None:
+            out["mesa"] = lambda scene, method: opengl.Renderer(scene, method)
+    except ImportError:
+        pass
+    try:
+        from validation import pyrender
+        if pyrender.unavailable() is None:
+            out["pyrender"] = lambda scene, method: pyrender.Renderer(scene)
+    except ImportError:
+        pass
+    return out
+
+
+def time_peer(make, scene, method):
+    renderer = make(scene, method)
+    try:
+        return median_seconds(renderer.draw)
+    finally:
+        renderer.close()
+
+
+def rasteriser_table(lines):
+    cases = [("die 512^2, 2k tris", die(2, 512)), ("die 1024^2, 2k tris", die(2, 1024)),
+             ("die 512^2, 20k tris", die(7, 512)), ("die 512^2, 200k tris", die(22, 512)),
+             ("sphere 512^2, 100k tris", sphere(318, 158, 512))]
+    available = peers()
+    results = {}
+    header = f"{'scene':<26}{'tris':>8}{'method':>9}{'refshade s':>12}" + "".join(
+        f"{p + ' s':>12}{'ratio':>8}" for p in available)
+    lines.append(header)
+    for name, scene in cases:
+        n = triangles(scene)
+        for method in ("flat", "gouraud", "phong"):
+            ours = median_seconds(lambda: refshade.render(scene, method=method,
+                                                          flat="provoking" if method == "flat"
+                                                          else None))
+            results[(name, method)] = ours
+            row = f"{name:<26}{n:>8}{method:>9}{ours:>12.4f}"
+            for peer, make in available.items():
+                # Mesa draws GL_FLAT and GL_SMOOTH; pyrender always shades per pixel
+                gl_method = "flat" if method == "flat" else "gouraud"
+                theirs = time_peer(make, scene, gl_method)
+                results[(name, method, peer)] = theirs
+                row += f"{theirs:>12.4f}{ours / theirs:>8.2f}"
+            lines.append(row)
+    return results
+
+
+def exact_against_mitsuba(lines):
+    try:
+        from validation import mitsuba
+    except ImportError:
+        return
+    if mitsuba.unavailable():
+        return
+    scene = refshade.builtin_scene("die-matte")
+    reference = refshade.render(scene, method="exact", supersample=8)
+    ours = []
+    for ss in (1, 2, 4):
+        image = refshade.render(scene, method="exact", supersample=ss)
+        seconds = median_seconds(lambda: refshade.render(scene, method="exact", supersample=ss), 3)
+        ours.append((ss, seconds, sweep.image_error(image, reference)[0]))
+    theirs = []
+    mitsuba.render(scene, spp=4)
+    for spp in (1, 4, 16, 64, 256, 1024):
+        runs = [mitsuba.render(scene, spp=spp) for _ in range(3)]
+        theirs.append((spp, statistics.median(r[1] for r in runs),
+                       sweep.image_error(np.clip(runs[-1][0], 0, 1), reference)[0]))
+    lines.append("")
+    lines.append(f"exact vs Mitsuba ({mitsuba.variant()}), matte die {scene.image.width}x"
+                 f"{scene.image.height}, RMSE against exact 8x8; Mitsuba's time at the same "
+                 "error is interpolated log-log between its spp")
+    lines.append(f"{'refshade ss':>12}{'seconds':>10}{'rmse':>10}{'mitsuba s':>11}{'ratio':>8}")
+    errors = np.log([e for _, _, e in theirs])
+    times = np.log([t for _, t, _ in theirs])
+    for ss, seconds, error in ours:
+        order = np.argsort(errors)
+        at = np.exp(np.interp(np.log(error), errors[order], times[order]))
+        lines.append(f"{ss:>12}{seconds:>10.4f}{error:>10.5f}{at:>11.4f}{seconds / at:>8.2f}")
+    lines.append("mitsuba spp:  " + "  ".join(f"{spp}: {t:.3f}s rmse {e:.4f}" for spp, t, e in theirs))
+
+
+def cold_and_memory(lines):
+    with tempfile.TemporaryDirectory() as tmp:
+        cli = [str(ROOT / ".venv" / "bin" / "refshade"), "render", "-o", f"{tmp}/die.png"]
+        if not Path(cli[0]).exists():
+            cli = [sys.executable, "-m", "refshade", "render", "-o", f"{tmp}/die.png"]
+        cold = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run(cli, check=True, capture_output=True)
+            cold.append(time.perf_counter() - t0)
+        probe = ("import sys, resource, refshade\n"
+                 "from refshade.cli import main\n"
+                 f"main(['render', '-o', '{tmp}/die.png'])\n"
+                 f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))\n")
+        heavy = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                               check=True).stdout.strip().splitlines()[-1]
+        memory = ("import resource, tracemalloc, refshade\n"
+                  "s = refshade.builtin_scene()\n"
+                  "tracemalloc.start()\n"
+                  "refshade.render(s, width=1024, height=1024, supersample=1, method='phong')\n"
+                  "traced = tracemalloc.get_traced_memory()[1] / 2**20\n"
+                  "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, traced)\n")
+        peak, traced = map(float, subprocess.run([sys.executable, "-c", memory], capture_output=True,
+                                                 text=True, check=True).stdout.split())
+        baseline = ("import resource, refshade\n"
+                    "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n")
+        base = float(subprocess.run([sys.executable, "-c", baseline], capture_output=True,
+                                    text=True, check=True).stdout.strip())
+    lines.append("")
+    lines.append(f"cold `refshade render` (default die, 640x480, 2x2 supersampled): median "
+                 f"{statistics.median(cold):.2f} s of 3; heavy modules imported: {heavy}")
+    lines.append(f"peak memory, 1024^2 Phong die: {peak:.0f} MB resident (an idle `import "
+                 f"refshade` is {base:.0f} MB); peak of the render's own allocations "
+                 f"(tracemalloc) {traced:.0f} MB")
+
+
+def main() -> int:
+    info = sweep.machine_description()
+    lines = [f"# {k}: {v}" for k, v in info.items()]
+    lines.append(f"# repeats: median of {REPEATS} warm runs")
+    # first, while this process is small: a child's peak RSS starts at its parent's
+    tail = []
+    cold_and_memory(tail)
+    results = rasteriser_table(lines)
+    lines.append("")
+    for peer in ("pyrender", "mesa"):
+        if ("die 512^2, 2k tris", "phong", peer) in results:
+            lines.append(f"Phong die 512^2 2k tris / {peer}: "
+                         f"{results[('die 512^2, 2k tris', 'phong')] / results[('die 512^2, 2k tris', 'phong', peer)]:.2f}x")
+            lines.append(f"Gouraud die 512^2 2k tris / {peer}: "
+                         f"{results[('die 512^2, 2k tris', 'gouraud')] / results[('die 512^2, 2k tris', 'gouraud', peer)]:.2f}x")
+    for method in ("gouraud", "phong"):
+        lines.append(f"{method}: 1024^2 / 512^2 = "
+                     f"{results[('die 1024^2, 2k tris', method)] / results[('die 512^2, 2k tris', method)]:.2f}x,"
+                     f" 200k / 20k tris = "
+                     f"{results[('die 512^2, 200k tris', method)] / results[('die 512^2, 20k tris', method)]:.2f}x")
+    exact_against_mitsuba(lines)
+    lines += tail
+    text = "\n".join(lines) + "\n"
+    print(text)
+    out = ROOT / "reports" / "bench.txt"
+    out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
