@@ -8,7 +8,9 @@ cd "$(dirname "$0")"
 
 PYTHON=${PYTHON:-python3}
 VENV=.venv
-SYSTEM_PACKAGES=(libosmesa6 libllvm19)
+# OSMesa (Mesa and pyrender cross-checks), LLVM >= 16 (Mitsuba's fast backend),
+# Chromium and its driver (the report's browser test)
+SYSTEM_PACKAGES=(libosmesa6 libllvm19 chromium chromium-driver)
 
 missing=()
 if [ -z "${REFSHADE_MINIMAL:-}" ]; then
@@ -24,7 +26,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   else
     echo "setup: system packages missing: ${missing[*]}" >&2
     echo "setup: run 'sudo apt-get install ${missing[*]}' (Debian 12), or set REFSHADE_MINIMAL=1;" >&2
-    echo "setup: the OpenGL and Mitsuba LLVM cross-checks skip until they are installed." >&2
+    echo "setup: the OpenGL, pyrender and browser tests skip until they are installed." >&2
   fi
 fi
 

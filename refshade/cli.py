@@ -42,9 +42,67 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--repeats", type=int, default=3, help="timed renders per point (median)")
     w.add_argument("--quick", action="store_true", help="fewer levels and cases (a smoke run)")
     w.add_argument("--replot", action="store_true", help="redraw sweep.png from sweep.csv only")
+    k = sub.add_parser("check", help="is another renderer's image of a scene right?",
+                       description="Compare IMAGE (another renderer's PNG of SCENE) with refshade's "
+                                   "render. Exit 0 within tolerance, 1 not, 2 on bad input.")
+    k.add_argument("scene", help="TOML scene file")
+    k.add_argument("image", help="PNG to check")
+    k.add_argument("--tolerance", type=int, default=2, metavar="LEVELS", help=_tolerance_help())
+    k.add_argument("--share", type=float, default=0.99, help="share of pixels that must pass")
+    k.add_argument("--diff", metavar="OUT.png", help="write the difference image")
+    t = sub.add_parser("report", help="the HTML comparison report (needs the validation stack)")
+    t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
+    t.add_argument("-o", "--output", default="reports/report", help="report folder")
+    t.add_argument("--figures", default=None,
+                   help="folder with sweep.png, mach-bands.png, lecture-*.png (default: the "
+                        "output's parent)")
     f = sub.add_parser("figures", help="the lecture's figures and the Mach band measurement")
     f.add_argument("-o", "--output", default="reports", help="folder for the PNG sheets")
     return parser
+
+
+def _tolerance_help() -> str:
+    from .checking import TOLERANCE_HELP
+
+    return TOLERANCE_HELP
+
+
+def _check(args) -> int:
+    from .checking import CheckError, check_image, save_difference
+    from ._scenefile import load_scene
+
+    try:
+        scene = load_scene(args.scene)
+        if args.tolerance < 0 or not 0.0 <= args.share <= 1.0:
+            raise CheckError("--tolerance must be >= 0 and --share in [0, 1]")
+        verdict = check_image(scene, args.image, args.tolerance, args.share)
+    except CheckError as exc:
+        print(f"refshade: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    print(verdict.report())
+    if args.diff:
+        print(f"wrote {save_difference(verdict, Path(args.diff))}")
+    return 0 if verdict.passed else 1
+
+
+def _report(args) -> int:
+    from . import builtin_scene_path
+
+    try:
+        from validation.report import build_report
+    except ImportError as exc:
+        print(f"refshade: error: the validation stack is not installed ({exc}); run ./setup.sh",
+              file=sys.stderr)
+        return 2
+    scenes = [Path(p) for p in args.scenes] or [builtin_scene_path(n) for n in
+                                                ("die", "die-colored", "die-matte")]
+    from . import load_scene
+
+    for path in scenes:
+        load_scene(path)                       # bad input fails before any work
+    index = build_report(scenes, Path(args.output), Path(args.figures) if args.figures else None)
+    print(f"wrote {index}")
+    return 0
 
 
 def _figures(args) -> int:
@@ -140,7 +198,8 @@ def _one_line(text: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures}
+        commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures,
+                    "check": _check, "report": _report}
         return commands[args.command](args)
     except SceneError as exc:
         print(f"refshade: error: {_one_line(str(exc))}", file=sys.stderr)

@@ -54,3 +54,41 @@ def load_image(path: str | os.PathLike) -> np.ndarray:
 
     with Image.open(path) as im:
         return np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+
+
+def interior_mask(*coverages: np.ndarray, border: int = 2) -> np.ndarray:
+    """Pixels fully covered in every coverage map and ``border`` pixels away from any
+    pixel that is not: renderers sample silhouettes differently, interiors alike."""
+    inside = np.ones_like(np.asarray(coverages[0]), dtype=bool)
+    for c in coverages:
+        inside &= np.asarray(c) >= 1.0
+    for _ in range(border):
+        inside = _erode(inside)
+    return inside
+
+
+def _erode(mask: np.ndarray) -> np.ndarray:
+    """One step of 4-neighbour erosion; the image border counts as outside."""
+    out = mask.copy()
+    out[1:] &= mask[:-1]
+    out[:-1] &= mask[1:]
+    out[:, 1:] &= mask[:, :-1]
+    out[:, :-1] &= mask[:, 1:]
+    out[0, :] = out[-1, :] = out[:, 0] = out[:, -1] = False
+    return out
+
+
+def silhouette_band(coverage: np.ndarray, width: int = 1) -> np.ndarray:
+    """Pixels within ``width`` pixels of an outline: where coverage is partial or changes
+    between 4-neighbours."""
+    c = np.asarray(coverage)
+    band = (c > 0) & (c < 1)
+    edge = np.zeros_like(band)
+    edge[1:] |= c[1:] != c[:-1]
+    edge[:-1] |= c[1:] != c[:-1]
+    edge[:, 1:] |= c[:, 1:] != c[:, :-1]
+    edge[:, :-1] |= c[:, 1:] != c[:, :-1]
+    band |= edge
+    for _ in range(width - 1):
+        band = ~_erode(~band)
+    return band

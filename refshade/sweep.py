@@ -164,14 +164,14 @@ class _NoBar:
         pass
 
 
-def _progress(total: int, enabled: bool):
+def _progress(total: int, enabled: bool, desc: str = "sweep"):
     if not enabled:
         return _NoBar()
     try:
         from tqdm import tqdm
     except ImportError:
         return _NoBar()
-    return tqdm(total=total, desc="sweep", unit="render")
+    return tqdm(total=total, desc=desc, unit="render" if desc == "sweep" else "scene")
 
 
 def machine_description() -> dict[str, str]:

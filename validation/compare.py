@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,8 +120,10 @@ def like_for_like(scene: refshade.Scene, method: str) -> refshade.Scene:
     return dataclasses.replace(scene, shading=shading)
 
 
-def compare_opengl(scene: refshade.Scene, methods=("gouraud", "flat")) -> list[LevelAgreement]:
-    """refshade's Gouraud and GL_FLAT renders against Mesa's, level by level."""
+def compare_opengl(scene: refshade.Scene, methods=("gouraud", "flat"),
+                   keep: dict | None = None) -> list[LevelAgreement]:
+    """refshade's Gouraud and GL_FLAT renders against Mesa's, level by level (``keep``
+    receives Mesa's Gouraud image as ``"opengl"``)."""
     from . import opengl
 
     results = []
@@ -128,6 +131,8 @@ def compare_opengl(scene: refshade.Scene, methods=("gouraud", "flat")) -> list[L
         matched = like_for_like(scene, method)
         ours = render_detailed(matched)
         gl = opengl.render(matched, method)
+        if keep is not None and method == "gouraud":
+            keep["opengl"] = gl.image
         results.append(level_agreement(scene.name or scene.source, method,
                                        refshade.to_8bit(ours.image), ours.coverage > 0,
                                        gl.image, gl.covered, ours.edge_margin, ours.image))
@@ -157,6 +162,7 @@ class PeerRow:
     verdict: str              # "pass", "FAIL", "gap" (model gap: reported, not bounded), "n/a"
     numbers: dict = dataclasses.field(default_factory=dict)
     note: str = ""
+    seconds: float | None = None    # the peer's render time
 
     def row(self) -> str:
         shown = "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
@@ -169,8 +175,11 @@ def _levels(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2)[mask]
 
 
-def compare_pyrender(scene: refshade.Scene) -> list[PeerRow]:
-    """Model gap, implementation (NumPy prediction of pyrender's BRDF) and rasterisation."""
+def compare_pyrender(scene: refshade.Scene, keep: dict | None = None) -> list[PeerRow]:
+    """Model gap, implementation (NumPy prediction of pyrender's BRDF) and rasterisation.
+
+    ``keep``, if given, receives the images: ``"pyrender"`` (8-bit), and the difference
+    maps ``"pyrender model gap"`` (linear) and ``"pyrender implementation"`` (levels)."""
     from . import pyrender
     from .metrics import compare_images, interior_mask
 
@@ -179,25 +188,33 @@ def compare_pyrender(scene: refshade.Scene) -> list[PeerRow]:
     if reason:
         return [PeerRow(name, "pyrender", "all", "n/a", note=reason)]
     single = dataclasses.replace(scene, shading=dataclasses.replace(scene.shading, supersample=1))
+    t0 = time.perf_counter()
     theirs = pyrender.render(single)
+    seconds = time.perf_counter() - t0
+    keep = {} if keep is None else keep
+    keep["pyrender"] = theirs.image
     rows = []
     # 1. the model gap: the lecture's Lambert + Phong against pyrender's PBR, both linear
     lecture = render_detailed(single, specular="phong")
     mask = interior_mask(lecture.coverage, theirs.covered.astype(float))
-    gap = compare_images(lecture.image, (theirs.image / 255.0) ** 2.2, mask)
+    # pyrender encodes what it shades; its clear colour (the background) is written as is
+    decoded = np.where(theirs.covered[..., None], (theirs.image / 255.0) ** 2.2, theirs.image / 255.0)
+    gap = compare_images(lecture.image, decoded, mask)
+    keep["pyrender model gap"] = np.abs(lecture.image - decoded).max(axis=2) * 255.0
     rows.append(PeerRow(name, "pyrender", "model gap", "gap",
                         {"ssim": gap.ssim, "dE2000": gap.ciede2000_mean, "mean_abs": gap.mean_abs},
-                        "lecture Phong vs metallic-roughness PBR, gamma 2.2 decoded"))
+                        "lecture Phong vs metallic-roughness PBR, gamma 2.2 decoded", seconds))
     # 2. the implementation: pyrender's own model predicted in NumPy
     predicted, covered = pyrender.predict(single)
     mask = interior_mask(covered.astype(float), theirs.covered.astype(float))
     levels = _levels(predicted, theirs.image, mask)
+    keep["pyrender implementation"] = np.abs(predicted.astype(np.int16) - theirs.image).max(axis=2)
     m = compare_images(predicted / 255.0, theirs.image / 255.0, mask)
     b = PYRENDER_IMPLEMENTATION
     ok = m.ssim >= b["ssim"] and np.mean(levels <= b["levels"]) >= b["share"]
     rows.append(PeerRow(name, "pyrender", "implementation", "pass" if ok else "FAIL",
                         {"ssim": m.ssim, "<=2 lvl": float(np.mean(levels <= 2)),
-                         "max lvl": int(levels.max())}))
+                         "max lvl": int(levels.max())}, seconds=seconds))
     # 3. rasterisation: refshade's vertex colours, pyrender's interpolation
     drawn = pyrender.render_gouraud_colours(single)
     ours = render_detailed(single, method="gouraud")
@@ -210,8 +227,10 @@ def compare_pyrender(scene: refshade.Scene) -> list[PeerRow]:
     return rows
 
 
-def compare_mitsuba(scene: refshade.Scene, spp: int = MITSUBA_SPP) -> list[PeerRow]:
-    """refshade's exact method, box-filtered 8 x 8, against Mitsuba at ``spp``."""
+def compare_mitsuba(scene: refshade.Scene, spp: int = MITSUBA_SPP,
+                    keep: dict | None = None) -> list[PeerRow]:
+    """refshade's exact method, box-filtered 8 x 8, against Mitsuba at ``spp``; ``keep``
+    receives ``"mitsuba"`` (linear image) and ``"mitsuba difference"`` (levels)."""
     from . import mitsuba
     from .metrics import compare_images, interior_mask
 
@@ -221,15 +240,21 @@ def compare_mitsuba(scene: refshade.Scene, spp: int = MITSUBA_SPP) -> list[PeerR
         return [PeerRow(name, "mitsuba", "diffuse", "n/a", note=reason)]
     reference = render_detailed(scene, method="exact", supersample=REFERENCE_SUPERSAMPLE)
     image, seconds = mitsuba.render(scene, spp=spp)
-    m = compare_images(reference.image, np.clip(image, 0.0, 1.0), interior_mask(reference.coverage))
+    image = np.clip(image, 0.0, 1.0)
+    if keep is not None:
+        keep["mitsuba"] = image
+        keep["mitsuba difference"] = np.abs(reference.image - image).max(axis=2) * 255.0
+    m = compare_images(reference.image, image, interior_mask(reference.coverage))
     b = MITSUBA_BOUNDS
     ok = m.mean_abs <= b["mean_abs"] and m.ssim >= b["ssim"] and m.ciede2000_mean <= b["ciede2000_mean"]
     return [PeerRow(name, "mitsuba", "diffuse", "pass" if ok else "FAIL",
                     {"mean_abs": m.mean_abs, "ssim": m.ssim, "dE2000": m.ciede2000_mean,
-                     "spp": spp, "seconds": seconds}, f"{mitsuba.variant()}")]
+                     "spp": spp}, f"{mitsuba.variant()}", seconds)]
 
 
-def compare_opengl_rows(scene: refshade.Scene) -> list[PeerRow]:
+def compare_opengl_rows(scene: refshade.Scene, keep: dict | None = None) -> list[PeerRow]:
+    """Mesa's GL_SMOOTH and GL_FLAT against refshade; ``keep`` receives ``"opengl"`` (Mesa's
+    Gouraud image) and ``"opengl gouraud"``, ``"opengl flat"`` (level differences)."""
     from . import opengl
 
     name = scene.name or scene.source
@@ -240,10 +265,14 @@ def compare_opengl_rows(scene: refshade.Scene) -> list[PeerRow]:
         if why_not:
             rows.append(PeerRow(name, "opengl", method, "n/a", note=why_not))
             continue
-        [r] = compare_opengl(scene, methods=(method,))
+        t0 = time.perf_counter()
+        [r] = compare_opengl(scene, methods=(method,), keep=keep)
+        if keep is not None:
+            keep[f"opengl {method}"] = r.difference
         rows.append(PeerRow(name, "opengl", method, "pass" if r.passes() else "FAIL",
                             {"<=1 lvl": r.share_within_1, "max lvl": r.max_levels,
-                             "1 only": r.share_one_only, "ties": r.edge_ties}))
+                             "1 only": r.share_one_only, "ties": r.edge_ties},
+                            seconds=time.perf_counter() - t0))
     return rows
 
 

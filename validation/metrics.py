@@ -15,6 +15,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from refshade.image import interior_mask  # noqa: F401  (one definition, re-exported)
+
 LEVEL = 1.0 / 255.0
 
 
@@ -44,23 +46,6 @@ class Metrics:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-
-def interior_mask(*coverages: np.ndarray, border: int = 2) -> np.ndarray:
-    """Pixels fully covered in every coverage map and ``border`` pixels away from any
-    pixel that is not: renderers sample silhouettes differently, interiors alike."""
-    inside = np.ones_like(np.asarray(coverages[0]), dtype=bool)
-    for c in coverages:
-        inside &= np.asarray(c) >= 1.0
-    for _ in range(border):
-        shrunk = inside.copy()
-        shrunk[1:] &= inside[:-1]
-        shrunk[:-1] &= inside[1:]
-        shrunk[:, 1:] &= inside[:, :-1]
-        shrunk[:, :-1] &= inside[:, 1:]
-        shrunk[0, :] = shrunk[-1, :] = shrunk[:, 0] = shrunk[:, -1] = False
-        inside = shrunk
-    return inside
 
 
 def linear_to_lab(rgb: np.ndarray) -> np.ndarray:

@@ -1,0 +1,128 @@
+"""The HTML report (opened in headless Chromium) and `refshade check` on other images."""
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refshade
+from refshade.testing import assert_matches_reference
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "refshade", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def small_scene(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("check")
+    path = folder / "sphere.toml"
+    path.write_text('name = "check-sphere"\n[image]\nwidth = 64\nheight = 48\n[[lights]]\n'
+                    'position = [1.0, 1.0, 2.0, 0.0]\n[[objects]]\nshape = "sphere"\n'
+                    '[objects.material]\nspecular = [0.8, 0.8, 0.8]\nshininess = 30.0\n')
+    return path
+
+
+def test_check_passes_a_correct_image(small_scene, tmp_path):
+    image = tmp_path / "ok.png"
+    refshade.save_image(refshade.render(refshade.load_scene(small_scene)), image)
+    result = run("check", small_scene, image)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.strip().endswith("PASS")
+
+
+def test_check_fails_a_wrong_highlight_and_the_difference_shows_it(small_scene, tmp_path):
+    scene = refshade.load_scene(small_scene)
+    obj = scene.objects[0]
+    wrong = dataclasses.replace(scene, objects=(dataclasses.replace(
+        obj, material=dataclasses.replace(obj.material, shininess=5.0)),))   # a wider highlight
+    image = tmp_path / "wrong.png"
+    refshade.save_image(refshade.render(wrong), image)
+    diff = tmp_path / "diff.png"
+    result = run("check", small_scene, image, "--diff", diff)
+    assert result.returncode == 1 and "FAIL" in result.stdout
+    red = refshade.load_image(diff)
+    flagged = (red[..., 0] > 0.9) & (red[..., 1] < 0.2)
+    ys, xs = np.nonzero(flagged)
+    assert flagged.sum() > 20
+    # the flagged pixels sit around the true highlight's peak
+    peak_y, peak_x = np.unravel_index(np.argmax(refshade.render(scene).sum(axis=2)), (48, 64))
+    assert np.hypot(xs.mean() - peak_x, ys.mean() - peak_y) < 8
+
+
+@pytest.mark.parametrize("content", [b"not a png", b"\x89PNG\r\n\x1a\n broken"])
+def test_check_refuses_a_malformed_file_in_one_line(small_scene, tmp_path, content):
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(content)
+    result = run("check", small_scene, bad)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and "bad.png" in result.stderr
+
+
+def test_check_refuses_a_wrong_size(small_scene, tmp_path):
+    image = tmp_path / "small.png"
+    refshade.save_image(np.zeros((10, 10, 3)), image)
+    result = run("check", small_scene, image)
+    assert result.returncode == 2 and "10x10" in result.stderr and "64x48" in result.stderr
+
+
+def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
+    scene = refshade.load_scene(small_scene)
+    assert_matches_reference(scene, refshade.render(scene))
+    with pytest.raises(AssertionError, match="difference"):
+        assert_matches_reference(small_scene, np.zeros((48, 64, 3)), result_dir=tmp_path / "out")
+    assert (tmp_path / "out" / "check-sphere-difference.png").exists()
+
+
+# -- the report ---------------------------------------------------------------------------
+
+report = pytest.importorskip("validation.report")
+browser = pytest.importorskip("validation.browser")
+
+
+@pytest.fixture(scope="module")
+def built_report(tmp_path_factory, small_scene):
+    pytest.importorskip("jinja2")
+    folder = tmp_path_factory.mktemp("report")
+    evil = folder / "evil.toml"
+    evil.write_text('name = "<script>alert(1)</script> & co"\n' + small_scene.read_text().split("\n", 1)[1])
+    scenes = [ROOT / "scenes" / "diffuse" / "die-matte.toml", evil]
+    index = report.build_report(scenes, folder / "report", figures_from=ROOT / "reports",
+                                progress=False)
+    return index, scenes
+
+
+def test_report_pages_exist_and_the_name_is_escaped(built_report):
+    index, _ = built_report
+    html = index.read_text()
+    assert "<script>" not in html and "&lt;script&gt;alert(1)&lt;/script&gt; &amp; co" in html
+    pages = sorted(p.name for p in index.parent.glob("*.html"))
+    assert len(pages) == 3 and "index.html" in pages
+
+
+@pytest.mark.skipif(browser.unavailable() is not None, reason=f"{browser.unavailable()}")
+def test_report_opens_in_headless_chromium(built_report, tmp_path):
+    index, scenes = built_report
+    shot = index.parent / "screenshot.png"
+    info = browser.open_page(index, screenshot=shot)
+    assert info["broken"] == [] and info["images"] >= 1
+    assert info["rows"] == len(list(_expected_rows(scenes)))     # one per scene and comparison
+    assert info["scripts"] == 0 and "<script>alert(1)</script>" in info["text"]   # shown as text
+    assert shot.stat().st_size > 10_000
+    for page in index.parent.glob("*.html"):
+        assert browser.open_page(page)["broken"] == []
+
+
+def _expected_rows(scenes):
+    from validation import compare
+
+    for path in scenes:
+        scene = report.fit(refshade.load_scene(path))
+        for peer, fn in compare.PEERS.items():
+            yield from fn(scene)

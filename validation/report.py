@@ -1,0 +1,223 @@
+"""The static HTML comparison report: ``refshade report [SCENES...] -o reports/report``.
+
+An index with one row per scene and renderer comparison (verdict against the
+cross-check bounds, the numbers, the run times) and a page per scene: refshade's
+image, each peer's, difference heatmaps with a colour bar, the four terms of the
+equation rendered alone, and the model gap in words. Jinja2 with autoescaping, so
+every string from a scene file is text, never markup. Written to a temporary
+folder beside the target and swapped in at the end: an interrupted run leaves the
+previous report as it was. Opens from the file system; needs no server.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+import re
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import refshade
+from refshade.render import render_detailed
+from refshade.shapes import DEFAULT_PIP_MATERIAL
+
+from . import compare
+
+FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
+           ("mach-bands.png", "Mach bands: a scan line across polygon edges"),
+           ("lecture-terms.png", "The lecture: ambient, diffuse, specular, all"),
+           ("lecture-shading.png", "The lecture: constant, Gouraud, Phong"),
+           ("lecture-highlights.png", "The lecture: highlights n = 100 and n = 800"),
+           ("lecture-die.png", "The exercise: the die"))
+MAX_WIDTH = 320
+
+GAP_WORDS = {
+    "opengl": "Mesa computes OpenGL 2.1's fixed-function equation, the same model as refshade's "
+              "Gouraud and GL_FLAT renders: what differs is float32 rounding (a level of 255 at "
+              "most) and edge ties.",
+    "pyrender": "pyrender shades with a metallic-roughness PBR BRDF (GGX, Smith, Schlick), a local "
+                "viewer and a plain gamma 2.2: the lecture's Lambert + Phong differs from it in "
+                "the highlight's shape and size, a 4 % darker diffuse (1 - F0) and point lights "
+                "that always fall off as 1/d^2. The implementation row shows pyrender computes "
+                "its own model as predicted.",
+    "mitsuba": "Mitsuba renders the same Lambert model by Monte Carlo (diffuse BSDF, point and "
+               "directional lights scaled by pi, ambient as a constant environment), so the "
+               "difference is its noise, which falls as 1/sqrt(spp).",
+}
+
+
+def slug(name: str, taken: set[str]) -> str:
+    base = re.sub(r"[^A-Za-z0-9_-]+", "-", name).strip("-")[:60] or "scene"
+    candidate, n = base, 2
+    while candidate in taken:
+        candidate, n = f"{base}-{n}", n + 1
+    taken.add(candidate)
+    return candidate
+
+
+def fit(scene: refshade.Scene) -> refshade.Scene:
+    """The scene at most 320 pixels wide (a multiple of 4, for pyrender): a small report."""
+    w, h = scene.image.width, scene.image.height
+    if w <= MAX_WIDTH and w % 4 == 0:
+        return scene
+    new_w = min(w, MAX_WIDTH) // 4 * 4
+    new_h = max(1, round(h * new_w / w))
+    return dataclasses.replace(scene, image=dataclasses.replace(scene.image, width=new_w,
+                                                                height=new_h))
+
+
+def _materials_keeping(scene: refshade.Scene, term: str) -> refshade.Scene:
+    """Every material with only ``term`` kept (emission, ambient, diffuse or specular)."""
+    black = (0.0, 0.0, 0.0, 1.0)
+
+    def only(m: refshade.Material) -> refshade.Material:
+        return dataclasses.replace(m, **{k: getattr(m, k) if k == term else black
+                                         for k in ("emission", "ambient", "diffuse", "specular")})
+
+    objects = []
+    for obj in scene.objects:
+        params = dict(obj.params)
+        if "pip_material" in params:
+            params["pip_material"] = only(params["pip_material"])
+        if "face_materials" in params:
+            params["face_materials"] = tuple(only(m) for m in params["face_materials"])
+        elif obj.shape == "die" and "pip_material" not in params:
+            params["pip_material"] = only(DEFAULT_PIP_MATERIAL)
+        objects.append(dataclasses.replace(obj, material=only(obj.material),
+                                           back_material=only(obj.back_material), params=params))
+    return dataclasses.replace(scene, objects=tuple(objects))
+
+
+def _save_png(image: np.ndarray, path: Path) -> str:
+    refshade.save_image(image, path)
+    return path.name
+
+
+def _heatmap(levels: np.ndarray, path: Path, title: str) -> str:
+    """A difference map in levels of 255 with a colour bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h, w = levels.shape
+    fig, ax = plt.subplots(figsize=(4.2, 4.2 * h / w + 0.5))
+    top = max(float(np.max(levels)), 1.0)
+    shown = ax.imshow(levels, cmap="magma", vmin=0, vmax=top, interpolation="nearest")
+    ax.set_title(title, fontsize=8)
+    ax.axis("off")
+    fig.colorbar(shown, ax=ax, fraction=0.046, pad=0.04, label="levels of 255")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path.name
+
+
+def _numbers(row: compare.PeerRow) -> str:
+    return "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                     for k, v in row.numbers.items())
+
+
+def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: Path) -> dict:
+    """Render everything for one scene into ``folder``; the rows and the page's context."""
+    t0 = time.perf_counter()
+    ours = render_detailed(scene, margins=False)
+    refshade_seconds = time.perf_counter() - t0
+    images = [{"src": _save_png(ours.image, folder / f"{key}.png"),
+               "caption": f"refshade ({scene.shading.method}, {scene.shading.specular})"}]
+    kept: dict = {}
+    rows = []
+    for peer, run in compare.PEERS.items():
+        rows += [(peer, r) for r in run(scene, keep=kept)]
+    captions = {"opengl": "Mesa fixed function (GL_SMOOTH)", "pyrender": "pyrender (its own PBR)",
+                "mitsuba": f"Mitsuba, {compare.MITSUBA_SPP} spp"}
+    for peer, caption in captions.items():
+        if peer in kept:
+            image = kept[peer] / 255.0 if kept[peer].dtype == np.uint8 else kept[peer]
+            images.append({"src": _save_png(image, folder / f"{key}-{peer}.png"), "caption": caption})
+    differences = []
+    for label, title in (("opengl gouraud", "|refshade Gouraud - Mesa|"),
+                         ("opengl flat", "|refshade flat (provoking) - Mesa GL_FLAT|"),
+                         ("pyrender implementation", "|predicted pyrender - pyrender|"),
+                         ("pyrender model gap", "|lecture Phong - pyrender| (model gap)"),
+                         ("mitsuba difference", "|refshade exact - Mitsuba|")):
+        if label in kept:
+            differences.append({"src": _heatmap(kept[label], folder / f"{key}-{label.replace(' ', '-')}.png",
+                                                title), "caption": title})
+    terms = []
+    for term in ("emission", "ambient", "diffuse", "specular"):
+        image = refshade.render(_materials_keeping(scene, term))
+        terms.append({"src": _save_png(image, folder / f"{key}-{term}.png"), "caption": term})
+    table = [{"scene": name, "page": f"{key}.html", "peer": peer, "comparison": r.comparison,
+              "verdict": r.verdict, "css": "na" if r.verdict == "n/a" else r.verdict,
+              "numbers": _numbers(r), "note": r.note,
+              "seconds": "" if r.seconds is None else f"{r.seconds:.3f}",
+              "refshade_seconds": f"{refshade_seconds:.3f}"} for peer, r in rows]
+    gap = [f"{peer}: {GAP_WORDS[peer]}" for peer in dict.fromkeys(p for p, r in rows)
+           if any(r.verdict != "n/a" for q, r in rows if q == peer)]
+    gap += [f"{peer}: not applicable: {r.note}" for peer, r in rows if r.verdict == "n/a"]
+    context = {"name": name, "source": source, "width": scene.image.width,
+               "height": scene.image.height, "method": scene.shading.method,
+               "specular": scene.shading.specular, "seconds": f"{refshade_seconds:.3f}",
+               "images": images, "differences": differences, "terms": terms, "gap": gap,
+               "rows": table}
+    return {"rows": table, "context": context}
+
+
+def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None = None,
+                 progress: bool = True) -> Path:
+    """Write the report for ``scene_paths`` to ``out`` (swapped in when complete)."""
+    import jinja2
+
+    from refshade.sweep import _progress, machine_description
+
+    env = jinja2.Environment(loader=jinja2.PackageLoader("validation", "templates"),
+                             autoescape=jinja2.select_autoescape(["html"]))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        bar = _progress(len(scene_paths), progress, desc="report")
+        rows, taken = [], set()
+        for path in scene_paths:
+            scene = fit(refshade.load_scene(path))
+            name = scene.name or Path(path).stem
+            page = scene_page(scene, str(path), name, slug(name, taken), tmp)
+            (tmp / page["rows"][0]["page"]).write_text(
+                env.get_template("scene.html").render(**page["context"]))
+            rows += page["rows"]
+            bar.update(1)
+        bar.close()
+        figures = []
+        for filename, caption in FIGURES:
+            source = Path(figures_from or out.parent) / filename
+            if source.exists():
+                shutil.copy(source, tmp / filename)
+                figures.append({"src": filename, "caption": caption})
+        info = machine_description()
+        verdicts = [r["verdict"] for r in rows]
+        counts = ", ".join(f"{verdicts.count(v)} {v}" for v in ("pass", "FAIL", "gap", "n/a"))
+        (tmp / "index.html").write_text(env.get_template("index.html").render(
+            rows=rows, figures=figures, counts=counts,
+            machine=f"{info['cpu']}, {info['cores']} cores, Python {info['python']}, "
+                    f"NumPy {info['numpy']}",
+            date=datetime.date.today().isoformat()))
+        for p in tmp.iterdir():
+            os.chmod(p, 0o644)
+        os.chmod(tmp, 0o755)
+        old = None
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            out.rename(old)
+        tmp.rename(out)
+        if old is not None:
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out / "index.html"
