@@ -126,3 +126,12 @@ def _expected_rows(scenes):
         scene = report.fit(refshade.load_scene(path))
         for peer, fn in compare.PEERS.items():
             yield from fn(scene)
+
+
+def test_an_interrupted_report_leaves_the_previous_one(built_report, tmp_path):
+    index, scenes = built_report
+    before = index.read_text()
+    with pytest.raises(refshade.SceneError):
+        report.build_report([scenes[0], tmp_path / "missing.toml"], index.parent, progress=False)
+    assert index.read_text() == before
+    assert not [p for p in index.parent.parent.iterdir() if p.name.startswith(".report.")]
