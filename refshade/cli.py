@@ -1,4 +1,7 @@
-"""Command line: ``refshade render [SCENE] -o OUT.png`` (more subcommands as they land)."""
+"""Command line: render, compare, check, report, sweep, figures (``refshade -h``).
+
+Bad input ends in one line, ``refshade: error: FILE: KEY: reason``, and exit status 2.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +23,8 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="refshade", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="refshade", description="refshade: the classic lighting "
+                                     "and shading equations, a reference implementation")
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a scene file (default: the built-in die) to PNG")
     r.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
@@ -47,8 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "render. Exit 0 within tolerance, 1 not, 2 on bad input.")
     k.add_argument("scene", help="TOML scene file")
     k.add_argument("image", help="PNG to check")
-    k.add_argument("--tolerance", type=int, default=2, metavar="LEVELS", help=_tolerance_help())
-    k.add_argument("--share", type=float, default=0.99, help="share of pixels that must pass")
+    from .checking import DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
+
+    k.add_argument("--tolerance", type=int, default=DEFAULT_TOLERANCE, metavar="LEVELS",
+                   help=TOLERANCE_HELP)
+    k.add_argument("--share", type=float, default=DEFAULT_SHARE, help="share of pixels that must pass")
     k.add_argument("--diff", metavar="OUT.png", help="write the difference image")
     t = sub.add_parser("report", help="the HTML comparison report (needs the validation stack)")
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
@@ -59,12 +66,6 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("figures", help="the lecture's figures and the Mach band measurement")
     f.add_argument("-o", "--output", default="reports", help="folder for the PNG sheets")
     return parser
-
-
-def _tolerance_help() -> str:
-    from .checking import TOLERANCE_HELP
-
-    return TOLERANCE_HELP
 
 
 def _check(args) -> int:
