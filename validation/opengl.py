@@ -7,7 +7,7 @@ glLoadMatrixd, lights set by glLight right after the view matrix (so their
 positions are world coordinates, as in refshade), glLightModel, glMaterial per
 run of equal material, glColorMaterial with vertex colours, glShadeModel.
 
-Known differences, which the comparison accounts for (``KNOWN_DEVIATIONS``):
+Known differences, which the comparison accounts for and the tests show exactly:
 
 * shininess above 128 is not accepted by OpenGL (GL_INVALID_VALUE): such a
   scene is "not applicable";
@@ -36,13 +36,6 @@ from refshade.transforms import look_at, perspective
 INSTALL_HINT = "OSMesa is missing: run ./setup.sh as root (apt-get install libosmesa6) " \
                "and install PyOpenGL >= 3.1.10"
 MAX_SHININESS = 128.0
-
-KNOWN_DEVIATIONS = {
-    "spot_boundary": "Mesa's spot cone test is strict (cos(cutoff) < -l.s); the spec's is >=",
-    "shininess_zero_attenuated": "Mesa evaluates a shininess-0 specular of an attenuated light as "
-                                 "(n.l)^(n.l) instead of 1; refshade follows the specification",
-    "rounding_tie": "Mesa's polynomial pow can flip a value at a rounding boundary by one level",
-}
 
 
 @functools.lru_cache(maxsize=1)
