@@ -19,13 +19,12 @@ from ._mesh import Mesh
 from ._scene import METHODS, SPECULAR_MODELS, FLAT_MODES, Scene, SceneError
 from .lighting import EyeLight
 from .limits import check_memory
-from .raster import Fragments, rasterize
 from .exact import trace
+from .raster import Fragments, rasterize
 from .shading import COLOR_MODES, MaterialTable, ShadingInput, exact_shading, flat_shading, \
     gouraud_shading, phong_shading
 from .shapes import object_mesh, transform_mesh
 from .transforms import apply_point, look_at, perspective
-
 
 
 def tessellate(scene: Scene) -> list[Mesh]:
@@ -190,7 +189,7 @@ def render_detailed(scene: Scene, *, margins: bool = True, **overrides) -> Rende
     scene = with_overrides(scene, **overrides)
     sh = scene.shading
     check_memory(scene)
-    cam, img = scene.camera, scene.image
+    img = scene.image
     ss = sh.supersample
     width, height = img.width * ss, img.height * ss
     if sh.method == "exact":

@@ -44,7 +44,7 @@ def unavailable() -> str | None:
     if os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa") != "osmesa":
         return "PYOPENGL_PLATFORM is set to something other than osmesa"
     try:
-        from OpenGL import GL, osmesa
+        from OpenGL import osmesa
         context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
         if not context:
             return INSTALL_HINT

@@ -153,8 +153,8 @@ def _weld_per_face(raw, faces, ids, face_of_vertex, size):
     """
     positions, normals, out_faces = [], [], []
     offset = 0
-    for number in range(1, 7):
-        mask = face_of_vertex[faces[:, 0]] == number
+    for face_number in range(1, 7):
+        mask = face_of_vertex[faces[:, 0]] == face_number
         p, n, f = weld(raw, faces[mask], ids[mask], tolerance=size * 1e-9)
         positions.append(p)
         normals.append(n)
