@@ -14,11 +14,12 @@ from ._scene import (Camera, ColorMaterial, ImageSpec, Light, LightModel, Materi
                      SceneError, SceneObject, Shading)
 from ._scenefile import load_scene, scene_from_dict
 from .image import load_image, save_image, to_8bit
-from .render import render, tessellate
+from .render import Rendered, render, render_detailed, tessellate
 from .scenes import builtin_scene, builtin_scene_path
 
 __all__ = [
-    "load_scene", "scene_from_dict", "render", "tessellate", "save_image", "load_image",
+    "load_scene", "scene_from_dict", "render", "render_detailed", "Rendered", "tessellate",
+    "save_image", "load_image",
     "to_8bit", "builtin_scene", "builtin_scene_path", "vertex_normals", "SceneError",
     "Scene", "Camera", "ImageSpec", "Shading", "LightModel", "Light", "Material",
     "ColorMaterial", "SceneObject", "Mesh",
