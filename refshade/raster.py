@@ -316,6 +316,7 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
     perspective = lam / s.w[t]
     perspective /= np.sum(perspective, axis=1, keepdims=True)
+    # back to the original vertices: undoes the clipping and the orientation swap
     original = np.einsum("ki,kij->kj", perspective, s.weights[t])
     return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
                      width=width, height=height,
