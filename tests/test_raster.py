@@ -101,6 +101,19 @@ def test_perspective_correct_interpolation_matches_the_plane():
     np.testing.assert_allclose(interpolated, t[:, None] * d, rtol=0, atol=1e-12)
 
 
+def test_interpolation_is_right_on_back_faces_too():
+    """Clockwise triangles are re-ordered for coverage; their weights must follow."""
+    points, faces = _tilted_plane()
+    width, height, fovy = 80, 60, 70.0
+    proj = perspective(fovy, width / height, 0.1, 20.0)
+    f = raster.rasterize(clip_of(points, np.eye(4), proj), faces[:, ::-1], width, height)
+    assert not f.front.any() and len(f.pixel) > 1000
+    interpolated = np.einsum("ki,kij->kj", f.weights, points[faces[:, ::-1][f.face]])
+    d = _unproject_rays(f.pixel, width, height, fovy, width / height)
+    t = -2.0 / (d[:, 2] + 0.8 * d[:, 0])
+    np.testing.assert_allclose(interpolated, t[:, None] * d, rtol=0, atol=1e-12)
+
+
 def test_a_plane_through_the_near_plane_is_clipped_not_dropped():
     """A floor from behind the camera to far in front: clipped, interpolated exactly."""
     width, height, fovy = 64, 48, 60.0
