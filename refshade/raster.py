@@ -313,14 +313,40 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     np.minimum.at(first, pixel[nearest], nearest)
     winner = first[first < len(pixel)]
     pixel, t = pixel[winner], t[winner]
-    lam = _screen_weights(s.x[t], s.y[t], pixel % width + 0.5, pixel // width + 0.5)
-    perspective = lam / s.w[t]
-    perspective /= np.sum(perspective, axis=1, keepdims=True)
-    # back to the original vertices: undoes the clipping and the orientation swap
-    original = np.einsum("ki,kij->kj", perspective, s.weights[t])
+    # planes only for the triangles that own a pixel (a mask, not a sort)
+    owns = np.zeros(len(s.origin), dtype=bool)
+    owns[t] = True
+    owners = np.flatnonzero(owns)
+    slot = np.empty(len(s.origin), dtype=np.int64)
+    slot[owners] = np.arange(len(owners))
+    r = _weight_planes(s, owners)[slot[t]]
+    px, py = (pixel % width + 0.5)[:, None], (pixel // width + 0.5)[:, None]
+    original = r[:, :, 0] + r[:, :, 1] * px + r[:, :, 2] * py
+    original /= np.sum(original, axis=1, keepdims=True)
     return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
                      width=width, height=height,
                      edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
+
+
+def _weight_planes(s: _Setup, triangles: np.ndarray) -> np.ndarray:
+    """Per triangle, three planes r_j = a + b px + c py whose ratios r_j / sum(r) are the
+    perspective-correct weights of the ORIGINAL vertices (OpenGL 2.1, 3.5.1, eq. 3.8).
+
+    Screen barycentrics l_i are affine in (px, py), so are l_i / w_i, and so is
+    r_j = sum_i (l_i / w_i) W_ij, with W the clipped pieces' weights of the original
+    vertices (which also undoes the orientation swap); sum_j r_j = sum_i l_i / w_i since
+    each row of W sums to 1. (len(triangles), 3, 3): [triangle, original vertex, (a, b, c)].
+    """
+    x, y, w, weights = s.x[triangles], s.y[triangles], s.w[triangles], s.weights[triangles]
+    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0])
+    area = np.where(area == 0, 1.0, area)
+    b1, c1 = (y[:, 2] - y[:, 0]) / area, -(x[:, 2] - x[:, 0]) / area
+    b2, c2 = -(y[:, 1] - y[:, 0]) / area, (x[:, 1] - x[:, 0]) / area
+    a1 = -(b1 * x[:, 0] + c1 * y[:, 0])
+    a2 = -(b2 * x[:, 0] + c2 * y[:, 0])
+    barycentric = np.stack([np.stack([1 - a1 - a2, -b1 - b2, -c1 - c2], 1),
+                            np.stack([a1, b1, c1], 1), np.stack([a2, b2, c2], 1)], 1)
+    return np.einsum("tik,tij->tjk", barycentric / w[:, :, None], weights)
 
 
 def _edge_margin(s: _Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:
@@ -330,13 +356,3 @@ def _edge_margin(s: _Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.
     sy = (pixel // width) * SUBPIXEL + SUBPIXEL // 2
     distance = (a * sx[:, None] + b * sy[:, None] + c) / np.hypot(a, b)
     return distance.min(axis=1) / SUBPIXEL
-
-
-def _screen_weights(x: np.ndarray, y: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
-    """Screen-space barycentric weights (K, 3) of points (px, py) in triangles (K, 3) of x, y."""
-    x0, x1, x2 = x[:, 0], x[:, 1], x[:, 2]
-    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
-    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
-    l1 = ((px - x0) * (y2 - y0) - (py - y0) * (x2 - x0)) / area
-    l2 = ((x1 - x0) * (py - y0) - (y1 - y0) * (px - x0)) / area
-    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)

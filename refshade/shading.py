@@ -118,6 +118,17 @@ def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate) -> np.ndarray
     return out
 
 
+def _used(indices: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of ``indices`` (in 0..count-1), sorted, and each index's position
+    among them: ``np.unique(..., return_inverse=True)`` by a mask instead of a sort."""
+    touched = np.zeros(count, dtype=bool)
+    touched[indices] = True
+    used = np.flatnonzero(touched)
+    position = np.empty(count, dtype=np.int64)
+    position[used] = np.arange(len(used))
+    return used, position[indices]
+
+
 def vertex_colors(data: ShadingInput, vertices: np.ndarray, back: bool) -> np.ndarray:
     """Lit, clamped colours of ``vertices`` with the front (or back, normal reversed) material."""
     table, slots = (data.back, data.color_back) if back else (data.front, data.color_front)
@@ -140,7 +151,7 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     corners = data.faces[fragments.face]
 
     def evaluate(select, table, slots, sign):
-        used = np.unique(corners[select])
+        used, _ = _used(corners[select], len(data.positions))
         lit = np.zeros((len(data.positions), 3))
         lit[used] = vertex_colors(data, used, back=sign < 0)
         return np.einsum("ki,kic->kc", fragments.weights[select], lit[corners[select]])
@@ -160,7 +171,7 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
     use_back = data.sides(fragments.front)
 
     def evaluate(select, table, slots, sign):
-        faces, inverse = np.unique(fragments.face[select], return_inverse=True)
+        faces, inverse = _used(fragments.face[select], len(data.faces))
         corners = data.faces[faces]
         if mode == "provoking":
             colour = vertex_colors(data, corners[:, 2], back=sign < 0)
