@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ._mesh import Mesh
-from ._scene import METHODS, SPECULAR_MODELS, FLAT_MODES, Scene, SceneError
+from ._scene import CULL_MODES, FLAT_MODES, METHODS, SPECULAR_MODELS, Scene, SceneError
 from .lighting import EyeLight
 from .limits import check_memory
 from .exact import trace
@@ -134,7 +134,7 @@ def with_overrides(scene: Scene, **overrides) -> Scene:
     Keys: ``method``, ``specular``, ``supersample``, ``flat``, ``cull``, ``width``, ``height``.
     """
     checks = {"method": METHODS, "specular": SPECULAR_MODELS, "flat": FLAT_MODES,
-              "cull": ("none", "back", "front")}
+              "cull": CULL_MODES}
     shading, image = {}, {}
     for key, value in overrides.items():
         if value is None:

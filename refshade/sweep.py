@@ -128,7 +128,7 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
     peer_jobs = [(c, name, level, render_peer) for c in cases
                  for name, (applies, peer_levels, render_peer) in (peers or {}).items()
                  if applies(c.scene) for level in peer_levels]
-    bar = _progress(len(jobs) + len(cases) + len(peer_jobs), progress)
+    bar = progress_bar(len(jobs) + len(cases) + len(peer_jobs), progress)
     references = {}
     for case in cases:
         references[case.name] = render(case.scene, method="exact", supersample=reference_supersample)
@@ -164,7 +164,8 @@ class _NoBar:
         pass
 
 
-def _progress(total: int, enabled: bool, desc: str = "sweep"):
+def progress_bar(total: int, enabled: bool, desc: str = "sweep"):
+    """A tqdm bar, or a silent stand-in when disabled or tqdm is missing."""
     if not enabled:
         return _NoBar()
     try:

@@ -62,8 +62,9 @@ mi.render(scene, spp=1)
 def variant() -> str:
     """``llvm_ad_rgb`` when Dr.Jit's LLVM backend works here (tried in a child process,
     since a bad LLVM aborts the process), else ``scalar_rgb``."""
-    if "DRJIT_LIBLLVM_PATH" not in os.environ and _find_libllvm():
-        os.environ["DRJIT_LIBLLVM_PATH"] = _find_libllvm()
+    library = None if "DRJIT_LIBLLVM_PATH" in os.environ else _find_libllvm()
+    if library:
+        os.environ["DRJIT_LIBLLVM_PATH"] = library
     try:
         ok = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, timeout=120,
                             env=os.environ.copy()).returncode == 0

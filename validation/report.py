@@ -174,7 +174,7 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     """Write the report for ``scene_paths`` to ``out`` (swapped in when complete)."""
     import jinja2
 
-    from refshade.sweep import _progress, machine_description
+    from refshade.sweep import machine_description, progress_bar
 
     env = jinja2.Environment(loader=jinja2.PackageLoader("validation", "templates"),
                              autoescape=jinja2.select_autoescape(["html"]))
@@ -182,7 +182,7 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        bar = _progress(len(scene_paths), progress, desc="report")
+        bar = progress_bar(len(scene_paths), progress, desc="report")
         rows, taken = [], set()
         for path in scene_paths:
             scene = fit(refshade.load_scene(path))
