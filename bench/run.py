@@ -27,10 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import refshade  # noqa: E402
-from refshade import sweep  # noqa: E402
+from refshade.tools import sweep  # noqa: E402
 
 REPEATS = int(os.environ.get("REFSHADE_BENCH_REPEATS", "5"))
-HEAVY = ("validation", "OpenGL", "pyrender", "mitsuba", "drjit", "skimage", "colour",
+HEAVY = ("refshade.peers", "refshade.tools.report", "OpenGL", "pyrender", "mitsuba", "drjit", "skimage", "colour",
          "matplotlib", "trimesh", "scipy")
 
 
@@ -65,13 +65,13 @@ def triangles(scene) -> int:
 def peers():
     out = {}
     try:
-        from validation import opengl
+        from refshade.peers import opengl
         if opengl.unavailable() is None:
             out["mesa"] = lambda scene, method: opengl.Renderer(scene, method)
     except ImportError:
         pass
     try:
-        from validation import pyrender
+        from refshade.peers import pyrender
         if pyrender.unavailable() is None:
             out["pyrender"] = lambda scene, method: pyrender.Renderer(scene)
     except ImportError:
@@ -116,7 +116,7 @@ def rasteriser_table(lines):
 
 def exact_against_mitsuba(lines):
     try:
-        from validation import mitsuba
+        from refshade.peers import mitsuba
     except ImportError:
         return
     if mitsuba.unavailable():
@@ -159,7 +159,7 @@ def cold_and_memory(lines):
             subprocess.run(cli, check=True, capture_output=True)
             cold.append(time.perf_counter() - t0)
         probe = ("import sys, resource, refshade\n"
-                 "from refshade.cli import main\n"
+                 "from refshade.tools.cli import main\n"
                  f"main(['render', '-o', '{tmp}/die.png'])\n"
                  f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))\n")
         heavy = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from ._files import atomic_save
 
 
 def to_8bit(image: np.ndarray) -> np.ndarray:
@@ -30,22 +31,12 @@ def save_image(image: np.ndarray, path: str | os.PathLike) -> Path:
     pixels = to_8bit(image)
     if pixels.ndim != 3 or pixels.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) image, got shape {pixels.shape}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            Image.fromarray(pixels, "RGB").save(f, format="PNG")
-        os.chmod(tmp, 0o666 & ~_umask())        # mkstemp makes 0600; a PNG is for everyone
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_save(path, lambda f: Image.fromarray(pixels, "RGB").save(f, format="PNG"))
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def level_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per pixel, the largest channel difference of two 8-bit images (H, W, C), in levels."""
+    return np.abs(np.asarray(a).astype(np.int16) - np.asarray(b).astype(np.int16)).max(axis=-1)
 
 
 def load_image(path: str | os.PathLike) -> np.ndarray:

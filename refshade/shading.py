@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lighting import EyeLight, SurfaceMaterial, normalize, shade
-from .raster import Fragments
+from ._raster import Fragments
 
 COLOR_MODES = {"emission": ("emission",), "ambient": ("ambient",), "diffuse": ("diffuse",),
                "specular": ("specular",), "ambient_and_diffuse": ("ambient", "diffuse")}

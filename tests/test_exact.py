@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 import refshade
-from refshade import exact
-from refshade.render import render_detailed
-from refshade.raster import SUBPIXEL
+from refshade.lighting import normalize
+from refshade.shapes import SHAPES
+from refshade.shapes.die import intersect_rounded_box
+from refshade._pipeline import render_detailed
+from refshade._raster import SUBPIXEL
 
 
 def die_scene(**params):
@@ -21,7 +23,7 @@ def die_scene(**params):
 def test_sphere_intersection_is_analytic():
     o = np.array([[0.0, 0.0, 5.0], [0.0, 3.0, 5.0]])
     d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
-    entry, exit_ = exact.intersect_sphere(o, d, 2.0)
+    entry, exit_ = SHAPES["sphere"].intersect({"radius": 2.0}, o, d)
     np.testing.assert_allclose([entry[0], exit_[0]], [3.0, 7.0])
     assert np.isinf(entry[1])                                  # misses
 
@@ -31,8 +33,8 @@ def test_rounded_box_hits_lie_on_the_surface():
     half, radius = 0.7, 0.3
     o = g.normal(size=(5000, 3)) * 4
     towards = g.uniform(-1, 1, (5000, 3)) * 0.8 - o
-    d = exact.normalize(np.where(g.uniform(size=(5000, 1)) < 0.5, towards, g.normal(size=(5000, 3))))
-    entry, exit_ = exact.intersect_rounded_box(o, d, half, radius)
+    d = normalize(np.where(g.uniform(size=(5000, 1)) < 0.5, towards, g.normal(size=(5000, 3))))
+    entry, exit_ = intersect_rounded_box(o, d, half, radius)
     hit = np.isfinite(entry)
     assert 0.3 < hit.mean() < 1.0
     for t in (entry[hit], exit_[hit]):

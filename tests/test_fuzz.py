@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, event, given, seed, settings
 from hypothesis import strategies as st
 
 import refshade
-from refshade import cli
+from refshade.tools import cli
 
 EXAMPLES = int(os.environ.get("REFSHADE_FUZZ_EXAMPLES", "1000"))
 SEED = int(os.environ.get("REFSHADE_FUZZ_SEED", "20261214"))

@@ -6,7 +6,7 @@ import pytest
 pytest.importorskip("skimage")
 pytest.importorskip("colour")
 
-from validation.metrics import compare_images, interior_mask, linear_to_lab  # noqa: E402
+from refshade.peers.metrics import compare_images, interior_mask, linear_to_lab  # noqa: E402
 
 
 def image(seed=0, shape=(32, 40)):

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import refshade
-from validation import opengl
-from validation.compare import HEADER, compare_opengl, like_for_like
+from refshade.peers import opengl
+from refshade.peers.compare import HEADER, compare_opengl, like_for_like
 
 REASON = opengl.unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=f"{REASON}")

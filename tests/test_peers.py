@@ -5,7 +5,7 @@ levels on 99 % of interior pixels (pyrender computes in float32 and encodes gamm
 float32: a level or two at 8 bits); refshade's vertex colours rasterised by pyrender: at
 most 1 level on 99.9 % of interior pixels (8-bit rounding). Mitsuba against the exact
 method box-filtered 8 x 8: mean absolute error <= 0.005, SSIM >= 0.999, mean CIEDE2000
-<= 0.5 at 256 samples per pixel (see validation.compare.MITSUBA_SPP for why that count).
+<= 0.5 at 256 samples per pixel (see refshade.peers.compare.MITSUBA_SPP for why that count).
 """
 
 from pathlib import Path
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import refshade
-from validation import compare, mitsuba, pyrender
+from refshade.peers import compare, mitsuba, pyrender
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 DIFFUSE = sorted((SCENES / "diffuse").glob("*.toml"))

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import refshade
+from helpers import face_normals
 from refshade import lighting as L
-from refshade.render import eye_lights
+from refshade._pipeline import eye_lights
 from refshade.transforms import look_at
 
 from conftest import SQUARE, SQUARE_FACES
@@ -58,7 +59,7 @@ def test_phong_shading_is_the_equation_at_each_pixel(quad_scene):
         mesh = refshade.tessellate(scene)[0]
         view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
         # analytic: intersect each pixel's ray with the plane, light the point there
-        p0, n = mesh.positions[0], mesh.face_normals[0]
+        p0, n = mesh.positions[0], face_normals(mesh)[0]
         ys, xs = np.mgrid[0:60, 0:80]
         t = np.tan(np.radians(30.0))
         d = np.stack([(2 * (xs + 0.5) / 80 - 1) * t * 80 / 60, (1 - 2 * (ys + 0.5) / 60) * t,

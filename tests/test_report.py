@@ -82,8 +82,8 @@ def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
 
 # -- the report ---------------------------------------------------------------------------
 
-report = pytest.importorskip("validation.report")
-browser = pytest.importorskip("validation.browser")
+report = pytest.importorskip("refshade.tools.report")
+browser = pytest.importorskip("browser")
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +120,7 @@ def test_report_opens_in_headless_chromium(built_report, tmp_path):
 
 
 def _expected_rows(scenes):
-    from validation import compare
+    from refshade.peers import compare
 
     for path in scenes:
         scene = report.fit(refshade.load_scene(path))

@@ -10,6 +10,7 @@ import pytest
 
 import refshade
 from refshade import Light, Material, SceneError
+from refshade.scene import default_light
 
 SPEC = Path(__file__).resolve().parents[2] / "shared" / "spec" / "scene-format.md"
 
@@ -45,7 +46,7 @@ def test_the_spec_example_loads():
     """The annotated example of scene-format.md is itself a valid scene."""
     scene = refshade.load_scene(EXAMPLE)
     assert scene.objects[0].shape == "die" and len(scene.lights) == 1
-    assert scene.lights[0] == Light()
+    assert scene.lights[0] == default_light(0)
 
 
 @pytest.mark.skipif(not SPEC.exists(), reason="shared/spec/scene-format.md is not beside this checkout")

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import refshade
+from helpers import face_normals
 from refshade import vertex_normals
 from refshade.shapes import die as die_shape
 
@@ -34,7 +35,7 @@ def pip_counts(mesh):
     """Number of pips (connected pip polygons) on the face whose normal is each axis."""
     pip_id = len(mesh.materials) - 1
     pips = mesh.faces[mesh.material_ids == pip_id]
-    n = mesh.face_normals[mesh.material_ids == pip_id]
+    n = face_normals(mesh)[mesh.material_ids == pip_id]
     axis = np.argmax(n @ AXES.T, axis=1)
     return {tuple(AXES[k].astype(int)): components(pips[axis == k]) for k in range(6)}
 
@@ -87,7 +88,7 @@ def test_bevelled_die_is_closed_and_smooth():
     angle = np.degrees(np.arccos(np.clip(np.sum(true * mesh.normals, axis=1), -1, 1)))
     assert angle.max() < 45.0 / 4             # one bevel segment is 45/subdivisions degrees
     # faces wind counter-clockwise seen from outside
-    assert np.all(np.sum(mesh.face_normals * true[mesh.faces[:, 0]], axis=1) > 0)
+    assert np.all(np.sum(face_normals(mesh) * true[mesh.faces[:, 0]], axis=1) > 0)
 
 
 def test_sharp_die_keeps_face_normals():
@@ -101,7 +102,7 @@ def test_face_materials_index_faces_by_pip_count():
     assert len(mesh.materials) == 7
     counts = pip_counts(mesh)
     for axis, count in counts.items():
-        body = (mesh.material_ids != 6) & (mesh.face_normals @ np.array(axis) > 0.999)
+        body = (mesh.material_ids != 6) & (face_normals(mesh) @ np.array(axis) > 0.999)
         assert set(mesh.material_ids[body]) == {count - 1}
 
 
@@ -109,7 +110,7 @@ def test_sphere_is_outward_closed_and_smooth():
     mesh = mesh_of({"shape": "sphere", "radius": 2.0, "segments": 32, "rings": 16})
     np.testing.assert_allclose(np.linalg.norm(mesh.positions, axis=1), 2.0)
     centroid = mesh.positions[mesh.faces].mean(axis=1)
-    assert np.all(np.sum(mesh.face_normals * centroid, axis=1) > 0)
+    assert np.all(np.sum(face_normals(mesh) * centroid, axis=1) > 0)
     radial = mesh.positions / 2.0
     assert np.degrees(np.arccos(np.clip(np.sum(radial * mesh.normals, 1), -1, 1))).max() < 1.0
     assert len(mesh.faces) == 2 * 32 * (16 - 1)
@@ -119,7 +120,7 @@ def test_cube_has_sharp_faces_and_subdivisions():
     mesh = mesh_of({"shape": "cube", "size": 3.0, "subdivisions": 2})
     assert len(mesh.faces) == 6 * 2 * 2 * 2
     np.testing.assert_allclose(np.abs(mesh.positions).max(axis=1), 1.5)
-    np.testing.assert_allclose(mesh.face_normals, mesh.normals[mesh.faces[:, 0]], atol=1e-12)
+    np.testing.assert_allclose(face_normals(mesh), mesh.normals[mesh.faces[:, 0]], atol=1e-12)
 
 
 def test_inline_mesh_keeps_order_winding_and_normals():

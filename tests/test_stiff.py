@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import refshade
 from refshade import lighting as L
-from refshade.render import render_detailed
+from refshade._pipeline import render_detailed
 
 STIFF = Path(__file__).resolve().parents[1] / "scenes" / "stiff"
 ALL = sorted(STIFF.glob("*.toml"))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import refshade
-from refshade import figures, machbands, sweep
+from refshade.tools import figures, machbands, sweep
 
 
 def test_pareto_front_keeps_only_undominated_points():

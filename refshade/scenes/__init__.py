@@ -13,6 +13,6 @@ def builtin_scene_path(name: str = "die") -> Path:
 
 def builtin_scene(name: str = "die"):
     """The built-in scene ``name``, loaded (``refshade render`` with no scene uses ``"die"``)."""
-    from .._scenefile import load_scene
+    from ..scenefile import load_scene
 
     return load_scene(builtin_scene_path(name))

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
-DEFAULTS = {"size": 2.0, "subdivisions": 1}
+from .._checks import MAX_SUBDIVISIONS, integer, number
+from ..mesh import Mesh
+from ._base import Rays, Shape
+from ._rays import box_normal, intersect_box
+
+if TYPE_CHECKING:
+    from ..scene import SceneObject
 
 # (normal, u, v) with u x v = normal, so that (u, v)-counter-clockwise quads face outwards
 FACE_FRAMES = (
@@ -39,3 +47,29 @@ def cube_triangles(size: float, subdivisions: int) -> tuple[np.ndarray, np.ndarr
         positions.append(p)
         normals.append(np.broadcast_to(normal, p.shape))
     return np.concatenate(positions), np.concatenate(normals), np.concatenate(faces)
+
+
+class Cube(Shape):
+    """``size`` (edge length, 2), ``subdivisions`` (each face n x n quads, 1)."""
+
+    name = "cube"
+    parameters = {"size": number(0.0, lo_open=True), "subdivisions": integer(1, MAX_SUBDIVISIONS)}
+    defaults = {"size": 2.0, "subdivisions": 1}
+    analytic = True
+    convex = True
+
+    def triangle_count(self, params: dict[str, Any]) -> int:
+        return 12 * params["subdivisions"] ** 2
+
+    def tessellate(self, obj: SceneObject, source: str, path: str) -> Mesh:
+        positions, normals, faces = cube_triangles(obj.params["size"], obj.params["subdivisions"])
+        return Mesh.single(positions, normals, faces, obj)
+
+    def intersect(self, params: dict[str, Any], o: np.ndarray, d: np.ndarray) -> Rays:
+        return intersect_box(o, d, params["size"] / 2.0)
+
+    def normal(self, params: dict[str, Any], p: np.ndarray) -> np.ndarray:
+        return box_normal(p)
+
+    def primitive(self, params: dict[str, Any]) -> tuple[str, dict[str, float]]:
+        return "box", {"half": params["size"] / 2.0}

@@ -18,11 +18,25 @@ has no cracks and no T-junctions.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
+from .._checks import MAX_SUBDIVISIONS, Context, SceneError, instance_of, integer, join, number
+from .._checks import tuple_of
+from ..lighting import normalize
+from ..material import Material, read_material
+from ..mesh import Mesh, weld
+from ._base import Rays, Shape
+from ._rays import box_normal, intersect_box, quadratic_roots
 from .cube import grid_quads
 
-DEFAULTS = {"size": 2.0, "bevel": 0.16, "pip_radius": 0.17, "subdivisions": 4}
+if TYPE_CHECKING:
+    from ..scene import SceneObject
+
+DEFAULT_PIP_MATERIAL = Material(ambient=(0.02, 0.02, 0.02, 1.0), diffuse=(0.02, 0.02, 0.02, 1.0))
+SUBDIVISIONS_FOR_PEERS = 24
 
 # face pip count -> (normal, u, v) with u x v = normal
 FACE_FRAMES = {
@@ -176,3 +190,181 @@ def die_triangles(size: float, bevel: float, pip_radius: float, subdivisions: in
         offset += len(p)
     return (np.concatenate(positions), np.concatenate(faces), np.concatenate(numbers),
             np.concatenate(pips))
+
+
+def _six_materials(value: Any, key: str, source: str) -> tuple[Material, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != 6:
+        got = f"{len(value)} entries" if isinstance(value, (list, tuple)) else type(value).__name__
+        raise SceneError(source, key, f"must be an array of 6 material tables (faces 1..6), got {got}")
+    return tuple_of(instance_of(Material, read_material))(value, key, source)
+
+
+def _weld_per_face(raw: np.ndarray, faces: np.ndarray, ids: np.ndarray, numbers: np.ndarray,
+                   size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weld within each die face only (sharp die): no vertex is shared across an edge.
+
+    ``die_triangles`` lists the faces 1..6 in order, so the concatenation keeps
+    the drawing order.
+    """
+    positions, normals, out_faces = [], [], []
+    offset = 0
+    for face_number in range(1, 7):
+        mask = numbers == face_number
+        p, n, f = weld(raw, faces[mask], ids[mask], tolerance=size * 1e-9)
+        positions.append(p)
+        normals.append(n)
+        out_faces.append(f + offset)
+        offset += len(p)
+    return np.concatenate(positions), np.concatenate(normals), np.concatenate(out_faces)
+
+
+def intersect_rounded_box(o: np.ndarray, d: np.ndarray, half: float, radius: float) -> Rays:
+    """The set at distance ``radius`` from the box of half-width ``half``.
+
+    Candidates: the 6 face planes (valid over the flat square), both roots of the
+    12 edge cylinders (valid along the edge, in its quadrant) and of the 8 corner
+    spheres (valid in their octant); entry and exit are the nearest and farthest
+    valid ones. A tolerance of 1e-9 of the size closes the seams between pieces.
+    """
+    entry = np.full(len(o), np.inf)
+    exit_ = np.full(len(o), np.inf)
+    outer = np.isfinite(intersect_box(o, d, half + radius)[0])     # only rays that can hit
+    if np.any(outer):
+        entry[outer], exit_[outer] = _rounded_box_hits(o[outer], d[outer], half, radius)
+    return entry, exit_
+
+
+def _rounded_box_hits(o: np.ndarray, d: np.ndarray, half: float, radius: float) -> Rays:
+    eps = 1e-9 * (half + radius)
+    candidates = []
+
+    def keep(t: np.ndarray, valid: np.ndarray) -> None:
+        candidates.append(np.where(valid & np.isfinite(t), t, np.nan))
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(3):
+            i, j = [a for a in range(3) if a != k]
+            for s in (-1.0, 1.0):
+                t = (s * (half + radius) - o[:, k]) / d[:, k]
+                p = o + t[:, None] * d
+                keep(t, (np.abs(p[:, i]) <= half + eps) & (np.abs(p[:, j]) <= half + eps))
+            for si in (-1.0, 1.0):
+                for sj in (-1.0, 1.0):
+                    oi, oj = o[:, i] - si * half, o[:, j] - sj * half
+                    roots = quadratic_roots(d[:, i]**2 + d[:, j]**2, oi * d[:, i] + oj * d[:, j],
+                                            oi * oi + oj * oj - radius**2)
+                    for t in roots:
+                        p = o + t[:, None] * d
+                        keep(t, (np.abs(p[:, k]) <= half + eps) & ((p[:, i] - si * half) * si >= -eps)
+                             & ((p[:, j] - sj * half) * sj >= -eps))
+        for corner in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+            oc = o - corner * half
+            for t in quadratic_roots(np.sum(d * d, 1), np.sum(oc * d, 1),
+                                     np.sum(oc * oc, 1) - radius**2):
+                p = o + t[:, None] * d
+                keep(t, np.all((p - corner * half) * corner >= -eps, axis=1))
+    stack = np.stack(candidates, axis=1)
+    entry = np.min(np.where(np.isnan(stack), np.inf, stack), axis=1)
+    exit_ = np.max(np.where(np.isnan(stack), -np.inf, stack), axis=1)
+    hit = np.isfinite(entry)
+    return np.where(hit, entry, np.inf), np.where(hit, exit_, np.inf)
+
+
+class Die(Shape):
+    """The lecture's die: ``size`` (2), ``bevel`` (0.16, 0 = sharp), ``pip_radius`` (0.17),
+    ``subdivisions`` (4), ``pip_material``, optional ``face_materials`` (faces 1..6)."""
+
+    name = "die"
+    parameters = {"size": number(0.0, lo_open=True), "bevel": number(0.0),
+                  "pip_radius": number(0.0, lo_open=True),
+                  "subdivisions": integer(1, MAX_SUBDIVISIONS),
+                  "pip_material": instance_of(Material, read_material),
+                  "face_materials": _six_materials}
+    defaults = {"size": 2.0, "bevel": 0.16, "pip_radius": 0.17, "subdivisions": 4,
+                "pip_material": DEFAULT_PIP_MATERIAL}
+    analytic = True
+    convex = True
+
+    def check(self, params: dict[str, Any], path: str, context: Context) -> None:
+        size, bevel = params["size"], params["bevel"]
+        if bevel >= size / 2.0:
+            raise SceneError(context.source, join(path, "bevel"),
+                             f"must be below size/2 = {size / 2:g}, got {bevel:g}")
+        limit = max_pip_radius(size, bevel)
+        if params["pip_radius"] >= limit:
+            raise SceneError(context.source, join(path, "pip_radius"),
+                             f"must be below (size/2 - bevel)/3 = {limit:g} so pips fit, "
+                             f"got {params['pip_radius']:g}")
+
+    def materials(self, obj: SceneObject) -> list[Material]:
+        """The body (or the six face materials, faces 1..6), then the pips."""
+        p = obj.params
+        body = list(p["face_materials"]) if "face_materials" in p else [obj.material]
+        return [*body, p["pip_material"]]
+
+    def material_params(self, obj: SceneObject,
+                        change: Callable[[Material], Material]) -> dict[str, Any]:
+        params = {**obj.params, "pip_material": change(obj.params["pip_material"])}
+        if "face_materials" in params:
+            params["face_materials"] = tuple(change(m) for m in params["face_materials"])
+        return params
+
+    def triangle_count(self, params: dict[str, Any]) -> int:
+        """Per face: the grid's quads (3n flat cells a side, n more in each bevel band) less
+        the pip cells' n^2 quads each, plus each pip cell's fan and rings of 4n triangles."""
+        n = params["subdivisions"]
+        per_axis = 5 * n if params["bevel"] > 0 else 3 * n
+        ring_steps = disc_steps = max(1, n // 2)
+        per_pip_cell = 4 * n * (1 + 2 * (disc_steps - 1 + ring_steps))
+        pips = 21
+        return 6 * 2 * per_axis**2 + pips * (per_pip_cell - 2 * n * n)
+
+    def tessellate(self, obj: SceneObject, source: str, path: str) -> Mesh:
+        p = obj.params
+        raw, faces, numbers, pips = die_triangles(p["size"], p["bevel"], p["pip_radius"],
+                                                  p["subdivisions"])
+        ids = np.where(pips, 6, numbers - 1) if "face_materials" in p else pips.astype(np.int64)
+        if p["bevel"] > 0.0:
+            # one smooth surface: shared seams, normals averaged across faces and bevels
+            positions, normals, faces = weld(raw, faces, ids, tolerance=p["size"] * 1e-9)
+        else:
+            # sharp edges: each face keeps its own vertices, so its own normals
+            positions, normals, faces = _weld_per_face(raw, faces, ids, numbers, p["size"])
+        return Mesh.of_object(positions, normals, faces, ids, self.materials(obj), obj)
+
+    def fine_params(self, params: dict[str, Any]) -> dict[str, Any]:
+        return {**params, "subdivisions": max(params["subdivisions"], SUBDIVISIONS_FOR_PEERS)}
+
+    def intersect(self, params: dict[str, Any], o: np.ndarray, d: np.ndarray) -> Rays:
+        size, bevel = params["size"], params["bevel"]
+        if bevel == 0.0:
+            return intersect_box(o, d, size / 2.0)
+        return intersect_rounded_box(o, d, flat_half_width(size, bevel), bevel)
+
+    def normal(self, params: dict[str, Any], p: np.ndarray) -> np.ndarray:
+        if params["bevel"] == 0.0:
+            return box_normal(p)
+        h = flat_half_width(params["size"], params["bevel"])
+        return normalize(p - np.clip(p, -h, h))
+
+    def material_index(self, obj: SceneObject, p: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """The face is the one the normal points to most (as in the tessellation, where each
+        face owns the bevel up to 45 degrees); a point within ``pip_radius`` of one of that
+        face's pip centres is a pip."""
+        q = obj.params
+        axis = np.argmax(np.abs(n), axis=1)
+        sign = np.sign(n[np.arange(len(n)), axis])
+        face_number = np.zeros(len(p), dtype=np.int64)
+        is_pip = np.zeros(len(p), dtype=bool)
+        for count, (normal, u, v) in FACE_FRAMES.items():
+            normal_axis = np.array(normal)
+            on_face = (axis == np.argmax(np.abs(normal_axis))) & (sign == normal_axis.sum())
+            face_number[on_face] = count
+            uv = np.stack([p[on_face] @ np.array(u, float), p[on_face] @ np.array(v, float)], axis=1)
+            centres = pip_centres(count, q["size"], q["bevel"])
+            distance = np.linalg.norm(uv[:, None, :] - centres[None], axis=2).min(axis=1)
+            is_pip[np.flatnonzero(on_face)] = distance < q["pip_radius"]
+        pip_id = len(self.materials(obj)) - 1
+        if "face_materials" in q:
+            return np.where(is_pip, pip_id, face_number - 1)
+        return np.where(is_pip, pip_id, 0)

@@ -1,10 +1,19 @@
-"""UV sphere: ``segments`` around the y axis, ``rings`` from pole to pole."""
+"""UV sphere: ``segments`` around the y axis, ``rings`` from pole to pole, centred at the origin."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
-DEFAULTS = {"radius": 1.0, "segments": 48, "rings": 24}
+from .._checks import integer, number
+from ..lighting import normalize
+from ..mesh import Mesh, vertex_normals
+from ._base import Rays, Shape
+from ._rays import missed_as_inf, quadratic_roots
+
+if TYPE_CHECKING:
+    from ..scene import SceneObject
 
 
 def sphere_triangles(radius: float, segments: int, rings: int) -> tuple[np.ndarray, np.ndarray]:
@@ -33,3 +42,33 @@ def sphere_triangles(radius: float, segments: int, rings: int) -> tuple[np.ndarr
     last = rings - 2
     faces.append(np.stack([at(last, j), np.full(segments, south), at(last, j1)], axis=1))
     return positions, np.concatenate(faces).astype(np.int64)
+
+
+class Sphere(Shape):
+    """``radius`` (1), ``segments`` (48, around +y), ``rings`` (24, pole to pole)."""
+
+    name = "sphere"
+    parameters = {"radius": number(0.0, lo_open=True), "segments": integer(3, 4096),
+                  "rings": integer(2, 4096)}
+    defaults = {"radius": 1.0, "segments": 48, "rings": 24}
+    analytic = True
+    convex = True
+
+    def triangle_count(self, params: dict[str, Any]) -> int:
+        return 2 * params["segments"] * (params["rings"] - 1)
+
+    def tessellate(self, obj: SceneObject, source: str, path: str) -> Mesh:
+        p = obj.params
+        positions, faces = sphere_triangles(p["radius"], p["segments"], p["rings"])
+        return Mesh.single(positions, vertex_normals(positions, faces), faces, obj)
+
+    def intersect(self, params: dict[str, Any], o: np.ndarray, d: np.ndarray) -> Rays:
+        """``|o + t d| = radius``."""
+        return missed_as_inf(*quadratic_roots(np.sum(d * d, 1), np.sum(o * d, 1),
+                                              np.sum(o * o, 1) - params["radius"] ** 2))
+
+    def normal(self, params: dict[str, Any], p: np.ndarray) -> np.ndarray:
+        return normalize(p)
+
+    def primitive(self, params: dict[str, Any]) -> tuple[str, dict[str, float]]:
+        return "sphere", {"radius": params["radius"]}

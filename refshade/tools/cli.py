@@ -9,7 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._scene import FLAT_MODES, METHODS, SPECULAR_MODELS, SceneError
+from .._checks import SceneError
+from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -51,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "render. Exit 0 within tolerance, 1 not, 2 on bad input.")
     k.add_argument("scene", help="TOML scene file")
     k.add_argument("image", help="PNG to check")
-    from .checking import DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
+    from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
 
     k.add_argument("--tolerance", type=int, default=DEFAULT_TOLERANCE, metavar="LEVELS",
                    help=TOLERANCE_HELP)
@@ -69,8 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check(args) -> int:
-    from .checking import CheckError, check_image, save_difference
-    from ._scenefile import load_scene
+    from .check import CheckError, check_image, save_difference
+    from ..scenefile import load_scene
 
     try:
         scene = load_scene(args.scene)
@@ -87,17 +88,17 @@ def _check(args) -> int:
 
 
 def _report(args) -> int:
-    from . import builtin_scene_path
+    from .. import builtin_scene_path
 
     try:
-        from validation.report import build_report
+        from .report import build_report
     except ImportError as exc:
         print(f"refshade: error: the validation stack is not installed ({exc}); run ./setup.sh",
               file=sys.stderr)
         return 2
     scenes = [Path(p) for p in args.scenes] or [builtin_scene_path(n) for n in
                                                 ("die", "die-colored", "die-matte")]
-    from . import load_scene
+    from .. import load_scene
 
     for path in scenes:
         load_scene(path)                       # bad input fails before any work
@@ -136,7 +137,7 @@ def _sweep(args) -> int:
                                     "reference_supersample": 4}
     peers = {}
     try:
-        from validation import mitsuba
+        from ..peers import mitsuba
     except ImportError:
         mitsuba = None
     if mitsuba is not None and mitsuba.unavailable() is None:
@@ -150,18 +151,18 @@ def _sweep(args) -> int:
 
 
 def _scene_path(args) -> Path:
-    from . import builtin_scene_path
+    from .. import builtin_scene_path
 
     return Path(args.scene) if args.scene else builtin_scene_path("die")
 
 
 def _compare(args) -> int:
     """One table: a row per peer and comparison, "n/a" with the reason where it cannot apply."""
-    from . import load_scene
+    from .. import load_scene
 
     scene = load_scene(_scene_path(args))
     try:
-        from validation import compare
+        from ..peers import compare
     except ImportError:
         print("refshade: error: the validation harnesses are not installed (run ./setup.sh)",
               file=sys.stderr)
@@ -178,7 +179,7 @@ def _compare(args) -> int:
 
 
 def _render(args) -> int:
-    from . import load_scene, render, save_image
+    from .. import load_scene, render, save_image
 
     path = _scene_path(args)
     scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import refshade
-from refshade.shapes import object_materials
+from refshade.shapes import SHAPES
 from refshade.transforms import model_matrix
 
 TESSELLATED_DIE_SUBDIVISIONS = 24
@@ -107,7 +107,7 @@ def can_render(scene: refshade.Scene) -> str | None:
         return "face culling"
     if obj.color_material is not None:
         return "glColorMaterial vertex colours"
-    materials = object_materials(obj)
+    materials = SHAPES[obj.shape].materials(obj)
     for light_index, light in enumerate(scene.lights):
         where = f"lights[{light_index}]"
         if light.is_spot:
@@ -150,7 +150,7 @@ def _shapes(scene: refshade.Scene, reflectance: str, folder: Path, emission: boo
     """Mitsuba shape dicts of the one object, with diffuse BSDFs of ``reflectance``."""
     mi = _mi()
     obj = scene.objects[0]
-    materials = object_materials(obj)
+    materials = SHAPES[obj.shape].materials(obj)
 
     def bsdf(material):
         return {"type": "diffuse", "reflectance": {"type": "rgb",
@@ -233,7 +233,7 @@ def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndar
                            "direction": list(-np.asarray(light.position[:3]))}
             passes.append(({"light": emitter}, "diffuse", False,
                            {"type": "direct", "hide_emitters": True}))
-        materials = object_materials(scene.objects[0])
+        materials = SHAPES[scene.objects[0].shape].materials(scene.objects[0])
         if any(scene.light_model.ambient[:3]) and any(any(m.ambient[:3]) for m in materials):
             environment = {"env": {"type": "constant", "radiance": {
                 "type": "rgb", "value": list(scene.light_model.ambient[:3])}}}

@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 import os
 
-from ._scene import Scene, SceneError
-from .shapes import die as die_shape
-from .shapes import sphere as sphere_shape
+from ._checks import SceneError
+from .scene import Scene, SceneObject
+from .shapes import SHAPES
 
 BYTES_PER_SAMPLE = 256
 BYTES_PER_TRIANGLE = 700
@@ -32,19 +32,9 @@ def memory_limit_bytes() -> float:
     return gb * 2**30 if math.isfinite(gb) and gb > 0 else DEFAULT_LIMIT_GB * 2**30
 
 
-def triangle_count(obj) -> int:
-    """Triangles an object will tessellate into, from its parameters alone."""
-    p = obj.params
-    if obj.shape == "sphere":
-        q = {**sphere_shape.DEFAULTS, **p}
-        return 2 * q["segments"] * (q["rings"] - 1)
-    if obj.shape == "cube":
-        return 12 * p.get("subdivisions", 1) ** 2
-    if obj.shape == "die":
-        n = p.get("subdivisions", die_shape.DEFAULTS["subdivisions"])
-        per_axis = 5 * n if p.get("bevel", die_shape.DEFAULTS["bevel"]) > 0 else 3 * n
-        return 6 * 2 * per_axis**2 + 21 * 8 * n * n
-    return len(p["faces"]) if "faces" in p else 0     # a mesh file: known once read
+def triangle_count(obj: SceneObject) -> int:
+    """Triangles an object will tessellate into, from its parameters (or its file's header)."""
+    return SHAPES[obj.shape].triangle_count(obj.params)
 
 
 def check_memory(scene: Scene, *, image: bool = True) -> None:

@@ -9,8 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 import refshade
-from refshade.raster import SUBPIXEL
-from refshade.render import render_detailed
+from refshade._pipeline import render_detailed
+from refshade._raster import SUBPIXEL
+from refshade.image import level_difference
 
 # Bounds of the OpenGL cross-check (issue: "to one level in 255")
 OPENGL_BOUNDS = {"share_within_1": 0.999, "max_levels": 3, "share_one_only": 0.005,
@@ -81,7 +82,7 @@ def _neighbour_distance(ours: np.ndarray, theirs: np.ndarray) -> np.ndarray:
         for dx in (-1, 0, 1):
             if dy or dx:
                 shifted = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
-                best = np.minimum(best, np.abs(shifted - theirs.astype(np.int16)).max(axis=2))
+                best = np.minimum(best, level_difference(shifted, theirs))
     return best
 
 
@@ -92,7 +93,7 @@ def level_agreement(name: str, method: str, ours: np.ndarray, our_cover: np.ndar
     """Compare two 8-bit images over the pixels both cover (see :class:`LevelAgreement`)."""
     both = our_cover & their_cover
     union = our_cover | their_cover
-    diff = np.abs(ours.astype(np.int16) - theirs.astype(np.int16)).max(axis=2)
+    diff = level_difference(ours, theirs)
     diff = np.where(both, diff, 0)
     ties = np.zeros_like(both)
     if edge_margin is not None:
@@ -172,7 +173,7 @@ class PeerRow:
 
 
 def _levels(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    return np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=2)[mask]
+    return level_difference(a, b)[mask]
 
 
 def compare_pyrender(scene: refshade.Scene, keep: dict | None = None) -> list[PeerRow]:
@@ -208,7 +209,7 @@ def compare_pyrender(scene: refshade.Scene, keep: dict | None = None) -> list[Pe
     predicted, covered = pyrender.predict(single)
     mask = interior_mask(covered.astype(float), theirs.covered.astype(float))
     levels = _levels(predicted, theirs.image, mask)
-    keep["pyrender implementation"] = np.abs(predicted.astype(np.int16) - theirs.image).max(axis=2)
+    keep["pyrender implementation"] = level_difference(predicted, theirs.image)
     m = compare_images(predicted / 255.0, theirs.image / 255.0, mask)
     b = PYRENDER_IMPLEMENTATION
     ok = m.ssim >= b["ssim"] and np.mean(levels <= b["levels"]) >= b["share"]

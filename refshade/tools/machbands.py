@@ -19,15 +19,15 @@ exact surface has neither.
 from __future__ import annotations
 
 import csv
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ._scene import Scene
-from ._scenefile import scene_from_dict
-from .render import rasterize_scene, render
+from .._files import atomic_save, atomic_write
+from .._pipeline import rasterize_scene, render
+from ..scene import Scene
+from ..scenefile import scene_from_dict
 
 METHODS = ("flat", "gouraud", "phong", "exact")
 
@@ -123,14 +123,11 @@ def write_report(folder: Path) -> list[EdgeStatistics]:
                        for s in stats)
     fig.suptitle("Mach bands: a scan line across a 12 x 6 sphere\n" + table, fontsize=10)
     fig.tight_layout()
-    tmp = folder / ".mach-bands.tmp.png"
-    fig.savefig(tmp, dpi=80)
+    atomic_save(folder / "mach-bands.png", lambda f: fig.savefig(f, format="png", dpi=80))
     plt.close(fig)
-    os.replace(tmp, folder / "mach-bands.png")
-    with open(folder / ".mach-bands.tmp.csv", "w", newline="") as f:
+    with atomic_write(folder / "mach-bands.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["method", "largest_jump_levels", "largest_kink_levels_per_pixel"])
         for s in stats:
             writer.writerow([s.method, f"{s.largest_jump:.4f}", f"{s.largest_kink:.4f}"])
-    os.replace(folder / ".mach-bands.tmp.csv", folder / "mach-bands.csv")
     return stats

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._scene import ColorMaterial, Material
 from .lighting import normalize
+from .material import ColorMaterial, Material
+
+if TYPE_CHECKING:
+    from .scene import SceneObject
 
 
 @dataclass
@@ -43,11 +47,21 @@ class Mesh:
         if not self.back_materials:
             self.back_materials = [Material()] * len(self.materials)
 
-    @property
-    def face_normals(self) -> np.ndarray:
-        """Unit polygon normals (right-hand rule on the winding); zero for degenerate faces."""
-        p = self.positions[self.faces]
-        return normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    @classmethod
+    def of_object(cls, positions: np.ndarray, normals: np.ndarray, faces: np.ndarray,
+                  material_ids: np.ndarray, materials: list[Material], obj: SceneObject,
+                  colors: np.ndarray | None = None) -> Mesh:
+        """A mesh carrying ``obj``'s back material, colour material and name."""
+        return cls(positions=positions, normals=normals, faces=faces, material_ids=material_ids,
+                   materials=materials, back_materials=[obj.back_material] * len(materials),
+                   colors=colors, color_material=obj.color_material, name=obj.name)
+
+    @classmethod
+    def single(cls, positions: np.ndarray, normals: np.ndarray, faces: np.ndarray,
+               obj: SceneObject, colors: np.ndarray | None = None) -> Mesh:
+        """A mesh of one material, ``obj.material``."""
+        return cls.of_object(positions, normals, faces, np.zeros(len(faces), dtype=np.int64),
+                             [obj.material], obj, colors)
 
 
 def corner_angles(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:

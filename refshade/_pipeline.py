@@ -12,19 +12,21 @@ from __future__ import annotations
 import dataclasses
 import functools
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ._mesh import Mesh
-from ._scene import CULL_MODES, FLAT_MODES, METHODS, SPECULAR_MODELS, Scene, SceneError
-from .lighting import EyeLight
-from .limits import check_memory
-from .exact import trace
-from .raster import Fragments, rasterize
-from .shading import COLOR_MODES, MaterialTable, ShadingInput, exact_shading, flat_shading, \
-    gouraud_shading, phong_shading
-from .shapes import object_mesh, transform_mesh
-from .transforms import apply_point, look_at, perspective
+from ._checks import SceneError, checking
+from ._exact import trace
+from ._limits import check_memory
+from ._raster import Fragments, rasterize
+from .lighting import EyeLight, normalize
+from .mesh import Mesh
+from .scene import Scene, SceneObject
+from .shading import (COLOR_MODES, MaterialTable, ShadingInput, exact_shading, flat_shading,
+                      gouraud_shading, phong_shading)
+from .shapes import SHAPES
+from .transforms import apply_point, look_at, model_matrix, normal_matrix, perspective
 
 
 def tessellate(scene: Scene) -> list[Mesh]:
@@ -55,9 +57,22 @@ def _fingerprint(obj) -> tuple:
     return (obj, frozen(obj.params))
 
 
+def transform_mesh(mesh: Mesh, obj: SceneObject) -> Mesh:
+    """Apply the object's modelling transform; normals by the inverse transpose, renormalised.
+
+    A mirroring transform (negative determinant) reverses the winding so that
+    faces stay counter-clockwise seen from the front.
+    """
+    m = model_matrix(obj.translate, obj.rotate, obj.scale)
+    faces = mesh.faces if np.linalg.det(m[:3, :3]) > 0 else mesh.faces[:, ::-1].copy()
+    return dataclasses.replace(mesh, positions=apply_point(m, mesh.positions),
+                               normals=normalize(mesh.normals @ normal_matrix(m).T), faces=faces)
+
+
 @functools.lru_cache(maxsize=16)
-def _object_in_world(fingerprint: tuple, obj, source: str, path: str) -> Mesh:
-    mesh = transform_mesh(object_mesh(obj, source, path), obj)
+def _object_in_world(fingerprint: tuple[Any, ...], obj: SceneObject, source: str,
+                     path: str) -> Mesh:
+    mesh = transform_mesh(SHAPES[obj.shape].tessellate(obj, source, path), obj)
     for array in (mesh.positions, mesh.normals, mesh.faces, mesh.material_ids, mesh.colors):
         if array is not None:
             array.setflags(write=False)
@@ -128,29 +143,28 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
         color_back=np.concatenate(slot_back) if any_colors else None)
 
 
-def with_overrides(scene: Scene, **overrides) -> Scene:
+OVERRIDES = {"method": "shading", "specular": "shading", "supersample": "shading",
+             "flat": "shading", "cull": "shading", "width": "image", "height": "image"}
+
+
+def with_overrides(scene: Scene, **overrides: Any) -> Scene:
     """The scene with shading or image settings replaced; ``None`` values are ignored.
 
-    Keys: ``method``, ``specular``, ``supersample``, ``flat``, ``cull``, ``width``, ``height``.
+    Keys: ``method``, ``specular``, ``supersample``, ``flat``, ``cull``, ``width``, ``height``,
+    checked by the same rules as the scene file's ``[shading]`` and ``[image]`` keys.
     """
-    checks = {"method": METHODS, "specular": SPECULAR_MODELS, "flat": FLAT_MODES,
-              "cull": CULL_MODES}
-    shading, image = {}, {}
-    for key, value in overrides.items():
-        if value is None:
-            continue
-        if key in checks and value not in checks[key]:
-            raise SceneError("<override>", key, f"must be one of {', '.join(checks[key])}; got {value!r}")
-        if key in ("width", "height", "supersample"):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise SceneError("<override>", key, f"must be a positive integer, got {value!r}")
-            (image if key != "supersample" else shading)[key] = int(value)
-        elif key in checks:
-            shading[key] = value
-        else:
-            raise SceneError("<override>", key, "unknown override")
-    return dataclasses.replace(scene, shading=dataclasses.replace(scene.shading, **shading),
-                               image=dataclasses.replace(scene.image, **image))
+    given = {k: v for k, v in overrides.items() if v is not None}
+    for key in given:
+        if key not in OVERRIDES:
+            raise SceneError("<override>", key, f"unknown override (known: {', '.join(OVERRIDES)})")
+    if not given:
+        return scene
+    with checking("<override>"):
+        shading = dataclasses.replace(scene.shading, **{k: v for k, v in given.items()
+                                                        if OVERRIDES[k] == "shading"})
+        image = dataclasses.replace(scene.image, **{k: v for k, v in given.items()
+                                                    if OVERRIDES[k] == "image"})
+    return dataclasses.replace(scene, shading=shading, image=image)
 
 
 def render(scene: Scene, *, method: str | None = None, specular: str | None = None,

@@ -16,17 +16,17 @@ import datetime
 import os
 import platform
 import statistics
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
 
-from ._scene import Scene
-from ._scenefile import scene_from_dict
-from .render import render
-from .scenes import builtin_scene
+from .._files import atomic_save, atomic_write, timed
+from .._pipeline import render
+from ..scene import Scene
+from ..scenefile import scene_from_dict
+from ..scenes import builtin_scene
 
 METHODS = ("flat", "gouraud", "phong", "exact")
 
@@ -95,14 +95,13 @@ def image_error(image: np.ndarray, reference: np.ndarray) -> tuple[float, float,
             float(np.mean(diff.max(axis=-1) > 1.0 / 255.0)))
 
 
-def timed(fn, repeats: int):
+def timed_median(fn, repeats: int):
     """(result, median seconds) of ``repeats`` calls after one warm-up call."""
     result = fn()
     seconds = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        result = fn()
-        seconds.append(time.perf_counter() - t0)
+        result, elapsed = timed(fn)
+        seconds.append(elapsed)
     return result, statistics.median(seconds)
 
 
@@ -120,7 +119,7 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
     (applies to a scene?, levels such as sample counts, render(scene, level) ->
     (linear image, seconds)); their rows have that name as method and supersample 0.
     """
-    from .render import tessellate
+    from .._pipeline import tessellate
 
     cases = list(cases)
     jobs = [(c, m, k, ss) for c in cases for m in METHODS
@@ -136,7 +135,7 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
     rows = []
     for case, method, level, ss in jobs:
         scene = _with_params(case.scene, **case.refine(level)) if level else case.scene
-        image, seconds = timed(lambda: render(scene, method=method, supersample=ss), repeats)
+        image, seconds = timed_median(lambda: render(scene, method=method, supersample=ss), repeats)
         rmse, max_abs, share = image_error(image, references[case.name])
         triangles = sum(len(m.faces) for m in tessellate(scene)) if level else 0
         rows.append(Row(case.name, method, scene.shading.specular, level, triangles, ss, seconds,
@@ -177,7 +176,7 @@ def progress_bar(total: int, enabled: bool, desc: str = "sweep"):
 
 def machine_description() -> dict[str, str]:
     """What the timings were measured on."""
-    from . import __version__
+    from .. import __version__
 
     cpu = platform.processor() or platform.machine()
     try:
@@ -194,8 +193,7 @@ def machine_description() -> dict[str, str]:
 def write_csv(rows: list[Row], path: Path, info: dict[str, str] | None = None) -> Path:
     """The rows as CSV, the machine and versions as ``# key: value`` lines on top."""
     path = Path(path)
-    tmp = path.with_suffix(".tmp")
-    with open(tmp, "w", newline="") as f:
+    with atomic_write(path, "w", newline="") as f:
         for key, value in (info or machine_description()).items():
             f.write(f"# {key}: {value}\n")
         writer = csv.writer(f)
@@ -204,7 +202,6 @@ def write_csv(rows: list[Row], path: Path, info: dict[str, str] | None = None) -
         for row in rows:
             writer.writerow([f"{v:.6g}" if isinstance(v, float) else v
                              for v in dataclasses.astuple(row)])
-    os.replace(tmp, path)
     return path
 
 
@@ -278,9 +275,6 @@ def plot(rows: list[Row], path: Path) -> Path:
     fig.legend(handles, labels, loc="lower center", ncol=7, fontsize=8)
     fig.suptitle("Error against run time (reference: method 0, the exact surface, 8x8 supersampled)")
     fig.tight_layout(rect=(0, 0.07, 1, 0.96))
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=80)
+    path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=80))
     plt.close(fig)
-    os.replace(tmp, path)
     return path

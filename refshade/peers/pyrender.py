@@ -32,7 +32,7 @@ import numpy as np
 
 import refshade
 from refshade.lighting import normalize
-from refshade.render import rasterize_scene
+from refshade._pipeline import rasterize_scene
 from refshade.shading import interpolate, vertex_colors
 from refshade.transforms import look_at
 
@@ -198,7 +198,7 @@ def render_gouraud_colours(scene: refshade.Scene) -> PyrenderImage:
     reason = can_render(scene)
     if reason:
         raise RuntimeError(reason)
-    from refshade.render import prepare
+    from refshade._pipeline import prepare
 
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)

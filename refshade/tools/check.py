@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._scene import Scene
-from .image import load_image, save_image, silhouette_band, to_8bit
-from .render import render_detailed
+from .._pipeline import render_detailed
+from ..image import level_difference, load_image, save_image, silhouette_band, to_8bit
+from ..scene import Scene
 
 DEFAULT_TOLERANCE = 2
 DEFAULT_SHARE = 0.99
@@ -78,7 +78,7 @@ def check_image(scene: Scene, image, tolerance: int = DEFAULT_TOLERANCE,
     reference = render_detailed(scene, margins=False)
     ours = to_8bit(reference.image)
     theirs = read_other_image(image, ours.shape[:2])
-    levels = np.abs(ours.astype(np.int16) - theirs.astype(np.int16)).max(axis=2)
+    levels = level_difference(ours, theirs)
     compared = ~silhouette_band(reference.coverage)
     diff = (ours.astype(np.float64) - theirs)[compared] / 255.0
     within = float(np.mean(levels[compared] <= tolerance)) if compared.any() else 1.0

@@ -10,14 +10,14 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
-from ._scenefile import scene_from_dict
-from .render import render
-from .scenes import builtin_scene
+from .._files import atomic_save
+from .._pipeline import render
+from ..scenefile import scene_from_dict
+from ..scenes import builtin_scene
 
 
 def _sphere(material: dict, *, segments: int = 64, rings: int = 32, light: dict | None = None,
@@ -82,11 +82,9 @@ def write_sheets(folder: Path) -> list[Path]:
             ax.set_title(label, fontsize=10)
             ax.axis("off")
         fig.tight_layout()
-        tmp = folder / f".{name}.tmp.png"
-        fig.savefig(tmp, dpi=80)
+        written.append(atomic_save(folder / f"{name}.png",
+                                   lambda f: fig.savefig(f, format="png", dpi=80)))
         plt.close(fig)
-        os.replace(tmp, folder / f"{name}.png")
-        written.append(folder / f"{name}.png")
     return written
 
 

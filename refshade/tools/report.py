@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 
 import refshade
-from refshade.render import render_detailed
-from refshade.shapes import DEFAULT_PIP_MATERIAL
-
-from . import compare
+from refshade._pipeline import render_detailed
+from refshade.material import Material, only_term
+from refshade.shapes import SHAPES
+from refshade.peers import compare
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("mach-bands.png", "Mach bands: a scan line across polygon edges"),
@@ -73,24 +73,14 @@ def fit(scene: refshade.Scene) -> refshade.Scene:
 
 def _materials_keeping(scene: refshade.Scene, term: str) -> refshade.Scene:
     """Every material with only ``term`` kept (emission, ambient, diffuse or specular)."""
-    black = (0.0, 0.0, 0.0, 1.0)
+    def only(m: Material) -> Material:
+        return only_term(m, term)
 
-    def only(m: refshade.Material) -> refshade.Material:
-        return dataclasses.replace(m, **{k: getattr(m, k) if k == term else black
-                                         for k in ("emission", "ambient", "diffuse", "specular")})
-
-    objects = []
-    for obj in scene.objects:
-        params = dict(obj.params)
-        if "pip_material" in params:
-            params["pip_material"] = only(params["pip_material"])
-        if "face_materials" in params:
-            params["face_materials"] = tuple(only(m) for m in params["face_materials"])
-        elif obj.shape == "die" and "pip_material" not in params:
-            params["pip_material"] = only(DEFAULT_PIP_MATERIAL)
-        objects.append(dataclasses.replace(obj, material=only(obj.material),
-                                           back_material=only(obj.back_material), params=params))
-    return dataclasses.replace(scene, objects=tuple(objects))
+    objects = tuple(dataclasses.replace(obj, material=only(obj.material),
+                                        back_material=only(obj.back_material),
+                                        params=SHAPES[obj.shape].material_params(obj, only))
+                    for obj in scene.objects)
+    return dataclasses.replace(scene, objects=objects)
 
 
 def _save_png(image: np.ndarray, path: Path) -> str:
@@ -174,9 +164,9 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     """Write the report for ``scene_paths`` to ``out`` (swapped in when complete)."""
     import jinja2
 
-    from refshade.sweep import machine_description, progress_bar
+    from .sweep import machine_description, progress_bar
 
-    env = jinja2.Environment(loader=jinja2.PackageLoader("validation", "templates"),
+    env = jinja2.Environment(loader=jinja2.PackageLoader("refshade.tools", "templates"),
                              autoescape=jinja2.select_autoescape(["html"]))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

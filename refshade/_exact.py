@@ -1,0 +1,105 @@
+"""Method 0 of the lecture: the illumination equation at every point of the true surface.
+
+Instead of tessellating, a ray is cast through every sample (pixel centre, or
+sub-pixel centre when supersampling) and intersected with each object's analytic
+surface (:meth:`refshade.shapes.Shape.intersect`): the sphere, the box (cube, sharp
+die), the capped cylinder and the rounded box of the bevelled die (flat faces,
+cylindrical edges, spherical corners) with exactly circular pips.
+The exact position and normal there go into the same :func:`refshade.lighting.shade`
+that Phong shading uses, so the only difference between the two is the surface.
+
+Camera rays follow gluPerspective / gluLookAt: through the sample at NDC (x, y)
+the eye-space direction is ``(x tan(fovy/2) aspect, y tan(fovy/2), -1)``, so the
+ray parameter ``t`` is the eye-space depth ``-z`` and the near and far planes
+clip at ``t = near`` and ``t = far`` as the rasteriser's clipping does.
+A convex surface is met twice: the entry is front-facing, the exit back-facing;
+culling and two-sided lighting treat them as OpenGL treats front and back faces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .lighting import normalize
+from .scene import Scene, SceneError
+from .shading import MaterialTable
+from .shapes import SHAPES
+from .transforms import look_at, model_matrix, normal_matrix
+
+
+def sample_rays(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Eye-space directions (N, 3), z = -1, through the sample centres, and the view matrix."""
+    cam = scene.camera
+    t = np.tan(np.radians(cam.fovy) / 2.0)
+    aspect = scene.image.width / scene.image.height
+    x = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * t * aspect
+    y = (1.0 - 2.0 * (np.arange(height) + 0.5) / height) * t
+    xx, yy = np.meshgrid(x, y)
+    d = np.stack([xx.ravel(), yy.ravel(), -np.ones(xx.size)], axis=1)
+    return d, look_at(cam.eye, cam.target, cam.up)
+
+
+def check_analytic(scene: Scene) -> None:
+    analytic = [name for name, shape in SHAPES.items() if shape.analytic]
+    for i, obj in enumerate(scene.objects):
+        if not SHAPES[obj.shape].analytic:
+            raise SceneError(scene.source, f"objects[{i}].shape",
+                             f'method "exact" needs an analytic surface; a {obj.shape} has none '
+                             f"(exact supports {', '.join(analytic)})")
+
+
+def trace(scene: Scene, width: int, height: int) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
+    """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
+
+    Returns ``(hit (N,) bool, p_eye (K, 3), n_eye (K, 3), front (K,) bool,
+    material (K,) int into the scene-wide table, tables)`` for the K hit samples.
+    """
+    check_analytic(scene)
+    d_eye, view = sample_rays(scene, width, height)
+    rotation = view[:3, :3]
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    d_world = d_eye @ rotation              # rotation^T applied to each row
+    count = len(d_eye)
+    best_t = np.full(count, np.inf)
+    best_object = np.full(count, -1)
+    best_front = np.zeros(count, dtype=bool)
+    cam, cull = scene.camera, scene.shading.cull
+    inverses = []
+    for index, obj in enumerate(scene.objects):
+        m = model_matrix(obj.translate, obj.rotate, obj.scale)
+        m_inv = np.linalg.inv(m)
+        inverses.append((m, m_inv))
+        o = np.broadcast_to(m_inv[:3, :3] @ eye + m_inv[:3, 3], d_world.shape)
+        d = d_world @ m_inv[:3, :3].T
+        entry, exit_ = SHAPES[obj.shape].intersect(obj.params, o, d)
+        # the entry is the outside, front-facing as in the tessellation (whose winding is
+        # kept counter-clockwise from outside, mirrored or not); the exit is a back face
+        for t, front in ((entry, True), (exit_, False)):
+            allowed = not ((cull == "back" and not front) or (cull == "front" and front))
+            ok = allowed & (t >= cam.near) & (t <= cam.far) & (t < best_t)
+            best_t = np.where(ok, t, best_t)
+            best_object = np.where(ok, index, best_object)
+            best_front = np.where(ok, front, best_front)
+    hit = best_object >= 0
+    k = np.flatnonzero(hit)
+    p_eye = best_t[k, None] * d_eye[k]
+    n_eye = np.zeros((len(k), 3))
+    material = np.zeros(len(k), dtype=np.int64)
+    fronts, backs, offset = [], [], 0
+    for index, obj in enumerate(scene.objects):
+        shape = SHAPES[obj.shape]
+        materials = shape.materials(obj)
+        sel = best_object[k] == index
+        if np.any(sel):
+            m, m_inv = inverses[index]
+            p_world = eye + best_t[k[sel], None] * d_world[k[sel]]
+            p_obj = p_world @ m_inv[:3, :3].T + m_inv[:3, 3]
+            n_obj = shape.normal(obj.params, p_obj)
+            n_eye[sel] = normalize(n_obj @ normal_matrix(m).T) @ rotation.T
+            material[sel] = offset + shape.material_index(obj, p_obj, n_obj)
+        fronts += materials
+        backs += [obj.back_material] * len(materials)
+        offset += len(materials)
+    return hit, p_eye, n_eye, best_front[k], material, (MaterialTable.of(fronts),
+                                                         MaterialTable.of(backs))

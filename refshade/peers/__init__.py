@@ -1,0 +1,2 @@
+"""Peers: established renderers that draw the same scenes, to measure refshade against.
+"""
