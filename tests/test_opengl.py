@@ -17,7 +17,8 @@ import pytest
 
 import refshade
 from refshade.peers import opengl
-from refshade.peers.compare import HEADER, compare_opengl, like_for_like
+from refshade.peers.compare import HEADER
+from refshade.peers.opengl import compare_opengl, like_for_like
 
 REASON = opengl.unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=f"{REASON}")
@@ -114,9 +115,9 @@ def _quad(material, lights, **extra):
 
 def test_shininess_above_128_is_not_applicable():
     scene = _quad({"specular": [1, 1, 1], "shininess": 1000.0}, [{}])
-    assert "128" in opengl.can_render(scene, "gouraud")
+    assert "128" in opengl.PEER.can_render(scene, "gouraud")
     with pytest.raises(RuntimeError, match="128"):
-        opengl.render(scene, "gouraud")
+        opengl.PEER.render(scene, "gouraud")
     assert np.all(np.isfinite(refshade.render(scene)))        # refshade itself renders it
 
 
@@ -132,7 +133,7 @@ def test_spot_cone_boundary_is_the_only_difference():
         "objects": [{"shape": "mesh", "positions": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
                      "faces": [[0, 1, 2], [0, 2, 3]]}]})
     [ours] = compare_opengl(flat_plane, methods=("gouraud",))
-    gl = opengl.render(like_for_like(flat_plane, "gouraud"), "gouraud")
+    gl = opengl.PEER.render(like_for_like(flat_plane, "gouraud"), "gouraud")
     image = refshade.to_8bit(refshade.render(flat_plane, method="gouraud", supersample=1))
     covered = gl.covered
     # refshade: global ambient 0.2*0.2 + the light's ambient 0.5*0.2 (the vertices are inside)
@@ -156,7 +157,7 @@ def test_mesa_shininess_zero_with_attenuation_is_the_known_deviation():
              "quadratic_attenuation": 0.25, "diffuse": [0, 0, 0], "specular": [0.5, 0.5, 0.5]}
     material = {"ambient": [0, 0, 0], "diffuse": [0, 0, 0], "specular": [1, 1, 1], "shininess": 0.0}
     scene = _quad(material, [light])
-    gl = opengl.render(like_for_like(scene, "gouraud"), "gouraud")
+    gl = opengl.PEER.render(like_for_like(scene, "gouraud"), "gouraud")
     ours = refshade.to_8bit(refshade.render(scene, method="gouraud", supersample=1))
     assert np.abs(ours[gl.covered].astype(int) - gl.image[gl.covered]).max() > 3
     # Mesa's value predicted per vertex, att * s_cm s_cl * (n.l)^(n.l), drawn by refshade as

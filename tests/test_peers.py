@@ -5,7 +5,7 @@ levels on 99 % of interior pixels (pyrender computes in float32 and encodes gamm
 float32: a level or two at 8 bits); refshade's vertex colours rasterised by pyrender: at
 most 1 level on 99.9 % of interior pixels (8-bit rounding). Mitsuba against the exact
 method box-filtered 8 x 8: mean absolute error <= 0.005, SSIM >= 0.999, mean CIEDE2000
-<= 0.5 at 256 samples per pixel (see refshade.peers.compare.MITSUBA_SPP for why that count).
+<= 0.5 at 256 samples per pixel (see refshade.peers.mitsuba.SPP for why that count).
 """
 
 from pathlib import Path
@@ -35,7 +35,7 @@ def show(rows):
 @needs_pyrender
 @pytest.mark.parametrize("path", PYRENDER_SCENES, ids=[p.stem for p in PYRENDER_SCENES])
 def test_pyrender_implementation_and_rasterisation(path):
-    rows = compare.compare_pyrender(refshade.load_scene(path))
+    rows = pyrender.PEER.compare(refshade.load_scene(path))
     show(rows)
     verdicts = {r.comparison: r.verdict for r in rows}
     assert verdicts == {"model gap": "gap", "implementation": "pass", "rasterisation": "pass"}
@@ -48,14 +48,14 @@ def test_pyrender_implementation_and_rasterisation(path):
                                          ("opengl/color-material", "glColorMaterial"),
                                          ("opengl/emission-ambient", "ambient")])
 def test_pyrender_says_what_it_cannot_render(name, reason):
-    [row] = compare.compare_pyrender(refshade.load_scene(SCENES / f"{name}.toml"))
+    [row] = pyrender.PEER.compare(refshade.load_scene(SCENES / f"{name}.toml"))
     assert row.verdict == "n/a" and reason in row.note
 
 
 @needs_mitsuba
 @pytest.mark.parametrize("path", DIFFUSE, ids=[p.stem for p in DIFFUSE])
 def test_mitsuba_agrees_on_diffuse_scenes(path):
-    rows = compare.compare_mitsuba(refshade.load_scene(path))
+    rows = mitsuba.PEER.compare(refshade.load_scene(path))
     show(rows)
     assert [r.verdict for r in rows] == ["pass"]
 
@@ -66,7 +66,7 @@ def test_mitsuba_agrees_on_diffuse_scenes(path):
                                          ("opengl/positional-attenuation", "ambient"),
                                          ("die", "1/d^2")])
 def test_mitsuba_says_what_it_cannot_render(name, reason):
-    [row] = compare.compare_mitsuba(refshade.load_scene(SCENES / f"{name}.toml"))
+    [row] = mitsuba.PEER.compare(refshade.load_scene(SCENES / f"{name}.toml"))
     assert row.verdict == "n/a" and reason in row.note, row.note
 
 
@@ -74,7 +74,7 @@ def test_mitsuba_says_what_it_cannot_render(name, reason):
 def test_mitsuba_error_falls_as_one_over_sqrt_spp():
     """On the sphere (no geometry approximation) the only error is Monte Carlo noise:
     RMSE ~ spp^-1/2. A log-log fit over 4..256 spp must give a slope in [-0.6, -0.4]."""
-    rows = compare.mitsuba_convergence(refshade.load_scene(SCENES / "diffuse" / "sphere-point.toml"),
+    rows = mitsuba.convergence(refshade.load_scene(SCENES / "diffuse" / "sphere-point.toml"),
                                        spps=(4, 16, 64, 256))
     spp = np.array([r["spp"] for r in rows], float)
     rmse = np.array([r["rmse"] for r in rows])

@@ -120,12 +120,10 @@ def test_report_opens_in_headless_chromium(built_report, tmp_path):
 
 
 def _expected_rows(scenes):
-    from refshade.peers import compare
+    from refshade.peers.compare import compare_all
 
     for path in scenes:
-        scene = report.fit(refshade.load_scene(path))
-        for peer, fn in compare.PEERS.items():
-            yield from fn(scene)
+        yield from compare_all(report.fit(refshade.load_scene(path)))
 
 
 def test_an_interrupted_report_leaves_the_previous_one(built_report, tmp_path):

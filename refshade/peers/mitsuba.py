@@ -20,6 +20,7 @@ shadows and occludes, OpenGL lighting does not.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import glob
 import os
@@ -29,14 +30,17 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import refshade
 from refshade.shapes import SHAPES
+from refshade._pipeline import render_detailed
 from refshade.transforms import model_matrix
 
-TESSELLATED_DIE_SUBDIVISIONS = 24
+from .base import Kept, Peer, PeerImage, PeerRow, scene_label
+
 
 
 def _find_libllvm() -> str | None:
@@ -90,16 +94,18 @@ def _mi():
     return mi
 
 
-def can_render(scene: refshade.Scene) -> str | None:
+def _can_render(scene: refshade.Scene) -> str | None:
     """None when Mitsuba renders ``scene`` with the same model, else why not."""
     if unavailable():
         return unavailable()
     if len(scene.objects) != 1:
         return "only one convex object: Mitsuba shadows and occludes, OpenGL lighting does not"
     obj = scene.objects[0]
-    if obj.shape not in ("sphere", "cube", "die"):
+    shape = SHAPES[obj.shape]
+    if not (shape.convex and shape.analytic):
         return f"a {obj.shape} may be non-convex (self-shadowing) and has no exact reference"
-    if obj.shape == "sphere" and len(set(np.round(np.abs(obj.scale), 12))) != 1:
+    primitive = shape.primitive(obj.params)
+    if primitive and primitive[0] == "sphere" and len(set(np.round(np.abs(obj.scale), 12))) != 1:
         return "a non-uniformly scaled sphere (Mitsuba's sphere takes similarity transforms only)"
     if scene.light_model.two_side:
         return "two-sided lighting (a diffuse BSDF is one-sided)"
@@ -163,16 +169,18 @@ def _shapes(scene: refshade.Scene, reflectance: str, folder: Path, emission: boo
         return {}
 
     m = model_matrix(obj.translate, obj.rotate, obj.scale)
-    if obj.shape == "sphere":
-        return {"object": {"type": "sphere", "radius": obj.params.get("radius", 1.0),
+    kind, size = SHAPES[obj.shape].primitive(obj.params) or ("", {})
+    if kind == "sphere":
+        return {"object": {"type": "sphere", "radius": size["radius"],
                            "to_world": mi.ScalarTransform4f(m.tolist()), "bsdf": bsdf(materials[0]),
                            **emitter(materials[0])}}
-    if obj.shape == "cube":
-        half = obj.params.get("size", 2.0) / 2.0
+    if kind == "box":
+        half = size["half"]
         return {"object": {"type": "cube", "to_world": mi.ScalarTransform4f(
             (m @ np.diag([half, half, half, 1.0])).tolist()), "bsdf": bsdf(materials[0]),
             **emitter(materials[0])}}
-    # the die: a fine tessellation, one mesh per material (Mitsuba has one BSDF per shape)
+    # anything else (Mitsuba's cylinder has no caps): a fine tessellation, one mesh per
+    # material (Mitsuba has one BSDF per shape)
     mesh = refshade.tessellate(_refined(scene))[0]
     shapes = {}
     for index, material in enumerate(mesh.materials):
@@ -188,12 +196,9 @@ def _shapes(scene: refshade.Scene, reflectance: str, folder: Path, emission: boo
 
 
 def _refined(scene: refshade.Scene) -> refshade.Scene:
-    """The die tessellated finely enough that its facets stay below Mitsuba's noise."""
-    import dataclasses
-
+    """The object tessellated finely enough that its facets stay below Mitsuba's noise."""
     obj = scene.objects[0]
-    fine = dataclasses.replace(obj, params={**obj.params,
-                                            "subdivisions": TESSELLATED_DIE_SUBDIVISIONS})
+    fine = dataclasses.replace(obj, params=SHAPES[obj.shape].fine_params(obj.params))
     return dataclasses.replace(scene, objects=(fine,))
 
 
@@ -212,7 +217,7 @@ def _sensor(scene: refshade.Scene, spp: int, seed: int) -> dict:
 def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndarray, float]:
     """Mitsuba's linear image (H, W, 3), top row first, and the render time in seconds
     (all passes, scene loading excluded)."""
-    reason = can_render(scene)
+    reason = _can_render(scene)
     if reason:
         raise RuntimeError(reason)
     mi = _mi()
@@ -254,3 +259,86 @@ def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndar
             seconds += time.perf_counter() - t0
             total += image[..., :3]
     return total, seconds
+
+
+SPP = 256
+"""At 256 samples per pixel Mitsuba's noise at a pixel straddling a pip edge (reflectance
+0.8 against 0.03, so a per-sample standard deviation up to 0.4) is 0.4 / 16 = 0.025, and
+far less inside faces: the interior's mean absolute error stays well under 0.005
+(measured 0.0011 on the matte die), and SSIM above 0.999 (0.9989 at 64 spp)."""
+BOUNDS = {"mean_abs": 0.005, "ssim": 0.999, "ciede2000_mean": 0.5}
+REFERENCE_SUPERSAMPLE = 8
+
+
+def exact_reference(scene: refshade.Scene) -> refshade.Rendered:
+    """refshade's exact method box-filtered 8 x 8: pixel averages, as Mitsuba's box filter."""
+    return render_detailed(scene, method="exact", supersample=REFERENCE_SUPERSAMPLE)
+
+
+class Mitsuba(Peer):
+    """Mitsuba 3 (LLVM or scalar RGB variant) on the diffuse cases, by Monte Carlo."""
+
+    name = "mitsuba"
+    model = ("Mitsuba renders the same Lambert model by Monte Carlo (diffuse BSDF, point and "
+             "directional lights scaled by pi, ambient as a constant environment), so the "
+             "difference is its noise, which falls as 1/sqrt(spp).")
+
+    def unavailable(self) -> str | None:
+        return unavailable()
+
+    def can_render(self, scene: refshade.Scene, method: str = "exact") -> str | None:
+        if method != "exact":
+            return f"Mitsuba traces the true surface, refshade's method \"exact\" (not {method!r})"
+        return _can_render(scene)
+
+    def render(self, scene: refshade.Scene, method: str = "exact", **options: Any) -> PeerImage:
+        """Mitsuba's linear image at ``spp`` (option, default 256) samples per pixel."""
+        reason = self.can_render(scene, method)
+        if reason:
+            raise RuntimeError(reason)
+        image, seconds = render(scene, spp=options.get("spp", SPP), seed=options.get("seed", 0))
+        covered = exact_reference(dataclasses.replace(
+            scene, shading=dataclasses.replace(scene.shading, supersample=1))).coverage > 0
+        return PeerImage(np.clip(image, 0.0, 1.0), covered, seconds)
+
+    def compare(self, scene: refshade.Scene, kept: Kept | None = None,
+                spp: int = SPP) -> list[PeerRow]:
+        """refshade's exact method, box-filtered 8 x 8, against Mitsuba at ``spp``."""
+        from .metrics import compare_images, interior_mask
+
+        reason = self.can_render(scene, "exact")
+        if reason:
+            return self.not_applicable(scene, "diffuse", reason)
+        reference = exact_reference(scene)
+        image, seconds = render(scene, spp=spp)
+        image = np.clip(image, 0.0, 1.0)
+        if kept is not None:
+            kept.images[f"Mitsuba, {spp} spp"] = image
+            kept.differences["|refshade exact - Mitsuba|"] = \
+                np.abs(reference.image - image).max(axis=2) * 255.0
+        m = compare_images(reference.image, image, interior_mask(reference.coverage))
+        b = BOUNDS
+        ok = (m.mean_abs <= b["mean_abs"] and m.ssim >= b["ssim"]
+              and m.ciede2000_mean <= b["ciede2000_mean"])
+        return [PeerRow(scene_label(scene), self.name, "diffuse", "pass" if ok else "FAIL",
+                        {"mean_abs": m.mean_abs, "ssim": m.ssim, "dE2000": m.ciede2000_mean,
+                         "spp": spp}, f"{variant()}", seconds)]
+
+
+def convergence(scene: refshade.Scene, spps: tuple[int, ...] = (1, 4, 16, 64, 256, 1024)
+                ) -> list[dict[str, float]]:
+    """Mitsuba's error against the exact reference, and its render time, at each spp."""
+    from .metrics import compare_images, interior_mask
+
+    reference = exact_reference(scene)
+    mask = interior_mask(reference.coverage)
+    rows = []
+    for spp in spps:
+        image, seconds = render(scene, spp=spp)
+        m = compare_images(reference.image, np.clip(image, 0.0, 1.0), mask)
+        rows.append({"spp": spp, "seconds": seconds, "rmse": m.rmse, "mean_abs": m.mean_abs,
+                     "ssim": m.ssim, "ciede2000_mean": m.ciede2000_mean})
+    return rows
+
+
+PEER = Mitsuba()

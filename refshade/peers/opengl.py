@@ -26,12 +26,18 @@ from __future__ import annotations
 import ctypes
 import functools
 import os
-from dataclasses import dataclass
+import dataclasses
+import time
+from typing import Any
 
 import numpy as np
 
 import refshade
+from refshade._pipeline import render_detailed
 from refshade.transforms import look_at, perspective
+
+from .base import Kept, Peer, PeerImage, PeerRow, scene_label
+from .compare import LevelAgreement, level_agreement
 
 INSTALL_HINT = "OSMesa is missing: run ./setup.sh as root (apt-get install libosmesa6) " \
                "and install PyOpenGL >= 3.1.10"
@@ -54,8 +60,10 @@ def unavailable() -> str | None:
     return None
 
 
-def can_render(scene: refshade.Scene, method: str) -> str | None:
+def _can_render(scene: refshade.Scene, method: str) -> str | None:
     """None when Mesa can render ``scene`` with ``method`` like for like, else the reason."""
+    if unavailable():
+        return unavailable()
     if method not in ("gouraud", "flat"):
         return f"OpenGL's fixed function has no per-pixel lighting ({method!r})"
     for i, mesh in enumerate(refshade.tessellate(scene)):
@@ -64,14 +72,6 @@ def can_render(scene: refshade.Scene, method: str) -> str | None:
                 return (f"objects[{i}]: shininess {m.shininess:g} > 128, which OpenGL refuses "
                         "(GL_INVALID_VALUE)")
     return None
-
-
-@dataclass
-class GLImage:
-    """Mesa's 8-bit image (H, W, 3), top row first, and which pixels a triangle covered."""
-
-    image: np.ndarray
-    covered: np.ndarray
 
 
 _COLOR_FACE = {"front": "GL_FRONT", "back": "GL_BACK", "front_and_back": "GL_FRONT_AND_BACK"}
@@ -92,7 +92,7 @@ class Renderer:
     :meth:`draw`; :func:`render` is the one-shot form)."""
 
     def __init__(self, scene: refshade.Scene, method: str = "gouraud"):
-        reason = unavailable() or can_render(scene, method)
+        reason = _can_render(scene, method)
         if reason:
             raise RuntimeError(reason)
         from OpenGL import GL, osmesa
@@ -106,7 +106,8 @@ class Renderer:
         self.buffer = (ctypes.c_ubyte * (self.width * self.height * 4))()   # outlives draws
         self.meshes = refshade.tessellate(scene)
 
-    def draw(self) -> GLImage:
+    def draw(self) -> PeerImage:
+        """One frame: Mesa's 8-bit image and the pixels a triangle covered (depth < 1)."""
         GL = self.GL
         if not self.osmesa.OSMesaMakeCurrent(self.context, self.buffer, GL.GL_UNSIGNED_BYTE,
                                              self.width, self.height):
@@ -118,21 +119,12 @@ class Renderer:
         depth = GL.glReadPixels(0, 0, self.width, self.height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
         image = np.frombuffer(rgb, dtype=np.uint8).reshape(self.height, self.width, 3)[::-1].copy()
         depth = np.asarray(depth, dtype=np.float32).reshape(self.height, self.width)[::-1]
-        return GLImage(image=image, covered=depth < 1.0)
+        return PeerImage(image=image, covered=depth < 1.0)
 
     def close(self) -> None:
         if self.context:
             self.osmesa.OSMesaDestroyContext(self.context)
             self.context = None
-
-
-def render(scene: refshade.Scene, method: str = "gouraud") -> GLImage:
-    """Draw ``scene`` with Mesa's fixed-function pipeline (GL_SMOOTH or GL_FLAT)."""
-    renderer = Renderer(scene, method)
-    try:
-        return renderer.draw()
-    finally:
-        renderer.close()
 
 
 def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshes) -> None:
@@ -203,3 +195,78 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshe
         if use_colors:
             GL.glDisableClientState(GL.GL_COLOR_ARRAY)
             GL.glDisable(GL.GL_COLOR_MATERIAL)
+
+
+def like_for_like(scene: refshade.Scene, method: str) -> refshade.Scene:
+    """The refshade settings that match what OpenGL computes: Blinn, one sample, GL_FLAT."""
+    shading = dataclasses.replace(scene.shading, method=method, specular="blinn", supersample=1,
+                                  flat="provoking")
+    return dataclasses.replace(scene, shading=shading)
+
+
+def compare_opengl(scene: refshade.Scene, methods: tuple[str, ...] = ("gouraud", "flat"),
+                   kept: Kept | None = None) -> list[LevelAgreement]:
+    """refshade's Gouraud and GL_FLAT renders against Mesa's, level by level (``kept``
+    receives Mesa's Gouraud image and each method's level differences)."""
+    results = []
+    for method in methods:
+        matched = like_for_like(scene, method)
+        ours = render_detailed(matched)
+        gl = PEER.render(matched, method)
+        agreement = level_agreement(scene_label(scene), method, refshade.to_8bit(ours.image),
+                                    ours.coverage > 0, gl.image, gl.covered, ours.edge_margin,
+                                    ours.image)
+        if kept is not None:
+            if method == "gouraud":
+                kept.images["Mesa fixed function (GL_SMOOTH)"] = gl.image
+            title = {"gouraud": "|refshade Gouraud - Mesa|",
+                     "flat": "|refshade flat (provoking) - Mesa GL_FLAT|"}[method]
+            kept.differences[title] = agreement.difference
+        results.append(agreement)
+    return results
+
+
+class Mesa(Peer):
+    """Mesa's fixed-function OpenGL (llvmpipe, OSMesa): GL_SMOOTH and GL_FLAT."""
+
+    name = "opengl"
+    model = ("Mesa computes OpenGL 2.1's fixed-function equation, the same model as refshade's "
+             "Gouraud and GL_FLAT renders: what differs is float32 rounding (a level of 255 at "
+             "most) and edge ties.")
+
+    def unavailable(self) -> str | None:
+        return unavailable()
+
+    def can_render(self, scene: refshade.Scene, method: str) -> str | None:
+        return _can_render(scene, method)
+
+    def render(self, scene: refshade.Scene, method: str = "gouraud", **options: Any) -> PeerImage:
+        """Draw ``scene`` with Mesa's fixed-function pipeline (GL_SMOOTH or GL_FLAT)."""
+        renderer = Renderer(scene, method)
+        try:
+            t0 = time.perf_counter()
+            image = renderer.draw()
+            image.seconds = time.perf_counter() - t0
+            return image
+        finally:
+            renderer.close()
+
+    def compare(self, scene: refshade.Scene, kept: Kept | None = None) -> list[PeerRow]:
+        """GL_SMOOTH against refshade's Gouraud, GL_FLAT against its ``flat = "provoking"``."""
+        rows = []
+        for method in ("gouraud", "flat"):
+            why_not = self.can_render(scene, method)
+            if why_not:
+                rows += self.not_applicable(scene, method, why_not)
+                continue
+            t0 = time.perf_counter()
+            [r] = compare_opengl(scene, methods=(method,), kept=kept)
+            rows.append(PeerRow(scene_label(scene), self.name, method,
+                                "pass" if r.passes() else "FAIL",
+                                {"<=1 lvl": r.share_within_1, "max lvl": r.max_levels,
+                                 "1 only": r.share_one_only, "ties": r.edge_ties},
+                                seconds=time.perf_counter() - t0))
+        return rows
+
+
+PEER = Mesa()

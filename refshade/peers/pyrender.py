@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import functools
 import os
-from dataclasses import dataclass
+import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,12 @@ import refshade
 from refshade.lighting import normalize
 from refshade._pipeline import rasterize_scene
 from refshade.shading import interpolate, vertex_colors
+from refshade._files import timed
+from refshade._pipeline import render_detailed
+from refshade.image import level_difference
 from refshade.transforms import look_at
+
+from .base import Kept, Peer, PeerImage, PeerRow, scene_label
 
 MIN_ROUGHNESS = 0.04      # mesh.frag: const float min_roughness
 
@@ -63,7 +69,7 @@ def unavailable() -> str | None:
     return None
 
 
-def can_render(scene: refshade.Scene) -> str | None:
+def _can_render(scene: refshade.Scene) -> str | None:
     if unavailable():
         return unavailable()
     if scene.light_model.two_side:
@@ -98,12 +104,6 @@ def light_intensity(scene: refshade.Scene, light: refshade.Light) -> float:
 def roughness(shininess: float) -> float:
     """Blinn exponent s to pyrender's roughness r (alpha = r^2 = sqrt(2 / (s + 2)))."""
     return float(np.clip((2.0 / (shininess + 2.0)) ** 0.25, MIN_ROUGHNESS, 1.0))
-
-
-@dataclass
-class PyrenderImage:
-    image: np.ndarray      # (H, W, 3) uint8, top row first
-    covered: np.ndarray    # (H, W) bool
 
 
 def _scene(scene: refshade.Scene, vertex_colours: list[np.ndarray] | None = None):
@@ -154,22 +154,22 @@ def _scene(scene: refshade.Scene, vertex_colours: list[np.ndarray] | None = None
     return out
 
 
-def _render(scene: refshade.Scene, pr_scene, flat: bool) -> PyrenderImage:
+def _render(scene: refshade.Scene, pr_scene: Any, flat: bool) -> PeerImage:
     pyrender = _import()
     renderer = pyrender.OffscreenRenderer(scene.image.width, scene.image.height)
     try:
         flags = pyrender.RenderFlags.FLAT if flat else pyrender.RenderFlags.NONE
-        colour, depth = renderer.render(pr_scene, flags=flags)
+        (colour, depth), seconds = timed(lambda: renderer.render(pr_scene, flags=flags))
     finally:
         renderer.delete()
-    return PyrenderImage(np.asarray(colour)[..., :3].copy(), np.asarray(depth) > 0)
+    return PeerImage(np.asarray(colour)[..., :3].copy(), np.asarray(depth) > 0, seconds)
 
 
 class Renderer:
     """A pyrender scene and offscreen renderer kept for repeated draws (the benchmark)."""
 
     def __init__(self, scene: refshade.Scene):
-        reason = can_render(scene)
+        reason = _can_render(scene)
         if reason:
             raise RuntimeError(reason)
         pyrender = _import()
@@ -185,17 +185,9 @@ class Renderer:
         self.renderer.delete()
 
 
-def render(scene: refshade.Scene) -> PyrenderImage:
-    """pyrender's own shading of the translated scene (8-bit, gamma 2.2 encoded)."""
-    reason = can_render(scene)
-    if reason:
-        raise RuntimeError(reason)
-    return _render(scene, _scene(scene), flat=False)
-
-
-def render_gouraud_colours(scene: refshade.Scene) -> PyrenderImage:
+def render_gouraud_colours(scene: refshade.Scene) -> PeerImage:
     """refshade's lit, clamped Gouraud vertex colours rasterised by pyrender (FLAT flag)."""
-    reason = can_render(scene)
+    reason = _can_render(scene)
     if reason:
         raise RuntimeError(reason)
     from refshade._pipeline import prepare
@@ -262,3 +254,86 @@ def predict(scene: refshade.Scene) -> tuple[np.ndarray, np.ndarray]:
     covered = np.zeros(h * w, dtype=bool)
     covered[fragments.pixel] = True
     return refshade.to_8bit(image.reshape(h, w, 3)), covered.reshape(h, w)
+
+
+IMPLEMENTATION_BOUNDS = {"ssim": 0.999, "levels": 2, "share": 0.99}
+RASTERISATION_BOUNDS = {"levels": 1, "share": 0.999}
+
+
+class Pyrender(Peer):
+    """pyrender 0.1.45 through OSMesa, with its own metallic-roughness shading."""
+
+    name = "pyrender"
+    model = ("pyrender shades with a metallic-roughness PBR BRDF (GGX, Smith, Schlick), a local "
+             "viewer and a plain gamma 2.2: the lecture's Lambert + Phong differs from it in "
+             "the highlight's shape and size, a 4 % darker diffuse (1 - F0) and point lights "
+             "that always fall off as 1/d^2. The implementation row shows pyrender computes "
+             "its own model as predicted.")
+
+    def unavailable(self) -> str | None:
+        return unavailable()
+
+    def can_render(self, scene: refshade.Scene, method: str = "phong") -> str | None:
+        return _can_render(scene)
+
+    def render(self, scene: refshade.Scene, method: str = "phong", **options: Any) -> PeerImage:
+        """pyrender's own shading of the translated scene (8-bit, gamma 2.2 encoded)."""
+        reason = _can_render(scene)
+        if reason:
+            raise RuntimeError(reason)
+        return _render(scene, _scene(scene), flat=False)
+
+    def compare(self, scene: refshade.Scene, kept: Kept | None = None) -> list[PeerRow]:
+        """Model gap, implementation (NumPy prediction of pyrender's BRDF) and rasterisation."""
+        from .metrics import compare_images, interior_mask
+
+        reason = _can_render(scene)
+        if reason:
+            return self.not_applicable(scene, "all", reason)
+        name = scene_label(scene)
+        kept = Kept() if kept is None else kept
+        single = dataclasses.replace(scene, shading=dataclasses.replace(scene.shading,
+                                                                        supersample=1))
+        theirs = self.render(single)
+        kept.images["pyrender (its own PBR)"] = theirs.image
+        rows = []
+        # 1. the model gap: the lecture's Lambert + Phong against pyrender's PBR, both linear
+        lecture = render_detailed(single, specular="phong")
+        mask = interior_mask(lecture.coverage, theirs.covered.astype(float))
+        # pyrender encodes what it shades; its clear colour (the background) is written as is
+        decoded = np.where(theirs.covered[..., None], (theirs.image / 255.0) ** 2.2,
+                           theirs.image / 255.0)
+        gap = compare_images(lecture.image, decoded, mask)
+        kept.differences["|lecture Phong - pyrender| (model gap)"] = \
+            np.abs(lecture.image - decoded).max(axis=2) * 255.0
+        rows.append(PeerRow(name, self.name, "model gap", "gap",
+                            {"ssim": gap.ssim, "dE2000": gap.ciede2000_mean,
+                             "mean_abs": gap.mean_abs},
+                            "lecture Phong vs metallic-roughness PBR, gamma 2.2 decoded",
+                            theirs.seconds))
+        # 2. the implementation: pyrender's own model predicted in NumPy
+        predicted, covered = predict(single)
+        mask = interior_mask(covered.astype(float), theirs.covered.astype(float))
+        difference = level_difference(predicted, theirs.image)
+        levels = difference[mask]
+        kept.differences["|predicted pyrender - pyrender|"] = difference
+        m = compare_images(predicted / 255.0, theirs.image / 255.0, mask)
+        b = IMPLEMENTATION_BOUNDS
+        ok = m.ssim >= b["ssim"] and np.mean(levels <= b["levels"]) >= b["share"]
+        rows.append(PeerRow(name, self.name, "implementation", "pass" if ok else "FAIL",
+                            {"ssim": m.ssim, "<=2 lvl": float(np.mean(levels <= 2)),
+                             "max lvl": int(levels.max())}, seconds=theirs.seconds))
+        # 3. rasterisation: refshade's vertex colours, pyrender's interpolation
+        drawn = render_gouraud_colours(single)
+        ours = render_detailed(single, method="gouraud")
+        mask = interior_mask(ours.coverage, drawn.covered.astype(float))
+        levels = level_difference(refshade.to_8bit(ours.image), drawn.image)[mask]
+        b = RASTERISATION_BOUNDS
+        ok = np.mean(levels <= b["levels"]) >= b["share"]
+        rows.append(PeerRow(name, self.name, "rasterisation", "pass" if ok else "FAIL",
+                            {"<=1 lvl": float(np.mean(levels <= 1)), "max lvl": int(levels.max())},
+                            seconds=drawn.seconds))
+        return rows
+
+
+PEER = Pyrender()

@@ -39,9 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="let mesh paths leave the scene file's folder")
     c = sub.add_parser("compare", help="compare refshade with a peer renderer on a scene")
     c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
-    c.add_argument("--with", dest="peer", choices=("opengl", "pyrender", "mitsuba", "all"),
+    from ..peers import PEERS
+
+    c.add_argument("--with", dest="peer", choices=(*PEERS, "all"),
                    default="all", help="peer renderer: opengl (Mesa fixed function), pyrender "
-                   "(OSMesa), mitsuba (diffuse scenes) or all")
+                   "(OSMesa), mitsuba (diffuse scenes), povray (exact surfaces) or all")
     w = sub.add_parser("sweep", help="error against run time of every method (CSV and plot)")
     w.add_argument("-o", "--output", default="reports", help="folder for sweep.csv and sweep.png")
     w.add_argument("--repeats", type=int, default=3, help="timed renders per point (median)")
@@ -136,13 +138,16 @@ def _sweep(args) -> int:
         cases, kwargs = cases[:2], {"levels": (1, 4), "supersamples": (1, 2),
                                     "reference_supersample": 4}
     peers = {}
-    try:
-        from ..peers import mitsuba
-    except ImportError:
-        mitsuba = None
-    if mitsuba is not None and mitsuba.unavailable() is None:
-        peers["mitsuba"] = (lambda s: mitsuba.can_render(s) is None, (1, 4, 16, 64, 256, 1024),
-                            lambda s, spp: mitsuba.render(s, spp=spp))
+    from ..peers import get_peer
+
+    mitsuba = get_peer("mitsuba")
+    if mitsuba.unavailable() is None:
+        def draw(s, spp):
+            image = mitsuba.render(s, "exact", spp=spp)
+            return image.image, image.seconds
+
+        peers["mitsuba"] = (lambda s: mitsuba.can_render(s, "exact") is None,
+                            (1, 4, 16, 64, 256, 1024), draw)
     rows = sweep.run_sweep(cases, repeats=args.repeats, peers=peers, **kwargs)
     csv_path = sweep.write_csv(rows, out / "sweep.csv")
     png_path = sweep.plot(rows, out / "sweep.png")
@@ -160,19 +165,14 @@ def _compare(args) -> int:
     """One table: a row per peer and comparison, "n/a" with the reason where it cannot apply."""
     from .. import load_scene
 
+    from ..peers import PEERS
+    from ..peers.compare import compare_all
+
     scene = load_scene(_scene_path(args))
-    try:
-        from ..peers import compare
-    except ImportError:
-        print("refshade: error: the validation harnesses are not installed (run ./setup.sh)",
-              file=sys.stderr)
-        return 2
-    peers = list(compare.PEERS) if args.peer == "all" else [args.peer]
     failed = False
-    for peer in peers:
-        for row in compare.PEERS[peer](scene):
-            print(row.row())
-            failed |= row.verdict == "FAIL"
+    for row in compare_all(scene, list(PEERS) if args.peer == "all" else [args.peer]):
+        print(row.row())
+        failed |= row.verdict == "FAIL"
     print("(opengl flat is refshade's flat = \"provoking\" against GL_FLAT; \"gap\" rows measure "
           "how the lecture's model differs from the peer's and carry no bound)")
     return 1 if failed else 0

@@ -26,7 +26,9 @@ import refshade
 from refshade._pipeline import render_detailed
 from refshade.material import Material, only_term
 from refshade.shapes import SHAPES
-from refshade.peers import compare
+from refshade.peers import get_peer
+from refshade.peers.base import Kept
+from refshade.peers.compare import compare_all
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("mach-bands.png", "Mach bands: a scan line across polygon edges"),
@@ -35,21 +37,6 @@ FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("lecture-highlights.png", "The lecture: highlights n = 100 and n = 800"),
            ("lecture-die.png", "The exercise: the die"))
 MAX_WIDTH = 320
-
-GAP_WORDS = {
-    "opengl": "Mesa computes OpenGL 2.1's fixed-function equation, the same model as refshade's "
-              "Gouraud and GL_FLAT renders: what differs is float32 rounding (a level of 255 at "
-              "most) and edge ties.",
-    "pyrender": "pyrender shades with a metallic-roughness PBR BRDF (GGX, Smith, Schlick), a local "
-                "viewer and a plain gamma 2.2: the lecture's Lambert + Phong differs from it in "
-                "the highlight's shape and size, a 4 % darker diffuse (1 - F0) and point lights "
-                "that always fall off as 1/d^2. The implementation row shows pyrender computes "
-                "its own model as predicted.",
-    "mitsuba": "Mitsuba renders the same Lambert model by Monte Carlo (diffuse BSDF, point and "
-               "directional lights scaled by pi, ambient as a constant environment), so the "
-               "difference is its noise, which falls as 1/sqrt(spp).",
-}
-
 
 def slug(name: str, taken: set[str]) -> str:
     base = re.sub(r"[^A-Za-z0-9_-]+", "-", name).strip("-")[:60] or "scene"
@@ -108,11 +95,6 @@ def _heatmap(levels: np.ndarray, path: Path, title: str) -> str:
     return path.name
 
 
-def _numbers(row: compare.PeerRow) -> str:
-    return "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                     for k, v in row.numbers.items())
-
-
 def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: Path) -> dict:
     """Render everything for one scene into ``folder``; the rows and the page's context."""
     t0 = time.perf_counter()
@@ -120,24 +102,16 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
     refshade_seconds = time.perf_counter() - t0
     images = [{"src": _save_png(ours.image, folder / f"{key}.png"),
                "caption": f"refshade ({scene.shading.method}, {scene.shading.specular})"}]
-    kept: dict = {}
-    rows = []
-    for peer, run in compare.PEERS.items():
-        rows += [(peer, r) for r in run(scene, keep=kept)]
-    captions = {"opengl": "Mesa fixed function (GL_SMOOTH)", "pyrender": "pyrender (its own PBR)",
-                "mitsuba": f"Mitsuba, {compare.MITSUBA_SPP} spp"}
-    for peer, caption in captions.items():
-        if peer in kept:
-            image = kept[peer] / 255.0 if kept[peer].dtype == np.uint8 else kept[peer]
-            images.append({"src": _save_png(image, folder / f"{key}-{peer}.png"), "caption": caption})
+    kept: dict[str, Kept] = {}
+    rows = [(r.peer, r) for r in compare_all(scene, kept=kept)]
     differences = []
-    for label, title in (("opengl gouraud", "|refshade Gouraud - Mesa|"),
-                         ("opengl flat", "|refshade flat (provoking) - Mesa GL_FLAT|"),
-                         ("pyrender implementation", "|predicted pyrender - pyrender|"),
-                         ("pyrender model gap", "|lecture Phong - pyrender| (model gap)"),
-                         ("mitsuba difference", "|refshade exact - Mitsuba|")):
-        if label in kept:
-            differences.append({"src": _heatmap(kept[label], folder / f"{key}-{label.replace(' ', '-')}.png",
+    for peer, keep in kept.items():
+        for n, (caption, image) in enumerate(keep.images.items()):
+            image = image / 255.0 if image.dtype == np.uint8 else image
+            images.append({"src": _save_png(image, folder / f"{key}-{peer}-{n}.png"),
+                           "caption": caption})
+        for n, (title, levels) in enumerate(keep.differences.items()):
+            differences.append({"src": _heatmap(levels, folder / f"{key}-{peer}-difference-{n}.png",
                                                 title), "caption": title})
     terms = []
     for term in ("emission", "ambient", "diffuse", "specular"):
@@ -145,10 +119,10 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
         terms.append({"src": _save_png(image, folder / f"{key}-{term}.png"), "caption": term})
     table = [{"scene": name, "page": f"{key}.html", "peer": peer, "comparison": r.comparison,
               "verdict": r.verdict, "css": "na" if r.verdict == "n/a" else r.verdict,
-              "numbers": _numbers(r), "note": r.note,
+              "numbers": r.shown_numbers(), "note": r.note,
               "seconds": "" if r.seconds is None else f"{r.seconds:.3f}",
               "refshade_seconds": f"{refshade_seconds:.3f}"} for peer, r in rows]
-    gap = [f"{peer}: {GAP_WORDS[peer]}" for peer in dict.fromkeys(p for p, r in rows)
+    gap = [f"{peer}: {get_peer(peer).model}" for peer in dict.fromkeys(p for p, r in rows)
            if any(r.verdict != "n/a" for q, r in rows if q == peer)]
     gap += [f"{peer}: not applicable: {r.note}" for peer, r in rows if r.verdict == "n/a"]
     context = {"name": name, "source": source, "width": scene.image.width,
