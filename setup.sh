@@ -9,8 +9,8 @@ cd "$(dirname "$0")"
 PYTHON=${PYTHON:-python3}
 VENV=.venv
 # OSMesa (Mesa and pyrender cross-checks), LLVM >= 16 (Mitsuba's fast backend),
-# Chromium and its driver (the report's browser test)
-SYSTEM_PACKAGES=(libosmesa6 libllvm19 chromium chromium-driver)
+# Chromium and its driver (the report's browser test), POV-Ray 3.7 (the exact-surface peer)
+SYSTEM_PACKAGES=(libosmesa6 libllvm19 chromium chromium-driver povray)
 
 missing=()
 if [ -z "${REFSHADE_MINIMAL:-}" ]; then

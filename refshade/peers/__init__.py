@@ -17,7 +17,7 @@ PEERS: dict[str, str] = {
     "opengl": "refshade.peers.opengl",
     "pyrender": "refshade.peers.pyrender",
     "mitsuba": "refshade.peers.mitsuba",
-    # "povray": "refshade.peers.povray",
+    "povray": "refshade.peers.povray",
 }
 
 
