@@ -9,3 +9,26 @@ def face_normals(mesh) -> np.ndarray:
     """Unit polygon normals of a mesh (right-hand rule on the winding); zero when degenerate."""
     p = mesh.positions[mesh.faces]
     return normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+
+
+def mesh_of(obj, **scene):
+    """The world-space mesh of one object in an otherwise default scene."""
+    import refshade
+
+    return refshade.tessellate(refshade.scene_from_dict({"objects": [obj], **scene}))[0]
+
+
+def components(faces) -> int:
+    """Connected components of triangles sharing a vertex (union-find on vertices)."""
+    parent = {}
+
+    def find(a):
+        while parent.setdefault(a, a) != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b, c in faces:
+        for u, v in ((a, b), (b, c)):
+            parent[find(u)] = find(v)
+    return len({find(a) for a, _, _ in faces})

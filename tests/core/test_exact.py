@@ -121,7 +121,7 @@ def test_a_mesh_has_no_exact_surface():
 
 def test_exact_inside_a_sphere_sees_the_back_face_and_culls_like_opengl():
     scene = refshade.load_scene(
-        __import__("pathlib").Path(__file__).resolve().parents[1] / "scenes/stiff/camera-inside.toml")
+        __import__("pathlib").Path(__file__).resolve().parents[2] / "scenes/stiff/camera-inside.toml")
     a = render_detailed(scene, method="exact")
     b = render_detailed(scene, method="phong")
     assert np.all(a.coverage == 1)

@@ -11,7 +11,7 @@ import pytest
 import refshade
 from refshade.testing import assert_matches_reference
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def run(*args, cwd=None):

@@ -39,7 +39,7 @@ def test_opengl_defaults():
     assert scene.camera.eye == (0.0, 0.0, 5.0) and scene.camera.fovy == 40.0
 
 
-EXAMPLE = Path(__file__).parent / "data" / "scene-format-example.toml"
+EXAMPLE = Path(__file__).resolve().parents[1] / "data" / "scene-format-example.toml"
 
 
 def test_the_spec_example_loads():
@@ -164,7 +164,7 @@ def test_bad_override_is_a_scene_error():
 
 
 def test_builtin_die_is_the_repository_scene():
-    repo = Path(__file__).resolve().parents[1] / "scenes" / "die.toml"
+    repo = Path(__file__).resolve().parents[2] / "scenes" / "die.toml"
     assert repo.read_bytes() == refshade.builtin_scene_path("die").read_bytes()
     scene = refshade.builtin_scene()
     assert isinstance(scene.lights[0], Light) and scene.objects[0].shape == "die"

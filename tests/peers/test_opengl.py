@@ -23,7 +23,7 @@ from refshade.peers.opengl import compare_opengl, like_for_like
 REASON = opengl.unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=f"{REASON}")
 
-SCENES = Path(__file__).resolve().parents[1] / "scenes"
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
 CATALOGUE = sorted((SCENES / "opengl").glob("*.toml")) + [SCENES / "die.toml",
                                                            SCENES / "die-colored.toml"]
 

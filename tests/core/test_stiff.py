@@ -12,7 +12,7 @@ import refshade
 from refshade import lighting as L
 from refshade._pipeline import render_detailed
 
-STIFF = Path(__file__).resolve().parents[1] / "scenes" / "stiff"
+STIFF = Path(__file__).resolve().parents[2] / "scenes" / "stiff"
 ALL = sorted(STIFF.glob("*.toml"))
 METHODS = [("flat", "blinn"), ("gouraud", "blinn"), ("phong", "blinn"), ("phong", "phong"),
            ("gouraud", "phong")]
