@@ -1,0 +1,108 @@
+"""The architecture as an import graph: no cycle, the core apart from the tools and peers."""
+
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[2] / "refshade"
+CORE_THIRD_PARTY = {"numpy", "PIL"}
+"""The core needs NumPy and Pillow only; trimesh is imported where a mesh file is read."""
+OPTIONAL_IN_CORE = {"trimesh"}
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+
+
+def runtime_imports(path: Path) -> set[str]:
+    """Absolute names of everything ``path`` imports at run time, function bodies included
+    (imports under ``if TYPE_CHECKING:`` are for the type checker only)."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = ast.parse(path.read_text())
+    skipped = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
+               and ast.unparse(node.test) == "TYPE_CHECKING" for n in ast.walk(node)}
+    found = set()
+    for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([node.module] if node.module else []))
+            for alias in node.names:
+                candidate = f"{base}.{alias.name}"
+                found.add(candidate if candidate in MODULES else base)
+    return found
+
+
+GRAPH = {name: {i for i in runtime_imports(path) if i in MODULES and i != name}
+         for name, path in MODULES.items()}
+
+
+def test_the_package_has_no_import_cycle():
+    # Tarjan's strongly connected components: every component must be a single module
+    index, low, stack, on_stack, cycles, counter = {}, {}, [], set(), [], [0]
+    sys.setrecursionlimit(10000)
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in GRAPH[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in GRAPH:
+        if v not in index:
+            visit(v)
+    assert cycles == []
+
+
+def is_core(name: str) -> bool:
+    """``python -m refshade`` (``__main__``) and ``refshade.testing`` are the tools' doors."""
+    return not (name.startswith("refshade.tools") or name.startswith("refshade.peers")
+                or name in ("refshade.testing", "refshade.__main__"))
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if is_core(n)))
+def test_the_core_imports_neither_tools_nor_peers_nor_heavy_libraries(name):
+    imports = runtime_imports(MODULES[name])
+    assert not {i for i in imports if i.startswith("refshade.") and not is_core(i)}
+    third_party = {i.split(".")[0] for i in imports if not i.startswith("refshade")} \
+        - set(sys.stdlib_module_names) - {"__future__"}
+    assert third_party <= CORE_THIRD_PARTY | OPTIONAL_IN_CORE, third_party
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith("refshade.peers")))
+def test_peers_know_nothing_of_the_tools(name):
+    assert not {i for i in runtime_imports(MODULES[name]) if i.startswith("refshade.tools")}
+
+
+def test_the_graph_sees_relative_and_deferred_imports():
+    assert "refshade.scenefile" in GRAPH["refshade.scenes"]           # inside a function
+    assert "refshade.shapes.die" in GRAPH["refshade.shapes"]           # from . import
+    assert "refshade.scene" not in GRAPH["refshade.shapes.die"]        # TYPE_CHECKING only
