@@ -30,8 +30,8 @@ import refshade  # noqa: E402
 from refshade.tools import sweep  # noqa: E402
 
 REPEATS = int(os.environ.get("REFSHADE_BENCH_REPEATS", "5"))
-HEAVY = ("refshade.peers", "refshade.tools.report", "OpenGL", "pyrender", "mitsuba", "drjit", "skimage", "colour",
-         "matplotlib", "trimesh", "scipy")
+HEAVY = ("refshade.peers", "refshade.tools.report", "OpenGL", "pyrender", "mitsuba", "drjit",
+         "skimage", "colour", "matplotlib", "trimesh", "scipy")
 
 
 def median_seconds(fn, repeats=REPEATS) -> float:
@@ -193,17 +193,21 @@ def main() -> int:
     cold_and_memory(tail)
     results = rasteriser_table(lines)
     lines.append("")
+    die = "die 512^2, 2k tris"
+
+    def ratio(a, b):
+        return f"{results[a] / results[b]:.2f}x"
+
     for peer in ("pyrender", "mesa"):
-        if ("die 512^2, 2k tris", "phong", peer) in results:
+        if (die, "phong", peer) in results:
             lines.append(f"Phong die 512^2 2k tris / {peer}: "
-                         f"{results[('die 512^2, 2k tris', 'phong')] / results[('die 512^2, 2k tris', 'phong', peer)]:.2f}x")
+                         f"{ratio((die, 'phong'), (die, 'phong', peer))}")
             lines.append(f"Gouraud die 512^2 2k tris / {peer}: "
-                         f"{results[('die 512^2, 2k tris', 'gouraud')] / results[('die 512^2, 2k tris', 'gouraud', peer)]:.2f}x")
+                         f"{ratio((die, 'gouraud'), (die, 'gouraud', peer))}")
     for method in ("gouraud", "phong"):
-        lines.append(f"{method}: 1024^2 / 512^2 = "
-                     f"{results[('die 1024^2, 2k tris', method)] / results[('die 512^2, 2k tris', method)]:.2f}x,"
+        lines.append(f"{method}: 1024^2 / 512^2 = {ratio(('die 1024^2, 2k tris', method), (die, method))},"
                      f" 200k / 20k tris = "
-                     f"{results[('die 512^2, 200k tris', method)] / results[('die 512^2, 20k tris', method)]:.2f}x")
+                     f"{ratio(('die 512^2, 200k tris', method), ('die 512^2, 20k tris', method))}")
     exact_against_mitsuba(lines)
     lines += tail
     text = "\n".join(lines) + "\n"

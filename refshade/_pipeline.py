@@ -21,10 +21,18 @@ from ._exact import trace
 from ._limits import check_memory
 from ._raster import Fragments, rasterize
 from .lighting import EyeLight, normalize
+from .material import Material
 from .mesh import Mesh
 from .scene import Scene, SceneObject
-from .shading import (COLOR_MODES, MaterialTable, ShadingInput, exact_shading, flat_shading,
-                      gouraud_shading, phong_shading)
+from .shading import (
+    COLOR_MODES,
+    MaterialTable,
+    ShadingInput,
+    exact_shading,
+    flat_shading,
+    gouraud_shading,
+    phong_shading,
+)
 from .shapes import SHAPES
 from .transforms import apply_point, look_at, model_matrix, normal_matrix, perspective
 
@@ -41,9 +49,9 @@ def tessellate(scene: Scene) -> list[Mesh]:
             for i, obj in enumerate(scene.objects)]
 
 
-def _fingerprint(obj) -> tuple:
+def _fingerprint(obj: SceneObject) -> tuple[Any, ...]:
     """Everything a tessellation depends on, hashable (arrays by shape and bytes)."""
-    def frozen(value):
+    def frozen(value: Any) -> Any:
         if isinstance(value, Path):              # a mesh file: changes when the file does
             stat = value.stat()
             return (str(value), stat.st_mtime_ns, stat.st_size)
@@ -86,8 +94,8 @@ def eye_lights(scene: Scene, view: np.ndarray) -> list[EyeLight]:
         s = view[:3, :3] @ np.asarray(light.spot_direction, dtype=np.float64)
         lights.append(EyeLight(
             position=view @ np.asarray(light.position, dtype=np.float64),
-            ambient=np.asarray(light.ambient[:3]), diffuse=np.asarray(light.diffuse[:3]),
-            specular=np.asarray(light.specular[:3]), spot_direction=s / np.linalg.norm(s),
+            ambient=light.colour("ambient"), diffuse=light.colour("diffuse"),
+            specular=light.colour("specular"), spot_direction=s / np.linalg.norm(s),
             spot_exponent=light.spot_exponent, spot_cutoff=light.spot_cutoff,
             attenuation=(light.constant_attenuation, light.linear_attenuation,
                          light.quadratic_attenuation)))
@@ -107,8 +115,11 @@ def _color_slots(mesh: Mesh, face: str) -> np.ndarray | None:
 
 def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
     """All meshes as one, in eye space, with material tables and eye-space lights."""
-    positions, normals, faces, ids, vertex_material = [], [], [], [], []
-    fronts, backs, colors, slot_front, slot_back = [], [], [], [], []
+    positions, normals, faces, ids, vertex_material, colors = ([] for _ in range(6))
+    slot_front: list[np.ndarray] = []
+    slot_back: list[np.ndarray] = []
+    fronts: list[Material] = []
+    backs: list[Material] = []
     vertex_offset = material_offset = 0
     any_colors = any(m.colors is not None and m.color_material is not None for m in meshes)
     for mesh in meshes:
@@ -129,7 +140,9 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
                 out.append(np.zeros((v, 4), dtype=bool) if s is None else s)
         vertex_offset += len(mesh.positions)
         material_offset += len(mesh.materials)
-    cat = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros(shape))  # noqa: E731
+    def cat(parts: list[np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+        return np.concatenate(parts) if parts else np.zeros(shape)
+
     return ShadingInput(
         positions=cat(positions, (0, 3)), normals=cat(normals, (0, 3)),
         faces=cat(faces, (0, 3)).astype(np.int64), material_ids=cat(ids, (0,)).astype(np.int64),
@@ -197,7 +210,7 @@ class Rendered:
     edge_margin: np.ndarray
 
 
-def render_detailed(scene: Scene, *, margins: bool = True, **overrides) -> Rendered:
+def render_detailed(scene: Scene, *, margins: bool = True, **overrides: Any) -> Rendered:
     """:func:`render`, with coverage and (unless ``margins`` is false: they cost a little)
     edge margins (see :class:`Rendered`)."""
     scene = with_overrides(scene, **overrides)
@@ -241,7 +254,7 @@ def rasterize_scene(scene: Scene, width: int, height: int,
                            margins=margins)
 
 
-def render_exact(scene: Scene, width: int, height: int):
+def render_exact(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage, margin)."""
     hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height)
     data = ShadingInput(
@@ -257,7 +270,8 @@ def render_exact(scene: Scene, width: int, height: int):
     return image, hit.astype(np.float64), np.full(width * height, np.inf)
 
 
-def _box_filter(image, coverage, margin, ss, width, height) -> Rendered:
+def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss: int, width: int,
+                height: int) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum."""
     h, w = height // ss, width // ss
     if ss == 1:

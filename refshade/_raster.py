@@ -21,6 +21,7 @@ The conventions are OpenGL 2.1's, chapter 3 and section 2.12-2.13:
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,7 +77,8 @@ def _gather(a: np.ndarray, order: np.ndarray) -> np.ndarray:
     return np.take_along_axis(a, order.reshape(order.shape + (1,) * (a.ndim - 2)), axis=1)
 
 
-def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray, plane: np.ndarray):
+def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray,
+                   plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Clip triangles (T, 3, 4) against one plane, keeping winding, weights and draw order."""
     d = tri @ plane
     inside = d >= 0.0
@@ -85,7 +87,7 @@ def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray, pla
         return tri, weights, origin
     pieces = [(tri[count == 3], weights[count == 3], origin[count == 3])]
 
-    def lerp(a, b, da, db):
+    def lerp(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.ndarray) -> np.ndarray:
         t = (da / (da - db))[:, None]
         return a + t * (b - a)
 
@@ -119,7 +121,7 @@ def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray, pla
     return tri[order], weights[order], origin[order]
 
 
-def clip_to_window(clip: np.ndarray, faces: np.ndarray):
+def clip_to_window(clip: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Clip every triangle against the clip volume; only the triangles that cross a plane pay.
 
     Returns clip coordinates (T, 3, 4), weights of the original vertices (T, 3, 3)
@@ -207,7 +209,7 @@ def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int
     return _Setup(x, y, z, w, weights, origin, front, edges, box)
 
 
-def _row_spans(setup: _Setup):
+def _row_spans(setup: _Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every (triangle, row) pair of the bounding boxes and the covered run of pixels on it.
 
     On a row, each edge function is affine in the column: E = A px + B with
@@ -238,7 +240,7 @@ def _row_spans(setup: _Setup):
     return tri[keep], row[keep], lo[keep], count[keep]
 
 
-def covered_runs(setup: _Setup):
+def covered_runs(setup: _Setup) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Yield (triangle, px, py) arrays of every covered sample, chunk by chunk, in draw order.
 
     Runs of covered pixels per (triangle, row) come from :func:`_row_spans` for all
@@ -258,7 +260,7 @@ def covered_runs(setup: _Setup):
         start = stop
 
 
-def covered_samples(setup: _Setup, width: int):
+def covered_samples(setup: _Setup, width: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Yield (pixel, triangle) pairs of every covered sample (see :func:`covered_runs`)."""
     for t, px, py in covered_runs(setup):
         yield py * width + px, t

@@ -19,7 +19,7 @@ def to_8bit(image: np.ndarray) -> np.ndarray:
     return np.rint(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def save_image(image: np.ndarray, path: str | os.PathLike) -> Path:
+def save_image(image: np.ndarray, path: str | os.PathLike[str]) -> Path:
     """Write an (H, W, 3) linear image in [0, 1] as an 8-bit RGB PNG, atomically.
 
     The PNG is written to a temporary file beside ``path`` and renamed over it,
@@ -39,7 +39,7 @@ def level_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.abs(np.asarray(a).astype(np.int16) - np.asarray(b).astype(np.int16)).max(axis=-1)
 
 
-def load_image(path: str | os.PathLike) -> np.ndarray:
+def load_image(path: str | os.PathLike[str]) -> np.ndarray:
     """Read an 8-bit PNG as (H, W, 3) float64 in [0, 1] (alpha dropped)."""
     from PIL import Image
 

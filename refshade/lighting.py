@@ -24,8 +24,8 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -150,7 +150,7 @@ def reflect(l: np.ndarray, n: np.ndarray) -> np.ndarray:
     return 2.0 * dot(n, l)[..., None] * n - l
 
 
-def _gated_power(cosine: np.ndarray, n_dot_l: np.ndarray, exponent: np.ndarray,
+def _gated_power(cosine: np.ndarray, n_dot_l: np.ndarray, exponent: np.ndarray | float,
                  s_cm: np.ndarray, s_cli: np.ndarray) -> np.ndarray:
     """``f (cosine (.) 1)^exponent s_cm s_cli`` with ``f = (n . l > 0)``, exponent broadcast."""
     power = np.power(np.maximum(cosine, 0.0), exponent)

@@ -10,8 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ._checks import (SceneError, checked, checking, choice, colour, join, number, type_name,
-                      validate_fields, vector)
+from ._checks import (
+    SceneError,
+    checked,
+    checking,
+    choice,
+    colour,
+    join,
+    number,
+    type_name,
+    validate_fields,
+    vector,
+)
 
 RGBA = tuple[float, float, float, float]
 BLACK: RGBA = (0.0, 0.0, 0.0, 1.0)

@@ -17,11 +17,36 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import (MAX_IMAGE_SIDE, MAX_MAGNITUDE, MAX_SUPERSAMPLE, SceneError, boolean, checked,
-                      choice, colour, instance_of, integer, join, number, optional, text,
-                      tuple_of, validate_fields, vector)
-from .material import (BLACK, COLOR_MATERIAL_FACES, COLOR_MATERIAL_MODES, RGBA, WHITE,
-                       ColorMaterial, Material, read_color_material, read_material)
+from ._checks import (
+    MAX_IMAGE_SIDE,
+    MAX_MAGNITUDE,
+    MAX_SUPERSAMPLE,
+    SceneError,
+    boolean,
+    checked,
+    choice,
+    colour,
+    instance_of,
+    integer,
+    join,
+    number,
+    optional,
+    text,
+    tuple_of,
+    validate_fields,
+    vector,
+)
+from .material import (
+    BLACK,
+    COLOR_MATERIAL_FACES,
+    COLOR_MATERIAL_MODES,
+    RGBA,
+    WHITE,
+    ColorMaterial,
+    Material,
+    read_color_material,
+    read_material,
+)
 from .shapes import SHAPES
 
 __all__ = ["Scene", "ImageSpec", "Camera", "Shading", "LightModel", "Light", "SceneObject",
@@ -88,6 +113,14 @@ class Light:
     def is_attenuated(self) -> bool:
         """Whether the attenuation factor can differ from 1 (positional, k != (1, 0, 0))."""
         return self.is_positional and self.attenuation != (1.0, 0.0, 0.0)
+
+    def colour(self, term: str) -> np.ndarray:
+        """The light's ``ambient``, ``diffuse`` or ``specular`` RGB as an array (a light in a
+        :class:`Scene` has all three; a bare light's unset colours raise ValueError)."""
+        value = getattr(self, term)
+        if value is None:
+            raise ValueError(f"Light.{term} is unset until the light takes its place in a Scene")
+        return np.asarray(value[:3], dtype=np.float64)
 
     def resolved(self, index: int) -> Light:
         """This light as GL_LIGHT<index>: unset diffuse and specular take that light's default."""

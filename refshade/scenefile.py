@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ._checks import SceneError, checking, choice, integer, join, type_name
-from .scene import (MAX_LIGHTS, Camera, ImageSpec, Light, LightModel, Scene, SceneObject, Shading)
+from .scene import MAX_LIGHTS, Camera, ImageSpec, Light, LightModel, Scene, SceneObject, Shading
 from .shapes import SHAPES
 
 __all__ = ["load_scene", "scene_from_dict"]

@@ -16,12 +16,20 @@ one RGB colour per fragment.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .lighting import EyeLight, SurfaceMaterial, normalize, shade
 from ._raster import Fragments
+from .lighting import EyeLight, SurfaceMaterial, normalize, shade
+
+if TYPE_CHECKING:
+    from .material import Material
+
+Select = slice | np.ndarray
+"""Which fragments or points: all (``slice(None)``) or a boolean mask."""
 
 COLOR_MODES = {"emission": ("emission",), "ambient": ("ambient",), "diffuse": ("diffuse",),
                "specular": ("specular",), "ambient_and_diffuse": ("ambient", "diffuse")}
@@ -29,7 +37,8 @@ COLOR_MODES = {"emission": ("emission",), "ambient": ("ambient",), "diffuse": ("
 
 @dataclass
 class MaterialTable:
-    """Materials as arrays: ``ambient``, ``diffuse``, ``specular``, ``emission`` (M, 3), ``shininess`` (M,)."""
+    """Materials as arrays: ``ambient``, ``diffuse``, ``specular``, ``emission`` (M, 3),
+    ``shininess`` (M,)."""
 
     ambient: np.ndarray
     diffuse: np.ndarray
@@ -38,8 +47,8 @@ class MaterialTable:
     shininess: np.ndarray
 
     @classmethod
-    def of(cls, materials) -> "MaterialTable":
-        def rgb(name):
+    def of(cls, materials: Sequence[Material]) -> MaterialTable:
+        def rgb(name: str) -> np.ndarray:
             return np.array([getattr(m, name)[:3] for m in materials], dtype=np.float64).reshape(-1, 3)
 
         return cls(rgb("ambient"), rgb("diffuse"), rgb("specular"), rgb("emission"),
@@ -97,16 +106,20 @@ class ShadingInput:
         """(V, 6) positions and normals side by side, for one gather per interpolation."""
         return np.concatenate([self.positions, self.normals], axis=1)
 
-    def light(self, p, n, material: SurfaceMaterial) -> np.ndarray:
+    def light(self, p: np.ndarray, n: np.ndarray, material: SurfaceMaterial) -> np.ndarray:
         return shade(p, n, material, self.lights, self.global_ambient,
                      local_viewer=self.local_viewer, specular_model=self.specular_model)
 
-    def sides(self, front_facing: np.ndarray):
+    def sides(self, front_facing: np.ndarray) -> np.ndarray:
         """Which fragments use the back material (two-sided lighting and a back face)."""
         return ~front_facing if self.two_side else np.zeros_like(front_facing)
 
 
-def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate) -> np.ndarray:
+Evaluate = Callable[[Select, "MaterialTable", "np.ndarray | None", float], np.ndarray]
+"""``evaluate(select, table, color_slots, normal_sign)``: colours of the selected fragments."""
+
+
+def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate: Evaluate) -> np.ndarray:
     """Run ``evaluate(select, table, slots, sign)`` for the front and back subsets, merge."""
     if not np.any(use_back):
         return evaluate(slice(None), data.front, data.color_front, 1.0)
@@ -150,7 +163,8 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     use_back = data.sides(fragments.front)
     corners = data.faces[fragments.face]
 
-    def evaluate(select, table, slots, sign):
+    def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
+                 sign: float) -> np.ndarray:
         used, _ = _used(corners[select], len(data.positions))
         lit = np.zeros((len(data.positions), 3))
         lit[used] = vertex_colors(data, used, back=sign < 0)
@@ -170,7 +184,8 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
     """
     use_back = data.sides(fragments.front)
 
-    def evaluate(select, table, slots, sign):
+    def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
+                 sign: float) -> np.ndarray:
         faces, inverse = _used(fragments.face[select], len(data.faces))
         corners = data.faces[faces]
         if mode == "provoking":
@@ -187,7 +202,8 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
     return _two_sided(data, use_back, evaluate)
 
 
-def interpolate(data: ShadingInput, fragments: Fragments, select=slice(None)):
+def interpolate(data: ShadingInput, fragments: Fragments,
+                select: Select = slice(None)) -> tuple[np.ndarray, np.ndarray]:
     """Eye-space position and unit normal at fragments, interpolated perspective-correctly
     from the triangle's vertices (OpenGL 2.1, 3.5.1, eq. 3.8), the normal renormalised."""
     w = fragments.weights[select]
@@ -207,7 +223,8 @@ def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     use_back = data.sides(fragments.front)
     corners = data.faces[fragments.face]
 
-    def evaluate(select, table, slots, sign):
+    def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
+                 sign: float) -> np.ndarray:
         p, n = interpolate(data, fragments, select)
         n = sign * n
         c = corners[select]
@@ -229,7 +246,8 @@ def exact_shading(data: ShadingInput, front_facing: np.ndarray) -> np.ndarray:
     """
     use_back = data.sides(front_facing)
 
-    def evaluate(select, table, slots, sign):
+    def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
+                 sign: float) -> np.ndarray:
         material = table.at(data.material_ids[select])
         return data.light(data.positions[select], sign * data.normals[select], material)
 

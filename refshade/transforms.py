@@ -2,26 +2,27 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def look_at(eye, target, up) -> np.ndarray:
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike) -> np.ndarray:
     """``gluLookAt``: world to eye coordinates, the eye at the origin looking down -z.
 
     GLU 1.3 specification, section 4.1: f = normalize(target - eye),
     s = normalize(f x up), u = s x f; rows s, u, -f, then a translation by -eye.
     """
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    f = target - eye
+    e, t, u_ = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    f = t - e
     f = f / np.linalg.norm(f)
-    s = np.cross(f, up)
+    s = np.cross(f, u_)
     s = s / np.linalg.norm(s)
     u = np.cross(s, f)
     m = np.eye(4)
     m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
+    m[:3, 3] = -m[:3, :3] @ e
     return m
 
 
@@ -41,14 +42,14 @@ def perspective(fovy: float, aspect: float, near: float, far: float) -> np.ndarr
     return m
 
 
-def translation(t) -> np.ndarray:
+def translation(t: ArrayLike) -> np.ndarray:
     """``glTranslate`` (OpenGL 2.1, section 2.11.2)."""
     m = np.eye(4)
     m[:3, 3] = t
     return m
 
 
-def rotation(angle_degrees: float, axis) -> np.ndarray:
+def rotation(angle_degrees: float, axis: ArrayLike) -> np.ndarray:
     """``glRotate(angle, x, y, z)`` (OpenGL 2.1, section 2.11.2): right-handed about the unit axis."""
     x, y, z = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
     c, s = np.cos(np.radians(angle_degrees)), np.sin(np.radians(angle_degrees))
@@ -62,12 +63,13 @@ def rotation(angle_degrees: float, axis) -> np.ndarray:
     return m
 
 
-def scaling(s) -> np.ndarray:
+def scaling(s: Sequence[float]) -> np.ndarray:
     """``glScale`` (OpenGL 2.1, section 2.11.2)."""
     return np.diag([*s, 1.0])
 
 
-def model_matrix(translate, rotate: Iterable, scale) -> np.ndarray:
+def model_matrix(translate: ArrayLike, rotate: Iterable[Sequence[float]],
+                 scale: Sequence[float]) -> np.ndarray:
     """glTranslate, then each glRotate in order, then glScale: ``M = T R_1 ... R_k S``."""
     m = translation(translate)
     for angle, *axis in rotate:

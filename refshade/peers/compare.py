@@ -8,11 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import refshade
+from refshade._raster import SUBPIXEL
+from refshade.image import level_difference
 
 from . import PEERS, get_peer
 from .base import Kept, PeerRow
-from refshade._raster import SUBPIXEL
-from refshade.image import level_difference
 
 LEVEL_BOUNDS = {"share_within_1": 0.999, "max_levels": 3, "share_one_only": 0.005,
                 "share_edge_ties": 0.001}

@@ -11,11 +11,13 @@ its harness, so every comparison uses the same path.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
-from refshade.image import interior_mask  # noqa: F401  (one definition, re-exported)
+from refshade.image import interior_mask
+
+__all__ = ["Metrics", "compare_images", "interior_mask", "linear_to_lab"]
 
 LEVEL = 1.0 / 255.0
 
@@ -30,7 +32,6 @@ class Metrics:
     rmse, mean_abs, max_abs : linear units
     share_over_1_255 : pixels whose largest channel difference exceeds 1/255
     pixels : how many pixels were compared
-    flip : NVIDIA FLIP mean (LDR), when requested and installed, else None
     """
 
     ssim: float
@@ -42,10 +43,6 @@ class Metrics:
     max_abs: float
     share_over_1_255: float
     pixels: int
-    flip: float | None = None
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 def linear_to_lab(rgb: np.ndarray) -> np.ndarray:
@@ -66,8 +63,8 @@ def _check(name: str, image: np.ndarray) -> np.ndarray:
     return image
 
 
-def compare_images(reference: np.ndarray, test: np.ndarray, mask: np.ndarray | None = None,
-                   *, flip: bool = False) -> Metrics:
+def compare_images(reference: np.ndarray, test: np.ndarray,
+                   mask: np.ndarray | None = None) -> Metrics:
     """All metrics of ``test`` against ``reference`` over ``mask`` (all pixels if None).
 
     Raises ValueError on NaN or infinite input, or shapes that differ.
@@ -87,28 +84,9 @@ def compare_images(reference: np.ndarray, test: np.ndarray, mask: np.ndarray | N
 
     delta_e = colour.delta_E(linear_to_lab(reference[mask]), linear_to_lab(test[mask]),
                              method="CIE 2000")
-    flip_mean = None
-    if flip:
-        flip_mean = _flip(reference, test, mask)
     return Metrics(
         ssim=float(ssim_map.mean(axis=-1)[mask].mean()),
         ciede2000_mean=float(np.mean(delta_e)), ciede2000_max=float(np.max(delta_e)),
         psnr=float("inf") if mse == 0 else float(10 * np.log10(1.0 / mse)),
         rmse=float(np.sqrt(mse)), mean_abs=float(diff.mean()), max_abs=float(diff.max()),
-        share_over_1_255=float(np.mean(diff.max(axis=-1) > LEVEL)), pixels=int(mask.sum()),
-        flip=flip_mean)
-
-
-def _flip(reference: np.ndarray, test: np.ndarray, mask: np.ndarray) -> float | None:
-    """NVIDIA FLIP (LDR) on sRGB-encoded images; None when flip-evaluator is missing."""
-    try:
-        import flip_evaluator
-    except ImportError:
-        return None
-
-    def encode(x):
-        return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.clip(x, 0, 1), 1 / 2.4) - 0.055)
-
-    error_map, _, _ = flip_evaluator.evaluate(encode(reference).astype(np.float32),
-                                              encode(test).astype(np.float32), "LDR")
-    return float(np.asarray(error_map)[mask].mean())
+        share_over_1_255=float(np.mean(diff.max(axis=-1) > LEVEL)), pixels=int(mask.sum()))

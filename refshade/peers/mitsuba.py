@@ -35,12 +35,11 @@ from typing import Any
 import numpy as np
 
 import refshade
-from refshade.shapes import SHAPES
 from refshade._pipeline import render_detailed
+from refshade.shapes import SHAPES
 from refshade.transforms import model_matrix
 
 from .base import Kept, Peer, PeerImage, PeerRow, scene_label
-
 
 
 def _find_libllvm() -> str | None:
@@ -123,10 +122,10 @@ def _can_render(scene: refshade.Scene) -> str | None:
         if light.is_positional and (light.constant_attenuation, light.linear_attenuation,
                                     light.quadratic_attenuation) != (0.0, 0.0, 1.0):
             return f"{where}: a point light's fall-off is 1/d^2 (k = (0, 0, 1)) in Mitsuba"
-        if min(light.diffuse[:3]) < 0:
+        if min(light.colour("diffuse")) < 0:
             return f"{where}: negative light"
         for m in materials:
-            if any(np.multiply(m.specular[:3], light.specular[:3])):
+            if any(np.multiply(m.specular[:3], light.colour("specular"))):
                 return "a specular term: Mitsuba has no Phong BSDF"
     for m in materials:
         for name in ("diffuse", "ambient"):
@@ -227,9 +226,9 @@ def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndar
         folder = Path(tmp)
         passes = []
         for light in scene.lights:
-            if not any(light.diffuse[:3]):
+            if not any(light.colour("diffuse")):
                 continue
-            value = {"type": "rgb", "value": list(np.pi * np.asarray(light.diffuse[:3]))}
+            value = {"type": "rgb", "value": list(np.pi * light.colour("diffuse"))}
             if light.is_positional:
                 emitter = {"type": "point", "intensity": value,
                            "position": list(np.asarray(light.position[:3]) / light.position[3])}

@@ -24,9 +24,9 @@ Known differences, which the comparison accounts for and the tests show exactly:
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import functools
 import os
-import dataclasses
 import time
 from typing import Any
 
@@ -151,8 +151,8 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshe
         GL.glEnable(gl_light)
         GL.glLightfv(gl_light, GL.GL_POSITION, light.position)
         GL.glLightfv(gl_light, GL.GL_AMBIENT, light.ambient)
-        GL.glLightfv(gl_light, GL.GL_DIFFUSE, light.diffuse)
-        GL.glLightfv(gl_light, GL.GL_SPECULAR, light.specular)
+        GL.glLightfv(gl_light, GL.GL_DIFFUSE, [*light.colour("diffuse"), 1.0])
+        GL.glLightfv(gl_light, GL.GL_SPECULAR, [*light.colour("specular"), 1.0])
         GL.glLightfv(gl_light, GL.GL_SPOT_DIRECTION, light.spot_direction)
         GL.glLightf(gl_light, GL.GL_SPOT_EXPONENT, light.spot_exponent)
         GL.glLightf(gl_light, GL.GL_SPOT_CUTOFF, light.spot_cutoff)

@@ -127,7 +127,7 @@ def _fade(light: Light) -> tuple[float, float, float] | None:
 def _light_reason(light: Light) -> str | None:
     if any(light.ambient[:3]):
         return "a light's own ambient term"
-    if light.diffuse[:3] != light.specular[:3]:
+    if not np.array_equal(light.colour("diffuse"), light.colour("specular")):
         return "different diffuse and specular colours (a POV-Ray light has one colour)"
     if _fade(light) is None:
         return "attenuation with both linear and quadratic factors"
@@ -196,7 +196,7 @@ def scene_description(scene: Scene) -> str:
              f"right {_vector(s * width)} up {_vector(u * height)} }}"]
     for light in scene.lights:
         scale, distance, power = _fade(light) or (1.0, 0.0, 0.0)
-        colour = np.asarray(light.diffuse[:3]) * scale
+        colour = light.colour("diffuse") * scale
         if not colour.any():
             continue
         if light.is_positional:
@@ -238,7 +238,8 @@ def scene_description(scene: Scene) -> str:
 def read_ppm16(path: Path) -> np.ndarray:
     """A binary PPM (P6) with maxval 65535 as float64 in [0, 1], (H, W, 3)."""
     raw = path.read_bytes()
-    fields, offset = [], 0
+    fields: list[bytes] = []
+    offset = 0
     while len(fields) < 4:
         while raw[offset:offset + 1].isspace():
             offset += 1

@@ -24,20 +24,19 @@ normal as given (doubleSided) unless culled.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
-import dataclasses
 from typing import Any
 
 import numpy as np
 
 import refshade
-from refshade.lighting import normalize
-from refshade._pipeline import rasterize_scene
-from refshade.shading import interpolate, vertex_colors
 from refshade._files import timed
-from refshade._pipeline import render_detailed
+from refshade._pipeline import rasterize_scene, render_detailed
 from refshade.image import level_difference
+from refshade.lighting import normalize
+from refshade.shading import interpolate, vertex_colors
 from refshade.transforms import look_at
 
 from .base import Kept, Peer, PeerImage, PeerRow, scene_label
@@ -48,7 +47,7 @@ MIN_ROUGHNESS = 0.04      # mesh.frag: const float min_roughness
 def _import():
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
     if not hasattr(np, "infty"):        # pyrender/mesh.py still says np.infty (NumPy 2 removed it)
-        np.infty = np.inf
+        np.infty = np.inf  # type: ignore[attr-defined]
     import pyrender
 
     return pyrender
@@ -139,7 +138,7 @@ def _scene(scene: refshade.Scene, vertex_colours: list[np.ndarray] | None = None
     out.add(pyrender.PerspectiveCamera(yfov=np.radians(cam.fovy), znear=cam.near, zfar=cam.far,
                                        aspectRatio=scene.image.width / scene.image.height), pose=pose)
     for light in scene.lights:
-        colour, intensity = np.asarray(light.diffuse[:3]), light_intensity(scene, light)
+        colour, intensity = light.colour("diffuse"), light_intensity(scene, light)
         if light.is_positional:
             light_pose = np.eye(4)
             light_pose[:3, 3] = np.asarray(light.position[:3]) / light.position[3]

@@ -39,9 +39,11 @@ def cube_triangles(size: float, subdivisions: int) -> tuple[np.ndarray, np.ndarr
     t = np.linspace(-half, half, subdivisions + 1)
     u, v = np.meshgrid(t, t, indexing="xy")
     cells = grid_quads(subdivisions, subdivisions)
-    positions, normals, faces = [], [], []
-    for normal, du, dv in FACE_FRAMES:
-        normal, du, dv = (np.array(x, dtype=np.float64) for x in (normal, du, dv))
+    positions: list[np.ndarray] = []
+    normals: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    for frame in FACE_FRAMES:
+        normal, du, dv = (np.array(x, dtype=np.float64) for x in frame)
         p = half * normal + u.reshape(-1, 1) * du + v.reshape(-1, 1) * dv
         faces.append(cells + sum(len(q) for q in positions))
         positions.append(p)

@@ -23,8 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._checks import MAX_SUBDIVISIONS, Context, SceneError, instance_of, integer, join, number
-from .._checks import tuple_of
+from .._checks import MAX_SUBDIVISIONS, Context, SceneError, instance_of, integer, join, number, tuple_of
 from ..lighting import normalize
 from ..material import Material, read_material
 from ..mesh import Mesh, weld
@@ -91,7 +90,7 @@ def axis_grid(size: float, bevel: float, subdivisions: int) -> tuple[np.ndarray,
     return np.concatenate([-band[::-1], flat, band]), subdivisions
 
 
-def _pip_cell(u0: float, v0: float, u1: float, v1: float, centre, radius: float,
+def _pip_cell(u0: float, v0: float, u1: float, v1: float, centre: np.ndarray, radius: float,
               subdivisions: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points (P, 2), faces (F, 3) and pip flags (F,) of one cell holding a pip.
 
@@ -172,15 +171,19 @@ def round_box(p: np.ndarray, size: float, bevel: float) -> tuple[np.ndarray, np.
     return c + bevel * normal, normal
 
 
-def die_triangles(size: float, bevel: float, pip_radius: float, subdivisions: int):
+def die_triangles(size: float, bevel: float, pip_radius: float, subdivisions: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All six faces: positions (V, 3), faces (F, 3), face number 1..6 (F,), pip flags (F,).
 
-    Vertices are not yet shared between faces (see :func:`refshade._mesh.weld`).
+    Vertices are not yet shared between faces (see :func:`refshade.mesh.weld`).
     """
-    positions, faces, numbers, pips = [], [], [], []
+    positions: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    numbers: list[np.ndarray] = []
+    pips: list[np.ndarray] = []
     offset = 0
-    for count, (normal, du, dv) in FACE_FRAMES.items():
-        normal, du, dv = (np.array(x, dtype=np.float64) for x in (normal, du, dv))
+    for count, frame in FACE_FRAMES.items():
+        normal, du, dv = (np.array(x, dtype=np.float64) for x in frame)
         uv, f, pip = die_face_triangles(count, size, bevel, pip_radius, subdivisions)
         p = (size / 2.0) * normal + uv[:, :1] * du + uv[:, 1:] * dv
         positions.append(round_box(p, size, bevel)[0])

@@ -106,7 +106,7 @@ def load_mesh_file(path: Path, source: str, key: str) -> tuple[np.ndarray, np.nd
         raise SceneError(source, key, "reading mesh files needs trimesh: pip install 'refshade[mesh]'") \
             from None
     try:
-        loaded = trimesh.load(path, force="mesh", process=False)
+        loaded: Any = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise SceneError(source, key, f"cannot read mesh {path.name}: {exc}") from None
     positions = np.asarray(loaded.vertices, dtype=np.float64)

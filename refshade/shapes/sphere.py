@@ -32,7 +32,7 @@ def sphere_triangles(radius: float, segments: int, rings: int) -> tuple[np.ndarr
     j = np.arange(segments)
     j1 = (j + 1) % segments
 
-    def at(ring, k):
+    def at(ring: int, k: np.ndarray) -> np.ndarray:
         return 1 + ring * segments + k
 
     faces = [np.stack([np.full(segments, north), at(0, j), at(0, j1)], axis=1)]

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from .._checks import SceneError
 from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
@@ -72,8 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check(args) -> int:
-    from .check import CheckError, check_image, save_difference
     from ..scenefile import load_scene
+    from .check import CheckError, check_image, save_difference
 
     try:
         scene = load_scene(args.scene)
@@ -133,12 +134,13 @@ def _sweep(args) -> int:
         print(f"wrote {sweep.plot(sweep.read_csv(out / 'sweep.csv'), out / 'sweep.png')}")
         return 0
     cases = sweep.default_cases()
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     if args.quick:
         cases, kwargs = cases[:2], {"levels": (1, 4), "supersamples": (1, 2),
                                     "reference_supersample": 4}
-    peers = {}
     from ..peers import get_peer
+
+    peers: dict[str, Any] = {}
 
     mitsuba = get_peer("mitsuba")
     if mitsuba.unavailable() is None:
@@ -164,7 +166,6 @@ def _scene_path(args) -> Path:
 def _compare(args) -> int:
     """One table: a row per peer and comparison, "n/a" with the reason where it cannot apply."""
     from .. import load_scene
-
     from ..peers import PEERS
     from ..peers.compare import compare_all
 

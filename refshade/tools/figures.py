@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +38,7 @@ OD = [0.85, 0.3, 0.15]
 def term_scenes():
     """label -> scene of the "terms" sheet: each term of the equation alone, then all."""
     od = OD
-    terms = {
+    terms: dict[str, dict[str, Any]] = {
         "ambient only: I_a k_a O_d": dict(material={"color": od, "ka": 0.6, "kd": 0.0, "ks": 0.0}),
         "diffuse: I_p k_d O_d (N.L)": dict(material={"color": od, "ka": 0.0, "kd": 0.8, "ks": 0.0},
                                            ambient=(0, 0, 0)),

@@ -25,10 +25,10 @@ import numpy as np
 import refshade
 from refshade._pipeline import render_detailed
 from refshade.material import Material, only_term
-from refshade.shapes import SHAPES
 from refshade.peers import get_peer
 from refshade.peers.base import Kept
 from refshade.peers.compare import compare_all
+from refshade.shapes import SHAPES
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("mach-bands.png", "Mach bands: a scan line across polygon edges"),
@@ -147,7 +147,7 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         bar = progress_bar(len(scene_paths), progress, desc="report")
-        rows, taken = [], set()
+        rows, taken = [], set[str]()
         for path in scene_paths:
             scene = fit(refshade.load_scene(path))
             name = scene.name or Path(path).stem

@@ -16,9 +16,10 @@ import datetime
 import os
 import platform
 import statistics
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -209,7 +210,7 @@ def read_csv(path: Path) -> list[Row]:
     """Rows written by :func:`write_csv` (the ``#`` header lines skipped)."""
     with open(path, newline="") as f:
         reader = csv.DictReader(line for line in f if not line.startswith("#"))
-        types = {field.name: field.type for field in dataclasses.fields(Row)}
+        types = {field.name: str(field.type) for field in dataclasses.fields(Row)}
         convert = {"str": str, "int": int, "float": float}
         return [Row(**{k: convert[types[k]](v) for k, v in row.items()}) for row in reader]
 
@@ -267,12 +268,11 @@ def plot(rows: list[Row], path: Path) -> Path:
         ax.grid(True, which="both", alpha=0.2)
     for ax in axes.ravel()[len(cases):]:
         ax.axis("off")
-    handles, labels = {}, {}
+    by_label: dict[str, Any] = {}
     for ax in axes.ravel()[:len(cases)]:
         for h, label in zip(*ax.get_legend_handles_labels()):
-            handles.setdefault(label, h)
-    handles, labels = list(handles.values()), list(handles)
-    fig.legend(handles, labels, loc="lower center", ncol=7, fontsize=8)
+            by_label.setdefault(label, h)
+    fig.legend(list(by_label.values()), list(by_label), loc="lower center", ncol=7, fontsize=8)
     fig.suptitle("Error against run time (reference: method 0, the exact surface, 8x8 supersampled)")
     fig.tight_layout(rect=(0, 0.07, 1, 0.96))
     path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=80))

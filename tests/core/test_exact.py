@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import refshade
+from refshade._pipeline import render_detailed
+from refshade._raster import SUBPIXEL
 from refshade.lighting import normalize
 from refshade.shapes import SHAPES
 from refshade.shapes.die import intersect_rounded_box
-from refshade._pipeline import render_detailed
-from refshade._raster import SUBPIXEL
 
 
 def die_scene(**params):

@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from helpers import mesh_of
 from refshade import vertex_normals
+
+from helpers import mesh_of
 
 
 def test_vertex_normal_is_the_average_of_adjacent_polygons():

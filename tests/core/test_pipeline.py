@@ -5,14 +5,14 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import SQUARE, SQUARE_FACES
 
 import refshade
-from helpers import face_normals
 from refshade import lighting as L
 from refshade._pipeline import eye_lights
 from refshade.transforms import look_at
 
-from conftest import SQUARE, SQUARE_FACES
+from helpers import face_normals
 
 # A quad filling the middle of a 64 x 64 view (camera at z = 3, fovy 60)
 INNER = (slice(20, 44), slice(20, 44))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import refshade
-from refshade.peers import mitsuba, pyrender
+from refshade.peers import mitsuba
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 DIFFUSE = sorted((SCENES / "diffuse").glob("*.toml"))
@@ -22,8 +22,7 @@ PYRENDER_SCENES = DIFFUSE + [SCENES / "die.toml", SCENES / "die-colored.toml",
                              SCENES / "opengl" / "directional-sphere.toml",
                              SCENES / "opengl" / "local-viewer.toml"]
 
-needs_pyrender = pytest.mark.skipif(pyrender.unavailable() is not None,
-                                    reason=f"{pyrender.unavailable()}")
+pytestmark = pytest.mark.peers
 needs_mitsuba = pytest.mark.skipif(mitsuba.unavailable() is not None,
                                    reason=f"{mitsuba.unavailable()}")
 

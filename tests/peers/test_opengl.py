@@ -21,7 +21,7 @@ from refshade.peers.compare import HEADER
 from refshade.peers.opengl import compare_opengl, like_for_like
 
 REASON = opengl.unavailable()
-pytestmark = pytest.mark.skipif(REASON is not None, reason=f"{REASON}")
+pytestmark = [pytest.mark.peers, pytest.mark.skipif(REASON is not None, reason=f"{REASON}")]
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 CATALOGUE = sorted((SCENES / "opengl").glob("*.toml")) + [SCENES / "die.toml",
@@ -67,7 +67,7 @@ def random_scene(g: np.random.Generator) -> refshade.Scene:
         return [float(x) for x in g.uniform(0, scale, 3)] + [1.0]
 
     lights = []
-    for i in range(int(g.integers(1, 4))):
+    for _ in range(int(g.integers(1, 4))):
         positional = bool(g.integers(0, 2))
         position = [float(x) for x in g.uniform(-3, 3, 3)] + [1.0 if positional else 0.0]
         light = {"position": position, "ambient": colour(0.2), "diffuse": colour(),

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import refshade
-from refshade.peers import mitsuba, pyrender
+from refshade.peers import pyrender
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 DIFFUSE = sorted((SCENES / "diffuse").glob("*.toml"))
@@ -23,8 +23,7 @@ PYRENDER_SCENES = DIFFUSE + [SCENES / "die.toml", SCENES / "die-colored.toml",
 
 needs_pyrender = pytest.mark.skipif(pyrender.unavailable() is not None,
                                     reason=f"{pyrender.unavailable()}")
-needs_mitsuba = pytest.mark.skipif(mitsuba.unavailable() is not None,
-                                   reason=f"{mitsuba.unavailable()}")
+pytestmark = pytest.mark.peers
 
 
 
@@ -40,7 +39,7 @@ def test_pyrender_implementation_and_rasterisation(path):
     verdicts = {r.comparison: r.verdict for r in rows}
     assert verdicts == {"model gap": "gap", "implementation": "pass", "rasterisation": "pass"}
     gap = rows[0].numbers
-    assert 0 < gap["mean_abs"] and gap["ssim"] < 1        # the models do differ
+    assert gap["mean_abs"] > 0 and gap["ssim"] < 1        # the models do differ
 
 
 @needs_pyrender

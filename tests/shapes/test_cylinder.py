@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import refshade
-from helpers import face_normals, mesh_of
 from refshade.shapes import SHAPES
+
+from helpers import face_normals, mesh_of
 
 CYLINDER = SHAPES["cylinder"]
 

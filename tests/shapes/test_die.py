@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from helpers import components, face_normals, mesh_of
 from refshade.shapes import die as die_shape
+
+from helpers import components, face_normals, mesh_of
 
 AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 

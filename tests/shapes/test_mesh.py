@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import refshade
+
 from helpers import mesh_of
 
 

@@ -7,7 +7,6 @@ import refshade
 from refshade.tools import figures
 
 
-
 def test_lecture_sheets_have_their_panels():
     sheets = figures.sheets()
     assert {k: len(v) for k, v in sheets.items()} == {

@@ -5,7 +5,6 @@
 from refshade.tools import machbands
 
 
-
 def test_mach_bands_are_measured_as_the_lecture_says():
     """Units: levels of 255 (jump), levels per pixel (kink); 1200 pixels across the sphere.
 

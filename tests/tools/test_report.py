@@ -98,6 +98,7 @@ def built_report(tmp_path_factory, small_scene):
     return index, scenes
 
 
+@pytest.mark.peers
 def test_report_pages_exist_and_the_name_is_escaped(built_report):
     index, _ = built_report
     html = index.read_text()
@@ -106,6 +107,8 @@ def test_report_pages_exist_and_the_name_is_escaped(built_report):
     assert len(pages) == 3 and "index.html" in pages
 
 
+@pytest.mark.peers
+@pytest.mark.browser
 @pytest.mark.skipif(browser.unavailable() is not None, reason=f"{browser.unavailable()}")
 def test_report_opens_in_headless_chromium(built_report, tmp_path):
     index, scenes = built_report
@@ -126,6 +129,7 @@ def _expected_rows(scenes):
         yield from compare_all(report.fit(refshade.load_scene(path)))
 
 
+@pytest.mark.peers
 def test_an_interrupted_report_leaves_the_previous_one(built_report, tmp_path):
     index, scenes = built_report
     before = index.read_text()

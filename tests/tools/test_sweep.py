@@ -9,7 +9,6 @@ import pytest
 from refshade.tools import sweep
 
 
-
 def test_pareto_front_keeps_only_undominated_points():
     points = [(1.0, 0.5), (2.0, 0.6), (3.0, 0.1), (0.5, 0.9), (4.0, 0.1)]
     assert sweep.pareto_front(points) == [(0.5, 0.9), (1.0, 0.5), (3.0, 0.1)]
