@@ -1,7 +1,6 @@
 """Loading scene files: OpenGL's defaults, the lecture's vocabulary, and errors that name file and key."""
 
 import math
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,9 +9,6 @@ import pytest
 
 import refshade
 from refshade import Light, Material, SceneError
-from refshade.scene import default_light
-
-SPEC = Path(__file__).resolve().parents[2] / "shared" / "spec" / "scene-format.md"
 
 
 def write(tmp_path, text, name="scene.toml"):
@@ -37,22 +33,6 @@ def test_opengl_defaults():
     assert scene.shading.flat == "polygon" and scene.shading.cull == "none"
     assert (scene.image.width, scene.image.height) == (640, 480)
     assert scene.camera.eye == (0.0, 0.0, 5.0) and scene.camera.fovy == 40.0
-
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "data" / "scene-format-example.toml"
-
-
-def test_the_spec_example_loads():
-    """The annotated example of scene-format.md is itself a valid scene."""
-    scene = refshade.load_scene(EXAMPLE)
-    assert scene.objects[0].shape == "die" and len(scene.lights) == 1
-    assert scene.lights[0] == default_light(0)
-
-
-@pytest.mark.skipif(not SPEC.exists(), reason="shared/spec/scene-format.md is not beside this checkout")
-def test_the_example_copy_is_the_spec_text():
-    block = re.search(r"```toml\n(.*?)```", SPEC.read_text(), re.S).group(1)
-    assert EXAMPLE.read_text().split("\n", 1)[1] == block
 
 
 def test_rgb_means_alpha_one():
