@@ -12,21 +12,15 @@ Pillow only; :mod:`refshade.tools` (command line, checking, reports) and
 :mod:`refshade.peers` (other renderers) are imported only when used.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from ._checks import SceneError
 from ._pipeline import Rendered, render, render_detailed, tessellate
+from ._version import __version__
 from .image import load_image, save_image, to_8bit
 from .material import ColorMaterial, Material
 from .mesh import Mesh, vertex_normals
 from .scene import Camera, ImageSpec, Light, LightModel, Scene, SceneObject, Shading
 from .scenefile import load_scene, scene_from_dict
 from .scenes import builtin_scene, builtin_scene_path
-
-try:
-    __version__ = version("refshade")
-except PackageNotFoundError:          # running from a source tree that was never installed
-    __version__ = "0+unknown"
 
 __all__ = [
     "load_scene", "scene_from_dict", "render", "render_detailed", "Rendered", "tessellate",

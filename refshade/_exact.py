@@ -27,13 +27,15 @@ from .shapes import SHAPES
 from .transforms import look_at, model_matrix, normal_matrix
 
 
-def sample_rays(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
-    """Eye-space directions (N, 3), z = -1, through the sample centres, and the view matrix."""
+def sample_rays(scene: Scene, width: int, height: int,
+                rows: range | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eye-space directions (N, 3), z = -1, through the sample centres of ``rows`` (all by
+    default), row by row, and the view matrix."""
     cam = scene.camera
     t = np.tan(np.radians(cam.fovy) / 2.0)
     aspect = scene.image.width / scene.image.height
     x = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * t * aspect
-    y = (1.0 - 2.0 * (np.arange(height) + 0.5) / height) * t
+    y = (1.0 - 2.0 * (np.asarray(rows if rows is not None else range(height)) + 0.5) / height) * t
     xx, yy = np.meshgrid(x, y)
     d = np.stack([xx.ravel(), yy.ravel(), -np.ones(xx.size)], axis=1)
     return d, look_at(cam.eye, cam.target, cam.up)
@@ -48,7 +50,7 @@ def check_analytic(scene: Scene) -> None:
                              f"(exact supports {', '.join(analytic)})")
 
 
-def trace(scene: Scene, width: int, height: int) -> tuple[
+def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
     """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
 
@@ -56,7 +58,7 @@ def trace(scene: Scene, width: int, height: int) -> tuple[
     material (K,) int into the scene-wide table, tables)`` for the K hit samples.
     """
     check_analytic(scene)
-    d_eye, view = sample_rays(scene, width, height)
+    d_eye, view = sample_rays(scene, width, height, rows)
     rotation = view[:3, :3]
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     d_world = d_eye @ rotation              # rotation^T applied to each row

@@ -23,13 +23,31 @@ LIMIT_VARIABLE = "REFSHADE_MEMORY_LIMIT_GB"
 
 
 def memory_limit_bytes() -> float:
-    """The limit: ``REFSHADE_MEMORY_LIMIT_GB`` (GiB) if set, else 4 GiB."""
-    value = os.environ.get(LIMIT_VARIABLE)
+    """The limit: ``REFSHADE_MEMORY_LIMIT_GB`` (GiB) if set and not empty, else 4 GiB.
+
+    Raises
+    ------
+    SceneError
+        Naming the variable, when it is set to anything but a positive finite number.
+    """
+    value = os.environ.get(LIMIT_VARIABLE, "").strip()
+    if not value:
+        return DEFAULT_LIMIT_GB * 2**30
     try:
-        gb = float(value) if value else DEFAULT_LIMIT_GB
+        gb = float(value)
     except ValueError:
-        gb = DEFAULT_LIMIT_GB
-    return gb * 2**30 if math.isfinite(gb) and gb > 0 else DEFAULT_LIMIT_GB * 2**30
+        gb = math.nan
+    if not (math.isfinite(gb) and gb > 0):
+        raise SceneError(LIMIT_VARIABLE, "", f"must be a positive number of GiB, got {value!r}")
+    return gb * 2**30
+
+
+def human_bytes(count: float) -> str:
+    """``count`` bytes in GiB, MiB or KiB, whichever shows it with a leading digit."""
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20)):
+        if count >= size:
+            return f"{count / size:.1f} {unit}"
+    return f"{count / 2**10:.1f} KiB"
 
 
 def triangle_count(obj: SceneObject) -> int:
@@ -54,5 +72,5 @@ def check_memory(scene: Scene, *, image: bool = True) -> None:
         i = max(range(len(counts)), key=counts.__getitem__)
         key, what = f"objects[{i}]", f"about {counts[i]:,} triangles"
     raise SceneError(scene.source, key,
-                     f"{what} would need about {estimate / 2**30:.1f} GiB, over the limit of "
-                     f"{limit / 2**30:.1f} GiB (set {LIMIT_VARIABLE} to change it)")
+                     f"{what} would need about {human_bytes(estimate)}, over the limit of "
+                     f"{human_bytes(limit)} (set {LIMIT_VARIABLE} to change it)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ import numpy as np
 from ._checks import SceneError, checking
 from ._exact import trace
 from ._limits import check_memory
+from ._progress import part, report
 from ._raster import Fragments, rasterize
 from .lighting import EyeLight, normalize
 from .material import Material
@@ -37,13 +39,14 @@ from .shapes import SHAPES
 from .transforms import apply_point, look_at, model_matrix, normal_matrix, perspective
 
 
-def tessellate(scene: Scene) -> list[Mesh]:
+def tessellate(scene: SceneLike) -> list[Mesh]:
     """One :class:`Mesh` per object, in world coordinates, in the scene's order.
 
     Meshes are memoised per object content (a small LRU cache), so that rendering
     the same scene again skips tessellation as a GPU renderer keeps its buffers; their
     arrays are read-only (copy them to modify).
     """
+    scene = as_scene(scene)
     check_memory(scene, image=False)
     return [_object_in_world(_fingerprint(obj), obj, scene.source, f"objects[{i}]")
             for i, obj in enumerate(scene.objects)]
@@ -180,11 +183,31 @@ def with_overrides(scene: Scene, **overrides: Any) -> Scene:
     return dataclasses.replace(scene, shading=shading, image=image)
 
 
-def render(scene: Scene, *, method: str | None = None, specular: str | None = None,
+SceneLike = Scene | str | os.PathLike[str] | dict[str, Any]
+
+
+def as_scene(scene: SceneLike) -> Scene:
+    """A Scene as it is, a scene file's path loaded, a dict read as a scene file's tables."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, (str, os.PathLike)):
+        from .scenefile import load_scene
+
+        return load_scene(scene)
+    if isinstance(scene, dict):
+        from .scenefile import scene_from_dict
+
+        return scene_from_dict(scene)
+    raise TypeError(f"expected a Scene, the path of a scene file or a dict of its tables; "
+                    f"got {type(scene).__name__}")
+
+
+def render(scene: SceneLike, *, method: str | None = None, specular: str | None = None,
            supersample: int | None = None, flat: str | None = None, cull: str | None = None,
            width: int | None = None, height: int | None = None) -> np.ndarray:
     """Render a scene: (height, width, 3) float64, linear, clamped to [0, 1]; row 0 at the top.
 
+    ``scene`` is a :class:`Scene`, the path of a scene file or a dict of its tables.
     Keyword arguments override the scene's ``[shading]`` and ``[image]`` settings.
     """
     return render_detailed(scene, margins=False, method=method, specular=specular,
@@ -210,10 +233,10 @@ class Rendered:
     edge_margin: np.ndarray
 
 
-def render_detailed(scene: Scene, *, margins: bool = True, **overrides: Any) -> Rendered:
+def render_detailed(scene: SceneLike, *, margins: bool = True, **overrides: Any) -> Rendered:
     """:func:`render`, with coverage and (unless ``margins`` is false: they cost a little)
     edge margins (see :class:`Rendered`)."""
-    scene = with_overrides(scene, **overrides)
+    scene = with_overrides(as_scene(scene), **overrides)
     sh = scene.shading
     check_memory(scene)
     img = scene.image
@@ -222,7 +245,8 @@ def render_detailed(scene: Scene, *, margins: bool = True, **overrides: Any) -> 
     if sh.method == "exact":
         image, coverage, margin = render_exact(scene, width, height)
         return _box_filter(image, coverage, margin, ss, width, height)
-    data, fragments = rasterize_scene(scene, width, height, margins=margins)
+    with part(0.0, 0.7):
+        data, fragments = rasterize_scene(scene, width, height, margins=margins)
 
     image = np.empty((height * width, 3))
     image[:] = scene.image.background
@@ -239,6 +263,7 @@ def render_detailed(scene: Scene, *, margins: bool = True, **overrides: Any) -> 
         coverage[fragments.pixel] = 1.0
         if fragments.edge_margin is not None:
             margin[fragments.pixel] = fragments.edge_margin
+    report(1.0)
     return _box_filter(image, coverage, margin, ss, width, height)
 
 
@@ -254,20 +279,35 @@ def rasterize_scene(scene: Scene, width: int, height: int,
                            margins=margins)
 
 
+RAYS_PER_BAND = 1 << 18
+"""The exact method traces this many samples at a time: bounded memory, and progress."""
+
+
 def render_exact(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage, margin)."""
-    hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height)
-    data = ShadingInput(
-        positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
-        vertex_material=material, front=front_table, back=back_table,
-        lights=eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up)),
-        global_ambient=np.asarray(scene.light_model.ambient[:3]),
-        local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
-        specular_model=scene.shading.specular)
+    """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage, margin).
+
+    Rays are traced in bands of rows; every band is lit by the same equation, so the
+    result does not depend on the band size."""
+    lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up))
     image = np.empty((width * height, 3))
     image[:] = scene.image.background
-    image[hit] = exact_shading(data, front)
-    return image, hit.astype(np.float64), np.full(width * height, np.inf)
+    coverage = np.zeros(width * height)
+    band = max(1, RAYS_PER_BAND // width)
+    for start in range(0, height, band):
+        rows = range(start, min(start + band, height))
+        hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height, rows)
+        data = ShadingInput(
+            positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
+            vertex_material=material, front=front_table, back=back_table, lights=lights,
+            global_ambient=np.asarray(scene.light_model.ambient[:3]),
+            local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
+            specular_model=scene.shading.specular)
+        offset = start * width
+        samples = np.flatnonzero(hit) + offset
+        image[samples] = exact_shading(data, front)
+        coverage[samples] = 1.0
+        report(rows.stop / height)
+    return image, coverage, np.full(width * height, np.inf)
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss: int, width: int,

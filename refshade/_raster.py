@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._progress import report
+
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS
 GUARD_BAND = 4.0
@@ -257,6 +259,7 @@ def covered_runs(setup: _Setup) -> Iterator[tuple[np.ndarray, np.ndarray, np.nda
         offsets = np.arange(int(end[stop - 1] - base)) - np.repeat(end[start:stop] - n - base, n)
         yield (np.repeat(tri[start:stop], n), np.repeat(first[start:stop], n) + offsets,
                np.repeat(row[start:stop], n))
+        report(float(end[stop - 1]) / float(end[-1]))
         start = stop
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ._files import atomic_save
+from ._version import __version__
 
 
 def to_8bit(image: np.ndarray) -> np.ndarray:
@@ -19,19 +20,53 @@ def to_8bit(image: np.ndarray) -> np.ndarray:
     return np.rint(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def save_image(image: np.ndarray, path: str | os.PathLike[str]) -> Path:
-    """Write an (H, W, 3) linear image in [0, 1] as an 8-bit RGB PNG, atomically.
+SOFTWARE = "refshade"
+"""The PNG ``Software`` text of every image refshade writes: how it recognises its own files."""
 
-    The PNG is written to a temporary file beside ``path`` and renamed over it,
-    so an interrupted or failed write leaves no partial or zero-byte file.
+
+def levels(image: np.ndarray) -> np.ndarray:
+    """An image as 8-bit levels: a float array is linear colour, rounded by :func:`to_8bit`;
+    a uint8 array already holds levels and is taken as it is; any other integer or boolean
+    array is refused (TypeError), since its scale is unknown."""
+    array = np.asarray(image)
+    if array.dtype == np.uint8:
+        return array
+    if array.dtype.kind in "biu":
+        raise TypeError(f"an image of dtype {array.dtype.name}: give floats in [0, 1] (linear) "
+                        "or uint8 levels")
+    return to_8bit(array)
+
+
+def save_image(image: np.ndarray, path: str | os.PathLike[str]) -> Path:
+    """Write an (H, W, 3) image as an 8-bit RGB PNG, atomically.
+
+    Floats are linear colour in [0, 1] (clipped, rounded to levels as OpenGL does);
+    a uint8 array is written as the levels it holds; other integer arrays are refused.
+    The PNG is written to a temporary file beside ``path`` and renamed over it, so an
+    interrupted or failed write leaves no partial or zero-byte file; it carries the text
+    ``Software: refshade`` so that refshade knows it may replace it.
     """
-    from PIL import Image
+    from PIL import Image, PngImagePlugin
 
     path = Path(path)
-    pixels = to_8bit(image)
+    pixels = levels(image)
     if pixels.ndim != 3 or pixels.shape[2] != 3:
         raise ValueError(f"expected an (H, W, 3) image, got shape {pixels.shape}")
-    return atomic_save(path, lambda f: Image.fromarray(pixels, "RGB").save(f, format="PNG"))
+    info = PngImagePlugin.PngInfo()
+    info.add_text("Software", f"{SOFTWARE} {__version__}")
+    return atomic_save(path, lambda f: Image.fromarray(pixels, "RGB").save(f, format="PNG",
+                                                                          pnginfo=info))
+
+
+def written_by_refshade(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a PNG that :func:`save_image` wrote."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            return str(getattr(im, "text", {}).get("Software", "")).startswith(SOFTWARE)
+    except Exception:  # not an image, unreadable: not ours
+        return False
 
 
 def level_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ file and the key path (``lights[1].spot_cutoff``).
 
 from __future__ import annotations
 
+import os
 import tomllib
 from dataclasses import fields
 from pathlib import Path
@@ -41,13 +42,13 @@ def _build(cls: type, value: Any, key: str, source: str) -> Any:
 
 
 def _array_of_tables(value: Any, key: str, source: str, limit: int | None = None) -> list[Any]:
-    if not isinstance(value, list):
+    if not isinstance(value, (list, tuple)):
         raise SceneError(source, key, f"must be an array of tables ([[{key}]]), got "
                                       f"{type_name(value)}")
     if limit is not None and len(value) > limit:
         raise SceneError(source, key, f"at most {limit} entries (GL_LIGHT0..GL_LIGHT{limit - 1}), "
                                       f"got {len(value)}")
-    return value
+    return list(value)
 
 
 def _object(value: Any, key: str, source: str) -> SceneObject:
@@ -93,7 +94,7 @@ def scene_from_dict(data: Any, source: str = "<dict>", *, allow_outside_paths: b
             return Scene(source=source, name=root.get("name", ""), **parts)
 
 
-def load_scene(path: str | Path, *, allow_outside_paths: bool = False) -> Scene:
+def load_scene(path: str | os.PathLike[str], *, allow_outside_paths: bool = False) -> Scene:
     """Read a TOML scene file (format 1); see :func:`scene_from_dict` for the options.
 
     Raises

@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import os
 import re
 import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,11 +22,15 @@ import numpy as np
 
 import refshade
 from refshade._pipeline import render_detailed
+from refshade._progress import shares
 from refshade.material import Material, only_term
 from refshade.peers import get_peer
 from refshade.peers.base import Kept
 from refshade.peers.compare import compare_all
 from refshade.shapes import SHAPES
+
+from .outputs import building
+from .progress import Progress
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("mach-bands.png", "Mach bands: a scan line across polygon edges"),
@@ -134,29 +136,34 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
 
 
 def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None = None,
-                 progress: bool = True) -> Path:
-    """Write the report for ``scene_paths`` to ``out`` (swapped in when complete)."""
+                 progress: bool = True, *, force: bool = False,
+                 allow_outside_paths: bool = False) -> Path:
+    """Write the report for ``scene_paths`` into the folder ``out``.
+
+    The report is built in a private temporary folder and moved into ``out`` only when
+    complete (:func:`refshade.tools.outputs.building`): an interrupted run leaves ``out``
+    as it was, and a folder holding files refshade did not write is refused (or, with
+    ``force``, written beside them without replacing any).
+    """
     import jinja2
 
-    from .sweep import machine_description, progress_bar
+    from .sweep import machine_description
 
     env = jinja2.Environment(loader=jinja2.PackageLoader("refshade.tools", "templates"),
                              autoescape=jinja2.select_autoescape(["html"]))
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        bar = progress_bar(len(scene_paths), progress, desc="report")
+    with building(out, "report", force=force) as tmp, Progress("report",
+                                                     enabled=None if progress else False):
+        slices = shares(len(scene_paths))
         rows, taken = [], set[str]()
         for path in scene_paths:
-            scene = fit(refshade.load_scene(path))
-            name = scene.name or Path(path).stem
-            page = scene_page(scene, str(path), name, slug(name, taken), tmp)
-            (tmp / page["rows"][0]["page"]).write_text(
-                env.get_template("scene.html").render(**page["context"]))
-            rows += page["rows"]
-            bar.update(1)
-        bar.close()
+            with next(slices):
+                scene = fit(refshade.load_scene(path, allow_outside_paths=allow_outside_paths))
+                name = scene.name or Path(path).stem
+                page = scene_page(scene, str(path), name, slug(name, taken), tmp)
+                (tmp / page["rows"][0]["page"]).write_text(
+                    env.get_template("scene.html").render(**page["context"]))
+                rows += page["rows"]
         figures = []
         for filename, caption in FIGURES:
             source = Path(figures_from or out.parent) / filename
@@ -171,17 +178,4 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
             machine=f"{info['cpu']}, {info['cores']} cores, Python {info['python']}, "
                     f"NumPy {info['numpy']}",
             date=datetime.date.today().isoformat()))
-        for p in tmp.iterdir():
-            os.chmod(p, 0o644)
-        os.chmod(tmp, 0o755)
-        old = None
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            out.rename(old)
-        tmp.rename(out)
-        if old is not None:
-            shutil.rmtree(old)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out / "index.html"

@@ -25,9 +25,11 @@ import numpy as np
 
 from .._files import atomic_save, atomic_write, timed
 from .._pipeline import render
+from .._progress import shares
 from ..scene import Scene
 from ..scenefile import scene_from_dict
 from ..scenes import builtin_scene
+from .progress import Progress
 
 METHODS = ("flat", "gouraud", "phong", "exact")
 
@@ -119,60 +121,50 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
     method at ``reference_supersample``. ``peers`` adds other renderers: name ->
     (applies to a scene?, levels such as sample counts, render(scene, level) ->
     (linear image, seconds)); their rows have that name as method and supersample 0.
+    ``progress`` shows a bar on a terminal.
     """
+    with Progress("sweep", enabled=None if progress else False):
+        return _sweep(list(cases), levels, supersamples, reference_supersample, repeats,
+                      peers or {})
+
+
+def _sweep(cases: list[Case], levels: Iterable[int], supersamples: Iterable[int],
+           reference_supersample: int, repeats: int,
+           peers: dict[str, tuple[Callable[[Scene], bool], Iterable[int], Peer]]) -> list[Row]:
     from .._pipeline import tessellate
 
-    cases = list(cases)
     jobs = [(c, m, k, ss) for c in cases for m in METHODS
             for k in ((0,) if m == "exact" else levels) for ss in supersamples]
     peer_jobs = [(c, name, level, render_peer) for c in cases
-                 for name, (applies, peer_levels, render_peer) in (peers or {}).items()
+                 for name, (applies, peer_levels, render_peer) in peers.items()
                  if applies(c.scene) for level in peer_levels]
-    bar = progress_bar(len(jobs) + len(cases) + len(peer_jobs), progress)
+    slices = shares(len(jobs) + len(cases) + len(peer_jobs))
     references = {}
     for case in cases:
-        references[case.name] = render(case.scene, method="exact", supersample=reference_supersample)
-        bar.update(1)
+        with next(slices):
+            references[case.name] = render(case.scene, method="exact",
+                                           supersample=reference_supersample)
     rows = []
     for case, method, level, ss in jobs:
-        scene = _with_params(case.scene, **case.refine(level)) if level else case.scene
-        image, seconds = timed_median(lambda: render(scene, method=method, supersample=ss), repeats)
-        rmse, max_abs, share = image_error(image, references[case.name])
-        triangles = sum(len(m.faces) for m in tessellate(scene)) if level else 0
-        rows.append(Row(case.name, method, scene.shading.specular, level, triangles, ss, seconds,
-                        rmse, max_abs, share))
-        bar.update(1)
+        with next(slices):
+            scene = _with_params(case.scene, **case.refine(level)) if level else case.scene
+            image, seconds = timed_median(lambda: render(scene, method=method, supersample=ss),
+                                          repeats)
+            rmse, max_abs, share = image_error(image, references[case.name])
+            triangles = sum(len(m.faces) for m in tessellate(scene)) if level else 0
+            rows.append(Row(case.name, method, scene.shading.specular, level, triangles, ss,
+                            seconds, rmse, max_abs, share))
     warmed = set()
     for case, name, level, render_peer in peer_jobs:
-        if (case.name, name) not in warmed:          # JIT compilation and caches, untimed
-            render_peer(case.scene, level)
-            warmed.add((case.name, name))
-        runs = [render_peer(case.scene, level) for _ in range(repeats)]
-        image, seconds = runs[-1][0], statistics.median(r[1] for r in runs)
-        rmse, max_abs, share = image_error(np.clip(image, 0.0, 1.0), references[case.name])
-        rows.append(Row(case.name, name, "-", level, 0, 0, seconds, rmse, max_abs, share))
-        bar.update(1)
-    bar.close()
+        with next(slices):
+            if (case.name, name) not in warmed:          # JIT compilation and caches, untimed
+                render_peer(case.scene, level)
+                warmed.add((case.name, name))
+            runs = [render_peer(case.scene, level) for _ in range(repeats)]
+            image, seconds = runs[-1][0], statistics.median(r[1] for r in runs)
+            rmse, max_abs, share = image_error(np.clip(image, 0.0, 1.0), references[case.name])
+            rows.append(Row(case.name, name, "-", level, 0, 0, seconds, rmse, max_abs, share))
     return rows
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def progress_bar(total: int, enabled: bool, desc: str = "sweep"):
-    """A tqdm bar, or a silent stand-in when disabled or tqdm is missing."""
-    if not enabled:
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc=desc, unit="render" if desc == "sweep" else "scene")
 
 
 def machine_description() -> dict[str, str]:

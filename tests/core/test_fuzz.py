@@ -188,5 +188,5 @@ def test_bad_scene_files_end_in_one_line_and_no_output(content, tmp_path, capsys
         lines = captured.err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("refshade: error: "), captured.err
         assert not out.exists()
-        assert loaded is False or "GiB" in lines[0] or "objects[" in lines[0]
+        assert loaded is False or "REFSHADE_MEMORY_LIMIT_GB" in lines[0] or "objects[" in lines[0]
     assert [p.name for p in tmp_path.iterdir() if p.name != "fuzz.toml"] in ([], ["out.png"])

@@ -78,3 +78,26 @@ def test_replacing_a_field_checks_it_again():
     shading = refshade.Shading()
     with pytest.raises(SceneError, match="supersample"):
         dataclasses.replace(shading, supersample=0)
+
+
+def test_render_takes_a_path_or_a_dict_and_names_anything_else(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[image]\nwidth = 16\nheight = 12\n[[objects]]\nshape = "sphere"\n')
+    from_path = refshade.render(path)
+    assert from_path.shape == (12, 16, 3)
+    assert np.array_equal(refshade.render(str(path)), from_path)
+    assert refshade.render({"image": {"width": 16, "height": 12}}).shape == (12, 16, 3)
+    with pytest.raises(TypeError, match="got int"):
+        refshade.render(5)
+    with pytest.raises(TypeError, match="got list"):
+        refshade.tessellate([])
+
+
+def test_tuples_and_paths_where_lists_and_strings_are_meant(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    trimesh.creation.box().export(tmp_path / "box.ply")
+    scene = refshade.scene_from_dict({"lights": ({"position": (0, 0, 1, 0)},),
+                                      "objects": ({"shape": "mesh", "path": tmp_path / "box.ply",
+                                                   "rotate": ((30.0, 0, 1, 0),)},)},
+                                     source=str(tmp_path / "x.toml"))
+    assert len(refshade.tessellate(scene)[0].faces) == 12

@@ -77,7 +77,19 @@ def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
     assert_matches_reference(scene, refshade.render(scene))
     with pytest.raises(AssertionError, match="difference"):
         assert_matches_reference(small_scene, np.zeros((48, 64, 3)), result_dir=tmp_path / "out")
-    assert (tmp_path / "out" / "check-sphere-difference.png").exists()
+    [folder] = (tmp_path / "out").iterdir()       # one folder, named after this test's node id
+    assert "test_pytest_helper_gives_the_same_verdict" in folder.name
+    assert sorted(p.name for p in folder.iterdir()) == ["actual.png", "difference.png",
+                                                        "reference.png"]
+    assert refshade.load_image(folder / "actual.png").max() == 0.0
+
+
+@pytest.mark.parametrize("case", ["one", "two"])
+def test_two_failing_tests_of_one_scene_keep_their_own_results(small_scene, tmp_path, case):
+    out = tmp_path.parent / "shared-results"
+    with pytest.raises(AssertionError):
+        assert_matches_reference(small_scene, np.full((48, 64, 3), 0.5), result_dir=out)
+    assert any(case in p.name for p in out.iterdir())
 
 
 # -- the report ---------------------------------------------------------------------------
@@ -112,7 +124,7 @@ def test_report_pages_exist_and_the_name_is_escaped(built_report):
 @pytest.mark.skipif(browser.unavailable() is not None, reason=f"{browser.unavailable()}")
 def test_report_opens_in_headless_chromium(built_report, tmp_path):
     index, scenes = built_report
-    shot = index.parent / "screenshot.png"
+    shot = tmp_path / "screenshot.png"
     info = browser.open_page(index, screenshot=shot)
     assert info["broken"] == [] and info["images"] >= 1
     assert info["rows"] == len(list(_expected_rows(scenes)))     # one per scene and comparison
