@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import refshade
+from refshade._progress import shares
 from refshade._raster import SUBPIXEL
 from refshade.image import level_difference
 
@@ -121,10 +122,13 @@ def compare_all(scene: refshade.Scene, names: list[str] | None = None,
     """Every peer's rows for ``scene`` (``names``: some peers only); ``kept`` receives each
     peer's images and difference maps by peer name."""
     rows = []
-    for name in names or list(PEERS):
-        peer = get_peer(name)
-        keep = Kept()
-        rows += peer.compare(scene, keep)
-        if kept is not None:
-            kept[name] = keep
+    chosen = names or list(PEERS)
+    slices = shares(len(chosen))
+    for name in chosen:
+        with next(slices):
+            peer = get_peer(name)
+            keep = Kept()
+            rows += peer.compare(scene, keep)
+            if kept is not None:
+                kept[name] = keep
     return rows
