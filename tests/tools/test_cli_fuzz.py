@@ -70,15 +70,18 @@ def digest_tree(folder: Path) -> dict[str, str]:
 USER_FILES = ["notes.txt", "photo.png", "theirs.png", "good.toml", "exact.toml", "bad.toml",
               "broken.toml", "outside.toml", "mine/diary.txt", "sweeps/sweep.csv"]
 
-scenes = st.sampled_from(["good.toml", "good.toml", "exact.toml", "exact.toml", "bad.toml", "broken.toml", "outside.toml",
-                          "missing.toml", "folder", "notes.txt", "", "-", "gööd .toml"])
+scenes = st.sampled_from(["good.toml", "good.toml", "exact.toml", "exact.toml", "bad.toml",
+                          "broken.toml", "outside.toml", "missing.toml", "folder", "notes.txt", "",
+                          "-", "gööd .toml"])
 images = st.sampled_from(["theirs.png", "photo.png", "notes.txt", "missing.png", "folder",
                           "good.toml", ""])
-files_out = st.sampled_from(["out.png", "out.png", "out2.png", "out2.png", "missing/x.png", "folder/", "x.jpg", "x",
-                             "notes.txt", "photo.png", "folder", "", "über.png", "/proc/x.png"])
+files_out = st.sampled_from(["out.png", "out.png", "out2.png", "out2.png", "missing/x.png", "folder/",
+                             "x.jpg", "x", "notes.txt", "photo.png", "folder", "", "über.png",
+                             "/proc/x.png"])
 folders_out = st.sampled_from(["new", "mine", "folder", ".", "notes.txt", "missing/deep", "sweeps",
                                "new2"])
-numbers = st.one_of(st.integers(-3, 40).map(str), st.integers(1, 3).map(str), st.sampled_from(["1e3", "nan", "", "x", "2.5"]))
+numbers = st.one_of(st.integers(-3, 40).map(str), st.integers(1, 3).map(str),
+                    st.sampled_from(["1e3", "nan", "", "x", "2.5"]))
 sizes = st.one_of(st.tuples(st.integers(-2, 40), st.integers(-2, 40)).map(lambda t: f"{t[0]}x{t[1]}"),
                   st.sampled_from(["20000x20000", "axb", "16", "16x12x3", "0x0"]))
 junk = st.sampled_from(["--bogus", "-z", "--method", "--method=toon", "--", "--with", "--help"])
