@@ -1,33 +1,63 @@
-"""``refshade check``: is somebody else's rendering of a scene right?
+"""``refshade check``: is somebody else's rendering of a scene right, and if not, why?
 
-The other image (a PNG from a shader, an engine, a GL port) is compared with
-refshade's render of the same scene, level by level of 255, leaving out the pixels
-within one pixel of an object's outline (where rasterisers legitimately sample
-silhouettes differently).
+The other image (a PNG from a shader, an engine, a GL port) is compared with refshade's
+render of the same scene, in levels of 255, over the object's pixels and the background
+apart, leaving out the pixels within one pixel of an outline (where rasterisers
+legitimately sample silhouettes differently). The object passes when all three hold:
+
+1. at least ``share`` (99.9 %) of its pixels are within ``tolerance`` (2) levels, away
+   from the jumps of refshade's image (pixels within one pixel of a jump of more than
+   :data:`JUMP_LEVELS` between neighbours: pip outlines, creases, a spot's cone, where
+   sampling decides the value);
+2. no two-dimensional region fails: what fails, eroded by a 3 x 3 square, is empty
+   (correct rasterisers differ along polygon edges in lines one or two pixels wide; a
+   blob of wrong pixels is a bug however small);
+3. the signed mean difference of every channel is within :data:`BIAS_LEVELS` of a level
+   (a uniform shift below the per-pixel tolerance is still a bug).
+
+Each bound is measured (``tests/tools/test_verdict.py``): renders sampled differently
+(one sample against 2 x 2 or 4 x 4 supersampling, float32 arithmetic, truncation instead
+of rounding, another interpolation order, Mesa's own images) pass, and every classic
+mistake that shows in a scene fails. A failure is then diagnosed
+(:mod:`refshade.tools.mistakes`): the catalogue's mistakes ranked by how much of the
+difference each explains, and the least-squares split onto the terms.
 """
 
 from __future__ import annotations
 
+import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .._pipeline import render_detailed
-from ..image import level_difference, load_image, save_image, silhouette_band, to_8bit
+from ..image import load_image, silhouette_band, to_8bit
 from ..scene import Scene
 
 DEFAULT_TOLERANCE = 2
-DEFAULT_SHARE = 0.99
+DEFAULT_SHARE = 0.999
+BIAS_LEVELS = 0.75
+"""Truncating instead of rounding shifts every channel by half a level on average (measured
+-0.51 on the die): a correct choice, so the bound is above it; a shift of a whole level
+(an ambient or emission a level off) fails."""
+ERODE = 3
+JUMP_LEVELS = 16
+"""Measured on ``scenes/check``: every pixel where a 2 x 2 or 4 x 4 supersampled render
+differs from the one-sample one by more than the tolerance lies within one pixel of a
+jump of more than 16 levels; smooth shading changes by a few levels a pixel. Away from
+those jumps, no correct render tried (supersampled, float32, truncated, Mesa's) has a
+single pixel off by more than the tolerance: hence the share of 99.9 %."""
 TOLERANCE_HELP = (
     "A pixel passes when every channel is within TOLERANCE levels of 255 (default 2): Mesa's "
     "fixed-function OpenGL, computing the same equations in float32, stays within 1 level of "
     "refshade on 99.9 %% of the pixels of the OpenGL catalogue, and one more level allows for "
-    "a different but correct interpolation order. The image passes when at least SHARE of the "
-    "compared pixels pass (default 0.99): a rasteriser may give a pixel on an internal "
-    "polygon edge to the neighbouring polygon. Pixels within one pixel of an outline are left "
-    "out.")
+    "a different but correct interpolation order. The object passes when at least SHARE of its "
+    "pixels away from the image's edges pass (default 0.999), no region of failing pixels "
+    "survives a 3 x 3 erosion and no channel's mean is off by 0.75 levels or more. Pixels "
+    "within one pixel of an outline are left out; the background is compared on its own.")
 
 
 class CheckError(ValueError):
@@ -35,25 +65,102 @@ class CheckError(ValueError):
 
 
 @dataclass
+class Region:
+    """A connected region of failing object pixels: its bounding box (inclusive) and size."""
+
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    pixels: int
+    eroded: int             # pixels left after the 3 x 3 erosion (0: a thin line)
+
+    def words(self) -> str:
+        return (f"{self.pixels} pixels in x {self.x0}..{self.x1}, y {self.y0}..{self.y1}"
+                + ("" if self.eroded else " (a thin line)"))
+
+
+@dataclass
 class Verdict:
     passed: bool
-    compared: int
+    object_pixels: int
     share_within: float
     max_levels: int
-    rmse: float
-    mean_abs: float
+    bias: tuple[float, ...]                   # signed mean (theirs - ours) per channel, levels
+    regions: list[Region]                     # failing regions, largest first
+    background_pixels: int
+    background_share_within: float
+    background_theirs: tuple[int, ...]        # the most common colour of their background
+    background_scene: tuple[int, ...]
     tolerance: int
     share: float
-    difference: np.ndarray      # (H, W) largest channel difference in levels
+    reasons: list[str]
+    difference: np.ndarray = field(repr=False)    # (H, W, 3) signed levels, theirs - ours
+    failing: np.ndarray = field(repr=False)       # (H, W) bool
+    diagnosis: list[Any] = field(default_factory=list)
+    terms: Any = None
+    rmse: float = 0.0
+    mean_abs: float = 0.0
+
+    @property
+    def background_matches(self) -> bool:
+        return self.background_share_within >= self.share
 
     def report(self) -> str:
-        return (f"pixels compared {self.compared}, within {self.tolerance} levels "
-                f"{100 * self.share_within:.3f} % (needed {100 * self.share:g} %), "
-                f"max {self.max_levels} levels, RMSE {self.rmse:.5f}, mean abs {self.mean_abs:.5f}"
-                f"\n{'PASS' if self.passed else 'FAIL'}")
+        lines = [f"object: {self.object_pixels} pixels, within {self.tolerance} levels "
+                 f"{100 * self.share_within:.3f} % (needed {100 * self.share:g} %), max "
+                 f"{self.max_levels} levels, bias {' '.join(f'{b:+.2f}' for b in self.bias)} "
+                 f"levels (R G B), RMSE {self.rmse:.5f}"]
+        if self.background_pixels:
+            if self.background_matches:
+                lines.append(f"background: {self.background_pixels} pixels, as the scene's")
+            else:
+                lines.append("background differs: yours {}, the scene's {}".format(
+                    " ".join(map(str, self.background_theirs)),
+                    " ".join(map(str, self.background_scene))))
+        if self.regions:
+            lines.append(f"largest failing region: {self.regions[0].words()}"
+                         + (f" ({len(self.regions)} regions)" if len(self.regions) > 1 else ""))
+        lines += [f"fails: {reason}" for reason in self.reasons]
+        if not self.passed:
+            if self.diagnosis:
+                lines += [f"explanation {i + 1}: {e.id} explains {100 * e.explained:.0f} % "
+                          f"({e.description})" for i, e in enumerate(self.diagnosis[:3])]
+            elif self.object_failed:
+                lines.append("no known mistake explains it")
+            if self.terms is not None and self.terms.words():
+                lines.append(f"by terms: {', '.join(self.terms.words())} (explains "
+                             f"{100 * self.terms.explained:.0f} % of the object's difference)")
+        lines.append("PASS" if self.passed else "FAIL")
+        return "\n".join(lines)
+
+    @property
+    def object_failed(self) -> bool:
+        return any(not r.startswith("background") for r in self.reasons)
+
+    def as_json(self) -> dict[str, Any]:
+        """The verdict for machines; the schema is in ``docs/check.md``."""
+        return {
+            "passed": self.passed,
+            "reasons": self.reasons,
+            "tolerance": self.tolerance, "share": self.share, "bias_bound": BIAS_LEVELS,
+            "object": {"pixels": self.object_pixels, "share_within": self.share_within,
+                       "max_levels": self.max_levels, "bias": list(self.bias),
+                       "rmse": self.rmse, "mean_abs": self.mean_abs},
+            "background": {"pixels": self.background_pixels, "matches": self.background_matches,
+                           "share_within": self.background_share_within,
+                           "theirs": list(self.background_theirs),
+                           "scene": list(self.background_scene)},
+            "regions": [vars(r) for r in self.regions],
+            "diagnosis": [{"id": e.id, "explained": round(e.explained, 4),
+                           "description": e.description} for e in self.diagnosis],
+            "terms": None if self.terms is None else {
+                "factors": {k: round(v, 4) for k, v in self.terms.factors.items()},
+                "explained": round(self.terms.explained, 4), "words": self.terms.words()},
+        }
 
 
-def read_other_image(image, expected: tuple[int, int]) -> np.ndarray:
+def read_other_image(image: Any, expected: tuple[int, int]) -> np.ndarray:
     """The other image as 8-bit (H, W, 3); a path, a uint8 or a float array in [0, 1]."""
     if isinstance(image, (str, os.PathLike)):
         try:
@@ -72,28 +179,140 @@ def read_other_image(image, expected: tuple[int, int]) -> np.ndarray:
     return pixels
 
 
-def check_image(scene: Scene, image, tolerance: int = DEFAULT_TOLERANCE,
-                share: float = DEFAULT_SHARE) -> Verdict:
-    """Compare ``image`` with refshade's render of ``scene`` (see :data:`TOLERANCE_HELP`)."""
+def failing_regions(failing: np.ndarray) -> list[Region]:
+    """Connected (8-neighbour) regions of ``failing``, largest first (scipy.ndimage)."""
+    from scipy import ndimage
+
+    labels, count = ndimage.label(failing, structure=np.ones((3, 3)))
+    if not count:
+        return []
+    eroded = ndimage.binary_erosion(failing, structure=np.ones((ERODE, ERODE)))
+    regions = []
+    for index, box in enumerate(ndimage.find_objects(labels), start=1):
+        inside = labels[box] == index
+        regions.append(Region(box[1].start, box[0].start, box[1].stop - 1, box[0].stop - 1,
+                              int(inside.sum()), int((eroded[box] & inside).sum())))
+    regions.sort(key=lambda r: (-r.eroded, -r.pixels))
+    return regions
+
+
+def jumps(levels: np.ndarray) -> np.ndarray:
+    """Pixels within one pixel of a jump of more than :data:`JUMP_LEVELS` to a neighbour."""
+    from scipy import ndimage
+
+    image = levels.astype(np.int16)
+    h, w = image.shape[:2]
+    padded = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    contrast = np.zeros((h, w), dtype=np.int16)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            shifted = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+            contrast = np.maximum(contrast, np.abs(shifted - image).max(axis=-1))
+    return ndimage.binary_dilation(contrast > JUMP_LEVELS, structure=np.ones((3, 3)))
+
+
+def _most_common(pixels: np.ndarray) -> tuple[int, ...]:
+    values, counts = np.unique(pixels.reshape(-1, 3), axis=0, return_counts=True)
+    return tuple(int(v) for v in values[np.argmax(counts)])
+
+
+def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
+                share: float = DEFAULT_SHARE, *, diagnose: bool = True,
+                ignore_background: bool = False) -> Verdict:
+    """Compare ``image`` with refshade's render of ``scene`` (see the module docstring)."""
     reference = render_detailed(scene, margins=False)
     ours = to_8bit(reference.image)
     theirs = read_other_image(image, ours.shape[:2])
-    levels = level_difference(ours, theirs)
-    compared = ~silhouette_band(reference.coverage)
-    diff = (ours.astype(np.float64) - theirs)[compared] / 255.0
-    within = float(np.mean(levels[compared] <= tolerance)) if compared.any() else 1.0
-    return Verdict(passed=within >= share, compared=int(compared.sum()), share_within=within,
-                   max_levels=int(levels[compared].max()) if compared.any() else 0,
-                   rmse=float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0,
-                   mean_abs=float(np.mean(np.abs(diff))) if diff.size else 0.0,
-                   tolerance=tolerance, share=share, difference=np.where(compared, levels, 0))
+    difference = theirs.astype(np.int16) - ours.astype(np.int16)
+    levels = np.abs(difference).max(axis=-1)
+    band = silhouette_band(reference.coverage)
+    obj = (reference.coverage > 0) & ~band
+    background = (reference.coverage == 0) & ~band
+    failing = obj & (levels > tolerance)
+    n = int(obj.sum())
+    smooth = obj & ~jumps(ours)
+    counted = int(smooth.sum())
+    within = 1.0 - float((failing & smooth).sum()) / counted if counted else 1.0
+    bias = tuple(float(b) for b in difference[obj].mean(axis=0)) if n else (0.0, 0.0, 0.0)
+    regions = failing_regions(failing)
+    reasons = []
+    if within < share:
+        reasons.append(f"{100 * (1 - within):.2f} % of the object's pixels away from edges are "
+                       f"off by more than {tolerance} levels (at most {100 * (1 - share):g} % "
+                       "may be)")
+    if regions and regions[0].eroded:
+        reasons.append(f"a region of wrong pixels, not a line along an edge: "
+                       f"{regions[0].words()}")
+    if any(abs(b) > BIAS_LEVELS for b in bias):
+        reasons.append(f"the object is shifted on average by "
+                       f"{' '.join(f'{b:+.2f}' for b in bias)} levels (R G B; at most "
+                       f"{BIAS_LEVELS:g} may be)")
+    nb = int(background.sum())
+    background_within = float(np.mean(levels[background] <= tolerance)) if nb else 1.0
+    scene_background = tuple(int(v) for v in to_8bit(np.asarray(scene.image.background)))
+    theirs_background = _most_common(theirs[background]) if nb else scene_background
+    if nb and background_within < share and not ignore_background:
+        reasons.append("background differs from the scene's")
+    linear_difference = difference[obj] / 255.0
+    verdict = Verdict(
+        passed=not reasons, object_pixels=n, share_within=within,
+        max_levels=int(levels[obj].max()) if n else 0, bias=bias,
+        regions=regions, background_pixels=nb, background_share_within=background_within,
+        background_theirs=theirs_background,
+        background_scene=scene_background,
+        tolerance=tolerance, share=share, reasons=reasons, difference=difference,
+        failing=failing,
+        rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
+        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0)
+    if diagnose and verdict.object_failed:
+        from .mistakes import diagnose as rank
+        from .mistakes import term_split
+
+        theirs_linear = theirs / 255.0
+        verdict.diagnosis = rank(scene, reference.image, theirs_linear)
+        verdict.terms = term_split(scene, reference.image, theirs_linear, obj)
+    return verdict
 
 
 def save_difference(verdict: Verdict, path: Path) -> Path:
-    """The difference as an image: black where equal, red where over the tolerance, grey
-    levels below it (x 255 / tolerance so that small differences show)."""
-    levels = verdict.difference.astype(np.float64)
-    grey = np.clip(levels / max(verdict.tolerance, 1), 0, 1)[..., None] * 0.6
-    image = np.repeat(grey, 3, axis=2)
-    image[levels > verdict.tolerance] = (1.0, 0.1, 0.1)
-    return save_image(image, path)
+    """The signed difference (theirs - refshade) of each channel, in levels, on one colour
+    scale with a colour bar, the failing regions outlined; a PNG that refshade will
+    replace later (its ``Software`` text says refshade)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .. import __version__
+    from .._files import atomic_save
+
+    d = verdict.difference.astype(np.float64)
+    top = max(float(np.abs(d).max()), verdict.tolerance + 1.0)
+    h, w = verdict.failing.shape
+    fig, axes = plt.subplots(1, 3, figsize=(12, 12 * h / (3 * w) + 1.2), squeeze=False)
+    for channel, (ax, name) in enumerate(zip(axes[0], ("red", "green", "blue"))):
+        shown = ax.imshow(d[..., channel], cmap="RdBu_r", vmin=-top, vmax=top,
+                          interpolation="nearest")
+        if verdict.failing.any():
+            ax.contour(verdict.failing.astype(float), levels=[0.5], colors="black",
+                       linewidths=0.8)
+        ax.set_title(f"{name}: theirs - refshade", fontsize=9)
+        ax.axis("off")
+    fig.colorbar(shown, ax=axes[0].tolist(), fraction=0.02, pad=0.02, label="levels of 255")
+    fig.suptitle(("PASS" if verdict.passed else "FAIL") + " - failing pixels outlined", fontsize=10)
+    path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=80, metadata={
+        "Software": f"refshade {__version__}"}))
+    plt.close(fig)
+    return path
+
+
+def write_json(verdict: Verdict, path: Path | None) -> None:
+    """The verdict as JSON to ``path`` (atomically), or to standard output for None."""
+    text = json.dumps(verdict.as_json(), indent=1) + "\n"
+    if path is None:
+        print(text, end="")
+        return
+    from .._files import atomic_write
+
+    with atomic_write(path, "w") as f:
+        f.write(text)

@@ -99,7 +99,13 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--tolerance", type=int, default=DEFAULT_TOLERANCE, metavar="LEVELS",
                    help=TOLERANCE_HELP)
     k.add_argument("--share", type=float, default=DEFAULT_SHARE, help="share of pixels that must pass")
-    k.add_argument("--diff", metavar="OUT.png", help="write the difference image")
+    k.add_argument("--diff", metavar="OUT.png", help="where to write the signed difference image "
+                   "(default on a failure: IMAGE_STEM.refshade-diff.png beside the image)")
+    k.add_argument("--no-diff", action="store_true", help="write no difference image")
+    k.add_argument("--json", metavar="OUT.json", help="the verdict as JSON ('-': standard output, "
+                   "instead of the text); the schema is in docs/check.md")
+    k.add_argument("--ignore-background", action="store_true",
+                   help="judge the object's pixels only (the background is still reported)")
     t = sub.add_parser("report", parents=[common, reads, folder],
                        help="the HTML comparison report (needs the validation stack)")
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
@@ -122,17 +128,41 @@ def _say(args: argparse.Namespace, text: str) -> None:
 
 def _check(args: argparse.Namespace) -> int:
     from ..scenefile import load_scene
-    from .check import CheckError, check_image, save_difference
+    from .check import CheckError, check_image, save_difference, write_json
 
-    if args.tolerance < 0 or not 0.0 <= args.share <= 1.0:
-        raise CheckError("--tolerance must be >= 0 and --share in [0, 1]")
-    diff = check_output_file(Path(args.diff)) if args.diff else None
+    if args.tolerance < 0:
+        raise CheckError(f"--tolerance: must be at least 0, got {args.tolerance}")
+    if not 0.0 <= args.share <= 1.0:
+        raise CheckError(f"--share: must be in [0, 1], got {args.share:g}")
+    diff = check_output_file(Path(args.diff)) if args.diff and not args.no_diff else None
+    json_out = Path(args.json) if args.json and args.json != "-" else None
+    if json_out is not None and not json_out.parent.is_dir():
+        raise CheckError(f"{json_out}: the folder {json_out.parent} does not exist")
     scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
     with Progress("check", enabled=False if args.quiet else None):
-        verdict = check_image(scene, args.image, args.tolerance, args.share)
-    print(verdict.report())
+        verdict = check_image(scene, args.image, args.tolerance, args.share,
+                              ignore_background=args.ignore_background)
+    if args.json == "-":
+        write_json(verdict, None)
+    else:
+        print(verdict.report())
+        if json_out is not None:
+            write_json(verdict, json_out)
+            _say(args, f"wrote {json_out}")
+    if diff is None and not verdict.passed and not args.no_diff:
+        beside = Path(args.image)
+        try:
+            diff = check_output_file(beside.with_name(f"{beside.stem}.refshade-diff.png"))
+        except OutputError as exc:
+            print(f"refshade: note: no difference image: {exc}", file=sys.stderr)
     if diff is not None:
-        _say(args, f"wrote {save_difference(verdict, diff)}")
+        try:
+            written = save_difference(verdict, diff)
+        except ImportError:
+            print("refshade: note: the difference image needs matplotlib (the reports extra)",
+                  file=sys.stderr)
+        else:
+            _say(args, f"wrote {written}")
     return 0 if verdict.passed else 1
 
 

@@ -1,6 +1,7 @@
 """The HTML report (opened in headless Chromium) and `refshade check` on other images."""
 
 import dataclasses
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -44,16 +45,16 @@ def test_check_fails_a_wrong_highlight_and_the_difference_shows_it(small_scene, 
         obj, material=dataclasses.replace(obj.material, shininess=5.0)),))   # a wider highlight
     image = tmp_path / "wrong.png"
     refshade.save_image(refshade.render(wrong), image)
-    diff = tmp_path / "diff.png"
-    result = run("check", small_scene, image, "--diff", diff)
+    diff, verdict = tmp_path / "diff.png", tmp_path / "verdict.json"
+    result = run("check", small_scene, image, "--diff", diff, "--json", verdict)
     assert result.returncode == 1 and "FAIL" in result.stdout
-    red = refshade.load_image(diff)
-    flagged = (red[..., 0] > 0.9) & (red[..., 1] < 0.2)
-    ys, xs = np.nonzero(flagged)
-    assert flagged.sum() > 20
-    # the flagged pixels sit around the true highlight's peak
+    assert refshade.image.written_by_refshade(diff)                    # the signed difference
+    region = json.loads(verdict.read_text())["regions"][0]
+    assert region["pixels"] > 20 and region["eroded"] > 0
+    # the failing region sits around the true highlight's peak
     peak_y, peak_x = np.unravel_index(np.argmax(refshade.render(scene).sum(axis=2)), (48, 64))
-    assert np.hypot(xs.mean() - peak_x, ys.mean() - peak_y) < 8
+    centre_x, centre_y = (region["x0"] + region["x1"]) / 2, (region["y0"] + region["y1"]) / 2
+    assert np.hypot(centre_x - peak_x, centre_y - peak_y) < 8
 
 
 @pytest.mark.parametrize("content", [b"not a png", b"\x89PNG\r\n\x1a\n broken"])
