@@ -84,7 +84,7 @@ class Region:
 class Verdict:
     passed: bool
     object_pixels: int
-    share_within: float
+    share_within: float                       # over the object's pixels away from jumps
     max_levels: int
     bias: tuple[float, ...]                   # signed mean (theirs - ours) per channel, levels
     regions: list[Region]                     # failing regions, largest first
@@ -96,19 +96,22 @@ class Verdict:
     share: float
     reasons: list[str]
     difference: np.ndarray = field(repr=False)    # (H, W, 3) signed levels, theirs - ours
+    reference: np.ndarray = field(repr=False)     # (H, W, 3) uint8, refshade's image
     failing: np.ndarray = field(repr=False)       # (H, W) bool
     diagnosis: list[Any] = field(default_factory=list)
     terms: Any = None
     rmse: float = 0.0
     mean_abs: float = 0.0
+    smooth_pixels: int = 0                    # the object's pixels away from jumps
 
     @property
     def background_matches(self) -> bool:
         return self.background_share_within >= self.share
 
     def report(self) -> str:
-        lines = [f"object: {self.object_pixels} pixels, within {self.tolerance} levels "
-                 f"{100 * self.share_within:.3f} % (needed {100 * self.share:g} %), max "
+        lines = [f"object: {self.object_pixels} pixels ({self.smooth_pixels} away from edges), "
+                 f"within {self.tolerance} levels away from edges {100 * self.share_within:.3f} % "
+                 f"(needed {100 * self.share:g} %), max "
                  f"{self.max_levels} levels, bias {' '.join(f'{b:+.2f}' for b in self.bias)} "
                  f"levels (R G B), RMSE {self.rmse:.5f}"]
         if self.background_pixels:
@@ -144,7 +147,8 @@ class Verdict:
             "passed": self.passed,
             "reasons": self.reasons,
             "tolerance": self.tolerance, "share": self.share, "bias_bound": BIAS_LEVELS,
-            "object": {"pixels": self.object_pixels, "share_within": self.share_within,
+            "object": {"pixels": self.object_pixels, "away_from_edges": self.smooth_pixels,
+                       "share_within": self.share_within,
                        "max_levels": self.max_levels, "bias": list(self.bias),
                        "rmse": self.rmse, "mean_abs": self.mean_abs},
             "background": {"pixels": self.background_pixels, "matches": self.background_matches,
@@ -260,10 +264,10 @@ def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
         regions=regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
         background_scene=scene_background,
-        tolerance=tolerance, share=share, reasons=reasons, difference=difference,
+        tolerance=tolerance, share=share, reasons=reasons, difference=difference, reference=ours,
         failing=failing,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
-        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0)
+        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0, smooth_pixels=counted)
     if diagnose and verdict.object_failed:
         from .mistakes import diagnose as rank
         from .mistakes import term_split
@@ -275,9 +279,10 @@ def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
 
 
 def save_difference(verdict: Verdict, path: Path) -> Path:
-    """The signed difference (theirs - refshade) of each channel, in levels, on one colour
-    scale with a colour bar, the failing regions outlined; a PNG that refshade will
-    replace later (its ``Software`` text says refshade)."""
+    """A sheet: refshade's image, theirs, the failing pixels over theirs; below, the signed
+    difference (theirs - refshade) of each channel in levels, on one colour scale with a
+    colour bar, the failing regions outlined. The PNG's ``Software`` text says refshade,
+    so refshade may replace it later."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -289,18 +294,29 @@ def save_difference(verdict: Verdict, path: Path) -> Path:
     d = verdict.difference.astype(np.float64)
     top = max(float(np.abs(d).max()), verdict.tolerance + 1.0)
     h, w = verdict.failing.shape
-    fig, axes = plt.subplots(1, 3, figsize=(12, 12 * h / (3 * w) + 1.2), squeeze=False)
-    for channel, (ax, name) in enumerate(zip(axes[0], ("red", "green", "blue"))):
+    fig, axes = plt.subplots(2, 3, figsize=(13, 2 * 13 * h / (3 * w) + 1.4), squeeze=False)
+    theirs = np.clip(verdict.reference + d, 0, 255).astype(np.uint8)
+    marked = theirs.copy()
+    marked[verdict.failing] = (255, 0, 255)
+    for ax, image, title in zip(axes[0], (verdict.reference, theirs, marked),
+                                ("refshade", "theirs", "theirs, failing pixels in magenta")):
+        ax.imshow(image, interpolation="nearest")
+        ax.set_title(title, fontsize=9)
+        ax.axis("off")
+    shown = None
+    for channel, (ax, name) in enumerate(zip(axes[1], ("red", "green", "blue"))):
         shown = ax.imshow(d[..., channel], cmap="RdBu_r", vmin=-top, vmax=top,
                           interpolation="nearest")
         if verdict.failing.any():
             ax.contour(verdict.failing.astype(float), levels=[0.5], colors="black",
-                       linewidths=0.8)
-        ax.set_title(f"{name}: theirs - refshade", fontsize=9)
+                       linewidths=0.6)
+        ax.set_title(f"{name}: theirs - refshade (levels)", fontsize=9)
         ax.axis("off")
-    fig.colorbar(shown, ax=axes[0].tolist(), fraction=0.02, pad=0.02, label="levels of 255")
-    fig.suptitle(("PASS" if verdict.passed else "FAIL") + " - failing pixels outlined", fontsize=10)
-    path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=80, metadata={
+    fig.colorbar(shown, ax=axes[1].tolist(), fraction=0.02, pad=0.02, label="levels of 255")
+    first = verdict.diagnosis[0].id if verdict.diagnosis else "no known mistake"
+    fig.suptitle(("PASS" if verdict.passed else f"FAIL: {first}") + "; failing regions outlined",
+                 fontsize=10)
+    path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=90, metadata={
         "Software": f"refshade {__version__}"}))
     plt.close(fig)
     return path
