@@ -30,7 +30,7 @@ def unit(v):
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
 
 
-def shade_like_a_user(scene, mistake=None, dtype=np.float64, width=None, height=None):
+def shade_like_a_user(scene, mistake=None, dtype=np.float64, reverse=False):
     """The scene's image as a hand-written per-pixel shader would draw it (linear, [0, 1])."""
     if mistake == "viewer-swapped":
         scene = dataclasses.replace(scene, light_model=dataclasses.replace(
@@ -46,6 +46,8 @@ def shade_like_a_user(scene, mistake=None, dtype=np.float64, width=None, height=
     view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
     tri = data.faces[frags.face]
     bary = frags.weights.astype(dtype)
+    if reverse:                     # the same interpolation summed in the other order
+        tri, bary = tri[:, ::-1], bary[:, ::-1]
     two_side = scene.light_model.two_side and mistake != "two-side-ignored"
     back = ~frags.front if two_side else np.zeros(len(frags.face), bool)
     table_ids = data.material_ids[frags.face]
@@ -154,12 +156,13 @@ def test_the_users_correct_shader_passes(scenes, name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-@pytest.mark.parametrize("variant", ["float32", "truncation", "supersampled-2x2",
-                                     "supersampled-4x4"])
+@pytest.mark.parametrize("variant", ["float32", "float32-reversed-order", "truncation",
+                                     "supersampled-2x2", "supersampled-4x4"])
 def test_correct_renders_sampled_differently_pass(scenes, name, variant):
     scene = scenes[name]
-    if variant == "float32":
-        image = to_levels(shade_like_a_user(scene, dtype=np.float32))
+    if variant.startswith("float32"):
+        image = to_levels(shade_like_a_user(scene, dtype=np.float32,
+                                            reverse=variant.endswith("order")))
     elif variant == "truncation":
         image = to_levels(shade_like_a_user(scene), rounding=np.floor)
     else:
