@@ -303,7 +303,7 @@ def save_difference(verdict: Verdict, path: Path) -> Path:
         ax.imshow(image, interpolation="nearest")
         ax.set_title(title, fontsize=9)
         ax.axis("off")
-    shown = None
+    shown: Any = None
     for channel, (ax, name) in enumerate(zip(axes[1], ("red", "green", "blue"))):
         shown = ax.imshow(d[..., channel], cmap="RdBu_r", vmin=-top, vmax=top,
                           interpolation="nearest")
