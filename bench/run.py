@@ -18,7 +18,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,21 +26,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import refshade  # noqa: E402
+from refshade._files import atomic_write, timed  # noqa: E402
 from refshade.tools import sweep  # noqa: E402
 
 REPEATS = int(os.environ.get("REFSHADE_BENCH_REPEATS", "5"))
-HEAVY = ("refshade.peers", "refshade.tools.report", "OpenGL", "pyrender", "mitsuba", "drjit",
+HEAVY = ("refshade.peers.", "refshade.tools.report", "OpenGL", "pyrender", "mitsuba", "drjit",
          "skimage", "colour", "matplotlib", "trimesh", "scipy")
 
 
 def median_seconds(fn, repeats=REPEATS) -> float:
     fn()                                              # warm: caches, JIT, allocator
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(timed(fn)[1] for _ in range(repeats))
 
 
 def die(subdivisions: int, size: int) -> refshade.Scene:
@@ -155,13 +150,12 @@ def cold_and_memory(lines):
             cli = [sys.executable, "-m", "refshade", "render", "-o", f"{tmp}/die.png"]
         cold = []
         for _ in range(3):
-            t0 = time.perf_counter()
-            subprocess.run(cli, check=True, capture_output=True)
-            cold.append(time.perf_counter() - t0)
+            cold.append(timed(lambda: subprocess.run(cli, check=True, capture_output=True))[1])
         probe = ("import sys, resource, refshade\n"
                  "from refshade.tools.cli import main\n"
                  f"main(['render', '-o', '{tmp}/die.png'])\n"
-                 f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))\n")
+                 f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r} "
+                 f"or m.startswith({HEAVY!r})))\n")
         heavy = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                                check=True).stdout.strip().splitlines()[-1]
         memory = ("import resource, tracemalloc, refshade\n"
@@ -212,8 +206,8 @@ def main() -> int:
     lines += tail
     text = "\n".join(lines) + "\n"
     print(text)
-    out = ROOT / "reports" / "bench.txt"
-    out.write_text(text)
+    with atomic_write(ROOT / "reports" / "bench.txt", "w") as f:
+        f.write(text)
     return 0
 
 

@@ -55,7 +55,8 @@ def _object(value: Any, key: str, source: str) -> SceneObject:
     """An ``[[objects]]`` table: the object's own keys and its shape's keys side by side."""
     if not isinstance(value, dict):
         raise SceneError(source, key, f"must be a table, got {type_name(value)}")
-    shape = SHAPES[choice(tuple(SHAPES))(value.get("shape", "die"), join(key, "shape"), source)]
+    default = next(f.default for f in fields(SceneObject) if f.name == "shape")
+    shape = SHAPES[choice(tuple(SHAPES))(value.get("shape", default), join(key, "shape"), source)]
     table = _table(value, key, source, _keys(SceneObject) | set(shape.parameters))
     params = {k: table.pop(k) for k in list(table) if k in shape.parameters}
     with checking(source, key):
