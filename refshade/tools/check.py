@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from .._pipeline import render_detailed
+from .._progress import part
 from ..image import load_image, silhouette_band, to_8bit
 from ..scene import Scene
 
@@ -224,7 +225,8 @@ def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
                 share: float = DEFAULT_SHARE, *, diagnose: bool = True,
                 ignore_background: bool = False) -> Verdict:
     """Compare ``image`` with refshade's render of ``scene`` (see the module docstring)."""
-    reference = render_detailed(scene, margins=False)
+    with part(0.0, 0.1):
+        reference = render_detailed(scene, margins=False)
     ours = to_8bit(reference.image)
     theirs = read_other_image(image, ours.shape[:2])
     difference = theirs.astype(np.int16) - ours.astype(np.int16)
@@ -273,8 +275,10 @@ def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
         from .mistakes import term_split
 
         theirs_linear = theirs / 255.0
-        verdict.diagnosis = rank(scene, reference.image, theirs_linear)
-        verdict.terms = term_split(scene, reference.image, theirs_linear, obj)
+        with part(0.1, 0.8):
+            verdict.diagnosis = rank(scene, reference.image, theirs_linear)
+        with part(0.8, 1.0):
+            verdict.terms = term_split(scene, reference.image, theirs_linear, obj)
     return verdict
 
 

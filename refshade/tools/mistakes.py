@@ -31,6 +31,7 @@ import numpy as np
 
 from .._exact import trace
 from .._pipeline import eye_lights, rasterize_scene, render, with_overrides
+from .._progress import shares
 from ..lighting import (
     attenuation,
     blinn_specular,
@@ -257,17 +258,23 @@ def _image_variant(scene: Scene, reference: Image, mistake: str) -> Image:
 
 def variants(scene: Scene, reference: Image) -> dict[str, Image]:
     """Each mistake's image of ``scene`` (linear, [0, 1]); mistakes that cannot show in the
-    scene (no spot light for ``spot-ignored``...) are left out."""
+    scene (no spot light for ``spot-ignored``...) are left out, and so are the equation
+    mistakes of a per-vertex or flat scene (they are made per pixel)."""
     out: dict[str, Image] = {}
+    slices = shares(len(SCENE_MISTAKES) + 1 + len(IMAGE_MISTAKES))
     for mistake in SCENE_MISTAKES:
-        variant = _scene_variant(scene, mistake)
-        if variant is not None:
-            out[mistake] = render(variant)
-    points = surface_points(scene)
-    for mistake in EQUATION_MISTAKES:
-        out[mistake] = _assemble(scene, points, mistaken_colour(scene, points, mistake))
+        with next(slices):
+            variant = _scene_variant(scene, mistake)
+            if variant is not None:
+                out[mistake] = render(variant)
+    with next(slices):
+        if scene.shading.method in ("phong", "exact"):      # the equation is evaluated per pixel
+            points = surface_points(scene)
+            for mistake in EQUATION_MISTAKES:
+                out[mistake] = _assemble(scene, points, mistaken_colour(scene, points, mistake))
     for mistake in IMAGE_MISTAKES:
-        out[mistake] = _image_variant(scene, reference, mistake)
+        with next(slices):
+            out[mistake] = _image_variant(scene, reference, mistake)
     return out
 
 
