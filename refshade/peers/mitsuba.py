@@ -168,7 +168,8 @@ def _shapes(scene: refshade.Scene, reflectance: str, folder: Path, emission: boo
         return {}
 
     m = model_matrix(obj.translate, obj.rotate, obj.scale)
-    kind, size = SHAPES[obj.shape].primitive(obj.params) or ("", {})
+    kind, size = (SHAPES[obj.shape].primitive(obj.params) or ("", {})) if len(materials) == 1 \
+        else ("", {})
     if kind == "sphere":
         return {"object": {"type": "sphere", "radius": size["radius"],
                            "to_world": mi.ScalarTransform4f(m.tolist()), "bsdf": bsdf(materials[0]),

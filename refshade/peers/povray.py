@@ -28,10 +28,15 @@ manual:
 * ``no_shadow`` objects, so that no object shadows another (OpenGL lighting does not); not
   ``shadowless`` lights, which POV-Ray treats as fill lights without highlights.
 
+Shapes go in as POV-Ray primitives (:meth:`refshade.shapes.Shape.primitive`): the die's
+rounded box as the union of three slabs, twelve edge cylinders and eight corner spheres,
+its pips painted through the ``object`` pattern with thin discs
+(:meth:`~refshade.shapes.Shape.material_regions`).
+
 POV-Ray cannot express, and these scenes are left out: a light's own ambient, different
 diffuse and specular colours of one light, OpenGL's infinite viewer, a coloured specular
-material, attenuation with both k_l and k_q, shapes without a primitive (meshes, the
-die's painted pips), glColorMaterial. It renders without anti-aliasing, one ray through
+material, attenuation with both k_l and k_q, shapes without a primitive (meshes), a
+die with six face materials, glColorMaterial. It renders without anti-aliasing, one ray through
 each pixel's centre, to a 16-bit PPM with ``File_Gamma = 1`` (linear).
 """
 
@@ -152,13 +157,17 @@ def _can_render(scene: Scene, method: str) -> str | None:
         shape = SHAPES[obj.shape]
         if shape.primitive(obj.params) is None:
             return f"objects[{i}]: a {obj.shape} is no POV-Ray primitive"
-        if len(shape.materials(obj)) != 1:
-            return f"objects[{i}]: several materials on one object"
+        materials = shape.materials(obj)
+        regions = shape.material_regions(obj)
+        if regions is None or len({index for index, _ in regions} | {0}) != len(materials) \
+                or len(materials) > 2:
+            return f"objects[{i}]: materials laid out in a way POV-Ray is not told here"
         if obj.color_material is not None:
             return f"objects[{i}]: glColorMaterial"
-        reason = _material_reason(obj.material, scene.shading.specular)
-        if reason:
-            return f"objects[{i}]: {reason}"
+        for material in materials:
+            reason = _material_reason(material, scene.shading.specular)
+            if reason:
+                return f"objects[{i}]: {reason}"
         inverse = np.linalg.inv(model_matrix(obj.translate, obj.rotate, obj.scale))
         o = (inverse[:3, :3] @ eye + inverse[:3, 3])[None]
         entry, exit_ = shape.intersect(obj.params, o, np.array([[0.0, 0.0, 1.0]]))
@@ -176,7 +185,60 @@ def _primitive_sdl(kind: str, size: dict[str, float]) -> str:
     if kind == "cylinder":
         half = size["height"] / 2.0
         return f"cylinder {{ <0, {-half:.17g}, 0>, <0, {half:.17g}, 0>, {size['radius']:.17g}"
+    if kind == "rounded_box":
+        return "union { " + _rounded_box(size["half"], size["radius"])
     raise ValueError(f"no POV-Ray primitive for {kind!r}")
+
+
+def _rounded_box(h: float, r: float) -> str:
+    """The points within ``r`` of the box of half-width ``h``, exactly: three slabs, the
+    twelve edge cylinders and the eight corner spheres (CSG union)."""
+    parts = []
+    for k in range(3):
+        lo, hi = [-h] * 3, [h] * 3
+        lo[k], hi[k] = -h - r, h + r
+        parts.append(f"box {{ {_vector(lo)}, {_vector(hi)} }}")
+        i, j = (a for a in range(3) if a != k)
+        for si in (-h, h):
+            for sj in (-h, h):
+                a, b = [0.0] * 3, [0.0] * 3
+                a[i] = b[i] = si
+                a[j] = b[j] = sj
+                a[k], b[k] = -h, h
+                parts.append(f"cylinder {{ {_vector(a)}, {_vector(b)}, {r:.17g} }}")
+    for corner in np.array(np.meshgrid([-h, h], [-h, h], [-h, h])).T.reshape(-1, 3):
+        parts.append(f"sphere {{ {_vector(corner)}, {r:.17g} }}")
+    return " ".join(parts)
+
+
+def _texture(m: Material, specular_model: str) -> str:
+    ambient, emission = _ratio(m.ambient, m.diffuse), _ratio(m.emission, m.diffuse)
+    assert ambient is not None and emission is not None
+    highlight = (f"phong {m.specular[0]:.17g} phong_size {m.shininess:.17g}"
+                 if specular_model == "phong" else
+                 f"specular {m.specular[0]:.17g} roughness {1.0 / max(m.shininess, 1e-300):.17g}")
+    if m.specular[0] == 0.0:
+        highlight = "phong 0 specular 0"
+    return (f"texture {{ pigment {{ {_rgb(m.diffuse)} }} finish {{ ambient {_rgb(ambient)} "
+            f"emission {_rgb(emission)} diffuse 1 brilliance 1 {highlight} }} }}")
+
+
+def _painted(materials: list[Material], regions: list[tuple[int, dict[str, Any]]],
+             specular_model: str) -> str:
+    """The first material, and the second inside the regions (thin discs around the surface)
+    through POV-Ray's ``object`` pattern: outside the object the first texture, inside the
+    second."""
+    base = _texture(materials[0], specular_model)
+    if not regions:
+        return base
+    discs = []
+    for _, region in regions:
+        centre, normal = np.asarray(region["disc"]), np.asarray(region["normal"])
+        depth = 1e-3 * region["radius"]
+        discs.append(f"cylinder {{ {_vector(centre - depth * normal)}, "
+                     f"{_vector(centre + depth * normal)}, {region['radius']:.17g} }}")
+    return (f"texture {{ object {{ union {{ {' '.join(discs)} }} {base} "
+            f"{_texture(materials[1], specular_model)} }} }}")
 
 
 def scene_description(scene: Scene) -> str:
@@ -216,22 +278,13 @@ def scene_description(scene: Scene) -> str:
     for obj in scene.objects:
         shape = SHAPES[obj.shape]
         primitive = shape.primitive(obj.params)
-        assert primitive is not None
-        m = obj.material
-        ambient, emission = _ratio(m.ambient, m.diffuse), _ratio(m.emission, m.diffuse)
-        assert ambient is not None and emission is not None
-        highlight = (f"phong {m.specular[0]:.17g} phong_size {m.shininess:.17g}"
-                     if scene.shading.specular == "phong" else
-                     f"specular {m.specular[0]:.17g} roughness {1.0 / max(m.shininess, 1e-300):.17g}")
-        if m.specular[0] == 0.0:
-            highlight = "phong 0 specular 0"
+        regions = shape.material_regions(obj)
+        assert primitive is not None and regions is not None
+        texture = _painted(shape.materials(obj), regions, scene.shading.specular)
         matrix = model_matrix(obj.translate, obj.rotate, obj.scale)
         # POV-Ray's matrix maps row vectors: rows are the images of x, y, z, then the offset
         rows = [*matrix[:3, :3].T.ravel(), *matrix[:3, 3]]
-        lines.append(
-            f"{_primitive_sdl(*primitive)} texture {{ pigment {{ {_rgb(m.diffuse)} }} finish {{ "
-            f"ambient {_rgb(ambient)} emission {_rgb(emission)} diffuse 1 brilliance 1 "
-            f"{highlight} }} }} matrix {_vector(rows)} no_shadow }}")
+        lines.append(f"{_primitive_sdl(*primitive)} {texture} matrix {_vector(rows)} no_shadow }}")
     return "\n".join(lines) + "\n"
 
 

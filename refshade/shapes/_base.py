@@ -106,7 +106,15 @@ class Shape:
     # -- hints for peers ----------------------------------------------------------------
 
     def primitive(self, params: dict[str, Any]) -> tuple[str, dict[str, float]] | None:
-        """The shape as a renderer's built-in primitive, when it is one: ``("sphere",
-        {"radius": r})``, ``("box", {"half": h})``, ``("cylinder", {"radius": r,
-        "height": h})``; ``None`` otherwise (then a peer draws the tessellation)."""
+        """The shape's surface as a renderer's built-in primitive, when it is one:
+        ``("sphere", {"radius": r})``, ``("box", {"half": h})``, ``("cylinder", {"radius": r,
+        "height": h})``, ``("rounded_box", {"half": h, "radius": r})`` (the points within r
+        of the box of half-width h); ``None`` otherwise (then a peer draws the tessellation).
+        Where the surface carries several materials, :meth:`material_regions` says where."""
         return None
+
+    def material_regions(self, obj: SceneObject) -> list[tuple[int, dict[str, Any]]] | None:
+        """Where materials other than the first are painted on the primitive: ``(material
+        index, {"disc": centre, "normal": n, "radius": r})`` entries in object space, or
+        ``None`` when the layout cannot be said so. One-material shapes have none."""
+        return [] if len(self.materials(obj)) == 1 else None

@@ -338,6 +338,27 @@ class Die(Shape):
     def fine_params(self, params: dict[str, Any]) -> dict[str, Any]:
         return {**params, "subdivisions": max(params["subdivisions"], SUBDIVISIONS_FOR_PEERS)}
 
+    def primitive(self, params: dict[str, Any]) -> tuple[str, dict[str, float]]:
+        size, bevel = params["size"], params["bevel"]
+        if bevel == 0.0:
+            return "box", {"half": size / 2.0}
+        return "rounded_box", {"half": flat_half_width(size, bevel), "radius": bevel}
+
+    def material_regions(self, obj: SceneObject) -> list[tuple[int, dict[str, Any]]] | None:
+        """The pips, as discs on the flat faces (the body is the first material); a die with
+        six face materials has no such layout."""
+        p = obj.params
+        if "face_materials" in p:
+            return None
+        regions: list[tuple[int, dict[str, Any]]] = []
+        for count, (normal, u, v) in FACE_FRAMES.items():
+            n, du, dv = (np.array(x, dtype=np.float64) for x in (normal, u, v))
+            for cu, cv in pip_centres(count, p["size"], p["bevel"]):
+                centre = (p["size"] / 2.0) * n + cu * du + cv * dv
+                regions.append((1, {"disc": tuple(centre), "normal": tuple(n),
+                                    "radius": p["pip_radius"]}))
+        return regions
+
     def intersect(self, params: dict[str, Any], o: np.ndarray, d: np.ndarray) -> Rays:
         size, bevel = params["size"], params["bevel"]
         if bevel == 0.0:

@@ -33,7 +33,9 @@ def test_povray_agrees_with_the_exact_method(path):
 def test_the_catalogue_covers_both_highlights_spots_fading_and_every_primitive():
     scenes = [refshade.load_scene(p) for p in EXPRESSIBLE]
     assert {s.shading.specular for s in scenes} == {"blinn", "phong"}
-    assert {o.shape for s in scenes for o in s.objects} >= {"sphere", "cube", "cylinder"}
+    assert {o.shape for s in scenes for o in s.objects} >= {"sphere", "cube", "cylinder", "die"}
+    assert {o.params["bevel"] > 0 for s in scenes for o in s.objects if o.shape == "die"} == {
+        True, False}                                  # the rounded and the sharp die
     lights = [light for s in scenes for light in s.lights]
     assert any(light.is_spot for light in lights)
     assert any(light.linear_attenuation for light in lights)
