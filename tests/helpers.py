@@ -1,6 +1,9 @@
 """Small geometric helpers that several tests use."""
 
+import importlib.util
+
 import numpy as np
+import pytest
 
 from refshade.lighting import normalize
 
@@ -32,3 +35,10 @@ def components(faces) -> int:
         for u, v in ((a, b), (b, c)):
             parent[find(u)] = find(v)
     return len({find(a) for a, _, _ in faces})
+
+
+def needs(*modules: str) -> pytest.MarkDecorator:
+    """Skip unless the optional extras providing ``modules`` are installed (REFSHADE_MINIMAL)."""
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    return pytest.mark.skipif(bool(missing), reason=f"needs {', '.join(missing)} "
+                                                    "(the reports / validation extras)")

@@ -299,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         return _error(where + str(exc.strerror or exc))
+    except ImportError as exc:                 # an optional extra that is not installed
+        return _error(f"{args.command} needs {exc.name or exc} (run ./setup.sh, or pip install "
+                      "'refshade[reports,validation]')")
     except KeyboardInterrupt:
         return _error("interrupted; nothing was left half-written")
 

@@ -13,6 +13,8 @@ import pytest
 import refshade
 from refshade.tools import cli
 
+from helpers import needs
+
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ('name = "small"\n[image]\nwidth = 32\nheight = 24\n[[lights]]\n[[objects]]\n'
          'shape = "sphere"\nsegments = 12\nrings = 6\n')
@@ -62,6 +64,7 @@ def test_a_folder_with_the_users_files_is_refused_and_left_alone(tmp_path, capsy
     assert snapshot(folder) == before
 
 
+@needs("matplotlib")
 def test_force_writes_beside_the_users_files_and_deletes_none(tmp_path, capsys):
     folder = users_folder(tmp_path)
     before = snapshot(folder)
@@ -72,6 +75,7 @@ def test_force_writes_beside_the_users_files_and_deletes_none(tmp_path, capsys):
     assert "lecture-die.png" in after and "mach-bands.csv" in after
 
 
+@needs("matplotlib")
 def test_force_never_replaces_a_users_file_of_the_same_name(tmp_path, capsys):
     folder = tmp_path / "mine"
     folder.mkdir()
@@ -82,6 +86,7 @@ def test_force_never_replaces_a_users_file_of_the_same_name(tmp_path, capsys):
     assert sorted(p.name for p in folder.iterdir()) == ["mach-bands.csv"]
 
 
+@needs("matplotlib")
 def test_a_folder_refshade_made_is_written_again(tmp_path, capsys):
     folder = tmp_path / "out"
     assert run(capsys, "figures", "-o", folder, "-q")[0] == 0
@@ -188,6 +193,22 @@ def test_render_without_output_writes_beside_the_working_directory_once(tmp_path
     rc, _, err = run(capsys, "render", scene)
     assert rc == 2 and "small.png" in one_error_line(err)
     assert (tmp_path / "small.png").read_text() == "not refshade's"
+
+
+def test_a_missing_extra_is_one_line(capsys, tmp_path, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def without_matplotlib(name, *args, **kwargs):
+        if name.startswith("matplotlib"):
+            raise ImportError(f"No module named {name!r}", name=name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", without_matplotlib)
+    rc, _, err = run(capsys, "figures", "-o", tmp_path / "figs")
+    assert rc == 2 and "matplotlib" in one_error_line(err)
+    assert not (tmp_path / "figs").exists()
 
 
 def test_check_with_a_diff_into_a_missing_folder_fails_before_the_verdict(tmp_path, capsys, scene):

@@ -12,6 +12,8 @@ import pytest
 import refshade
 from refshade.testing import assert_matches_reference
 
+from helpers import needs
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -30,6 +32,7 @@ def small_scene(tmp_path_factory):
     return path
 
 
+@needs("scipy", "matplotlib")
 def test_check_passes_a_correct_image(small_scene, tmp_path):
     image = tmp_path / "ok.png"
     refshade.save_image(refshade.render(refshade.load_scene(small_scene)), image)
@@ -38,6 +41,7 @@ def test_check_passes_a_correct_image(small_scene, tmp_path):
     assert result.stdout.strip().endswith("PASS")
 
 
+@needs("scipy", "matplotlib")
 def test_check_fails_a_wrong_highlight_and_the_difference_shows_it(small_scene, tmp_path):
     scene = refshade.load_scene(small_scene)
     obj = scene.objects[0]
@@ -73,6 +77,7 @@ def test_check_refuses_a_wrong_size(small_scene, tmp_path):
     assert result.returncode == 2 and "10x10" in result.stderr and "64x48" in result.stderr
 
 
+@needs("scipy", "matplotlib")
 def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
     scene = refshade.load_scene(small_scene)
     assert_matches_reference(scene, refshade.render(scene))
@@ -85,6 +90,7 @@ def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
     assert refshade.load_image(folder / "actual.png").max() == 0.0
 
 
+@needs("scipy", "matplotlib")
 @pytest.mark.parametrize("case", ["one", "two"])
 def test_two_failing_tests_of_one_scene_keep_their_own_results(small_scene, tmp_path, case):
     out = tmp_path.parent / "shared-results"
