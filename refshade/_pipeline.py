@@ -100,8 +100,7 @@ def eye_lights(scene: Scene, view: np.ndarray) -> list[EyeLight]:
             ambient=light.colour("ambient"), diffuse=light.colour("diffuse"),
             specular=light.colour("specular"), spot_direction=s / np.linalg.norm(s),
             spot_exponent=light.spot_exponent, spot_cutoff=light.spot_cutoff,
-            attenuation=(light.constant_attenuation, light.linear_attenuation,
-                         light.quadratic_attenuation)))
+            attenuation=light.attenuation))
     return lights
 
 

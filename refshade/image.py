@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,16 @@ def written_by_refshade(path: str | os.PathLike[str]) -> bool:
             return str(getattr(im, "text", {}).get("Software", "")).startswith(SOFTWARE)
     except Exception:  # not an image, unreadable: not ours
         return False
+
+
+def neighbours(image: np.ndarray) -> Iterator[np.ndarray]:
+    """The image shifted to each of a pixel's 8 neighbours (edges repeated), as int16."""
+    h, w = image.shape[:2]
+    padded = np.pad(image.astype(np.int16), ((1, 1), (1, 1), (0, 0)), mode="edge")
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                yield padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
 
 
 def level_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:

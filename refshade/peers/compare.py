@@ -10,7 +10,7 @@ import numpy as np
 import refshade
 from refshade._progress import shares
 from refshade._raster import SUBPIXEL
-from refshade.image import level_difference
+from refshade.image import level_difference, neighbours
 
 from . import PEERS, get_peer
 from .base import Kept, PeerRow
@@ -78,15 +78,7 @@ HEADER = (f"{'scene':<28} {'method':<8} {'pixels':>7} {'<=1 lvl':>9} {'max':>4} 
 def _neighbour_distance(ours: np.ndarray, theirs: np.ndarray) -> np.ndarray:
     """Per pixel, the smallest largest-channel difference between ``theirs`` and one of
     the 8 neighbours of the pixel in ``ours``."""
-    h, w, _ = ours.shape
-    padded = np.pad(ours.astype(np.int16), ((1, 1), (1, 1), (0, 0)), mode="edge")
-    best = np.full((h, w), np.iinfo(np.int16).max, dtype=np.int16)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                shifted = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
-                best = np.minimum(best, level_difference(shifted, theirs))
-    return best
+    return np.min([level_difference(shifted, theirs) for shifted in neighbours(ours)], axis=0)
 
 
 def level_agreement(name: str, method: str, ours: np.ndarray, our_cover: np.ndarray,

@@ -28,13 +28,13 @@ import re
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import refshade
+from refshade._files import timed
 from refshade._pipeline import render_detailed
 from refshade.shapes import SHAPES
 from refshade.transforms import model_matrix
@@ -254,9 +254,9 @@ def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndar
                            "sensor": _sensor(scene, spp, seed + 7919 * index), **emitters,
                            **_shapes(scene, reflectance, folder, emission)}
             loaded = mi.load_dict(description)
-            t0 = time.perf_counter()
-            image = np.array(mi.render(loaded, spp=spp, seed=seed + 7919 * index))
-            seconds += time.perf_counter() - t0
+            image, elapsed = timed(lambda: np.array(mi.render(loaded, spp=spp,
+                                                               seed=seed + 7919 * index)))
+            seconds += elapsed
             total += image[..., :3]
     return total, seconds
 
@@ -297,8 +297,8 @@ class Mitsuba(Peer):
         if reason:
             raise RuntimeError(reason)
         image, seconds = render(scene, spp=options.get("spp", SPP), seed=options.get("seed", 0))
-        covered = exact_reference(dataclasses.replace(
-            scene, shading=dataclasses.replace(scene.shading, supersample=1))).coverage > 0
+        covered = render_detailed(scene, method="exact", supersample=1,
+                                  margins=False).coverage > 0
         return PeerImage(np.clip(image, 0.0, 1.0), covered, seconds)
 
     def compare(self, scene: refshade.Scene, kept: Kept | None = None,

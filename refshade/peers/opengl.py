@@ -27,12 +27,12 @@ import ctypes
 import dataclasses
 import functools
 import os
-import time
 from typing import Any
 
 import numpy as np
 
 import refshade
+from refshade._files import timed
 from refshade._pipeline import render_detailed
 from refshade.transforms import look_at, perspective
 
@@ -244,9 +244,8 @@ class Mesa(Peer):
         """Draw ``scene`` with Mesa's fixed-function pipeline (GL_SMOOTH or GL_FLAT)."""
         renderer = Renderer(scene, method)
         try:
-            t0 = time.perf_counter()
-            image = renderer.draw()
-            image.seconds = time.perf_counter() - t0
+            image, seconds = timed(renderer.draw)
+            image.seconds = seconds
             return image
         finally:
             renderer.close()
@@ -259,13 +258,12 @@ class Mesa(Peer):
             if why_not:
                 rows += self.not_applicable(scene, method, why_not)
                 continue
-            t0 = time.perf_counter()
-            [r] = compare_opengl(scene, methods=(method,), kept=kept)
+            [r], seconds = timed(lambda: compare_opengl(scene, methods=(method,), kept=kept))
             rows.append(PeerRow(scene_label(scene), self.name, method,
                                 "pass" if r.passes() else "FAIL",
                                 {"<=1 lvl": r.share_within_1, "max lvl": r.max_levels,
                                  "1 only": r.share_one_only, "ties": r.edge_ties},
-                                seconds=time.perf_counter() - t0))
+                                seconds=seconds))
         return rows
 
 

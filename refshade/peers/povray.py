@@ -337,22 +337,7 @@ class PovRay(Peer):
         reason = self.can_render(scene, method)
         if reason:
             raise RuntimeError(reason)
-        executable = _executable()
-        assert executable is not None
-        with tempfile.TemporaryDirectory(prefix="refshade-povray-") as tmp:
-            folder = Path(tmp)
-            (folder / "scene.pov").write_text(scene_description(scene))
-            command = [executable, "+Iscene.pov", "+Oimage.ppm", "+FP16", "File_Gamma=1.0",
-                       f"+W{scene.image.width}", f"+H{scene.image.height}", "-A", "-D", "-P",
-                       "+Q9", "-GA", f"+WT{os.cpu_count() or 1}"]
-            environment = {**os.environ, "HOME": tmp}      # no user configuration file
-            result, seconds = timed(lambda: subprocess.run(
-                command, cwd=folder, capture_output=True, text=True, timeout=TIMEOUT_SECONDS,
-                env=environment))
-            if result.returncode != 0 or not (folder / "image.ppm").exists():
-                tail = (result.stderr or result.stdout).strip().splitlines()[-3:]
-                raise RuntimeError(f"povray failed (exit {result.returncode}): {' | '.join(tail)}")
-            image = read_ppm16(folder / "image.ppm")
+        image, seconds = _run(scene)
         return PeerImage(image, _covered(scene), seconds)
 
     def compare(self, scene: Scene, kept: Kept | None = None) -> list[PeerRow]:
@@ -365,20 +350,39 @@ class PovRay(Peer):
         single = dataclasses.replace(scene, shading=dataclasses.replace(
             scene.shading, method="exact", supersample=1))
         ours = render_detailed(single, margins=False)
-        theirs = self.render(single)
+        theirs, seconds = _run(single)
         mask = interior_mask(ours.coverage)
-        difference = np.abs(ours.image - theirs.image).max(axis=2)
-        drawn = (ours.coverage > 0) | theirs.covered
+        difference = np.abs(ours.image - theirs).max(axis=2)
         if kept is not None:
-            kept.images["POV-Ray 3.7 (16-bit, linear)"] = theirs.image
+            kept.images["POV-Ray 3.7 (16-bit, linear)"] = theirs
             kept.differences["|refshade exact - POV-Ray|"] = difference * 255.0
-        m = compare_images(ours.image, theirs.image, mask)
+        m = compare_images(ours.image, theirs, mask)
         within = float(np.mean(difference[mask] <= WITHIN)) if mask.any() else 1.0
-        worst = float(difference[drawn].max()) if drawn.any() else 0.0
+        worst = float(difference.max())                 # every pixel, either one's object
         ok = within >= BOUNDS["share_within"] and worst <= BOUNDS["max_abs"]
         return [PeerRow(scene_label(scene), self.name, "exact", "pass" if ok else "FAIL",
                         {"<=1e-5": within, "max abs": worst, "dE2000": m.ciede2000_mean,
-                         "ssim": m.ssim}, f"{scene.shading.specular} highlight", theirs.seconds)]
+                         "ssim": m.ssim}, f"{scene.shading.specular} highlight", seconds)]
+
+
+def _run(scene: Scene) -> tuple[np.ndarray, float]:
+    """POV-Ray's linear image of ``scene`` and its run time (the caller checked it can)."""
+    executable = _executable()
+    assert executable is not None
+    with tempfile.TemporaryDirectory(prefix="refshade-povray-") as tmp:
+        folder = Path(tmp)
+        (folder / "scene.pov").write_text(scene_description(scene))
+        command = [executable, "+Iscene.pov", "+Oimage.ppm", "+FP16", "File_Gamma=1.0",
+                   f"+W{scene.image.width}", f"+H{scene.image.height}", "-A", "-D", "-P",
+                   "+Q9", "-GA", f"+WT{os.cpu_count() or 1}"]
+        environment = {**os.environ, "HOME": tmp}      # no user configuration file
+        result, seconds = timed(lambda: subprocess.run(
+            command, cwd=folder, capture_output=True, text=True, timeout=TIMEOUT_SECONDS,
+            env=environment))
+        if result.returncode != 0 or not (folder / "image.ppm").exists():
+            tail = (result.stderr or result.stdout).strip().splitlines()[-3:]
+            raise RuntimeError(f"povray failed (exit {result.returncode}): {' | '.join(tail)}")
+        return read_ppm16(folder / "image.ppm"), seconds
 
 
 PEER = PovRay()

@@ -35,7 +35,7 @@ import numpy as np
 
 from .._pipeline import render_detailed
 from .._progress import part
-from ..image import load_image, silhouette_band, to_8bit
+from ..image import level_difference, load_image, neighbours, silhouette_band, to_8bit
 from ..scene import Scene
 
 DEFAULT_TOLERANCE = 2
@@ -205,14 +205,8 @@ def jumps(levels: np.ndarray) -> np.ndarray:
     """Pixels within one pixel of a jump of more than :data:`JUMP_LEVELS` to a neighbour."""
     from scipy import ndimage
 
-    image = levels.astype(np.int16)
-    h, w = image.shape[:2]
-    padded = np.pad(image, ((1, 1), (1, 1), (0, 0)), mode="edge")
-    contrast = np.zeros((h, w), dtype=np.int16)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            shifted = padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
-            contrast = np.maximum(contrast, np.abs(shifted - image).max(axis=-1))
+    contrast = np.max([level_difference(shifted, levels) for shifted in neighbours(levels)],
+                      axis=0)
     return ndimage.binary_dilation(contrast > JUMP_LEVELS, structure=np.ones((3, 3)))
 
 

@@ -46,7 +46,7 @@ from ..lighting import (
     reflect,
     spot,
 )
-from ..material import only_term
+from ..material import Material, only_term
 from ..scene import Light, Scene
 from ..shading import MaterialTable
 from ..shapes import SHAPES
@@ -280,19 +280,23 @@ def variants(scene: Scene, reference: Image) -> dict[str, Image]:
 
 # -- the least-squares split onto the terms -------------------------------------------------
 
-def _keeping(scene: Scene, term: str, lights: tuple[int, ...], global_ambient_too: bool) -> Scene:
-    black = (0.0, 0.0, 0.0, 1.0)
-
-    def only(material):  # noqa: ANN001, ANN202 - a Material
+def materials_keeping(scene: Scene, term: str) -> Scene:
+    """Every material of the scene with only ``term`` (emission, ambient, diffuse, specular)."""
+    def only(material: Material) -> Material:
         return only_term(material, term)
 
     objects = tuple(dataclasses.replace(o, material=only(o.material),
                                         back_material=only(o.back_material),
                                         params=SHAPES[o.shape].material_params(o, only))
                     for o in scene.objects)
+    return dataclasses.replace(scene, objects=objects)
+
+
+def _keeping(scene: Scene, term: str, lights: tuple[int, ...], global_ambient_too: bool) -> Scene:
+    kept = materials_keeping(scene, term)
     light_model = scene.light_model if global_ambient_too else dataclasses.replace(
-        scene.light_model, ambient=black)
-    return dataclasses.replace(scene, objects=objects, light_model=light_model,
+        scene.light_model, ambient=(0.0, 0.0, 0.0, 1.0))
+    return dataclasses.replace(kept, light_model=light_model,
                                lights=tuple(scene.lights[i] for i in lights))
 
 

@@ -15,20 +15,19 @@ import dataclasses
 import datetime
 import re
 import shutil
-import time
 from pathlib import Path
 
 import numpy as np
 
 import refshade
+from refshade._files import timed
 from refshade._pipeline import render_detailed
 from refshade._progress import shares
-from refshade.material import Material, only_term
 from refshade.peers import get_peer
 from refshade.peers.base import Kept
 from refshade.peers.compare import compare_all
-from refshade.shapes import SHAPES
 
+from .mistakes import materials_keeping
 from .outputs import building
 from .progress import Progress
 
@@ -60,18 +59,6 @@ def fit(scene: refshade.Scene) -> refshade.Scene:
                                                                 height=new_h))
 
 
-def _materials_keeping(scene: refshade.Scene, term: str) -> refshade.Scene:
-    """Every material with only ``term`` kept (emission, ambient, diffuse or specular)."""
-    def only(m: Material) -> Material:
-        return only_term(m, term)
-
-    objects = tuple(dataclasses.replace(obj, material=only(obj.material),
-                                        back_material=only(obj.back_material),
-                                        params=SHAPES[obj.shape].material_params(obj, only))
-                    for obj in scene.objects)
-    return dataclasses.replace(scene, objects=objects)
-
-
 def _save_png(image: np.ndarray, path: Path) -> str:
     refshade.save_image(image, path)
     return path.name
@@ -99,9 +86,7 @@ def _heatmap(levels: np.ndarray, path: Path, title: str) -> str:
 
 def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: Path) -> dict:
     """Render everything for one scene into ``folder``; the rows and the page's context."""
-    t0 = time.perf_counter()
-    ours = render_detailed(scene, margins=False)
-    refshade_seconds = time.perf_counter() - t0
+    ours, refshade_seconds = timed(lambda: render_detailed(scene, margins=False))
     images = [{"src": _save_png(ours.image, folder / f"{key}.png"),
                "caption": f"refshade ({scene.shading.method}, {scene.shading.specular})"}]
     kept: dict[str, Kept] = {}
@@ -117,7 +102,7 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
                                                 title), "caption": title})
     terms = []
     for term in ("emission", "ambient", "diffuse", "specular"):
-        image = refshade.render(_materials_keeping(scene, term))
+        image = refshade.render(materials_keeping(scene, term))
         terms.append({"src": _save_png(image, folder / f"{key}-{term}.png"), "caption": term})
     table = [{"scene": name, "page": f"{key}.html", "peer": peer, "comparison": r.comparison,
               "verdict": r.verdict, "css": "na" if r.verdict == "n/a" else r.verdict,

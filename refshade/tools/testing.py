@@ -18,11 +18,12 @@ import re
 from pathlib import Path
 from typing import Any
 
-from .._pipeline import render
-from ..image import levels, save_image
+import numpy as np
+
+from ..image import save_image
 from ..scene import Scene
 from ..scenefile import load_scene
-from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, check_image, read_other_image, save_difference
+from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, check_image, save_difference
 
 __all__ = ["assert_matches_reference", "result_folder"]
 
@@ -56,14 +57,10 @@ def assert_matches_reference(scene: Scene | str | Path, image: Any, *,
         return
     folder = result_folder(result_dir, scene)
     folder.mkdir(parents=True, exist_ok=True)
-    reference = save_image(render(scene), folder / "reference.png")
-    actual = save_image(levels(read_other_image(image, reference_shape(scene))),
+    reference = save_image(verdict.reference, folder / "reference.png")
+    actual = save_image((verdict.reference + verdict.difference).astype(np.uint8),
                         folder / "actual.png")
     difference = save_difference(verdict, folder / "difference.png")
     raise AssertionError(f"image does not match the refshade reference: "
                          f"{verdict.report().splitlines()[0]}; see {folder} (reference "
                          f"{reference.name}, actual {actual.name}, difference {difference.name})")
-
-
-def reference_shape(scene: Scene) -> tuple[int, int]:
-    return scene.image.height, scene.image.width
