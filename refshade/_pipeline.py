@@ -33,6 +33,7 @@ from .shading import (
     exact_shading,
     flat_shading,
     gouraud_shading,
+    interpolate,
     phong_shading,
 )
 from .shapes import SHAPES
@@ -230,11 +231,28 @@ class Rendered:
     image: np.ndarray
     coverage: np.ndarray
     edge_margin: np.ndarray
+    depth: np.ndarray | None = None
+    normal: np.ndarray | None = None
 
 
-def render_detailed(scene: SceneLike, *, margins: bool = True, **overrides: Any) -> Rendered:
+def window_depth(z_eye: np.ndarray, near: float, far: float) -> np.ndarray:
+    """The depth buffer's value of eye-space depths ``z_eye`` (negative in front of the eye):
+    gluPerspective's clip z over clip w, mapped by glDepthRange(0, 1) (OpenGL 2.1, 2.11.1:
+    ``z_w = (z_ndc + 1) / 2``, ``z_ndc = ((f + n) z_e + 2 f n) / ((n - f) (-z_e))``)."""
+    z_ndc = ((far + near) * z_eye + 2.0 * far * near) / ((near - far) * -z_eye)
+    return 0.5 * (z_ndc + 1.0)
+
+
+def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = False,
+                    **overrides: Any) -> Rendered:
     """:func:`render`, with coverage and (unless ``margins`` is false: they cost a little)
-    edge margins (see :class:`Rendered`)."""
+    edge margins (see :class:`Rendered`).
+
+    With ``aovs``, also the depth buffer (window z in [0, 1], 1 where nothing is drawn) and
+    the eye-space unit normal used for lighting (the face's own normal for flat shading,
+    the interpolated one for Gouraud and Phong, the true surface's for exact; zero where
+    nothing is drawn), each averaged over a pixel's samples as the colour is.
+    """
     scene = with_overrides(as_scene(scene), **overrides)
     sh = scene.shading
     check_memory(scene)
@@ -242,8 +260,8 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, **overrides: Any)
     ss = sh.supersample
     width, height = img.width * ss, img.height * ss
     if sh.method == "exact":
-        image, coverage, margin = render_exact(scene, width, height)
-        return _box_filter(image, coverage, margin, ss, width, height)
+        image, coverage, margin, geometry = render_exact(scene, width, height, aovs=aovs)
+        return _box_filter(image, coverage, margin, ss, width, height, geometry)
     with part(0.0, 0.7):
         data, fragments = rasterize_scene(scene, width, height, margins=margins)
 
@@ -262,8 +280,24 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, **overrides: Any)
         coverage[fragments.pixel] = 1.0
         if fragments.edge_margin is not None:
             margin[fragments.pixel] = fragments.edge_margin
+    geometry = _fragment_geometry(scene, data, fragments, width * height) if aovs else None
     report(1.0)
-    return _box_filter(image, coverage, margin, ss, width, height)
+    return _box_filter(image, coverage, margin, ss, width, height, geometry)
+
+
+def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
+                       samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample, the window depth and the eye-space normal of its fragment (see
+    :func:`render_detailed`); 1 and 0 where there is none."""
+    depth, normal = np.ones(samples), np.zeros((samples, 3))
+    if len(fragments.pixel):
+        p, n = interpolate(data, fragments)
+        if scene.shading.method == "flat":
+            corners = data.positions[data.faces[fragments.face]]
+            n = normalize(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+        depth[fragments.pixel] = window_depth(p[:, 2], scene.camera.near, scene.camera.far)
+        normal[fragments.pixel] = n
+    return depth, normal
 
 
 def rasterize_scene(scene: Scene, width: int, height: int,
@@ -282,8 +316,10 @@ RAYS_PER_BAND = 1 << 18
 """The exact method traces this many samples at a time: bounded memory, and progress."""
 
 
-def render_exact(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage, margin).
+def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage,
+    margin) and, with ``aovs``, (depth, normal) as :func:`render_detailed` describes.
 
     Rays are traced in bands of rows; every band is lit by the same equation, so the
     result does not depend on the band size."""
@@ -291,6 +327,7 @@ def render_exact(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.
     image = np.empty((width * height, 3))
     image[:] = scene.image.background
     coverage = np.zeros(width * height)
+    geometry = (np.ones(width * height), np.zeros((width * height, 3))) if aovs else None
     band = max(1, RAYS_PER_BAND // width)
     for start in range(0, height, band):
         rows = range(start, min(start + band, height))
@@ -305,18 +342,22 @@ def render_exact(scene: Scene, width: int, height: int) -> tuple[np.ndarray, np.
         samples = np.flatnonzero(hit) + offset
         image[samples] = exact_shading(data, front)
         coverage[samples] = 1.0
+        if geometry is not None:
+            geometry[0][samples] = window_depth(p[:, 2], scene.camera.near, scene.camera.far)
+            geometry[1][samples] = n
         report(rows.stop / height)
-    return image, coverage, np.full(width * height, np.inf)
+    return image, coverage, np.full(width * height, np.inf), geometry
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss: int, width: int,
-                height: int) -> Rendered:
+                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum."""
     h, w = height // ss, width // ss
-    if ss == 1:
-        return Rendered(np.clip(image.reshape(h, w, 3), 0.0, 1.0, out=image.reshape(h, w, 3)),
-                        coverage.reshape(h, w), margin.reshape(h, w))
-    image = image.reshape(h, ss, w, ss, 3).mean(axis=(1, 3))
-    coverage = coverage.reshape(h, ss, w, ss).mean(axis=(1, 3))
-    margin = margin.reshape(h, ss, w, ss).min(axis=(1, 3))
-    return Rendered(np.clip(image, 0.0, 1.0), coverage, margin)
+
+    def mean(samples: np.ndarray) -> np.ndarray:
+        grid = samples.reshape(h, ss, w, ss, *samples.shape[1:])
+        return grid[:, 0, :, 0] if ss == 1 else grid.mean(axis=(1, 3))
+
+    depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
+    return Rendered(np.clip(mean(image), 0.0, 1.0), mean(coverage),
+                    margin.reshape(h, ss, w, ss).min(axis=(1, 3)), depth, normal)

@@ -1,15 +1,28 @@
-"""Image conventions: 8-bit quantisation as OpenGL's, and PNG writing that never leaves half a file."""
+"""Image files: 8- and 16-bit PNG, OpenEXR and NumPy ``.npy``, written so that nothing is half-written.
+
+Values are quantised as OpenGL quantises colour to a fixed-point framebuffer (OpenGL
+2.1, section 2.14.9: round to nearest of ``2^b - 1`` levels). A stored image holds
+values in its *encoding* (:mod:`refshade.encoding`): linear by default, or sRGB-encoded.
+Writing needs only Pillow for 8-bit PNG; 16-bit PNG uses pypng (Pillow reads a 48-bit
+PNG as 8-bit) and EXR the OpenEXR project's own bindings (``pip install 'refshade[images]'``).
+"""
 
 from __future__ import annotations
 
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ._files import atomic_save
 from ._version import __version__
+from .encoding import encode
+
+FORMATS = (".png", ".exr", ".npy")
+"""The image files refshade reads and writes, by suffix."""
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def to_8bit(image: np.ndarray) -> np.ndarray:
@@ -38,35 +51,122 @@ def levels(image: np.ndarray) -> np.ndarray:
     return to_8bit(array)
 
 
-def save_image(image: np.ndarray, path: str | os.PathLike[str]) -> Path:
-    """Write an (H, W, 3) image as an 8-bit RGB PNG, atomically.
+def quantise(values: np.ndarray, bits: int | None) -> np.ndarray:
+    """Values in [0, 1] rounded to ``2^bits - 1`` levels and back (None: kept as floats),
+    as OpenGL converts colour to a ``bits``-bit framebuffer (2.1, section 2.14.9)."""
+    if bits is None:
+        return np.asarray(values, dtype=np.float64)
+    top = float((1 << bits) - 1)
+    return np.rint(np.clip(values, 0.0, 1.0) * top) / top
 
-    Floats are linear colour in [0, 1] (clipped, rounded to levels as OpenGL does);
-    a uint8 array is written as the levels it holds; other integer arrays are refused.
-    The PNG is written to a temporary file beside ``path`` and renamed over it, so an
-    interrupted or failed write leaves no partial or zero-byte file; it carries the text
-    ``Software: refshade`` so that refshade knows it may replace it.
+
+def save_image(image: np.ndarray, path: str | os.PathLike[str], *, bits: int = 8,
+               encoding: str = "linear") -> Path:
+    """Write an (H, W, 3) image (or an (H, W) single channel), atomically, by suffix.
+
+    Parameters
+    ----------
+    image : floats are linear colour in [0, 1], clipped and rounded as OpenGL rounds
+        (a uint8 array is written as the 8-bit levels it holds; other integers are refused)
+    path : ``.png`` (``bits`` 8 or 16), ``.exr`` (32-bit float, linear only: OpenEXR
+        stores scene-linear values) or ``.npy`` (float64, unclipped range kept as given)
+    encoding : ``"linear"`` or ``"srgb"`` (the values stored, :mod:`refshade.encoding`)
+
+    Notes
+    -----
+    The file is written to a temporary file beside ``path`` and renamed over it, so an
+    interrupted or failed write leaves no partial or zero-byte file. PNG and EXR carry
+    the text ``Software: refshade`` so that refshade knows it may replace them.
     """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"{path}: refshade writes {', '.join(FORMATS)}; not {suffix or 'no suffix'}")
+    array = np.asarray(image)
+    if not (array.ndim == 2 or (array.ndim == 3 and array.shape[2] == 3)):
+        raise ValueError(f"expected an (H, W, 3) or (H, W) image, got shape {array.shape}")
+    if array.dtype == np.uint8:
+        if suffix != ".png" or bits != 8 or encoding != "linear":
+            raise TypeError("a uint8 image holds 8-bit levels; write floats to change format")
+        return _save_png(array, path)
+    levels(array)                                  # refuses integers, NaN and infinities
+    if suffix == ".exr":
+        if encoding != "linear":
+            raise ValueError(f"{path}: an EXR holds linear values; --encoding srgb is for PNG and .npy")
+        return _save_exr(np.asarray(array, dtype=np.float32), path)
+    stored = encode(array, encoding)
+    if suffix == ".npy":
+        return atomic_save(path, lambda f: np.save(f, np.asarray(stored, dtype=np.float64)))
+    if bits == 8:
+        return _save_png(to_8bit(stored), path)
+    if bits != 16:
+        raise ValueError(f"a PNG holds 8 or 16 bits per channel, not {bits}")
+    return _save_png16(np.rint(np.clip(stored, 0.0, 1.0) * 65535.0).astype(np.uint16), path)
+
+
+def _software() -> str:
+    return f"{SOFTWARE} {__version__}"
+
+
+def _save_png(pixels: np.ndarray, path: Path) -> Path:
     from PIL import Image, PngImagePlugin
 
-    path = Path(path)
-    pixels = levels(image)
-    if pixels.ndim != 3 or pixels.shape[2] != 3:
-        raise ValueError(f"expected an (H, W, 3) image, got shape {pixels.shape}")
     info = PngImagePlugin.PngInfo()
-    info.add_text("Software", f"{SOFTWARE} {__version__}")
-    return atomic_save(path, lambda f: Image.fromarray(pixels, "RGB").save(f, format="PNG",
-                                                                          pnginfo=info))
+    info.add_text("Software", _software())
+    mode = "RGB" if pixels.ndim == 3 else "L"
+    return atomic_save(path, lambda f: Image.fromarray(pixels, mode).save(f, format="PNG",
+                                                                         pnginfo=info))
+
+
+def _save_png16(pixels: np.ndarray, path: Path) -> Path:
+    import png  # pypng
+
+    h, w = pixels.shape[:2]
+    planes = 3 if pixels.ndim == 3 else 1
+    writer = png.Writer(w, h, greyscale=planes == 1, bitdepth=16, compression=6)
+    rows = pixels.reshape(h, w * planes)
+
+    def write(f: Any) -> None:
+        # pypng has no text-chunk option: the Software chunk goes in by hand after IHDR
+        chunks = list(png.Reader(bytes=_png_bytes(writer, rows)).chunks())
+        text = b"Software\0" + _software().encode("latin-1")
+        png.write_chunks(f, [chunks[0], (b"tEXt", text), *chunks[1:]])
+
+    return atomic_save(path, write)
+
+
+def _png_bytes(writer: Any, rows: np.ndarray) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    writer.write(buffer, rows)
+    return buffer.getvalue()
+
+
+def _save_exr(pixels: np.ndarray, path: Path) -> Path:
+    import OpenEXR
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
+              "software": _software()}
+    channels = {"RGB": pixels} if pixels.ndim == 3 else {"Y": pixels}
+    with OpenEXR.File(header, channels) as exr:
+        return atomic_save(path, exr.write)
 
 
 def written_by_refshade(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` is a PNG that :func:`save_image` wrote."""
-    from PIL import Image
-
+    """Whether ``path`` is a PNG or EXR that :func:`save_image` wrote (a ``.npy`` cannot say)."""
+    path = Path(path)
     try:
+        if path.suffix.lower() == ".exr":
+            import OpenEXR
+
+            with OpenEXR.File(str(path)) as exr:
+                return str(exr.header().get("software", "")).startswith(SOFTWARE)
+        from PIL import Image
+
         with Image.open(path) as im:
             return str(getattr(im, "text", {}).get("Software", "")).startswith(SOFTWARE)
-    except Exception:  # not an image, unreadable: not ours
+    except Exception:  # not an image, unreadable, no OpenEXR: not known to be ours
         return False
 
 
@@ -86,11 +186,84 @@ def level_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def load_image(path: str | os.PathLike[str]) -> np.ndarray:
-    """Read an 8-bit PNG as (H, W, 3) float64 in [0, 1] (alpha dropped)."""
-    from PIL import Image
+    """An image file's values as (H, W, 3) float64 (see :func:`read_image`)."""
+    return read_image(path)[0]
 
-    with Image.open(path) as im:
-        return np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0
+
+def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int | None]:
+    """Read a PNG (8 or 16 bits, grey or colour, any alpha dropped), an EXR or a ``.npy``.
+
+    Returns
+    -------
+    values : (H, W, 3) float64, as stored (an integer PNG's levels divided by 2^bits - 1;
+        grey repeated on the three channels)
+    bits : 8 or 16 for a PNG, None for floats (EXR, ``.npy``): the precision the image
+        was stored in, which comparisons keep
+
+    Raises FileNotFoundError, or ValueError with the reason for anything else.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        values, bits = _read_npy(path), None
+    elif suffix == ".exr":
+        values, bits = _read_exr(path), None
+    else:
+        with open(path, "rb") as f:
+            head = f.read(26)
+        if head[:8] == PNG_SIGNATURE and head[24] == 16:
+            values, bits = _read_png16(path), 16
+        else:
+            from PIL import Image
+
+            with Image.open(path) as im:
+                values, bits = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0, 8
+    if values.ndim == 2:
+        values = np.repeat(values[..., None], 3, axis=2)
+    return values, bits
+
+
+def _read_npy(path: Path) -> np.ndarray:
+    array = np.load(path, allow_pickle=False)
+    if array.dtype.kind not in "fu" or not (array.ndim == 2 or (array.ndim == 3 and
+                                                                array.shape[2] in (3, 4))):
+        raise ValueError(f"a .npy image is (H, W, 3) floats, got {array.dtype.name} {array.shape}")
+    if array.dtype.kind == "u":
+        raise ValueError(f"a .npy image holds floats in [0, 1], got {array.dtype.name} levels")
+    values = np.asarray(array[..., :3] if array.ndim == 3 else array, dtype=np.float64)
+    if not np.all(np.isfinite(values)):
+        raise ValueError("the array holds NaN or infinite values")
+    return values
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    import OpenEXR
+
+    if not path.is_file():
+        raise FileNotFoundError(path)
+    try:
+        exr = OpenEXR.File(str(path))
+    except RuntimeError:
+        raise ValueError("not an OpenEXR file") from None
+    with exr:                       # the channels' pixels live as long as the file is open
+        channels = exr.channels()
+        for name in ("RGB", "RGBA", "Y"):
+            if name in channels:
+                pixels = np.array(channels[name].pixels, dtype=np.float64)
+                return pixels[..., :3] if pixels.ndim == 3 else pixels
+        names = ", ".join(sorted(channels))
+    raise ValueError(f"no RGB or Y channels (it has {names})")
+
+
+def _read_png16(path: Path) -> np.ndarray:
+    import png  # pypng
+
+    width, height, rows, info = png.Reader(filename=str(path)).asDirect()
+    planes = info["planes"]
+    pixels = np.vstack([np.asarray(row, dtype=np.uint16) for row in rows]).reshape(
+        height, width, planes)
+    colour = pixels[..., :3] if planes >= 3 else pixels[..., 0]
+    return colour.astype(np.float64) / 65535.0
 
 
 def interior_mask(*coverages: np.ndarray, border: int = 2) -> np.ndarray:

@@ -41,4 +41,4 @@ def needs(*modules: str) -> pytest.MarkDecorator:
     """Skip unless the optional extras providing ``modules`` are installed (REFSHADE_MINIMAL)."""
     missing = [m for m in modules if importlib.util.find_spec(m) is None]
     return pytest.mark.skipif(bool(missing), reason=f"needs {', '.join(missing)} "
-                                                    "(the reports / validation extras)")
+                                                    "(an optional extra: images, reports or validation)")

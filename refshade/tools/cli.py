@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .._checks import SceneError
+from ..encoding import ENCODINGS
 from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
 from .outputs import OutputError, OutputFolder, building, check_output_file
 from .progress import Progress
@@ -42,6 +43,19 @@ def _positive(text: str) -> int:
     return value
 
 
+AOVS = ("depth", "normal", "terms")
+TERMS = ("emission", "ambient", "diffuse", "specular")
+
+
+def _aovs(text: str) -> tuple[str, ...]:
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    unknown = [n for n in names if n not in AOVS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(AOVS)}; "
+                                         f"got {text!r}")
+    return names
+
+
 FLAGS = {"supersample": "--supersample", "width": "--size", "height": "--size",
          "method": "--method", "specular": "--specular", "flat": "--flat", "cull": "--cull"}
 """The flag that sets each override: an override's error names the flag."""
@@ -70,8 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", parents=[common, reads],
                        help="render a scene file (default: the built-in die) to PNG")
     r.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
-    r.add_argument("-o", "--output", help="PNG to write (default: SCENE_NAME.png, "
-                   f"{WORKING_DIRECTORY}); an existing file is replaced only if refshade wrote it")
+    r.add_argument("-o", "--output", help="image to write: .png, .exr (float, linear) or .npy "
+                   f"(float64) (default: SCENE_NAME.png, {WORKING_DIRECTORY}); an existing file is "
+                   "replaced only if refshade wrote it")
+    r.add_argument("--bits", type=int, choices=(8, 16), default=8,
+                   help="bits per channel of a PNG (default: %(default)s)")
+    r.add_argument("--encoding", choices=ENCODINGS, default="linear",
+                   help="the values written: linear colour as OpenGL's framebuffer holds it, or "
+                        "sRGB-encoded (IEC 61966-2-1) as most engines write PNGs (default: %(default)s)")
+    r.add_argument("--aov", type=_aovs, default=(), metavar="LIST",
+                   help="also write, beside the image, any of: depth (the depth buffer, window z "
+                        "in [0, 1]), normal (eye-space unit normal; in a PNG (n + 1) / 2), terms "
+                        "(emission, ambient, diffuse, specular each alone), comma-separated; "
+                        "files OUTPUT_STEM.NAME.SUFFIX")
     r.add_argument("--method", choices=METHODS, help="override shading.method")
     r.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
     r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
@@ -259,16 +284,44 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     from .. import load_scene, render, save_image
+    from .._pipeline import render_detailed, with_overrides
 
     path = _scene_path(args)
-    out = check_output_file(Path(args.output) if args.output else Path(f"{path.stem}.png"))
+    out = Path(args.output) if args.output else Path(f"{path.stem}.png")
+    suffix = out.suffix.lower()
+    if args.bits != 8 and suffix != ".png":
+        raise OutputError(f"--bits: applies to PNG output, not {suffix or 'no suffix'}")
+    if args.encoding != "linear" and suffix == ".exr":
+        raise OutputError("--encoding: an EXR holds linear values; srgb is for .png and .npy")
+    outputs = {"image": out}
+    for name in args.aov:
+        for part in TERMS if name == "terms" else (name,):
+            outputs[part] = out.with_name(f"{out.stem}.{part}{out.suffix}")
+    for target in outputs.values():
+        check_output_file(target)
     scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
     width, height = args.size if args.size else (None, None)
+    scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
+                           supersample=args.supersample, width=width, height=height)
+    geometry = "depth" in args.aov or "normal" in args.aov
     with Progress("render", enabled=False if args.quiet else None):
-        image = render(scene, method=args.method, specular=args.specular, flat=args.flat,
-                       supersample=args.supersample, width=width, height=height)
-    save_image(image, out)
-    _say(args, f"wrote {out} ({image.shape[1]}x{image.shape[0]})")
+        rendered = render_detailed(scene, margins=False, aovs=geometry)
+        images = {"image": rendered.image}
+        if "terms" in args.aov:
+            from .mistakes import materials_keeping
+
+            images |= {term: render(materials_keeping(scene, term)) for term in TERMS}
+    pixel_format = {"bits": args.bits if suffix == ".png" else 8}
+    for name, image in images.items():
+        save_image(image, outputs[name], encoding=args.encoding, **pixel_format)
+    if rendered.depth is not None and "depth" in args.aov:
+        save_image(rendered.depth, outputs["depth"], bits=16 if suffix == ".png" else 8)
+    if rendered.normal is not None and "normal" in args.aov:
+        normal = (rendered.normal + 1.0) / 2.0 if suffix == ".png" else rendered.normal
+        save_image(normal, outputs["normal"], bits=16 if suffix == ".png" else 8)
+    h, w = rendered.image.shape[:2]
+    for name, target in outputs.items():
+        _say(args, f"wrote {target}" + (f" ({w}x{h})" if name == "image" else f" ({name})"))
     return 0
 
 

@@ -24,7 +24,7 @@ from typing import IO
 from .._files import atomic_save, atomic_write
 
 MANIFEST = ".refshade-output.json"
-IMAGE_SUFFIXES = (".png",)
+IMAGE_SUFFIXES = (".png", ".exr", ".npy")
 
 
 class OutputError(ValueError):
@@ -50,6 +50,9 @@ def check_output_file(path: Path) -> Path:
         raise OutputError(f"{text}: the folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{text}: the folder {parent} is not writable")
+    if path.exists() and path.suffix.lower() == ".npy":
+        raise OutputError(f"{text}: exists; a .npy cannot record that refshade wrote it, so "
+                          "refshade never replaces one (choose another name, or remove it yourself)")
     if path.exists() and not written_by_refshade(path):
         raise OutputError(f"{text}: exists and refshade did not write it; it is left alone "
                           "(choose another name, or remove it yourself)")
