@@ -105,16 +105,20 @@ def load_scene(path: str | os.PathLike[str], *, allow_outside_paths: bool = Fals
         message names the file and the key.
     """
     path = Path(path)
+    return scene_from_dict(read_toml(path), source=str(path), allow_outside_paths=allow_outside_paths)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A UTF-8 TOML file's tables; any failure is a :class:`SceneError` naming the file."""
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise SceneError(str(path), "", f"cannot read the file ({exc.strerror or exc})") from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise SceneError(str(path), "", f"not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(str(path), "", f"not valid TOML: {exc}") from None
     except RecursionError:
         raise SceneError(str(path), "", "not valid TOML: nested too deeply") from None
-    return scene_from_dict(data, source=str(path), allow_outside_paths=allow_outside_paths)

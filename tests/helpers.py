@@ -42,3 +42,29 @@ def needs(*modules: str) -> pytest.MarkDecorator:
     missing = [m for m in modules if importlib.util.find_spec(m) is None]
     return pytest.mark.skipif(bool(missing), reason=f"needs {', '.join(missing)} "
                                                     "(an optional extra: images, reports or validation)")
+
+
+SMALL = ('name = "small"\n[image]\nwidth = 32\nheight = 24\n[[lights]]\n[[objects]]\n'
+         'shape = "sphere"\nsegments = 12\nrings = 6\n')
+"""A scene file small enough for command-line tests: a 32 x 24 sphere."""
+
+
+def small_scene(folder):
+    path = folder / "small.toml"
+    path.write_text(SMALL)
+    return path
+
+
+def run(capsys, *args):
+    """``refshade ARGS`` in this process: (exit status, stdout, stderr)."""
+    from refshade.tools import cli
+
+    rc = cli.main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("refshade: error: "), err
+    return lines[0]

@@ -25,6 +25,7 @@ difference each explains, and the least-squares split onto the terms.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -33,9 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from .._pipeline import render_detailed
+from .._pipeline import Rendered, render_detailed, with_overrides
 from .._progress import part
-from ..image import level_difference, load_image, neighbours, silhouette_band, to_8bit
+from ..encoding import decode, encode
+from ..image import level_difference, neighbours, quantise, read_image, silhouette_band, to_8bit
 from ..scene import Scene
 
 DEFAULT_TOLERANCE = 2
@@ -86,24 +88,32 @@ class Verdict:
     passed: bool
     object_pixels: int
     share_within: float                       # over the object's pixels away from jumps
-    max_levels: int
+    max_levels: float
     bias: tuple[float, ...]                   # signed mean (theirs - ours) per channel, levels
     regions: list[Region]                     # failing regions, largest first
     background_pixels: int
     background_share_within: float
     background_theirs: tuple[int, ...]        # the most common colour of their background
     background_scene: tuple[int, ...]
-    tolerance: int
+    tolerance: float
     share: float
     reasons: list[str]
-    difference: np.ndarray = field(repr=False)    # (H, W, 3) signed levels, theirs - ours
-    reference: np.ndarray = field(repr=False)     # (H, W, 3) uint8, refshade's image
+    difference: np.ndarray = field(repr=False)    # (H, W, 3) float, theirs - ours, levels of 255
+    reference: np.ndarray = field(repr=False)     # (H, W, 3) uint8, refshade's image, encoded
+    actual: np.ndarray = field(repr=False)        # (H, W, 3) uint8, theirs, as stored
     failing: np.ndarray = field(repr=False)       # (H, W) bool
     diagnosis: list[Any] = field(default_factory=list)
     terms: Any = None
     rmse: float = 0.0
     mean_abs: float = 0.0
     smooth_pixels: int = 0                    # the object's pixels away from jumps
+    bits: int | None = 8                      # the image's precision (None: floats)
+    encoding: str = "linear"
+    size: tuple[int, int] = (0, 0)            # (width, height) compared
+
+    @property
+    def precision(self) -> str:
+        return "float" if self.bits is None else f"{self.bits}-bit"
 
     @property
     def background_matches(self) -> bool:
@@ -111,9 +121,11 @@ class Verdict:
 
     def report(self) -> str:
         lines = [f"object: {self.object_pixels} pixels ({self.smooth_pixels} away from edges), "
-                 f"within {self.tolerance} levels away from edges {100 * self.share_within:.3f} % "
+                 f"within {self.tolerance:g} levels away from edges "
+                 f"{100 * self.share_within:.3f} % "
                  f"(needed {100 * self.share:g} %), max "
-                 f"{self.max_levels} levels, bias {' '.join(f'{b:+.2f}' for b in self.bias)} "
+                 f"{self.max_levels:.{0 if self.bits == 8 else 3}f} levels, bias "
+                 f"{' '.join(f'{b:+.2f}' for b in self.bias)} "
                  f"levels (R G B), RMSE {self.rmse:.5f}"]
         if self.background_pixels:
             if self.background_matches:
@@ -148,6 +160,8 @@ class Verdict:
             "passed": self.passed,
             "reasons": self.reasons,
             "tolerance": self.tolerance, "share": self.share, "bias_bound": BIAS_LEVELS,
+            "image": {"precision": self.precision, "encoding": self.encoding,
+                      "width": self.size[0], "height": self.size[1]},
             "object": {"pixels": self.object_pixels, "away_from_edges": self.smooth_pixels,
                        "share_within": self.share_within,
                        "max_levels": self.max_levels, "bias": list(self.bias),
@@ -165,23 +179,58 @@ class Verdict:
         }
 
 
-def read_other_image(image: Any, expected: tuple[int, int]) -> np.ndarray:
-    """The other image as 8-bit (H, W, 3); a path, a uint8 or a float array in [0, 1]."""
+@dataclass
+class OtherImage:
+    """The image under test as stored: values in [0, 1] in its encoding, and its precision."""
+
+    values: np.ndarray            # (H, W, 3) float64
+    bits: int | None              # 8 or 16 for integer levels, None for floats
+    name: str                     # the path, or "image" for an array
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.values.shape[1], self.values.shape[0]
+
+
+def read_other_image(image: Any) -> OtherImage:
+    """A path (PNG of 8 or 16 bits, EXR, ``.npy``), a uint8 array of levels or a float array."""
     if isinstance(image, (str, os.PathLike)):
         try:
-            pixels = to_8bit(load_image(image))
+            values, bits = read_image(image)
         except FileNotFoundError:
             raise CheckError(f"{image}: no such file") from None
-        except Exception as exc:       # Pillow raises several types for a bad file
-            raise CheckError(f"{image}: not a readable image ({type(exc).__name__})") from None
-    else:
-        array = np.asarray(image)
-        pixels = array[..., :3] if array.dtype == np.uint8 else to_8bit(array[..., :3])
-    if pixels.shape[:2] != expected:
-        raise CheckError(f"{image if isinstance(image, (str, os.PathLike)) else 'image'}: "
-                         f"{pixels.shape[1]}x{pixels.shape[0]} pixels, the scene is "
-                         f"{expected[1]}x{expected[0]}")
-    return pixels
+        except ImportError as exc:
+            raise CheckError(f"{image}: reading it needs {exc.name} (pip install "
+                             "'refshade[images]')") from None
+        except Exception as exc:       # Pillow, pypng and OpenEXR raise several types
+            detail = str(exc) if isinstance(exc, ValueError) and str(exc) else type(exc).__name__
+            raise CheckError(f"{image}: not a readable image ({_one_line(detail)})") from None
+        return OtherImage(values, bits, str(image))
+    array = np.asarray(image)
+    if array.ndim != 3 or array.shape[2] not in (3, 4):
+        raise CheckError(f"image: expected an (H, W, 3) array, got shape {array.shape}")
+    if array.dtype == np.uint8:
+        return OtherImage(array[..., :3] / 255.0, 8, "image")
+    if array.dtype.kind != "f":
+        raise CheckError(f"image: an array of dtype {array.dtype.name}: give floats in [0, 1] "
+                         "or uint8 levels")
+    if not np.all(np.isfinite(array[..., :3])):
+        raise CheckError("image: holds NaN or infinite values")
+    return OtherImage(np.asarray(array[..., :3], dtype=np.float64), None, "image")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def in_levels(theirs: np.ndarray, ours: np.ndarray, bits: int | None) -> np.ndarray:
+    """theirs - ours in levels of 255; integer images differ by whole levels of their own
+    precision (computed on integers, so an 8-bit difference is exact)."""
+    if bits is None:
+        return (theirs - ours) * 255.0
+    top = float((1 << bits) - 1)
+    steps = np.rint(theirs * top) - np.rint(ours * top)
+    return steps if bits == 8 else steps * (255.0 / top)
 
 
 def failing_regions(failing: np.ndarray) -> list[Region]:
@@ -215,22 +264,49 @@ def _most_common(pixels: np.ndarray) -> tuple[int, ...]:
     return tuple(int(v) for v in values[np.argmax(counts)])
 
 
-def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
+def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                 share: float = DEFAULT_SHARE, *, diagnose: bool = True,
-                ignore_background: bool = False) -> Verdict:
-    """Compare ``image`` with refshade's render of ``scene`` (see the module docstring)."""
-    with part(0.0, 0.1):
-        reference = render_detailed(scene, margins=False)
-    ours = to_8bit(reference.image)
-    theirs = read_other_image(image, ours.shape[:2])
-    difference = theirs.astype(np.int16) - ours.astype(np.int16)
+                ignore_background: bool = False, encoding: str = "linear",
+                size: tuple[int, int] | str | None = None,
+                reference: Rendered | None = None) -> Verdict:
+    """Compare ``image`` with refshade's render of ``scene`` (see the module docstring).
+
+    Parameters
+    ----------
+    image : a path (PNG of 8 or 16 bits, EXR, ``.npy``) or an array (uint8 levels, floats)
+    encoding : how ``image`` stores colour, ``"linear"`` or ``"srgb"``; refshade's render
+        is encoded the same way and kept in the image's precision (8 or 16 bits, or
+        floats), so that the comparison is in the image's own levels
+    size : render the scene at (width, height), or at the image's size (``"image"``)
+    reference : refshade's render, when it is already at hand (a stored reference)
+    """
+    theirs = read_other_image(image)
+    if isinstance(size, str) and size != "image":
+        raise CheckError(f'size: "image" or (width, height), not {size!r}')
+    if size is not None:
+        width, height = theirs.size if isinstance(size, str) else size
+        scene = with_overrides(scene, width=width, height=height)
+    expected = (scene.image.width, scene.image.height)
+    if theirs.size != expected:
+        raise CheckError(f"{theirs.name}: {theirs.size[0]}x{theirs.size[1]} pixels, the scene is "
+                         f"{expected[0]}x{expected[1]} (render at the image's size with "
+                         "--size image)")
+    if reference is None:
+        with part(0.0, 0.1):
+            reference = render_detailed(scene, margins=False)
+    elif reference.image.shape[:2] != theirs.values.shape[:2]:
+        raise CheckError(f"{theirs.name}: the stored reference is {reference.image.shape[1]}x"
+                         f"{reference.image.shape[0]} pixels")
+    ours = quantise(encode(reference.image, encoding), theirs.bits)
+    display = to_8bit(ours)
+    difference = in_levels(theirs.values, ours, theirs.bits)
     levels = np.abs(difference).max(axis=-1)
     band = silhouette_band(reference.coverage)
     obj = (reference.coverage > 0) & ~band
     background = (reference.coverage == 0) & ~band
     failing = obj & (levels > tolerance)
     n = int(obj.sum())
-    smooth = obj & ~jumps(ours)
+    smooth = obj & ~jumps(display)
     counted = int(smooth.sum())
     within = 1.0 - float((failing & smooth).sum()) / counted if counted else 1.0
     bias = tuple(float(b) for b in difference[obj].mean(axis=0)) if n else (0.0, 0.0, 0.0)
@@ -238,7 +314,7 @@ def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
     reasons = []
     if within < share:
         reasons.append(f"{100 * (1 - within):.2f} % of the object's pixels away from edges are "
-                       f"off by more than {tolerance} levels (at most {100 * (1 - share):g} % "
+                       f"off by more than {tolerance:g} levels (at most {100 * (1 - share):g} % "
                        "may be)")
     if regions and regions[0].eroded:
         reasons.append(f"a region of wrong pixels, not a line along an edge: "
@@ -249,26 +325,28 @@ def check_image(scene: Scene, image: Any, tolerance: int = DEFAULT_TOLERANCE,
                        f"{BIAS_LEVELS:g} may be)")
     nb = int(background.sum())
     background_within = float(np.mean(levels[background] <= tolerance)) if nb else 1.0
-    scene_background = tuple(int(v) for v in to_8bit(np.asarray(scene.image.background)))
-    theirs_background = _most_common(theirs[background]) if nb else scene_background
+    scene_background = tuple(int(v) for v in to_8bit(encode(scene.image.background, encoding)))
+    actual = to_8bit(theirs.values)
+    theirs_background = _most_common(actual[background]) if nb else scene_background
     if nb and background_within < share and not ignore_background:
         reasons.append("background differs from the scene's")
     linear_difference = difference[obj] / 255.0
     verdict = Verdict(
         passed=not reasons, object_pixels=n, share_within=within,
-        max_levels=int(levels[obj].max()) if n else 0, bias=bias,
+        max_levels=float(levels[obj].max()) if n else 0.0, bias=bias,
         regions=regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
         background_scene=scene_background,
-        tolerance=tolerance, share=share, reasons=reasons, difference=difference, reference=ours,
-        failing=failing,
+        tolerance=tolerance, share=share, reasons=reasons, difference=difference,
+        reference=display, actual=actual, failing=failing,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
-        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0, smooth_pixels=counted)
+        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0, smooth_pixels=counted,
+        bits=theirs.bits, encoding=encoding, size=expected)
     if diagnose and verdict.object_failed:
         from .mistakes import diagnose as rank
         from .mistakes import term_split
 
-        theirs_linear = theirs / 255.0
+        theirs_linear = decode(theirs.values, encoding)
         with part(0.1, 0.8):
             verdict.diagnosis = rank(scene, reference.image, theirs_linear)
         with part(0.8, 1.0):
@@ -293,7 +371,7 @@ def save_difference(verdict: Verdict, path: Path) -> Path:
     top = max(float(np.abs(d).max()), verdict.tolerance + 1.0)
     h, w = verdict.failing.shape
     fig, axes = plt.subplots(2, 3, figsize=(13, 2 * 13 * h / (3 * w) + 1.4), squeeze=False)
-    theirs = np.clip(verdict.reference + d, 0, 255).astype(np.uint8)
+    theirs = verdict.actual
     marked = theirs.copy()
     marked[verdict.failing] = (255, 0, 255)
     for ax, image, title in zip(axes[0], (verdict.reference, theirs, marked),
@@ -322,7 +400,7 @@ def save_difference(verdict: Verdict, path: Path) -> Path:
 
 def write_json(verdict: Verdict, path: Path | None) -> None:
     """The verdict as JSON to ``path`` (atomically), or to standard output for None."""
-    text = json.dumps(verdict.as_json(), indent=1) + "\n"
+    text = json.dumps({"written_by": "refshade", **verdict.as_json()}, indent=1) + "\n"
     if path is None:
         print(text, end="")
         return
@@ -330,3 +408,25 @@ def write_json(verdict: Verdict, path: Path | None) -> None:
 
     with atomic_write(path, "w") as f:
         f.write(text)
+
+
+RESULT_FILES = ("reference.png", "actual.png", "difference.png", "verdict.json")
+
+
+def write_results(verdict: Verdict, folder: Path, tool: str, *, force: bool = False) -> Path:
+    """A folder for one comparison, as pytest-mpl leaves one per test: ``reference.png``
+    (refshade's render, in the image's encoding), ``actual.png`` (the image checked),
+    ``difference.png`` (:func:`save_difference`; left out without matplotlib) and
+    ``verdict.json``. The PNGs are 8-bit views; the numbers in the JSON are measured in the
+    image's own precision. Written through :func:`refshade.tools.outputs.building`: a
+    folder of the user's is never written into."""
+    from ..image import save_image
+    from .outputs import building
+
+    with building(folder, tool, force=force) as tmp:
+        save_image(verdict.reference, tmp / RESULT_FILES[0])
+        save_image(verdict.actual, tmp / RESULT_FILES[1])
+        with contextlib.suppress(ImportError):        # the sheet needs matplotlib
+            save_difference(verdict, tmp / RESULT_FILES[2])
+        write_json(verdict, tmp / RESULT_FILES[3])
+    return folder

@@ -13,7 +13,7 @@ from typing import Any, NoReturn
 from .._checks import SceneError
 from ..encoding import ENCODINGS
 from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
-from .outputs import OutputError, OutputFolder, building, check_output_file
+from .outputs import OutputError, OutputFolder, building, check_output_file, check_report_file
 from .progress import Progress
 
 
@@ -31,6 +31,10 @@ def _size(text: str) -> tuple[int, int]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
     return w, h
+
+
+def _size_or_image(text: str) -> tuple[int, int] | str:
+    return "image" if text == "image" else _size(text)
 
 
 def _positive(text: str) -> int:
@@ -117,18 +121,34 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--replot", action="store_true", help="redraw sweep.png from sweep.csv only")
     k = sub.add_parser("check", parents=[common, reads],
                        help="is another renderer's image of a scene right?",
-                       description="Compare IMAGE (another renderer's PNG of SCENE) with refshade's "
-                                   "render. Exit 0 within tolerance, 1 not, 2 on bad input.")
-    k.add_argument("scene", help="TOML scene file")
-    k.add_argument("image", help="PNG to check")
-    k.add_argument("--tolerance", type=int, default=DEFAULT_TOLERANCE, metavar="LEVELS",
+                       description="Compare IMAGE (another renderer's PNG, EXR or .npy of SCENE) "
+                                   "with refshade's render, or every case of a --manifest. Exit 0 "
+                                   "within tolerance, 1 not, 2 on bad input.")
+    k.add_argument("scene", nargs="?", help="TOML scene file")
+    k.add_argument("image", nargs="?", help="image to check: PNG (8 or 16 bits), EXR or .npy")
+    k.add_argument("--manifest", metavar="CASES.toml",
+                   help="check every [[case]] (scene, image, optional tolerance, share, encoding, "
+                        "size, name) of a TOML manifest; paths relative to it")
+    k.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE, metavar="LEVELS",
                    help=TOLERANCE_HELP)
     k.add_argument("--share", type=float, default=DEFAULT_SHARE, help="share of pixels that must pass")
+    k.add_argument("--encoding", choices=ENCODINGS, default="linear",
+                   help="how the image stores colour: linear (as OpenGL's framebuffer) or srgb "
+                        "(IEC 61966-2-1, as most engines write PNGs); refshade's render is encoded "
+                        "the same way and compared in the image's own precision (default: %(default)s)")
+    k.add_argument("--size", type=_size_or_image, metavar="WxH|image",
+                   help="render the scene at this size, or at the image's ('image'), instead of "
+                        "the scene file's")
     k.add_argument("--diff", metavar="OUT.png", help="where to write the signed difference image "
                    "(default on a failure: IMAGE_STEM.refshade-diff.png beside the image)")
     k.add_argument("--no-diff", action="store_true", help="write no difference image")
-    k.add_argument("--json", metavar="OUT.json", help="the verdict as JSON ('-': standard output, "
-                   "instead of the text); the schema is in docs/check.md")
+    k.add_argument("--json", metavar="OUT.json", help="the verdict (or the manifest's results) as "
+                   "JSON ('-': standard output, instead of the text); the schema is in docs/check.md")
+    k.add_argument("--junit", metavar="OUT.xml", help="with --manifest: JUnit XML, a testcase per case")
+    k.add_argument("--results", metavar="DIR", help="with --manifest: a folder per case with "
+                   "reference.png, actual.png, difference.png and verdict.json")
+    k.add_argument("--no-diagnosis", action="store_true",
+                   help="skip explaining failures (faster for large batches)")
     k.add_argument("--ignore-background", action="store_true",
                    help="judge the object's pixels only (the background is still reported)")
     t = sub.add_parser("report", parents=[common, reads, folder],
@@ -156,17 +176,26 @@ def _check(args: argparse.Namespace) -> int:
     from .check import CheckError, check_image, save_difference, write_json
 
     if args.tolerance < 0:
-        raise CheckError(f"--tolerance: must be at least 0, got {args.tolerance}")
+        raise CheckError(f"--tolerance: must be at least 0, got {args.tolerance:g}")
     if not 0.0 <= args.share <= 1.0:
         raise CheckError(f"--share: must be in [0, 1], got {args.share:g}")
+    if args.manifest:
+        if args.scene or args.image:
+            raise CheckError("--manifest: give either a manifest or SCENE IMAGE, not both")
+        return _check_manifest(args)
+    if not (args.scene and args.image):
+        raise CheckError("check: give SCENE and IMAGE, or --manifest CASES.toml")
+    for flag in ("junit", "results"):
+        if getattr(args, flag):
+            raise CheckError(f"--{flag}: only with --manifest")
     diff = check_output_file(Path(args.diff)) if args.diff and not args.no_diff else None
-    json_out = Path(args.json) if args.json and args.json != "-" else None
-    if json_out is not None and not json_out.parent.is_dir():
-        raise CheckError(f"{json_out}: the folder {json_out.parent} does not exist")
+    json_out = (check_report_file(Path(args.json), "--json")
+                if args.json and args.json != "-" else None)
     scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
     with Progress("check", enabled=False if args.quiet else None):
         verdict = check_image(scene, args.image, args.tolerance, args.share,
-                              ignore_background=args.ignore_background)
+                              ignore_background=args.ignore_background, encoding=args.encoding,
+                              size=args.size, diagnose=not args.no_diagnosis)
     if args.json == "-":
         write_json(verdict, None)
     else:
@@ -189,6 +218,53 @@ def _check(args: argparse.Namespace) -> int:
         else:
             _say(args, f"wrote {written}")
     return 0 if verdict.passed else 1
+
+
+def _check_manifest(args: argparse.Namespace) -> int:
+    import json
+
+    from . import batch as batches
+    from .check import CheckError, write_results
+    from .outputs import safe_name
+
+    if args.diff:
+        raise CheckError("--diff: with --manifest, use --results DIR (a folder per case)")
+    junit = check_report_file(Path(args.junit), "--junit") if args.junit else None
+    json_out = (check_report_file(Path(args.json), "--json")
+                if args.json and args.json != "-" else None)
+    results = Path(args.results) if args.results else None
+    if results is not None:
+        OutputFolder(results).check()
+    defaults = {"tolerance": args.tolerance, "share": args.share, "encoding": args.encoding,
+                "ignore_background": args.ignore_background}
+    if args.size is not None:
+        defaults["size"] = args.size
+    batch = batches.read_manifest(Path(args.manifest), defaults,
+                                  allow_outside_paths=args.allow_outside_paths)
+    width = min(40, max(len(c.name) for c in batch.cases))
+    to_stdout = args.json != "-"
+
+    def finished(case: batches.Case) -> None:
+        if to_stdout:
+            print(batches.case_line(case, width), flush=True)
+
+    with Progress("check", enabled=False if args.quiet or to_stdout else None):
+        batches.run_batch(batch, diagnose=not args.no_diagnosis, on_case=finished)
+    if to_stdout:
+        print(batch.total())
+    else:
+        print(json.dumps(batches.as_json(batch), indent=1))
+    for path in batches.write_reports(batch, junit, json_out):
+        _say(args, f"wrote {path}")
+    if results is not None:
+        results.mkdir(exist_ok=True)
+        for case in batch.cases:
+            if case.verdict is not None:
+                write_results(case.verdict, results / safe_name(case.name), "check")
+        _say(args, f"wrote {results}/ (a folder per case)")
+    if batch.count("ERROR"):
+        return 2
+    return 1 if batch.count("FAIL") else 0
 
 
 def _report(args: argparse.Namespace) -> int:

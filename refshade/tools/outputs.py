@@ -15,6 +15,7 @@ import functools
 import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -29,6 +30,12 @@ IMAGE_SUFFIXES = (".png", ".exr", ".npy")
 
 class OutputError(ValueError):
     """A place the tools will not write to; the message names the user's path."""
+
+
+def safe_name(text: str, limit: int = 120) -> str:
+    """``text`` as a file or folder name: runs of anything but letters, digits, ``_ . [ ] -``
+    become one ``-``; never empty, never hidden."""
+    return re.sub(r"[^A-Za-z0-9_.\[\]-]+", "-", text).strip("-.")[:limit] or "unnamed"
 
 
 def _digest(path: Path) -> str:
@@ -56,6 +63,30 @@ def check_output_file(path: Path) -> Path:
     if path.exists() and not written_by_refshade(path):
         raise OutputError(f"{text}: exists and refshade did not write it; it is left alone "
                           "(choose another name, or remove it yourself)")
+    return path
+
+
+REPORT_MARK = "written by refshade"
+"""Every JSON and XML report refshade writes carries this text near its start."""
+
+
+def check_report_file(path: Path, flag: str) -> Path:
+    """Refuse, naming ``flag`` and ``path``, a JSON or XML report that would replace a user's file."""
+    text = str(path)
+    if text.endswith(("/", os.sep)) or path.is_dir():
+        raise OutputError(f"{flag}: {text}: is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise OutputError(f"{flag}: {text}: the folder {path.parent} does not exist")
+    if path.exists():
+        try:
+            with open(path, encoding="utf-8", errors="replace") as f:
+                head = f.read(4096)
+            ours = REPORT_MARK in head or '"written_by": "refshade"' in head
+        except OSError:
+            ours = False
+        if not ours:
+            raise OutputError(f"{flag}: {text}: exists and refshade did not write it; it is left "
+                              "alone (choose another name, or remove it yourself)")
     return path
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import re
 import shutil
 from pathlib import Path
 
@@ -28,7 +27,7 @@ from refshade.peers.base import Kept
 from refshade.peers.compare import compare_all
 
 from .mistakes import materials_keeping
-from .outputs import building
+from .outputs import building, safe_name
 from .progress import Progress
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
@@ -40,7 +39,7 @@ FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
 MAX_WIDTH = 320
 
 def slug(name: str, taken: set[str]) -> str:
-    base = re.sub(r"[^A-Za-z0-9_-]+", "-", name).strip("-")[:60] or "scene"
+    base = safe_name(name.replace(".", "-").replace("[", "-").replace("]", "-"), 60)
     candidate, n = base, 2
     while candidate in taken:
         candidate, n = f"{base}-{n}", n + 1

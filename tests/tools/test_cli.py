@@ -13,31 +13,13 @@ import pytest
 import refshade
 from refshade.tools import cli
 
-from helpers import needs
+from helpers import SMALL, needs, one_error_line, run, small_scene
 
 ROOT = Path(__file__).resolve().parents[2]
-SMALL = ('name = "small"\n[image]\nwidth = 32\nheight = 24\n[[lights]]\n[[objects]]\n'
-         'shape = "sphere"\nsegments = 12\nrings = 6\n')
-
 
 @pytest.fixture
 def scene(tmp_path):
-    path = tmp_path / "small.toml"
-    path.write_text(SMALL)
-    return path
-
-
-def run(capsys, *args):
-    """``refshade ARGS`` in this process: (exit status, stdout, stderr)."""
-    rc = cli.main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def one_error_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("refshade: error: "), err
-    return lines[0]
+    return small_scene(tmp_path)
 
 
 def snapshot(folder: Path) -> dict[str, str]:
@@ -161,7 +143,7 @@ def test_render_onto_a_folder_is_refused(tmp_path, capsys, scene):
         "folder", "small.toml"]
 
 
-@pytest.mark.parametrize("name", ["x.jpg", "x.exr", "x", "x.PNG.txt"])
+@pytest.mark.parametrize("name", ["x.jpg", "x.tiff", "x", "x.PNG.txt"])
 def test_render_refuses_formats_it_does_not_write(tmp_path, capsys, scene, name):
     rc, _, err = run(capsys, "render", scene, "-o", tmp_path / name)
     assert rc == 2 and name in one_error_line(err) and ".png" in err

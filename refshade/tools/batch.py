@@ -1,0 +1,219 @@
+"""``refshade check --manifest CASES.toml``: many images checked in one run.
+
+The manifest is TOML: optional defaults at the top, then one ``[[case]]`` table per
+image::
+
+    tolerance = 2                 # defaults for every case (each optional)
+    encoding = "srgb"
+
+    [[case]]
+    scene = "scenes/die.toml"     # paths relative to the manifest's folder
+    image = "out/die.png"
+    name = "die"                  # optional: the image's file stem
+    tolerance = 3                 # optional: share, encoding, size, ignore_background too
+
+A case's own key wins over the manifest's default, which wins over the command line's
+flag. The whole manifest (every key, every scene, every image's existence) is checked
+before the first image is compared: bad input ends in one line naming the manifest and
+the key (``cases.toml: case[3].image: no such file``) and exit status 2. Results go to
+standard output (a line per case and a total), to JUnit XML (as pytest writes it, for
+CI dashboards) and to JSON.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._checks import SceneError, boolean, choice, number, text, type_name, vector
+from ..encoding import ENCODINGS
+from ..scene import Scene
+from ..scenefile import load_scene, read_toml
+from .check import CheckError, Verdict, check_image
+from .outputs import REPORT_MARK
+
+OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
+           "ignore_background": boolean}
+CASE_KEYS = {"scene", "image", "name", "size", *OPTIONS}
+
+
+@dataclass
+class Case:
+    name: str
+    scene: Scene
+    image: Path
+    options: dict[str, Any]
+    key: str                                      # "case[3]", for messages
+    verdict: Verdict | None = None
+    error: str = ""                               # a case whose image turned out unreadable
+    seconds: float = 0.0
+
+    @property
+    def status(self) -> str:
+        return "ERROR" if self.error else "PASS" if self.verdict and self.verdict.passed else "FAIL"
+
+
+@dataclass
+class Batch:
+    manifest: Path
+    cases: list[Case] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def count(self, status: str) -> int:
+        return sum(case.status == status for case in self.cases)
+
+    def total(self) -> str:
+        return (f"{len(self.cases)} cases: {self.count('PASS')} passed, {self.count('FAIL')} failed"
+                + (f", {self.count('ERROR')} unreadable" if self.count("ERROR") else "")
+                + f" ({self.seconds:.1f} s)")
+
+
+def _size(value: Any, key: str, source: str) -> tuple[int, int] | str:
+    if value == "image":
+        return "image"
+    w, h = vector(2)(value, key, source)
+    if not (w == int(w) and h == int(h) and 1 <= w <= 16384 and 1 <= h <= 16384):
+        raise SceneError(source, key, f'must be "image" or [width, height] in whole pixels, got {value!r}')
+    return int(w), int(h)
+
+
+def read_manifest(path: Path, defaults: dict[str, Any], *,
+                  allow_outside_paths: bool = False) -> Batch:
+    """Every case of the manifest, checked (see the module docstring); SceneError names the key."""
+    source = str(path)
+    data = read_toml(path)
+    unknown = sorted(set(data) - {"case", "size", *OPTIONS})
+    if unknown:
+        raise SceneError(source, unknown[0], f"unknown key (allowed at the top: case, size, "
+                                             f"{', '.join(OPTIONS)})")
+    shared = dict(defaults)
+    shared |= {k: check(data[k], k, source) for k, check in OPTIONS.items() if k in data}
+    if "size" in data:
+        shared["size"] = _size(data["size"], "size", source)
+    tables = data.get("case")
+    if not isinstance(tables, list) or not tables:
+        raise SceneError(source, "case", "needs at least one [[case]] table with scene and image"
+                         if tables is None else f"must be an array of tables ([[case]]), got "
+                                                f"{type_name(tables)}")
+    folder, batch, names = path.parent, Batch(path), set[str]()
+    for i, table in enumerate(tables):
+        key = f"case[{i}]"
+        if not isinstance(table, dict):
+            raise SceneError(source, key, f"must be a table, got {type_name(table)}")
+        unknown = sorted(set(table) - CASE_KEYS)
+        if unknown:
+            raise SceneError(source, f"{key}.{unknown[0]}",
+                             f"unknown key (allowed: {', '.join(sorted(CASE_KEYS))})")
+        for needed in ("scene", "image"):
+            if needed not in table:
+                raise SceneError(source, f"{key}.{needed}", "missing (the scene file and the image "
+                                                            "to check)")
+        scene_path = folder / text(table["scene"], f"{key}.scene", source)
+        image = folder / text(table["image"], f"{key}.image", source)
+        if not image.is_file():
+            raise SceneError(source, f"{key}.image", f"no such file {image}")
+        options = dict(shared)
+        options |= {k: check(table[k], f"{key}.{k}", source) for k, check in OPTIONS.items()
+                    if k in table}
+        if "size" in table:
+            options["size"] = _size(table["size"], f"{key}.size", source)
+        name = text(table.get("name", image.stem), f"{key}.name", source)
+        if name in names:
+            raise SceneError(source, f"{key}.name", f"{name!r} names two cases; give each a name")
+        names.add(name)
+        try:
+            scene = load_scene(scene_path, allow_outside_paths=allow_outside_paths)
+        except SceneError as exc:
+            raise SceneError(source, f"{key}.scene", str(exc)) from None
+        batch.cases.append(Case(name, scene, image, options, key))
+    return batch
+
+
+def run_batch(batch: Batch, *, diagnose: bool = True, on_case: Any = None) -> Batch:
+    """Check every case in order; ``on_case(case)`` after each (to print its line)."""
+    from .._files import timed
+
+    start = datetime.datetime.now()
+    for case in batch.cases:
+        try:
+            case.verdict, case.seconds = timed(lambda: check_image(
+                case.scene, case.image, diagnose=diagnose, **case.options))
+        except CheckError as exc:
+            case.error = str(exc)
+        if on_case is not None:
+            on_case(case)
+    batch.seconds = (datetime.datetime.now() - start).total_seconds()
+    return batch
+
+
+def case_line(case: Case, width: int = 24) -> str:
+    """``PASS  name  numbers`` or ``FAIL  name  the first reason; the best explanation``."""
+    if case.error:
+        return f"ERROR {case.name:<{width}} {case.error}"
+    v = case.verdict
+    assert v is not None
+    numbers = (f"{100 * v.share_within:7.3f} % within {v.tolerance:g}, max "
+               f"{v.max_levels:.{0 if v.bits == 8 else 3}f} levels")
+    if v.passed:
+        return f"PASS  {case.name:<{width}} {numbers}"
+    why = v.reasons[0] if v.reasons else ""
+    if v.diagnosis:
+        why += f"; likely {v.diagnosis[0].id} ({100 * v.diagnosis[0].explained:.0f} %)"
+    return f"FAIL  {case.name:<{width}} {numbers}: {why}"
+
+
+def as_json(batch: Batch) -> dict[str, Any]:
+    return {"written_by": "refshade", "manifest": str(batch.manifest), "seconds": round(batch.seconds, 3),
+            "total": {"cases": len(batch.cases), "passed": batch.count("PASS"),
+                      "failed": batch.count("FAIL"), "errors": batch.count("ERROR")},
+            "cases": [{"name": c.name, "scene": c.scene.source, "image": str(c.image),
+                       "status": c.status, "seconds": round(c.seconds, 3), "error": c.error or None,
+                       "verdict": c.verdict.as_json() if c.verdict else None}
+                      for c in batch.cases]}
+
+
+def as_junit(batch: Batch) -> ET.ElementTree:
+    """JUnit XML as pytest's ``--junitxml`` writes it: one testsuite, a testcase per case,
+    ``<failure>`` for a failing image, ``<error>`` for an unreadable one."""
+    suite_name = f"refshade check {batch.manifest.name}"
+    counts = {"tests": str(len(batch.cases)), "failures": str(batch.count("FAIL")),
+              "errors": str(batch.count("ERROR")), "skipped": "0", "time": f"{batch.seconds:.3f}"}
+    root = ET.Element("testsuites", {"name": suite_name, **counts})
+    root.append(ET.Comment(f" {REPORT_MARK} (check, a manifest of cases) "))   # no "--" in a comment
+    suite = ET.SubElement(root, "testsuite", {
+        "name": suite_name, **counts, "timestamp": datetime.datetime.now().isoformat(timespec="seconds")})
+    for case in batch.cases:
+        element = ET.SubElement(suite, "testcase", {
+            "classname": f"refshade.check.{batch.manifest.stem}", "name": case.name,
+            "file": str(case.image), "time": f"{case.seconds:.3f}"})
+        if case.error:
+            ET.SubElement(element, "error", {"message": case.error, "type": "CheckError"})
+        elif case.verdict is not None:
+            if not case.verdict.passed:
+                failure = ET.SubElement(element, "failure", {
+                    "message": case_line(case, 0), "type": "refshade.check"})
+                failure.text = case.verdict.report()
+            ET.SubElement(element, "system-out").text = case.verdict.report()
+    ET.indent(root)
+    return ET.ElementTree(root)
+
+
+def write_reports(batch: Batch, junit: Path | None, json_path: Path | None) -> list[Path]:
+    """The JUnit XML and the JSON, each atomically."""
+    from .._files import atomic_write
+
+    written = []
+    if junit is not None:
+        with atomic_write(junit, "wb") as f:
+            as_junit(batch).write(f, encoding="utf-8", xml_declaration=True)
+        written.append(junit)
+    if json_path is not None:
+        with atomic_write(json_path, "w") as f:
+            json.dump(as_json(batch), f, indent=1)
+            f.write("\n")
+        written.append(json_path)
+    return written
