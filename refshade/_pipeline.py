@@ -105,6 +105,55 @@ def eye_lights(scene: Scene, view: np.ndarray) -> list[EyeLight]:
     return lights
 
 
+def matrices(scene: SceneLike) -> dict[str, Any]:
+    """The matrices and vectors refshade draws ``scene`` with, for setting up another engine.
+
+    Every matrix is 4 x 4 (3 x 3 for normals), row-major nested lists, for column vectors
+    as in OpenGL: ``clip = projection @ view @ model @ [x, y, z, 1]`` (load the transpose
+    with ``glLoadMatrixd``, or pass ``transpose=GL_TRUE`` to ``glUniformMatrix4fv``).
+
+    Returns
+    -------
+    dict with ``view`` (gluLookAt, GLU 1.3 section 4.1), ``projection`` (gluPerspective,
+    aspect = width / height), ``viewport`` (glViewport(0, 0, width, height), depth range
+    [0, 1]; OpenGL's window y runs up, refshade's image row 0 is the top), ``objects``
+    (per object: ``model`` = T R_1 ... R_k S (glTranslate, glRotate, glScale, OpenGL 2.1
+    section 2.11.2), ``model_view`` = view @ model and ``normal_matrix`` = the inverse
+    transpose of model_view's upper 3 x 3, as GLSL's ``gl_NormalMatrix`` (section 2.11.3)
+    to eye space, ``world_normal_matrix`` the same of ``model``) and ``lights`` (eye-space
+    ``position``, as glLight stores it after gluLookAt, section 2.14.1, and the unit
+    eye-space ``spot_direction``).
+    """
+    scene = as_scene(scene)
+    cam, img = scene.camera, scene.image
+    view = look_at(cam.eye, cam.target, cam.up)
+
+    def rows(m: np.ndarray) -> list[list[float]]:
+        return [[float(v) for v in row] for row in m]
+
+    objects = []
+    for i, obj in enumerate(scene.objects):
+        model = model_matrix(obj.translate, obj.rotate, obj.scale)
+        objects.append({"index": i, "shape": obj.shape, "model": rows(model),
+                        "model_view": rows(view @ model),
+                        "normal_matrix": rows(normal_matrix(view @ model)),
+                        "world_normal_matrix": rows(normal_matrix(model))})
+    lights = [{"index": i, "position": [float(v) for v in light.position],
+               "spot_direction": [float(v) for v in light.spot_direction]}
+              for i, light in enumerate(eye_lights(scene, view))]
+    return {
+        "convention": "column vectors: clip = projection @ view @ model @ [x, y, z, 1]; "
+                      "matrices as row-major nested lists",
+        "camera": {"eye": list(cam.eye), "target": list(cam.target), "up": list(cam.up),
+                   "fovy": cam.fovy, "aspect": img.width / img.height, "near": cam.near,
+                   "far": cam.far},
+        "view": rows(view),
+        "projection": rows(perspective(cam.fovy, img.width / img.height, cam.near, cam.far)),
+        "viewport": {"x": 0, "y": 0, "width": img.width, "height": img.height,
+                     "depth_range": [0.0, 1.0], "image_row_0": "top"},
+        "objects": objects, "lights": lights}
+
+
 def _color_slots(mesh: Mesh, face: str) -> np.ndarray | None:
     """Per-vertex flags of the material slots that track the vertex colour on one side."""
     cm = mesh.color_material

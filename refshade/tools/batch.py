@@ -23,7 +23,6 @@ CI dashboards) and to JSON.
 from __future__ import annotations
 
 import datetime
-import json
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +33,7 @@ from ..encoding import ENCODINGS
 from ..scene import Scene
 from ..scenefile import load_scene, read_toml
 from .check import CheckError, Verdict, check_image
-from .outputs import REPORT_MARK
+from .outputs import REPORT_MARK, json_text
 
 OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
            "ignore_background": boolean}
@@ -213,7 +212,6 @@ def write_reports(batch: Batch, junit: Path | None, json_path: Path | None) -> l
         written.append(junit)
     if json_path is not None:
         with atomic_write(json_path, "w") as f:
-            json.dump(as_json(batch), f, indent=1)
-            f.write("\n")
+            f.write(json_text(as_json(batch)))
         written.append(json_path)
     return written

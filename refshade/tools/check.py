@@ -26,7 +26,6 @@ difference each explains, and the least-squares split onto the terms.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -400,7 +399,9 @@ def save_difference(verdict: Verdict, path: Path) -> Path:
 
 def write_json(verdict: Verdict, path: Path | None) -> None:
     """The verdict as JSON to ``path`` (atomically), or to standard output for None."""
-    text = json.dumps({"written_by": "refshade", **verdict.as_json()}, indent=1) + "\n"
+    from .outputs import json_text
+
+    text = json_text({"written_by": "refshade", **verdict.as_json()})
     if path is None:
         print(text, end="")
         return

@@ -151,6 +151,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip explaining failures (faster for large batches)")
     k.add_argument("--ignore-background", action="store_true",
                    help="judge the object's pixels only (the background is still reported)")
+    m = sub.add_parser("matrices", parents=[common, reads],
+                       help="the view, projection, model and normal matrices and eye-space lights "
+                            "of a scene, as JSON (to set up your own engine identically)")
+    m.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
+    m.add_argument("-o", "--output", metavar="OUT.json",
+                   help="write the JSON here instead of standard output")
     t = sub.add_parser("report", parents=[common, reads, folder],
                        help="the HTML comparison report (needs the validation stack)")
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
@@ -221,11 +227,9 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _check_manifest(args: argparse.Namespace) -> int:
-    import json
-
     from . import batch as batches
     from .check import CheckError, write_results
-    from .outputs import safe_name
+    from .outputs import json_text, safe_name
 
     if args.diff:
         raise CheckError("--diff: with --manifest, use --results DIR (a folder per case)")
@@ -253,7 +257,7 @@ def _check_manifest(args: argparse.Namespace) -> int:
     if to_stdout:
         print(batch.total())
     else:
-        print(json.dumps(batches.as_json(batch), indent=1))
+        print(json_text(batches.as_json(batch)), end="")
     for path in batches.write_reports(batch, junit, json_out):
         _say(args, f"wrote {path}")
     if results is not None:
@@ -401,6 +405,23 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _matrices(args: argparse.Namespace) -> int:
+    from .. import load_scene, matrices
+    from .outputs import json_text
+
+    out = check_report_file(Path(args.output), "--output") if args.output else None
+    data = matrices(load_scene(_scene_path(args), allow_outside_paths=args.allow_outside_paths))
+    if out is None:
+        print(json_text(data), end="")
+        return 0
+    from .._files import atomic_write
+
+    with atomic_write(out, "w") as f:
+        f.write(json_text({"written_by": "refshade", **data}))
+    _say(args, f"wrote {out}")
+    return 0
+
+
 def _one_line(text: str) -> str:
     """Control characters (a key or value from the file may hold newlines) escaped."""
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
@@ -416,7 +437,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures,
-                "check": _check, "report": _report}
+                "check": _check, "report": _report, "matrices": _matrices}
     try:
         return commands[args.command](args)
     except SceneError as exc:

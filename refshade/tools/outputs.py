@@ -20,7 +20,7 @@ import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from .._files import atomic_save, atomic_write
 
@@ -68,6 +68,14 @@ def check_output_file(path: Path) -> Path:
 
 REPORT_MARK = "written by refshade"
 """Every JSON and XML report refshade writes carries this text near its start."""
+
+
+def json_text(data: Any) -> str:
+    """JSON for people as well as machines: indented, each list of plain values (a vector, a
+    matrix row) on one line."""
+    text = json.dumps(data, indent=1)
+    return re.sub(r"\[([^\[\]{}\"]*)\]", lambda m: "[" + re.sub(r"\s+", " ", m.group(1)).strip() + "]",
+                  text) + "\n"
 
 
 def check_report_file(path: Path, flag: str) -> Path:

@@ -197,3 +197,48 @@ def test_cli_compare_prints_the_table(tmp_path):
                              "--with", "opengl"], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.count(" n/a ") == 2
     assert "128" in result.stdout
+
+
+def test_matrices_are_the_ones_mesa_builds_from_the_glu_calls():
+    """``refshade matrices`` against Mesa's own gluLookAt / gluPerspective / glTranslate /
+    glRotate / glScale and the eye-space light position it stores (glGetLightfv)."""
+    import ctypes
+
+    from OpenGL import GL, GLU, osmesa
+
+    scene = refshade.scene_from_dict({
+        "image": {"width": 80, "height": 50},
+        "camera": {"eye": [3.0, 2.0, 4.0], "target": [0.5, -0.2, 0.1], "up": [0.1, 1.0, 0.0],
+                   "fovy": 42.0, "near": 0.7, "far": 30.0},
+        "lights": [{"position": [1.0, 5.0, 2.0, 1.0]}],
+        "objects": [{"shape": "cube", "translate": [0.5, 0.0, -0.5],
+                     "rotate": [[30, 0, 1, 0], [-20, 1, 0, 1]], "scale": [1.0, 0.5, 2.0]}]})
+    m = refshade.matrices(scene)
+    context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+    buffer = (ctypes.c_ubyte * 4)()
+    try:
+        assert osmesa.OSMesaMakeCurrent(context, buffer, GL.GL_UNSIGNED_BYTE, 1, 1)
+        cam = scene.camera
+        GL.glMatrixMode(GL.GL_PROJECTION)
+        GL.glLoadIdentity()
+        GLU.gluPerspective(cam.fovy, 80 / 50, cam.near, cam.far)
+        projection = np.asarray(GL.glGetDoublev(GL.GL_PROJECTION_MATRIX)).reshape(4, 4).T
+        GL.glMatrixMode(GL.GL_MODELVIEW)
+        GL.glLoadIdentity()
+        GLU.gluLookAt(*cam.eye, *cam.target, *cam.up)
+        view = np.asarray(GL.glGetDoublev(GL.GL_MODELVIEW_MATRIX)).reshape(4, 4).T
+        GL.glLightfv(GL.GL_LIGHT0, GL.GL_POSITION, scene.lights[0].position)
+        light = np.asarray(GL.glGetLightfv(GL.GL_LIGHT0, GL.GL_POSITION))
+        obj = scene.objects[0]
+        GL.glTranslated(*obj.translate)
+        for angle, *axis in obj.rotate:
+            GL.glRotated(angle, *axis)
+        GL.glScaled(*obj.scale)
+        model_view = np.asarray(GL.glGetDoublev(GL.GL_MODELVIEW_MATRIX)).reshape(4, 4).T
+    finally:
+        osmesa.OSMesaDestroyContext(context)
+    # Mesa builds GLU's matrices in double but stores GL matrices in float32: 1e-6 relative
+    assert np.allclose(m["projection"], projection, rtol=1e-6, atol=1e-6)
+    assert np.allclose(m["view"], view, rtol=1e-6, atol=1e-6)
+    assert np.allclose(m["objects"][0]["model_view"], model_view, rtol=1e-6, atol=1e-6)
+    assert np.allclose(m["lights"][0]["position"], light, rtol=1e-6, atol=1e-5)

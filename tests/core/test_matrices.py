@@ -1,0 +1,108 @@
+"""``refshade.matrices`` against look-at and perspective built another way, and the image."""
+
+import json
+
+import numpy as np
+import pytest
+
+import refshade
+
+from helpers import run
+
+SCENE = {
+    "image": {"width": 80, "height": 50},
+    "camera": {"eye": [3.0, 2.0, 4.0], "target": [0.5, -0.2, 0.1], "up": [0.1, 1.0, 0.0],
+               "fovy": 42.0, "near": 0.7, "far": 30.0},
+    "lights": [{"position": [1.0, 5.0, 2.0, 1.0], "spot_direction": [0.0, -1.0, 0.2]},
+               {"position": [0.0, 1.0, 1.0, 0.0]}],
+    "objects": [{"shape": "cube", "translate": [0.5, 0.0, -0.5], "rotate": [[30, 0, 1, 0]],
+                 "scale": [1.0, 0.5, 2.0]}],
+}
+
+
+@pytest.fixture
+def m():
+    return {k: np.asarray(v) if isinstance(v, list) else v
+            for k, v in refshade.matrices(refshade.scene_from_dict(SCENE)).items()}
+
+
+def test_view_puts_the_eye_at_the_origin_looking_down_minus_z(m):
+    view, cam = m["view"], SCENE["camera"]
+    eye, target, up = (np.array(cam[k] + [1.0]) for k in ("eye", "target", "up"))
+    assert np.allclose(view @ eye, [0, 0, 0, 1])
+    distance = np.linalg.norm((target - eye)[:3])
+    assert np.allclose(view @ target, [0, 0, -distance, 1])       # on the -z axis
+    r = view[:3, :3]
+    assert np.allclose(r @ r.T, np.eye(3)) and np.isclose(np.linalg.det(r), 1.0)
+    u = r @ up[:3]
+    assert abs(u[0]) < 1e-12 and u[1] > 0                          # up stays in the y-z plane, upward
+    assert np.allclose(view[3], [0, 0, 0, 1])
+
+
+def test_projection_is_glfrustum_of_the_field_of_view(m):
+    cam = SCENE["camera"]
+    n, f = cam["near"], cam["far"]
+    top = n * np.tan(np.radians(cam["fovy"] / 2))
+    right = top * 80 / 50
+    left, bottom = -right, -top
+    # glFrustum, OpenGL 2.1 section 2.11.1 (written from the frustum's planes, not the cotangent)
+    frustum = np.array([
+        [2 * n / (right - left), 0, (right + left) / (right - left), 0],
+        [0, 2 * n / (top - bottom), (top + bottom) / (top - bottom), 0],
+        [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)],
+        [0, 0, -1, 0]])
+    assert np.allclose(m["projection"], frustum, rtol=1e-12, atol=1e-12)
+
+
+def test_model_and_normal_matrices_keep_normals_perpendicular(m):
+    obj = m["objects"][0]
+    model, model_view = np.asarray(obj["model"]), np.asarray(obj["model_view"])
+    assert np.allclose(model_view, m["view"] @ model)
+    # a corner of the cube lands where translate / rotate / scale put it
+    angle = np.radians(30)
+    rot_y = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    corner = np.array([0.5, 0.5, 0.5])
+    assert np.allclose((model @ [*corner, 1])[:3], rot_y @ (corner * [1, 0.5, 2]) + [0.5, 0, -0.5])
+    # a tangent and a normal of a face stay perpendicular under the non-uniform scale
+    tangent, normal = np.array([1.0, 0.0, -1.0]), np.array([1.0, 0.0, 1.0])
+    for matrix, key in ((model_view, "normal_matrix"), (model, "world_normal_matrix")):
+        moved = np.asarray(obj[key]) @ normal
+        assert abs(moved @ (matrix[:3, :3] @ tangent)) < 1e-12
+
+
+def test_lights_are_in_eye_space(m):
+    view = m["view"]
+    point, directional = m["lights"]
+    assert np.allclose(point["position"], view @ np.array(SCENE["lights"][0]["position"]))
+    assert np.allclose(directional["position"], view @ np.array(SCENE["lights"][1]["position"]))
+    d = view[:3, :3] @ np.array([0.0, -1.0, 0.2])
+    assert np.allclose(point["spot_direction"], d / np.linalg.norm(d))
+
+
+def test_a_point_projects_to_the_pixel_refshade_draws_it_at(m):
+    # a small sphere at a world point: its pixels' centre is where the matrices and the
+    # viewport put the point (to a quarter of a pixel: the sphere's outline is sampled)
+    point = np.array([0.8, 0.3, -0.4])
+    scene = refshade.scene_from_dict({**SCENE, "objects": [
+        {"shape": "sphere", "radius": 0.06, "translate": point.tolist()}],
+        "image": {"width": 400, "height": 250}, "shading": {"method": "exact"}})
+    mats = refshade.matrices(scene)
+    clip = np.asarray(mats["projection"]) @ np.asarray(mats["view"]) @ [*point, 1]
+    ndc = clip[:3] / clip[3]
+    vp = mats["viewport"]
+    x = (ndc[0] + 1) / 2 * vp["width"]
+    y = (1 - ndc[1]) / 2 * vp["height"]                          # image row 0 at the top
+    coverage = refshade.render_detailed(scene).coverage
+    ys, xs = np.nonzero(coverage)
+    assert len(xs) > 20
+    assert abs(xs.mean() + 0.5 - x) < 0.25 and abs(ys.mean() + 0.5 - y) < 0.25
+
+
+def test_the_command_prints_the_same_json(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text('[image]\nwidth = 80\nheight = 50\n[[objects]]\nshape = "cube"\n')
+    rc, out, _ = run(capsys, "matrices", path)
+    assert rc == 0
+    assert json.loads(out) == refshade.matrices(path)
+    rc, _, _ = run(capsys, "matrices", path, "-o", tmp_path / "m.json")
+    assert rc == 0 and json.loads((tmp_path / "m.json").read_text())["view"] == json.loads(out)["view"]
