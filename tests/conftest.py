@@ -3,6 +3,8 @@ import pytest
 
 import refshade
 
+pytest_plugins = ["pytester"]
+
 
 @pytest.fixture
 def quad_scene():

@@ -85,8 +85,8 @@ def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
         assert_matches_reference(small_scene, np.zeros((48, 64, 3)), result_dir=tmp_path / "out")
     [folder] = (tmp_path / "out").iterdir()       # one folder, named after this test's node id
     assert "test_pytest_helper_gives_the_same_verdict" in folder.name
-    assert sorted(p.name for p in folder.iterdir()) == ["actual.png", "difference.png",
-                                                        "reference.png"]
+    assert sorted(p.name for p in folder.iterdir() if not p.name.startswith(".")) == [
+        "actual.png", "difference.png", "reference.png", "verdict.json"]
     assert refshade.load_image(folder / "actual.png").max() == 0.0
 
 

@@ -1,0 +1,118 @@
+"""The pytest plugin, run by pytest's own ``pytester`` as a user's test suite would run it (in a
+subprocess each: NumPy cannot be imported twice into one process, as an in-process run would)."""
+
+import json
+
+import pytest
+
+from helpers import SMALL, needs
+
+pytestmark = needs("scipy", "matplotlib", "jinja2")
+
+USER_TESTS = '''
+import numpy as np
+import pytest
+import refshade
+
+
+@pytest.mark.refshade("small.toml")
+def test_right():
+    return refshade.render("small.toml")
+
+
+@pytest.mark.refshade("small.toml", encoding="srgb")
+def test_right_srgb(tmp_path):
+    return refshade.save_image(refshade.render("small.toml"), tmp_path / "x.png", encoding="srgb")
+
+
+def test_wrong(refshade_check):
+    refshade_check("small.toml", np.clip(refshade.render("small.toml") * 0.7, 0, 1))
+
+
+def test_uses_the_fixture_twice(refshade_check):
+    image = refshade.render("small.toml")
+    refshade_check("small.toml", image)
+    refshade_check("small.toml", image, tolerance=1)
+'''
+
+
+@pytest.fixture
+def suite(pytester):
+    pytester.makefile(".toml", small=SMALL)
+    pytester.makepyfile(test_user=USER_TESTS)
+    return pytester
+
+
+def test_passing_and_failing_tests_with_a_results_folder(suite):
+    result = suite.runpytest_subprocess("--refshade-results", "res", "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=3, failed=1)
+    result.stdout.fnmatch_lines(["*image does not match the refshade reference*",
+                                 "refshade: 5 checks, 1 failed; summary *index.html"])
+    folders = {p.name for p in (suite.path / "res").iterdir() if p.is_dir()}
+    assert folders == {"test_user.py-test_right", "test_user.py-test_right_srgb",
+                       "test_user.py-test_wrong", "test_user.py-test_uses_the_fixture_twice",
+                       "test_user.py-test_uses_the_fixture_twice-2"}
+    wrong = suite.path / "res" / "test_user.py-test_wrong"
+    assert {"reference.png", "actual.png", "difference.png", "verdict.json"} <= {
+        p.name for p in wrong.iterdir()}
+    verdict = json.loads((wrong / "verdict.json").read_text())
+    assert verdict["passed"] is False and verdict["object"]["bias"][0] < -10
+
+
+def test_the_summary_lists_failures_first_with_thumbnails(suite):
+    suite.runpytest_subprocess("--refshade-results", "res")
+    page = (suite.path / "res" / "index.html").read_text()
+    assert "5 checks, 1 failed" in page
+    first_row = page.index('<tr class="check')
+    assert page[first_row:].startswith('<tr class="check FAIL"')
+    assert page.index("test_wrong") < page.index("test_right")
+    assert 'href="test_user.py-test_wrong/difference.png"' in page
+
+
+def test_without_a_results_folder_a_failure_names_a_temporary_one(suite):
+    result = suite.runpytest_subprocess()
+    result.assert_outcomes(passed=3, failed=1)
+    result.stdout.fnmatch_lines(["*see */refshade-results-*/test_user.py-test_wrong (reference.png*",
+                                 "refshade: failing checks' images in *"])
+    assert not (suite.path / "res").exists()
+
+
+def test_generate_then_compare_against_the_stored_references(suite):
+    result = suite.runpytest_subprocess("--refshade-generate", "refs")
+    result.assert_outcomes(passed=4)                 # generating checks nothing
+    result.stdout.fnmatch_lines(["refshade: stored 5 references in refs"])
+    assert len(list((suite.path / "refs").glob("*.npz"))) == 5
+    result = suite.runpytest_subprocess("--refshade-reference", "refs")
+    result.assert_outcomes(passed=3, failed=1)       # the same verdicts as rendering
+
+
+def test_a_changed_scene_makes_its_stored_reference_stale(suite):
+    suite.runpytest_subprocess("--refshade-generate", "refs")
+    (suite.path / "small.toml").write_text(SMALL.replace("width = 32", "width = 34"))
+    result = suite.runpytest_subprocess("--refshade-reference", "refs", "-k", "test_right and not srgb")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*stored for another version of the scene*"])
+
+
+def test_a_missing_reference_says_how_to_make_it(suite):
+    result = suite.runpytest_subprocess("--refshade-reference", "empty", "-k", "test_right and not srgb")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*no stored reference empty/test_user.py-test_right.npz*"
+                                 "--refshade-generate empty*"])
+
+
+def test_a_results_folder_of_the_users_is_refused(suite):
+    (suite.path / "mine").mkdir()
+    (suite.path / "mine" / "notes.txt").write_text("mine")
+    result = suite.runpytest_subprocess("--refshade-results", "mine")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*mine: holds files refshade did not write*"])
+    assert [p.name for p in (suite.path / "mine").iterdir()] == ["notes.txt"]
+
+
+def test_a_marked_test_that_returns_nothing_fails_with_why(pytester):
+    pytester.makefile(".toml", small=SMALL)
+    pytester.makepyfile("import pytest\n\n@pytest.mark.refshade('small.toml')\ndef test_x():\n    pass\n")
+    result = pytester.runpytest_subprocess()
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*must return its image*"])
