@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import shutil
 import tempfile
@@ -23,12 +24,9 @@ def unavailable() -> str | None:
     return None
 
 
-def open_page(index: Path, screenshot: Path | None = None, width: int = 1280, height: int = 2000):
-    """Load ``index`` from the file system; return what the page says about itself.
-
-    Returns a dict: ``images`` (count), ``broken`` (sources of images that did not load),
-    ``rows`` (rows of the results table), ``scripts`` (script elements found).
-    """
+@contextlib.contextmanager
+def chromium(page: Path, width: int = 1280, height: int = 2000):
+    """A headless Chromium with ``page`` loaded from the file system (a private profile)."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -42,7 +40,20 @@ def open_page(index: Path, screenshot: Path | None = None, width: int = 1280, he
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER if Path(CHROMEDRIVER).exists()
                                               else shutil.which("chromedriver")), options=options)
     try:
-        driver.get(Path(index).resolve().as_uri())
+        driver.get(Path(page).resolve().as_uri())
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def open_page(index: Path, screenshot: Path | None = None, width: int = 1280, height: int = 2000):
+    """Load ``index``; return what the page says about itself.
+
+    Returns a dict: ``images`` (count), ``broken`` (sources of images that did not load),
+    ``rows`` (rows of the results table), ``scripts`` (script elements found).
+    """
+    with chromium(index, width, height) as driver:
         info = driver.execute_script("""
             const images = Array.from(document.images);
             return {images: images.length,
@@ -53,6 +64,12 @@ def open_page(index: Path, screenshot: Path | None = None, width: int = 1280, he
         if screenshot is not None:
             driver.save_screenshot(str(screenshot))
         return info
-    finally:
-        driver.quit()
-        shutil.rmtree(profile, ignore_errors=True)
+
+
+def evaluate(page: Path, script: str, screenshot: Path | None = None):
+    """Load ``page`` and return what ``script`` (a function body; it may click) returns."""
+    with chromium(page, height=1400) as driver:
+        result = driver.execute_script(script)
+        if screenshot is not None:
+            driver.save_screenshot(str(screenshot))
+        return result

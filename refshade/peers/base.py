@@ -43,10 +43,15 @@ class PeerRow:
     numbers: dict[str, Any] = dataclasses.field(default_factory=dict)
     note: str = ""
     seconds: float | None = None    # the peer's render time
+    bounds: dict[str, str] = dataclasses.field(default_factory=dict)   # number -> "≥ 0.999"
 
     def shown_numbers(self) -> str:
-        return "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                         for k, v in self.numbers.items())
+        """Each number, and in brackets the bound it is held to (a "gap" row has none)."""
+        def shown(key: str, value: Any) -> str:
+            text = f"{key} {value:.4g}" if isinstance(value, float) else f"{key} {value}"
+            return text + (f" ({self.bounds[key]})" if key in self.bounds else "")
+
+        return "  ".join(shown(k, v) for k, v in self.numbers.items())
 
     def row(self) -> str:
         return (f"{self.scene:<22} {self.peer:<9} {self.comparison:<15} {self.verdict:<5} "

@@ -322,7 +322,9 @@ class Mitsuba(Peer):
               and m.ciede2000_mean <= b["ciede2000_mean"])
         return [PeerRow(scene_label(scene), self.name, "diffuse", "pass" if ok else "FAIL",
                         {"mean_abs": m.mean_abs, "ssim": m.ssim, "dE2000": m.ciede2000_mean,
-                         "spp": spp}, f"{variant()}", seconds)]
+                         "spp": spp}, f"{variant()}", seconds,
+                        {"mean_abs": f"<= {b['mean_abs']:g}", "ssim": f">= {b['ssim']:g}",
+                         "dE2000": f"<= {b['ciede2000_mean']:g}"})]
 
 
 def convergence(scene: refshade.Scene, spps: tuple[int, ...] = (1, 4, 16, 64, 256, 1024)

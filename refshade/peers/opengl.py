@@ -37,7 +37,7 @@ from refshade._pipeline import render_detailed
 from refshade.transforms import look_at, perspective
 
 from .base import Kept, Peer, PeerImage, PeerRow, scene_label
-from .compare import LevelAgreement, level_agreement
+from .compare import LEVEL_BOUNDS, LevelAgreement, level_agreement
 
 INSTALL_HINT = "OSMesa is missing: run ./setup.sh as root (apt-get install libosmesa6) " \
                "and install PyOpenGL >= 3.1.10"
@@ -226,6 +226,12 @@ def compare_opengl(scene: refshade.Scene, methods: tuple[str, ...] = ("gouraud",
     return results
 
 
+ROW_BOUNDS = {"<=1 lvl": f">= {LEVEL_BOUNDS['share_within_1']:g}",
+              "max lvl": f"<= {LEVEL_BOUNDS['max_levels']}",
+              "1 only": f"<= {LEVEL_BOUNDS['share_one_only']:g}",
+              "ties": f"<= {LEVEL_BOUNDS['share_edge_ties']:g} of pixels"}
+
+
 class Mesa(Peer):
     """Mesa's fixed-function OpenGL (llvmpipe, OSMesa): GL_SMOOTH and GL_FLAT."""
 
@@ -263,7 +269,7 @@ class Mesa(Peer):
                                 "pass" if r.passes() else "FAIL",
                                 {"<=1 lvl": r.share_within_1, "max lvl": r.max_levels,
                                  "1 only": r.share_one_only, "ties": r.edge_ties},
-                                seconds=seconds))
+                                seconds=seconds, bounds=ROW_BOUNDS))
         return rows
 
 

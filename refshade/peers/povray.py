@@ -362,7 +362,9 @@ class PovRay(Peer):
         ok = within >= BOUNDS["share_within"] and worst <= BOUNDS["max_abs"]
         return [PeerRow(scene_label(scene), self.name, "exact", "pass" if ok else "FAIL",
                         {"<=1e-5": within, "max abs": worst, "dE2000": m.ciede2000_mean,
-                         "ssim": m.ssim}, f"{scene.shading.specular} highlight", seconds)]
+                         "ssim": m.ssim}, f"{scene.shading.specular} highlight", seconds,
+                        {"<=1e-5": f">= {BOUNDS['share_within']:g}",
+                         "max abs": f"<= {BOUNDS['max_abs']:.3g} (a level)"})]
 
 
 def _run(scene: Scene) -> tuple[np.ndarray, float]:

@@ -321,7 +321,8 @@ class Pyrender(Peer):
         ok = m.ssim >= b["ssim"] and np.mean(levels <= b["levels"]) >= b["share"]
         rows.append(PeerRow(name, self.name, "implementation", "pass" if ok else "FAIL",
                             {"ssim": m.ssim, "<=2 lvl": float(np.mean(levels <= 2)),
-                             "max lvl": int(levels.max())}, seconds=theirs.seconds))
+                             "max lvl": int(levels.max())}, seconds=theirs.seconds,
+                            bounds={"ssim": f">= {b['ssim']:g}", "<=2 lvl": f">= {b['share']:g}"}))
         # 3. rasterisation: refshade's vertex colours, pyrender's interpolation
         drawn = render_gouraud_colours(single)
         ours = render_detailed(single, method="gouraud")
@@ -331,7 +332,7 @@ class Pyrender(Peer):
         ok = np.mean(levels <= b["levels"]) >= b["share"]
         rows.append(PeerRow(name, self.name, "rasterisation", "pass" if ok else "FAIL",
                             {"<=1 lvl": float(np.mean(levels <= 1)), "max lvl": int(levels.max())},
-                            seconds=drawn.seconds))
+                            seconds=drawn.seconds, bounds={"<=1 lvl": f">= {b['share']:g}"}))
         return rows
 
 

@@ -162,6 +162,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
     t.add_argument("-o", "--output", default="reports/report",
                    help=f"report folder (default: %(default)s, {WORKING_DIRECTORY})")
+    t.add_argument("--images", metavar="DIR",
+                   help="your renderer's images, one per scene named after the scene file "
+                        "(die.toml: die.png, die.exr or die.npy), checked and shown beside refshade's")
+    t.add_argument("--encoding", choices=ENCODINGS, default="linear",
+                   help="how the --images store colour (default: %(default)s)")
+    t.add_argument("--no-peers", action="store_true",
+                   help="leave the peer renderers out (a report of your images only)")
+    t.add_argument("--max-width", type=_positive, metavar="PIXELS",
+                   help="shrink wider scenes to this width (default: every scene at its own size; "
+                        "a scene with your image stays at your image's size)")
     t.add_argument("--figures", default=None,
                    help="folder with sweep.png, mach-bands.png, lecture-*.png (default: the "
                         "output's parent)")
@@ -282,9 +292,14 @@ def _report(args: argparse.Namespace) -> int:
                                                 ("die", "die-colored", "die-matte")]
     for path in scenes:
         load_scene(path, allow_outside_paths=args.allow_outside_paths)   # bad input fails first
+    images = Path(args.images) if args.images else None
+    if images is not None and not images.is_dir():
+        raise OutputError(f"--images: {images}: no such folder")
     index = build_report(scenes, Path(args.output), Path(args.figures) if args.figures else None,
                          progress=not args.quiet, force=args.force,
-                         allow_outside_paths=args.allow_outside_paths)
+                         allow_outside_paths=args.allow_outside_paths, images=images,
+                         encoding=args.encoding, peers=not args.no_peers,
+                         max_width=args.max_width)
     _say(args, f"wrote {index}")
     return 0
 

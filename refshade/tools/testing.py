@@ -86,6 +86,7 @@ def assert_matches_reference(scene: Scene | str | Path, image: Any, *,
     verdict = check_image(scene, image, tolerance, share, encoding=encoding, size=size)
     if verdict.passed:
         return verdict
+    Path(result_dir).mkdir(parents=True, exist_ok=True)
     folder = write_results(verdict, result_folder(result_dir, scene), "pytest")
     raise AssertionError(_failure(verdict, folder))
 

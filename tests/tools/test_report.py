@@ -135,7 +135,8 @@ def test_report_opens_in_headless_chromium(built_report, tmp_path):
     info = browser.open_page(index, screenshot=shot)
     assert info["broken"] == [] and info["images"] >= 1
     assert info["rows"] == len(list(_expected_rows(scenes)))     # one per scene and comparison
-    assert info["scripts"] == 0 and "<script>alert(1)</script>" in info["text"]   # shown as text
+    assert "<script>alert(1)</script>" in info["text"]                       # shown as text
+    assert info["scripts"] == 0        # the scene name injected none (the flip view's is not here)
     assert shot.stat().st_size > 10_000
     for page in index.parent.glob("*.html"):
         assert browser.open_page(page)["broken"] == []
@@ -145,7 +146,7 @@ def _expected_rows(scenes):
     from refshade.peers.compare import compare_all
 
     for path in scenes:
-        yield from compare_all(report.fit(refshade.load_scene(path)))
+        yield from compare_all(refshade.load_scene(path))
 
 
 @pytest.mark.peers
@@ -156,3 +157,56 @@ def test_an_interrupted_report_leaves_the_previous_one(built_report, tmp_path):
         report.build_report([scenes[0], tmp_path / "missing.toml"], index.parent, progress=False)
     assert index.read_text() == before
     assert not [p for p in index.parent.parent.iterdir() if p.name.startswith(".report.")]
+
+
+# -- the report of the user's own images ---------------------------------------------------
+
+@pytest.fixture(scope="module")
+def users_report(tmp_path_factory):
+    pytest.importorskip("jinja2")
+    folder = tmp_path_factory.mktemp("users")
+    scenes = [ROOT / "scenes" / "check" / f"{name}.toml" for name in ("die", "sphere-two-lights",
+                                                                      "spot-card")]
+    images = folder / "mine"
+    images.mkdir()
+    for path in scenes:                              # a correct engine writing sRGB PNGs ...
+        refshade.save_image(refshade.render(path), images / f"{path.stem}.png", encoding="srgb")
+    wrong = refshade.render(scenes[1], specular="blinn")     # ... but one scene with Blinn's
+    refshade.save_image(wrong, images / f"{scenes[1].stem}.png", encoding="srgb")   # highlight
+    index = report.build_report(scenes, folder / "report", progress=False, images=images,
+                                encoding="srgb", peers=False)
+    return index
+
+
+def test_users_report_lists_the_failure_first_with_its_diagnosis(users_report):
+    html = users_report.read_text()
+    yours = html[html.index('id="yours"'):]
+    rows = yours.split('<tr class="user ')[1:]
+    assert [r.split('"')[0] for r in rows] == ["FAIL", "pass", "pass"]
+    assert "sphere two lights" in rows[0] and "phong-blinn-swapped" in rows[0]   # the diagnosis
+    assert "(&gt;= 99.9 %)" in rows[0]                                        # the bound beside it
+    assert 'id="results"' not in html                                          # no peers asked for
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(browser.unavailable() is not None, reason=f"{browser.unavailable()}")
+def test_the_flip_view_switches_between_refshade_and_yours(users_report, tmp_path):
+    page = users_report.parent / "check-sphere-two-lights.html"
+    shot = tmp_path / "flip.png"
+    states = browser.evaluate(page, """
+        const flip = document.querySelector('.flip'), over = flip.querySelector('.over');
+        const seen = [[flip.dataset.showing, over.style.clipPath]];
+        flip.querySelector('.flip-button').click();
+        seen.push([flip.dataset.showing, over.style.clipPath]);
+        flip.querySelector('.flip-button').click();
+        seen.push([flip.dataset.showing, over.style.clipPath]);
+        flip.querySelector('.flip-button').click();
+        const images = Array.from(document.images);
+        seen.push(images.filter(i => !(i.complete && i.naturalWidth > 0)).length);
+        return seen;""", screenshot=shot)
+    # halves, then yours alone (nothing clipped), then refshade's alone (yours clipped away)
+    assert states[0] == ["both", "inset(0px 0px 0px 50%)"]
+    assert states[1] == ["yours", "inset(0px 0px 0px 0%)"]
+    assert states[2] == ["refshade", "inset(0px 0px 0px 100%)"]
+    assert states[3] == 0                                                      # no broken image
+    assert shot.stat().st_size > 10_000
