@@ -75,3 +75,21 @@ def test_the_api_pages_dataclass_example_runs_and_refuses_as_it_says():
     with pytest.raises(refshade.SceneError) as info:
         exec(statement, namespace)
     assert str(info.value) == message.strip()
+
+
+def test_the_manifest_example_in_testing_md_is_read_as_documented(tmp_path):
+    from refshade.tools.batch import read_manifest
+
+    [(_, block)] = toml_blocks((DOCS / "testing.md").read_text())
+    (tmp_path / "scenes").mkdir()
+    (tmp_path / "out").mkdir()
+    (tmp_path / "scenes" / "die.toml").write_text('[[objects]]\nshape = "cube"\n')
+    for name in ("die.png", "die-gouraud.exr"):
+        (tmp_path / "out" / name).write_bytes(b"")
+    (tmp_path / "cases.toml").write_text(block)
+    batch = read_manifest(tmp_path / "cases.toml", {"tolerance": 5, "share": 0.9})
+    first, second = batch.cases
+    assert first.name == "die" and first.options["encoding"] == "srgb"
+    assert first.options["tolerance"] == 2 and first.options["share"] == 0.9   # file, then flags
+    assert second.name == "die-gouraud" and second.options["tolerance"] == 3
+    assert second.options["size"] == "image" and second.options["ignore_background"] is True

@@ -113,7 +113,7 @@ def built_report(tmp_path_factory, small_scene):
     evil.write_text('name = "<script>alert(1)</script> & co"\n' + small_scene.read_text().split("\n", 1)[1])
     scenes = [ROOT / "scenes" / "diffuse" / "die-matte.toml", evil]
     index = report.build_report(scenes, folder / "report", figures_from=ROOT / "reports",
-                                progress=False)
+                                progress=False, max_width=160)     # small: the peers are slow
     return index, scenes
 
 
@@ -146,7 +146,7 @@ def _expected_rows(scenes):
     from refshade.peers.compare import compare_all
 
     for path in scenes:
-        yield from compare_all(refshade.load_scene(path))
+        yield from compare_all(report.fit(refshade.load_scene(path), 160))
 
 
 @pytest.mark.peers
@@ -210,3 +210,7 @@ def test_the_flip_view_switches_between_refshade_and_yours(users_report, tmp_pat
     assert states[2] == ["refshade", "inset(0px 0px 0px 100%)"]
     assert states[3] == 0                                                      # no broken image
     assert shot.stat().st_size > 10_000
+    first = browser.evaluate(users_report, """
+        const rows = Array.from(document.querySelectorAll('#yours tbody tr'));
+        return rows.map(r => r.cells[2].innerText.trim());""")
+    assert first == ["FAIL", "pass", "pass"]                   # as the reader sees the table
