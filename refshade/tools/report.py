@@ -83,15 +83,20 @@ def _save_png(image: np.ndarray, path: Path) -> str:
 
 
 def _heatmap(levels: np.ndarray, path: Path, title: str, top: float) -> str:
-    """A difference map in levels of 255 on the page's colour scale (0..top), with its bar."""
+    """A difference map in levels of 255 on the page's colour scale (0..top), with its bar.
+
+    The scale is a square root, so that a one-level difference stays visible beside a model
+    gap of tens of levels on the same page."""
     import matplotlib
 
     matplotlib.use("Agg")
+    import matplotlib.colors
     import matplotlib.pyplot as plt
 
     h, w = levels.shape
     fig, ax = plt.subplots(figsize=(4.2, 4.2 * h / w + 0.5))
-    shown = ax.imshow(levels, cmap="magma", vmin=0, vmax=top, interpolation="nearest")
+    shown = ax.imshow(levels, cmap="magma", norm=matplotlib.colors.PowerNorm(0.5, vmin=0, vmax=top),
+                      interpolation="nearest")
     ax.set_title(title, fontsize=8)
     ax.axis("off")
     fig.colorbar(shown, ax=ax, fraction=0.046, pad=0.04, label="levels of 255")
