@@ -34,7 +34,7 @@ fi
 PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
 
 if [ -z "${REFSHADE_MINIMAL:-}" ]; then
-  "${PIP[@]}" install -e ".[validation,reports,images,test]"
+  "${PIP[@]}" install -e ".[validation,reports,images,cluster,test]"
   # pyrender 0.1.45 pins PyOpenGL==3.1.0, whose OSMesa binding lacks
   # OSMesaCreateContextAttribs. Its real dependencies are listed in the
   # 'validation' extra with PyOpenGL>=3.1.10; pyrender itself goes in without

@@ -33,6 +33,7 @@ from ..encoding import ENCODINGS
 from ..scene import Scene
 from ..scenefile import load_scene, read_toml
 from .check import CheckError, Verdict, check_image
+from .execution import Execution, Files
 from .outputs import REPORT_MARK, json_text
 
 OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
@@ -132,19 +133,41 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
     return batch
 
 
-def run_batch(batch: Batch, *, diagnose: bool = True, on_case: Any = None) -> Batch:
-    """Check every case in order; ``on_case(case)`` after each (to print its line)."""
+def check_task(scene: Scene, image: Path, options: dict[str, Any], diagnose: bool,
+               files: Files) -> tuple[Verdict | None, str, float]:
+    """One case, where the execution puts it: (the verdict or None, the error, seconds)."""
     from .._files import timed
+    from .execution import landing
 
-    start = datetime.datetime.now()
-    for case in batch.cases:
+    with landing() as folder:
+        here = files.local(image, folder)
         try:
-            case.verdict, case.seconds = timed(lambda: check_image(
-                case.scene, case.image, diagnose=diagnose, **case.options))
-        except CheckError as exc:
-            case.error = str(exc)
+            verdict, seconds = timed(lambda: check_image(
+                files.localised(scene, folder), here, diagnose=diagnose, **options))
+        except CheckError as exc:             # said of the image's path on the client
+            return None, str(exc).replace(str(here), str(image)), 0.0
+    return verdict, "", seconds
+
+
+def run_batch(batch: Batch, *, diagnose: bool = True, on_case: Any = None,
+              execution: Execution | None = None) -> Batch:
+    """Check every case (each a task of ``execution``, default in this process); results
+    and ``on_case(case)`` in the manifest's order."""
+    start = datetime.datetime.now()
+    tasks = []
+    for case in batch.cases:               # each task carries its own scene's and image's bytes
+        files = Files()
+        files.add_scene(case.scene)
+        files.add(case.image)
+        tasks.append((case.scene, case.image, case.options, diagnose, files))
+
+    def finished(i: int, result: tuple[Verdict | None, str, float]) -> None:
+        case = batch.cases[i]
+        case.verdict, case.error, case.seconds = result
         if on_case is not None:
             on_case(case)
+
+    (execution or Execution()).map(check_task, tasks, on_result=finished)
     batch.seconds = (datetime.datetime.now() - start).total_seconds()
     return batch
 

@@ -13,6 +13,7 @@ from typing import Any, NoReturn
 from .._checks import SceneError
 from ..encoding import ENCODINGS
 from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
+from .execution import ExecutionError, executing
 from .outputs import OutputError, OutputFolder, building, check_output_file, check_report_file
 from .progress import Progress
 
@@ -81,6 +82,13 @@ def build_parser() -> argparse.ArgumentParser:
     folder.add_argument("--force", action="store_true",
                         help="write into a folder that holds files refshade did not write; "
                              "none of them is replaced or deleted")
+    runs = Parser(add_help=False)
+    where = runs.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive, metavar="N",
+                       help="run the tasks on N local worker processes (Dask, bound to 127.0.0.1)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the tasks on the Dask cluster whose scheduler is at ADDRESS "
+                            "(tcp://host:8786; see README, 'Running on a cluster')")
     parser = Parser(prog="refshade", description="refshade: the classic lighting and shading "
                     "equations, a reference implementation")
     parser.add_argument("--version", action="version", version=f"refshade {__version__}")
@@ -112,14 +120,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--with", dest="peer", choices=(*PEERS, "all"),
                    default="all", help="peer renderer: opengl (Mesa fixed function), pyrender "
                    "(OSMesa), mitsuba (diffuse scenes), povray (exact surfaces) or all")
-    w = sub.add_parser("sweep", parents=[common, folder],
+    w = sub.add_parser("sweep", parents=[common, folder, runs],
                        help="error against run time of every method (CSV and plot)")
     w.add_argument("-o", "--output", default="reports",
                    help=f"folder for sweep.csv and sweep.png (default: %(default)s, {WORKING_DIRECTORY})")
     w.add_argument("--repeats", type=_positive, default=3, help="timed renders per point (median)")
     w.add_argument("--quick", action="store_true", help="fewer levels and cases (a smoke run)")
     w.add_argument("--replot", action="store_true", help="redraw sweep.png from sweep.csv only")
-    k = sub.add_parser("check", parents=[common, reads],
+    k = sub.add_parser("check", parents=[common, reads, runs],
                        help="is another renderer's image of a scene right?",
                        description="Compare IMAGE (another renderer's PNG, EXR or .npy of SCENE) "
                                    "with refshade's render, or every case of a --manifest. Exit 0 "
@@ -157,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     m.add_argument("-o", "--output", metavar="OUT.json",
                    help="write the JSON here instead of standard output")
-    t = sub.add_parser("report", parents=[common, reads, folder],
+    t = sub.add_parser("report", parents=[common, reads, folder, runs],
                        help="the HTML comparison report (needs the validation stack)")
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
     t.add_argument("-o", "--output", default="reports/report",
@@ -201,7 +209,7 @@ def _check(args: argparse.Namespace) -> int:
         return _check_manifest(args)
     if not (args.scene and args.image):
         raise CheckError("check: give SCENE and IMAGE, or --manifest CASES.toml")
-    for flag in ("junit", "results"):
+    for flag in ("junit", "results", "workers", "scheduler"):
         if getattr(args, flag):
             raise CheckError(f"--{flag}: only with --manifest")
     diff = check_output_file(Path(args.diff)) if args.diff and not args.no_diff else None
@@ -262,8 +270,10 @@ def _check_manifest(args: argparse.Namespace) -> int:
         if to_stdout:
             print(batches.case_line(case, width), flush=True)
 
-    with Progress("check", enabled=False if args.quiet or to_stdout else None):
-        batches.run_batch(batch, diagnose=not args.no_diagnosis, on_case=finished)
+    with Progress("check", enabled=False if args.quiet or to_stdout else None), \
+            executing(args.workers, args.scheduler) as execution:
+        batches.run_batch(batch, diagnose=not args.no_diagnosis, on_case=finished,
+                          execution=execution)
     if to_stdout:
         print(batch.total())
     else:
@@ -295,11 +305,13 @@ def _report(args: argparse.Namespace) -> int:
     images = Path(args.images) if args.images else None
     if images is not None and not images.is_dir():
         raise OutputError(f"--images: {images}: no such folder")
-    index = build_report(scenes, Path(args.output), Path(args.figures) if args.figures else None,
-                         progress=not args.quiet, force=args.force,
-                         allow_outside_paths=args.allow_outside_paths, images=images,
-                         encoding=args.encoding, peers=not args.no_peers,
-                         max_width=args.max_width)
+    with executing(args.workers, args.scheduler) as execution:
+        index = build_report(scenes, Path(args.output),
+                             Path(args.figures) if args.figures else None,
+                             progress=not args.quiet, force=args.force,
+                             allow_outside_paths=args.allow_outside_paths, images=images,
+                             encoding=args.encoding, peers=not args.no_peers,
+                             max_width=args.max_width, execution=execution)
     _say(args, f"wrote {index}")
     return 0
 
@@ -346,8 +358,9 @@ def _sweep(args: argparse.Namespace) -> int:
 
         peers["mitsuba"] = (lambda s: mitsuba.can_render(s, "exact") is None,
                             (1, 4, 16, 64, 256, 1024), draw)
-    rows = sweep.run_sweep(cases, repeats=args.repeats, peers=peers, progress=not args.quiet,
-                           **kwargs)
+    with executing(args.workers, args.scheduler) as execution:
+        rows = sweep.run_sweep(cases, repeats=args.repeats, peers=peers, progress=not args.quiet,
+                               execution=execution, **kwargs)
     with building(out, "sweep", force=args.force) as tmp:
         sweep.write_csv(rows, tmp / "sweep.csv")
         sweep.plot(rows, tmp / "sweep.png")
@@ -459,7 +472,7 @@ def main(argv: list[str] | None = None) -> int:
         if exc.source == "<override>" and exc.key in FLAGS:
             return _error(f"{FLAGS[exc.key]}: {exc.reason}")
         return _error(str(exc))
-    except (OutputError, CheckError) as exc:
+    except (OutputError, CheckError, ExecutionError) as exc:
         return _error(str(exc))
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""

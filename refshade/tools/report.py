@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -26,13 +27,13 @@ import numpy as np
 import refshade
 from refshade._files import timed
 from refshade._pipeline import render_detailed
-from refshade._progress import shares
 from refshade.image import FORMATS
 from refshade.peers import get_peer
 from refshade.peers.base import Kept, PeerRow
 from refshade.peers.compare import compare_all
 
 from .check import BIAS_LEVELS, CheckError, Verdict, check_image, save_difference
+from .execution import Execution, Files, landing
 from .mistakes import materials_keeping
 from .outputs import building, safe_name
 from .progress import Progress
@@ -187,19 +188,33 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
     return {"rows": table, "user": user, "context": context}
 
 
+def page_task(scene: refshade.Scene, source: str, name: str, key: str, image: Path | None,
+              encoding: str, peers: bool, full_size: tuple[int, int],
+              files: Files) -> tuple[dict, dict[str, bytes]]:
+    """One scene's page, where the execution puts it: its context and rows, and the bytes of
+    every file it made (the client writes them)."""
+    with landing() as folder, tempfile.TemporaryDirectory(prefix="refshade-page-") as out:
+        page = scene_page(files.localised(scene, folder), source, name, key, Path(out),
+                          image=None if image is None else files.local(image, folder),
+                          encoding=encoding, peers=peers, full_size=full_size)
+        return page, {p.name: p.read_bytes() for p in sorted(Path(out).iterdir())}
+
+
 def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None = None,
                  progress: bool = True, *, force: bool = False,
                  allow_outside_paths: bool = False, images: Path | None = None,
                  encoding: str = "linear", peers: bool = True,
-                 max_width: int | None = None) -> Path:
+                 max_width: int | None = None, execution: Execution | None = None) -> Path:
     """Write the report for ``scene_paths`` into the folder ``out``.
 
     ``images`` is a folder of the user's renderings, one per scene file (same stem, an
     image suffix), checked in ``encoding``; ``peers`` false leaves the peer renderers out;
-    ``max_width`` shrinks wider scenes. The report is built in a private temporary folder
-    and moved into ``out`` only when complete (:func:`refshade.tools.outputs.building`):
-    an interrupted run leaves ``out`` as it was, and a folder holding files refshade did
-    not write is refused (or, with ``force``, written beside them without replacing any).
+    ``max_width`` shrinks wider scenes; ``execution`` runs each scene's page as a task
+    (:mod:`refshade.tools.execution`; default: in this process). The report is built in a
+    private temporary folder and moved into ``out`` only when complete
+    (:func:`refshade.tools.outputs.building`): an interrupted run leaves ``out`` as it was,
+    and a folder holding files refshade did not write is refused (or, with ``force``,
+    written beside them without replacing any).
     """
     import jinja2
 
@@ -210,26 +225,30 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     out = Path(out)
     with building(out, "report", force=force) as tmp, Progress("report",
                                                      enabled=None if progress else False):
-        slices = shares(len(scene_paths))
-        rows, users, taken, missing = [], [], set[str](), []
+        tasks, taken, missing = [], set[str](), []
         for path in scene_paths:
-            with next(slices):
-                original = refshade.load_scene(path, allow_outside_paths=allow_outside_paths)
-                scene = fit(original, max_width)
-                name = scene.name or Path(path).stem
-                key = slug(name, taken)
-                theirs = users_image(images, Path(path)) if images is not None else None
-                if images is not None and theirs is None:
-                    missing.append(Path(path).stem)
-                page = scene_page(
-                    scene if theirs is None else original, str(path), name, key, tmp,
-                    image=theirs, encoding=encoding, peers=peers,
-                    full_size=(original.image.width, original.image.height))
-                (tmp / f"{key}.html").write_text(
-                    env.get_template("scene.html").render(**page["context"]))
-                rows += page["rows"]
-                if page["user"] is not None:
-                    users.append(page["user"])
+            original = refshade.load_scene(path, allow_outside_paths=allow_outside_paths)
+            name = original.name or Path(path).stem
+            theirs = users_image(images, Path(path)) if images is not None else None
+            if images is not None and theirs is None:
+                missing.append(Path(path).stem)
+            files = Files()
+            files.add_scene(original)
+            if theirs is not None:
+                files.add(theirs)
+            # a scene with the user's image keeps its size: so does the image
+            tasks.append((original if theirs is not None else fit(original, max_width), str(path),
+                          name, slug(name, taken), theirs, encoding, peers,
+                          (original.image.width, original.image.height), files))
+        rows, users = [], []
+        for (_, _, _, key, *_), (page, written) in zip(
+                tasks, (execution or Execution()).map(page_task, tasks)):
+            for filename, data in written.items():
+                (tmp / filename).write_bytes(data)
+            (tmp / f"{key}.html").write_text(env.get_template("scene.html").render(**page["context"]))
+            rows += page["rows"]
+            if page["user"] is not None:
+                users.append(page["user"])
         figures = []
         for filename, caption in FIGURES:
             source = Path(figures_from or out.parent) / filename

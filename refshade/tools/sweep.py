@@ -25,10 +25,11 @@ import numpy as np
 
 from .._files import atomic_save, atomic_write, timed
 from .._pipeline import render
-from .._progress import shares
+from .._progress import part, shares
 from ..scene import Scene
 from ..scenefile import scene_from_dict
 from ..scenes import builtin_scene
+from .execution import Execution, Files
 from .progress import Progress
 
 METHODS = ("flat", "gouraud", "phong", "exact")
@@ -113,57 +114,79 @@ Peer = Callable[[Scene, int], tuple[np.ndarray, float]]
 
 def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2, 4),
               reference_supersample: int = 8, repeats: int = 3, progress: bool = True,
-              peers: dict[str, tuple[Callable[[Scene], bool], Iterable[int], Peer]] | None = None
-              ) -> list[Row]:
+              peers: dict[str, tuple[Callable[[Scene], bool], Iterable[int], Peer]] | None = None,
+              execution: Execution | None = None) -> list[Row]:
     """Render every case with every method, level and supersampling rate; measure each.
 
     The exact method has no tessellation (level 0); the reference is the exact
     method at ``reference_supersample``. ``peers`` adds other renderers: name ->
     (applies to a scene?, levels such as sample counts, render(scene, level) ->
     (linear image, seconds)); their rows have that name as method and supersample 0.
-    ``progress`` shows a bar on a terminal.
+    ``progress`` shows a bar on a terminal. ``execution`` runs the renders (each one a
+    task: :mod:`refshade.tools.execution`; default: in this process); the errors are
+    computed here, in order, so the rows do not depend on where the renders ran (their
+    times do: workers sharing cores time each other's contention). Peers run here.
     """
     with Progress("sweep", enabled=None if progress else False):
         return _sweep(list(cases), levels, supersamples, reference_supersample, repeats,
-                      peers or {})
+                      peers or {}, execution or Execution())
+
+
+def render_task(scene: Scene, method: str, supersample: int, repeats: int,
+                files: Files) -> tuple[np.ndarray, float, int]:
+    """One timed render of the sweep, where the execution puts it: the image, the median of
+    ``repeats`` warm renders (0: untimed, one render) and the triangle count."""
+    from .._pipeline import tessellate
+    from .execution import landing
+
+    with landing() as folder:
+        scene = files.localised(scene, folder)
+        if not repeats:
+            return render(scene, method=method, supersample=supersample), 0.0, 0
+        image, seconds = timed_median(lambda: render(scene, method=method, supersample=supersample),
+                                      repeats)
+        triangles = 0 if method == "exact" else sum(len(m.faces) for m in tessellate(scene))
+        return image, seconds, triangles
 
 
 def _sweep(cases: list[Case], levels: Iterable[int], supersamples: Iterable[int],
            reference_supersample: int, repeats: int,
-           peers: dict[str, tuple[Callable[[Scene], bool], Iterable[int], Peer]]) -> list[Row]:
-    from .._pipeline import tessellate
-
+           peers: dict[str, tuple[Callable[[Scene], bool], Iterable[int], Peer]],
+           execution: Execution) -> list[Row]:
     jobs = [(c, m, k, ss) for c in cases for m in METHODS
             for k in ((0,) if m == "exact" else levels) for ss in supersamples]
     peer_jobs = [(c, name, level, render_peer) for c in cases
                  for name, (applies, peer_levels, render_peer) in peers.items()
                  if applies(c.scene) for level in peer_levels]
-    slices = shares(len(jobs) + len(cases) + len(peer_jobs))
-    references = {}
+    files = Files()
     for case in cases:
-        with next(slices):
-            references[case.name] = render(case.scene, method="exact",
-                                           supersample=reference_supersample)
+        files.add_scene(case.scene)
+    tasks = [(case.scene, "exact", reference_supersample, 0, files) for case in cases]
+    scenes = [_with_params(c.scene, **c.refine(k)) if k else c.scene for c, _, k, _ in jobs]
+    tasks += [(scene, method, ss, repeats, files)
+              for scene, (_, method, _, ss) in zip(scenes, jobs)]
+    share = len(tasks) / (len(tasks) + len(peer_jobs))
+    with part(0.0, share):
+        results = execution.map(render_task, tasks)
+    references = {case.name: image for case, (image, _, _) in zip(cases, results)}
     rows = []
-    for case, method, level, ss in jobs:
-        with next(slices):
-            scene = _with_params(case.scene, **case.refine(level)) if level else case.scene
-            image, seconds = timed_median(lambda: render(scene, method=method, supersample=ss),
-                                          repeats)
-            rmse, max_abs, share = image_error(image, references[case.name])
-            triangles = sum(len(m.faces) for m in tessellate(scene)) if level else 0
-            rows.append(Row(case.name, method, scene.shading.specular, level, triangles, ss,
-                            seconds, rmse, max_abs, share))
+    for scene, (case, method, level, ss), (image, seconds, triangles) in zip(
+            scenes, jobs, results[len(cases):]):
+        rmse, max_abs, share_over = image_error(image, references[case.name])
+        rows.append(Row(case.name, method, scene.shading.specular, level,
+                        triangles if level else 0, ss, seconds, rmse, max_abs, share_over))
     warmed = set()
+    slices = shares(len(peer_jobs))
     for case, name, level, render_peer in peer_jobs:
-        with next(slices):
+        with part(share, 1.0), next(slices):
             if (case.name, name) not in warmed:          # JIT compilation and caches, untimed
                 render_peer(case.scene, level)
                 warmed.add((case.name, name))
             runs = [render_peer(case.scene, level) for _ in range(repeats)]
             image, seconds = runs[-1][0], statistics.median(r[1] for r in runs)
-            rmse, max_abs, share = image_error(np.clip(image, 0.0, 1.0), references[case.name])
-            rows.append(Row(case.name, name, "-", level, 0, 0, seconds, rmse, max_abs, share))
+            rmse, max_abs, share_over = image_error(np.clip(image, 0.0, 1.0),
+                                                    references[case.name])
+            rows.append(Row(case.name, name, "-", level, 0, 0, seconds, rmse, max_abs, share_over))
     return rows
 
 

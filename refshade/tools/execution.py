@@ -1,0 +1,240 @@
+"""Where the tools' tasks run: in this process, on local worker processes, or on a Dask cluster.
+
+``sweep``, ``report`` and ``check --manifest`` cut their work into tasks (one render,
+one scene's page, one check) and hand them to :func:`executing`:
+
+* no option: in this process, one task after the other;
+* ``--workers N``: a :class:`distributed.LocalCluster` of N single-threaded worker
+  processes on this machine, every port (the dashboard's too, on a free one) on 127.0.0.1;
+* ``--scheduler ADDRESS``: the same tasks on a cluster started with Dask's own
+  ``dask scheduler`` and ``dask worker ADDRESS`` commands.
+
+Results come back in submission order, whatever order the workers finish in, and the
+client alone writes the output files, so a run gives the files a serial run gives
+(timings aside). A task whose worker dies is run again by Dask's scheduler (up to its
+``allowed-failures``). Progress follows the futures as they complete.
+
+Tasks carry their input files. A scene's mesh files and a checked image travel as bytes
+(:class:`Files`); a worker that sees the same file at the same path (one machine, or a
+shared file system) reads it there, any other writes the bytes to a private folder and
+reads them from it, so no shared file system is needed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from .._progress import report
+from ..scene import Scene
+
+
+class ExecutionError(RuntimeError):
+    """No cluster to run on (cannot connect, Dask missing): a one-line message."""
+
+
+# -- files that travel with a task --------------------------------------------------------
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+class Files:
+    """Input files of a task, by their path on the client.
+
+    Only their paths are kept until the task is sent to another process: pickling reads
+    the bytes (so a task run in this process reads nothing twice)."""
+
+    def __init__(self) -> None:
+        self.paths: list[str] = []
+        self.contents: dict[str, bytes] = {}
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"paths": self.paths, "contents": {p: Path(p).read_bytes() for p in self.paths}}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.paths, self.contents = state["paths"], state["contents"]
+
+    def __bool__(self) -> bool:
+        return bool(self.paths)
+
+    def add(self, path: Path) -> Path:
+        if str(path) not in self.paths:
+            self.paths.append(str(path))
+        return path
+
+    def add_scene(self, scene: Scene) -> Scene:
+        for obj in scene.objects:
+            for value in obj.params.values():
+                if isinstance(value, Path):
+                    self.add(value)
+        return scene
+
+    def local(self, path: Path, folder: Callable[[], Path]) -> Path:
+        """Where this process reads ``path``: the path itself if it holds the same bytes,
+        else a copy written under ``folder()`` with the same file name."""
+        data = self.contents.get(str(path))
+        if data is None:
+            return path
+        try:
+            if path.is_file() and _digest(path.read_bytes()) == _digest(data):
+                return path
+        except OSError:
+            pass
+        copy = folder() / hashlib.sha256(str(path).encode()).hexdigest()[:16] / path.name
+        copy.parent.mkdir(parents=True, exist_ok=True)
+        copy.write_bytes(data)
+        return copy
+
+    def localised(self, scene: Scene, folder: Callable[[], Path]) -> Scene:
+        """The scene with each mesh file path replaced by where this process reads it."""
+        objects = []
+        for obj in scene.objects:
+            params = {k: self.local(v, folder) if isinstance(v, Path) else v
+                      for k, v in obj.params.items()}
+            objects.append(obj if params == obj.params else dataclasses.replace(obj, params=params))
+        return dataclasses.replace(scene, objects=tuple(objects))
+
+
+@contextlib.contextmanager
+def landing() -> Iterator[Callable[[], Path]]:
+    """A private folder for copies of a task's files, made only if one is needed."""
+    made: list[tempfile.TemporaryDirectory[str]] = []
+
+    def folder() -> Path:
+        if not made:
+            made.append(tempfile.TemporaryDirectory(prefix="refshade-task-"))
+        return Path(made[0].name)
+
+    try:
+        yield folder
+    finally:
+        for tmp in made:
+            tmp.cleanup()
+
+
+# -- executions ---------------------------------------------------------------------------
+
+OnResult = Callable[[int, Any], None] | None
+
+
+class Execution:
+    """Runs ``fn(*task)`` for each task; results in submission order. This one: in process.
+
+    ``on_result(i, result)`` is called for each task in submission order, as soon as it and
+    every task before it are done (to print a line per task while the others run)."""
+
+    workers = 1
+    where = "this process"
+
+    def map(self, fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]],
+            on_result: OnResult = None) -> list[Any]:
+        results = []
+        for i, task in enumerate(tasks):
+            results.append(fn(*task))
+            if on_result is not None:
+                on_result(i, results[-1])
+            report((i + 1) / len(tasks))
+        return results
+
+
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3          # glibc's mallopt parameters (malloc.h)
+_TUNED = False
+
+
+def _tune_allocator() -> None:
+    """Undo, in a Dask worker process, the ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask's nanny
+    sets before it starts a worker (``distributed.nanny.pre-spawn-environ``).
+
+    A fixed trim threshold switches off glibc's adaptive mmap threshold, so every NumPy
+    temporary above 128 KiB is mapped and unmapped fresh and its pages faulted in again:
+    measured here, the sweep's renders run 1.65x slower in such a process. Restoring a
+    large mmap threshold (32 MiB, glibc's own upper bound for the adaptive one) and trim
+    threshold gives the renders back their speed. Elsewhere than glibc, nothing is done.
+    """
+    global _TUNED
+    if _TUNED:
+        return
+    _TUNED = True
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(M_MMAP_THRESHOLD, 32 << 20)
+        libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)
+    except (OSError, AttributeError):
+        pass
+
+
+def _run_task(fn: Callable[..., Any], *args: Any) -> Any:
+    """A task as a worker runs it: the allocator tuned once per process, then ``fn``."""
+    _tune_allocator()
+    return fn(*args)
+
+
+class DaskExecution(Execution):
+    """Tasks on a ``distributed.Client``: submitted at once, gathered in order."""
+
+    def __init__(self, client: Any, where: str):
+        self.client, self.where = client, where
+        self.workers = max(1, len(client.scheduler_info().get("workers", {})))
+
+    def map(self, fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]],
+            on_result: OnResult = None) -> list[Any]:
+        from distributed import as_completed
+
+        if not tasks:
+            return []
+        # input files go to the workers once, not once per task
+        shipped: dict[int, Any] = {}
+
+        def ship(arg: Any) -> Any:
+            if not isinstance(arg, Files) or not arg:
+                return arg
+            if id(arg) not in shipped:
+                [shipped[id(arg)]] = self.client.scatter([arg], broadcast=True)
+            return shipped[id(arg)]
+
+        # pure=False: equal tasks are still separate renders (a sweep times each one)
+        futures = [self.client.submit(_run_task, fn, *map(ship, task), pure=False)
+                   for task in tasks]
+        given = 0
+        for done, _ in enumerate(as_completed(futures, loop=self.client.loop), start=1):
+            report(done / len(futures))
+            while on_result is not None and given < len(futures) and futures[given].done():
+                on_result(given, futures[given].result())
+                given += 1
+        return self.client.gather(futures)
+
+
+@contextlib.contextmanager
+def executing(workers: int | None = None, scheduler: str | None = None) -> Iterator[Execution]:
+    """The execution the options ask for (see the module docstring); stops what it started."""
+    if workers is None and scheduler is None:
+        yield Execution()
+        return
+    try:
+        import distributed
+    except ImportError:
+        raise ExecutionError("--workers and --scheduler need Dask (pip install "
+                             "'refshade[cluster]', or run ./setup.sh)") from None
+    if scheduler is not None:
+        try:
+            client = distributed.Client(scheduler, timeout="10s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ExecutionError(f"--scheduler: cannot reach a Dask scheduler at {scheduler} "
+                                 f"({type(exc).__name__}: {exc})") from None
+        with client:
+            yield DaskExecution(client, f"the Dask scheduler at {scheduler}")
+        return
+    # one thread per worker process: the tasks are NumPy-heavy, one per core
+    with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                  silence_logs=50) as cluster, \
+            distributed.Client(cluster, set_as_default=False) as client:
+        yield DaskExecution(client, f"{workers} local worker processes")
