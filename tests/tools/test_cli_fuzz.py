@@ -59,6 +59,10 @@ def world(tmp_path_factory):
     (work / "mine" / "diary.txt").write_text("dear diary\n")
     (work / "sweeps").mkdir()
     (work / "sweeps" / "sweep.csv").write_text(CSV)
+    (work / "cases.toml").write_text('[[case]]\nscene = "good.toml"\nimage = "theirs.png"\n'
+                                     '[[case]]\nscene = "good.toml"\nimage = "photo.png"\n')
+    (work / "bad-cases.toml").write_text('[[case]]\nscene = "good.toml"\nimage = "nope.png"\n')
+    (work / "mine.json").write_text('{"mine": true}\n')
     return root
 
 
@@ -68,7 +72,8 @@ def digest_tree(folder: Path) -> dict[str, str]:
 
 
 USER_FILES = ["notes.txt", "photo.png", "theirs.png", "good.toml", "exact.toml", "bad.toml",
-              "broken.toml", "outside.toml", "mine/diary.txt", "sweeps/sweep.csv"]
+              "broken.toml", "outside.toml", "mine/diary.txt", "sweeps/sweep.csv", "cases.toml",
+              "bad-cases.toml", "mine.json"]
 
 scenes = st.sampled_from(["good.toml", "good.toml", "exact.toml", "exact.toml", "bad.toml",
                           "broken.toml", "outside.toml", "missing.toml", "folder", "notes.txt", "",
@@ -77,7 +82,9 @@ images = st.sampled_from(["theirs.png", "photo.png", "notes.txt", "missing.png",
                           "good.toml", ""])
 files_out = st.sampled_from(["out.png", "out.png", "out2.png", "out2.png", "missing/x.png", "folder/",
                              "x.jpg", "x", "notes.txt", "photo.png", "folder", "", "über.png",
-                             "/proc/x.png"])
+                             "/proc/x.png", "out.exr", "out.npy"])
+reports_out = st.sampled_from(["v.json", "v.json", "mine.json", "notes.txt", "-", "folder", "r.xml",
+                               "missing/r.xml", ""])
 folders_out = st.sampled_from(["new", "mine", "folder", ".", "notes.txt", "missing/deep", "sweeps",
                                "new2"])
 numbers = st.one_of(st.integers(-3, 40).map(str), st.integers(1, 3).map(str),
@@ -104,10 +111,21 @@ argument_vectors = st.one_of(
             [option("-o", files_out), option("--size", sizes), option("--supersample", numbers),
              option("--method", st.sampled_from(["flat", "gouraud", "phong", "exact", "toon"])),
              option("--specular", st.sampled_from(["blinn", "phong", "cook"])),
+             option("--bits", st.sampled_from(["8", "16", "12", "x"])),
+             option("--encoding", st.sampled_from(["linear", "srgb", "gamma"])),
+             option("--aov", st.sampled_from(["depth", "depth,normal,terms", "terms", "foo", ","])),
              st.just(["--allow-outside-paths"]), QUIET]),
     command("check", st.tuples(scenes, images).map(list),
             [option("--tolerance", numbers), option("--share", numbers), option("--diff", files_out),
-             st.just(["--allow-outside-paths"]), QUIET]),
+             option("--encoding", st.sampled_from(["linear", "srgb", "gamma"])),
+             option("--size", st.one_of(sizes, st.just("image"))), option("--json", reports_out),
+             st.just(["--no-diagnosis"]), st.just(["--allow-outside-paths"]), QUIET]),
+    command("check", st.just([]),
+            [option("--manifest", st.sampled_from(["cases.toml", "bad-cases.toml", "missing.toml",
+                                                   "notes.txt", "good.toml"])),
+             option("--junit", reports_out), option("--json", reports_out),
+             option("--results", folders_out), st.just(["--no-diagnosis"]), QUIET]),
+    command("matrices", st.lists(scenes, max_size=1), [option("-o", reports_out), QUIET]),
     command("compare", st.lists(scenes, max_size=1),
             [option("--with", st.sampled_from(["povray", "opengl", "nobody"])), QUIET]),
     command("report", st.lists(st.sampled_from(["good.toml", "bad.toml", "missing.toml"]),
