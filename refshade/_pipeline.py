@@ -365,37 +365,41 @@ RAYS_PER_BAND = 1 << 18
 """The exact method traces this many samples at a time: bounded memory, and progress."""
 
 
-def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False) -> tuple[
+def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
+                 rows: range | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage,
-    margin) and, with ``aovs``, (depth, normal) as :func:`render_detailed` describes.
+    margin) and, with ``aovs``, (depth, normal) as :func:`render_detailed` describes;
+    with ``rows``, only those sample rows (a tile of the image).
 
     Rays are traced in bands of rows; every band is lit by the same equation, so the
-    result does not depend on the band size."""
+    result does not depend on the band size, nor a tile on the others."""
     lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up))
-    image = np.empty((width * height, 3))
+    rows = range(height) if rows is None else rows
+    count = width * len(rows)
+    image = np.empty((count, 3))
     image[:] = scene.image.background
-    coverage = np.zeros(width * height)
-    geometry = (np.ones(width * height), np.zeros((width * height, 3))) if aovs else None
+    coverage = np.zeros(count)
+    geometry = (np.ones(count), np.zeros((count, 3))) if aovs else None
     band = max(1, RAYS_PER_BAND // width)
-    for start in range(0, height, band):
-        rows = range(start, min(start + band, height))
-        hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height, rows)
+    for start in range(rows.start, rows.stop, band):
+        traced = range(start, min(start + band, rows.stop))
+        hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height, traced)
         data = ShadingInput(
             positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
             vertex_material=material, front=front_table, back=back_table, lights=lights,
             global_ambient=np.asarray(scene.light_model.ambient[:3]),
             local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
             specular_model=scene.shading.specular)
-        offset = start * width
+        offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
         image[samples] = exact_shading(data, front)
         coverage[samples] = 1.0
         if geometry is not None:
             geometry[0][samples] = window_depth(p[:, 2], scene.camera.near, scene.camera.far)
             geometry[1][samples] = n
-        report(rows.stop / height)
-    return image, coverage, np.full(width * height, np.inf), geometry
+        report((traced.stop - rows.start) / len(rows))
+    return image, coverage, np.full(count, np.inf), geometry
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss: int, width: int,

@@ -85,7 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     runs = Parser(add_help=False)
     where = runs.add_mutually_exclusive_group()
     where.add_argument("--workers", type=_positive, metavar="N",
-                       help="run the tasks on N local worker processes (Dask, bound to 127.0.0.1)")
+                       help="run the tasks on N local worker processes (Dask, bound to 127.0.0.1); "
+                            "render: the exact method in tiles of rows")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run the tasks on the Dask cluster whose scheduler is at ADDRESS "
                             "(tcp://host:8786; see README, 'Running on a cluster')")
@@ -93,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "equations, a reference implementation")
     parser.add_argument("--version", action="version", version=f"refshade {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    r = sub.add_parser("render", parents=[common, reads],
+    r = sub.add_parser("render", parents=[common, reads, runs],
                        help="render a scene file (default: the built-in die) to PNG")
     r.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     r.add_argument("-o", "--output", help="image to write: .png, .exr (float, linear) or .npy "
@@ -413,7 +414,13 @@ def _render(args: argparse.Namespace) -> int:
                            supersample=args.supersample, width=width, height=height)
     geometry = "depth" in args.aov or "normal" in args.aov
     with Progress("render", enabled=False if args.quiet else None):
-        rendered = render_detailed(scene, margins=False, aovs=geometry)
+        if args.workers or args.scheduler:
+            from .execution import render_tiled
+
+            with executing(args.workers, args.scheduler) as execution:
+                rendered = render_tiled(scene, execution, aovs=geometry)
+        else:
+            rendered = render_detailed(scene, margins=False, aovs=geometry)
         images = {"image": rendered.image}
         if "terms" in args.aov:
             from .mistakes import materials_keeping

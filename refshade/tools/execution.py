@@ -238,3 +238,58 @@ def executing(workers: int | None = None, scheduler: str | None = None) -> Itera
                                   silence_logs=50) as cluster, \
             distributed.Client(cluster, set_as_default=False) as client:
         yield DaskExecution(client, f"{workers} local worker processes")
+
+
+# -- a large render in tiles ----------------------------------------------------------------
+
+def tile_task(scene: Scene, width: int, height: int, rows: range, aovs: bool,
+              files: Files) -> tuple[Any, ...]:
+    """Sample rows ``rows`` of the exact method, where the execution puts them."""
+    from .._pipeline import render_exact
+
+    with landing() as folder:
+        return render_exact(files.localised(scene, folder), width, height, aovs=aovs, rows=rows)
+
+
+def whole_task(scene: Scene, aovs: bool, files: Files) -> Any:
+    """A render in one piece (the rasterising methods have no tiles), where the execution puts it."""
+    from .._pipeline import render_detailed
+
+    with landing() as folder:
+        return render_detailed(files.localised(scene, folder), margins=False, aovs=aovs)
+
+
+def render_tiled(scene: Scene, execution: Execution, *, aovs: bool = False,
+                 tile_rows: int | None = None) -> Any:
+    """``render_detailed(scene, margins=False, aovs=aovs)`` with the work spread by ``execution``.
+
+    The exact method is cut into tiles of whole pixel rows (``tile_rows`` sample rows, by
+    default as many as :data:`refshade._pipeline.RAYS_PER_BAND` rays), traced where the
+    execution puts them and box-filtered here: the image is the one-process image, since
+    each row is traced and lit alone either way. The rasterising methods resolve depth
+    over the whole frame and run as one task.
+    """
+    import numpy as np
+
+    from .._limits import check_memory
+    from .._pipeline import RAYS_PER_BAND, _box_filter
+
+    files = Files()
+    files.add_scene(scene)
+    if scene.shading.method != "exact":
+        [rendered] = execution.map(whole_task, [(scene, aovs, files)])
+        return rendered
+    check_memory(scene)
+    ss = scene.shading.supersample
+    width, height = scene.image.width * ss, scene.image.height * ss
+    step = tile_rows or max(ss, RAYS_PER_BAND // width // ss * ss)
+    step = max(ss, step // ss * ss)                # whole pixel rows: the box filter's blocks
+    tasks = [(scene, width, height, range(start, min(start + step, height)), aovs, files)
+             for start in range(0, height, step)]
+    tiles = execution.map(tile_task, tasks)
+    image, coverage, margin = (np.concatenate([t[k] for t in tiles]) for k in range(3))
+    geometry = None
+    if aovs:
+        geometry = (np.concatenate([t[3][0] for t in tiles]),
+                    np.concatenate([t[3][1] for t in tiles]))
+    return _box_filter(image, coverage, margin, ss, width, height, geometry)

@@ -209,3 +209,29 @@ def test_the_documented_dask_commands_run_a_batch_check(tmp_path, capsys):
             process.terminate()
         for process in started:
             process.wait(timeout=30)
+
+
+@pytest.mark.parametrize("supersample", [1, 2])
+def test_an_exact_render_in_tiles_is_the_one_process_image(cluster, supersample):
+    from refshade._pipeline import render_detailed
+    from refshade.tools.execution import render_tiled
+
+    _, client = cluster
+    scene = refshade.scene_from_dict({
+        "image": {"width": 60, "height": 45}, "shading": {"method": "exact",
+                                                          "supersample": supersample},
+        "lights": [{"position": [1, 2, 3, 1]}], "objects": [{"shape": "die"}]})
+    whole = render_detailed(scene, margins=False, aovs=True)
+    # tiles of 6 sample rows: 8 to 15 tasks, the last one short
+    tiled = render_tiled(scene, DaskExecution(client, "test"), aovs=True, tile_rows=6)
+    for name in ("image", "coverage", "depth", "normal"):
+        assert np.array_equal(getattr(tiled, name), getattr(whole, name)), name
+
+
+def test_render_on_workers_writes_the_same_png(tmp_path, capsys):
+    scene = small_scene(tmp_path)
+    rc, _, _ = run(capsys, "render", scene, "--method", "exact", "-o", tmp_path / "a.png", "-q")
+    rc2, _, _ = run(capsys, "render", scene, "--method", "exact", "-o", tmp_path / "b.png", "-q",
+                    "--workers", "2")
+    assert rc == rc2 == 0
+    assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
