@@ -243,12 +243,16 @@ def executing(workers: int | None = None, scheduler: str | None = None) -> Itera
 # -- a large render in tiles ----------------------------------------------------------------
 
 def tile_task(scene: Scene, width: int, height: int, rows: range, aovs: bool,
-              files: Files) -> tuple[Any, ...]:
-    """Sample rows ``rows`` of the exact method, where the execution puts them."""
-    from .._pipeline import render_exact
+              files: Files) -> Any:
+    """Sample rows ``rows`` (whole pixel rows) of the exact method, box-filtered to pixels,
+    where the execution puts them: only the tile's samples are ever in memory."""
+    from .._pipeline import _box_filter, render_exact
 
+    ss = scene.shading.supersample
     with landing() as folder:
-        return render_exact(files.localised(scene, folder), width, height, aovs=aovs, rows=rows)
+        image, coverage, margin, geometry = render_exact(files.localised(scene, folder), width,
+                                                         height, aovs=aovs, rows=rows)
+    return _box_filter(image, coverage, margin, ss, width, len(rows), geometry)
 
 
 def whole_task(scene: Scene, aovs: bool, files: Files) -> Any:
@@ -264,32 +268,33 @@ def render_tiled(scene: Scene, execution: Execution, *, aovs: bool = False,
     """``render_detailed(scene, margins=False, aovs=aovs)`` with the work spread by ``execution``.
 
     The exact method is cut into tiles of whole pixel rows (``tile_rows`` sample rows, by
-    default as many as :data:`refshade._pipeline.RAYS_PER_BAND` rays), traced where the
-    execution puts them and box-filtered here: the image is the one-process image, since
-    each row is traced and lit alone either way. The rasterising methods resolve depth
-    over the whole frame and run as one task.
+    default as many as :data:`refshade._pipeline.RAYS_PER_BAND` rays), each traced and
+    box-filtered where the execution puts it, so that no process holds more than a tile's
+    samples (a 4K render at 8 x 8 samples, refused in one process by the memory limit,
+    runs in tiles); the image is the one-process image, since each row is traced and lit
+    alone either way. The rasterising methods resolve depth over the whole frame and run
+    as one task.
     """
     import numpy as np
 
-    from .._limits import check_memory
-    from .._pipeline import RAYS_PER_BAND, _box_filter
+    from .._pipeline import RAYS_PER_BAND, Rendered
 
     files = Files()
     files.add_scene(scene)
     if scene.shading.method != "exact":
         [rendered] = execution.map(whole_task, [(scene, aovs, files)])
         return rendered
-    check_memory(scene)
     ss = scene.shading.supersample
     width, height = scene.image.width * ss, scene.image.height * ss
-    step = tile_rows or max(ss, RAYS_PER_BAND // width // ss * ss)
+    step = tile_rows or RAYS_PER_BAND // width
     step = max(ss, step // ss * ss)                # whole pixel rows: the box filter's blocks
     tasks = [(scene, width, height, range(start, min(start + step, height)), aovs, files)
              for start in range(0, height, step)]
     tiles = execution.map(tile_task, tasks)
-    image, coverage, margin = (np.concatenate([t[k] for t in tiles]) for k in range(3))
-    geometry = None
-    if aovs:
-        geometry = (np.concatenate([t[3][0] for t in tiles]),
-                    np.concatenate([t[3][1] for t in tiles]))
-    return _box_filter(image, coverage, margin, ss, width, height, geometry)
+
+    def joined(name: str) -> Any:
+        parts = [getattr(t, name) for t in tiles]
+        return None if parts[0] is None else np.concatenate(parts)
+
+    return Rendered(joined("image"), joined("coverage"), joined("edge_margin"), joined("depth"),
+                    joined("normal"))
