@@ -23,6 +23,8 @@ from .encoding import encode
 FORMATS = (".png", ".exr", ".npy")
 """The image files refshade reads and writes, by suffix."""
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+EIGHT_BIT_MODES = ("1", "L", "LA", "P", "PA", "RGB", "RGBA", "RGBX", "CMYK", "YCbCr", "LAB")
+"""Pillow's modes whose channels are 8-bit levels (anything else Pillow would clip)."""
 
 
 def to_8bit(image: np.ndarray) -> np.ndarray:
@@ -93,7 +95,7 @@ def save_image(image: np.ndarray, path: str | os.PathLike[str], *, bits: int = 8
     if suffix == ".exr":
         if encoding != "linear":
             raise ValueError(f"{path}: an EXR holds linear values; --encoding srgb is for PNG and .npy")
-        return _save_exr(np.asarray(array, dtype=np.float32), path)
+        return _save_exr(np.ascontiguousarray(array, dtype=np.float32), path)   # OpenEXR reads the raw buffer
     stored = encode(array, encoding)
     if suffix == ".npy":
         return atomic_save(path, lambda f: np.save(f, np.asarray(stored, dtype=np.float64)))
@@ -217,6 +219,9 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int | None]:
             from PIL import Image
 
             with Image.open(path) as im:
+                if im.mode not in EIGHT_BIT_MODES:      # 16-bit TIFF, 32-bit integers, floats
+                    raise ValueError(f"{im.format} in mode {im.mode} is not read as 8-bit levels: "
+                                     "write a 16-bit PNG, an EXR or a .npy instead")
                 values, bits = np.asarray(im.convert("RGB"), dtype=np.float64) / 255.0, 8
     if values.ndim == 2:
         values = np.repeat(values[..., None], 3, axis=2)

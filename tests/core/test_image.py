@@ -92,3 +92,43 @@ def test_srgb_agrees_with_colour_science():
     x = np.linspace(0.0, 1.0, 1001)
     assert np.allclose(srgb_encode(x), colour.models.eotf_inverse_sRGB(x), atol=1e-12)
     assert np.allclose(srgb_decode(x), colour.models.eotf_sRGB(x), atol=1e-12)
+
+
+def test_a_16_bit_tiff_is_refused_rather_than_clipped(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.full((4, 5), 40000, np.uint16)).save(tmp_path / "x.tif")
+    with pytest.raises(ValueError, match="16-bit PNG"):
+        read_image(tmp_path / "x.tif")
+
+
+@needs("OpenEXR")
+def test_an_exr_with_separate_half_channels_reads_as_rgb(tmp_path):
+    import OpenEXR
+
+    half = RAMP.astype(np.float16)
+    channels = {name: OpenEXR.Channel(np.ascontiguousarray(half[..., i])) for i, name in enumerate("RGB")}
+    with OpenEXR.File({"compression": OpenEXR.PIZ_COMPRESSION, "type": OpenEXR.scanlineimage},
+                      channels) as exr:
+        exr.write(str(tmp_path / "h.exr"))
+    values, bits = read_image(tmp_path / "h.exr")
+    assert bits is None and np.array_equal(values, half.astype(np.float64))
+
+
+@needs("png")
+def test_a_16_bit_png_with_alpha_drops_the_alpha(tmp_path):
+    import png
+
+    rgba = np.zeros((3, 4, 4), np.uint16)
+    rgba[..., 0], rgba[..., 3] = 65535, 1234
+    png.from_array(rgba.reshape(3, -1), "RGBA;16").save(str(tmp_path / "a.png"))
+    values, bits = read_image(tmp_path / "a.png")
+    assert bits == 16 and values.shape == (3, 4, 3) and np.all(values[..., 0] == 1.0)
+
+
+@needs("OpenEXR")
+def test_a_strided_float32_view_is_written_as_its_values(tmp_path):
+    # OpenEXR's bindings read the array's raw buffer: a view with strides must be copied first
+    view = RAMP.astype(np.float32)[:, ::2]
+    values, _ = read_image(save_image(view, tmp_path / "v.exr"))
+    assert np.array_equal(values, view)
