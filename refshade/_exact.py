@@ -28,17 +28,26 @@ from .transforms import look_at, model_matrix, normal_matrix
 
 
 def sample_rays(scene: Scene, width: int, height: int,
-                rows: range | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Eye-space directions (N, 3), z = -1, through the sample centres of ``rows`` (all by
-    default), row by row, and the view matrix."""
+                rows: range | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eye-space origins and directions (N, 3), z = -1, of the rays through the sample
+    centres of ``rows`` (all by default), row by row, and the view matrix.
+
+    Perspective: every ray starts at the eye, through NDC (x, y) at
+    ``(x tan(fovy/2) aspect, y tan(fovy/2), -1)``. Orthographic (glOrtho's volume): rays
+    parallel to -z from ``(x w/2, y h/2, 0)``; ``t`` is the eye-space depth either way."""
     cam = scene.camera
-    t = np.tan(np.radians(cam.fovy) / 2.0)
     aspect = scene.image.width / scene.image.height
-    x = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * t * aspect
-    y = (1.0 - 2.0 * (np.asarray(rows if rows is not None else range(height)) + 0.5) / height) * t
+    half = cam.height / 2.0 if cam.orthographic else np.tan(np.radians(cam.fovy) / 2.0)
+    x = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * half * aspect
+    y = (1.0 - 2.0 * (np.asarray(rows if rows is not None else range(height)) + 0.5) / height) * half
     xx, yy = np.meshgrid(x, y)
-    d = np.stack([xx.ravel(), yy.ravel(), -np.ones(xx.size)], axis=1)
-    return d, look_at(cam.eye, cam.target, cam.up)
+    across = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], axis=1)
+    down = np.broadcast_to([0.0, 0.0, -1.0], across.shape)
+    if cam.orthographic:
+        origins, directions = across, np.array(down)
+    else:
+        origins, directions = np.zeros_like(across), across + down
+    return origins, directions, look_at(cam.eye, cam.target, cam.up)
 
 
 def check_analytic(scene: Scene) -> None:
@@ -58,10 +67,11 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> t
     material (K,) int into the scene-wide table, tables)`` for the K hit samples.
     """
     check_analytic(scene)
-    d_eye, view = sample_rays(scene, width, height, rows)
+    o_eye, d_eye, view = sample_rays(scene, width, height, rows)
     rotation = view[:3, :3]
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     d_world = d_eye @ rotation              # rotation^T applied to each row
+    o_world = eye + o_eye @ rotation
     count = len(d_eye)
     best_t = np.full(count, np.inf)
     best_object = np.full(count, -1)
@@ -72,7 +82,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> t
         m = model_matrix(obj.translate, obj.rotate, obj.scale)
         m_inv = np.linalg.inv(m)
         inverses.append((m, m_inv))
-        o = np.broadcast_to(m_inv[:3, :3] @ eye + m_inv[:3, 3], d_world.shape)
+        o = o_world @ m_inv[:3, :3].T + m_inv[:3, 3]
         d = d_world @ m_inv[:3, :3].T
         entry, exit_ = SHAPES[obj.shape].intersect(obj.params, o, d)
         # the entry is the outside, front-facing as in the tessellation (whose winding is
@@ -85,7 +95,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> t
             best_front = np.where(ok, front, best_front)
     hit = best_object >= 0
     k = np.flatnonzero(hit)
-    p_eye = best_t[k, None] * d_eye[k]
+    p_eye = o_eye[k] + best_t[k, None] * d_eye[k]
     n_eye = np.zeros((len(k), 3))
     material = np.zeros(len(k), dtype=np.int64)
     fronts, backs, offset = [], [], 0
@@ -95,7 +105,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> t
         sel = best_object[k] == index
         if np.any(sel):
             m, m_inv = inverses[index]
-            p_world = eye + best_t[k[sel], None] * d_world[k[sel]]
+            p_world = o_world[k[sel]] + best_t[k[sel], None] * d_world[k[sel]]
             p_obj = p_world @ m_inv[:3, :3].T + m_inv[:3, 3]
             n_obj = shape.normal(obj.params, p_obj)
             n_eye[sel] = normalize(n_obj @ normal_matrix(m).T) @ rotation.T

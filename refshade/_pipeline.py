@@ -37,7 +37,7 @@ from .shading import (
     phong_shading,
 )
 from .shapes import SHAPES
-from .transforms import apply_point, look_at, model_matrix, normal_matrix, perspective
+from .transforms import apply_point, look_at, model_matrix, normal_matrix
 
 
 def tessellate(scene: SceneLike) -> list[Mesh]:
@@ -148,7 +148,7 @@ def matrices(scene: SceneLike) -> dict[str, Any]:
                    "fovy": cam.fovy, "aspect": img.width / img.height, "near": cam.near,
                    "far": cam.far},
         "view": rows(view),
-        "projection": rows(perspective(cam.fovy, img.width / img.height, cam.near, cam.far)),
+        "projection": rows(cam.projection_matrix(img.width / img.height)),
         "viewport": {"x": 0, "y": 0, "width": img.width, "height": img.height,
                      "depth_range": [0.0, 1.0], "image_row_0": "top"},
         "objects": objects, "lights": lights}
@@ -201,7 +201,7 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
         vertex_material=cat(vertex_material, (0,)).astype(np.int64),
         front=MaterialTable.of(fronts), back=MaterialTable.of(backs),
         lights=eye_lights(scene, view), global_ambient=np.asarray(scene.light_model.ambient[:3]),
-        local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
+        local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
         specular_model=specular_model,
         colors=np.concatenate(colors) if any_colors else None,
         color_front=np.concatenate(slot_front) if any_colors else None,
@@ -284,12 +284,24 @@ class Rendered:
     normal: np.ndarray | None = None
 
 
-def window_depth(z_eye: np.ndarray, near: float, far: float) -> np.ndarray:
+def window_depth(z_eye: np.ndarray, projection: np.ndarray) -> np.ndarray:
     """The depth buffer's value of eye-space depths ``z_eye`` (negative in front of the eye):
-    gluPerspective's clip z over clip w, mapped by glDepthRange(0, 1) (OpenGL 2.1, 2.11.1:
-    ``z_w = (z_ndc + 1) / 2``, ``z_ndc = ((f + n) z_e + 2 f n) / ((n - f) (-z_e))``)."""
-    z_ndc = ((far + near) * z_eye + 2.0 * far * near) / ((near - far) * -z_eye)
-    return 0.5 * (z_ndc + 1.0)
+    clip z over clip w, mapped by glDepthRange(0, 1) (OpenGL 2.1, 2.11.1:
+    ``z_w = (z_ndc + 1) / 2``); the projection's z and w rows do not depend on x and y
+    (gluPerspective's ``((f + n) z_e + 2 f n) / ((n - f) (-z_e))``, glOrtho's affine z)."""
+    z_clip = projection[2, 2] * z_eye + projection[2, 3]
+    w_clip = projection[3, 2] * z_eye + projection[3, 3]
+    return 0.5 * (z_clip / w_clip + 1.0)
+
+
+def local_viewer(scene: Scene) -> bool:
+    """GL_LIGHT_MODEL_LOCAL_VIEWER as lit: an orthographic viewer is at infinity."""
+    return scene.light_model.local_viewer and not scene.camera.orthographic
+
+
+def projection_of(scene: Scene) -> np.ndarray:
+    """The scene's projection matrix for its image's aspect."""
+    return scene.camera.projection_matrix(scene.image.width / scene.image.height)
 
 
 def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = False,
@@ -344,7 +356,7 @@ def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
         if scene.shading.method == "flat":
             corners = data.positions[data.faces[fragments.face]]
             n = normalize(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
-        depth[fragments.pixel] = window_depth(p[:, 2], scene.camera.near, scene.camera.far)
+        depth[fragments.pixel] = window_depth(p[:, 2], projection_of(scene))
         normal[fragments.pixel] = n
     return depth, normal
 
@@ -354,7 +366,7 @@ def rasterize_scene(scene: Scene, width: int, height: int,
     """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)
-    projection = perspective(cam.fovy, scene.image.width / scene.image.height, cam.near, cam.far)
+    projection = projection_of(scene)
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
     clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ projection.T
     return data, rasterize(clip, data.faces, width, height, cull=scene.shading.cull,
@@ -389,14 +401,14 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
             positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
             vertex_material=material, front=front_table, back=back_table, lights=lights,
             global_ambient=np.asarray(scene.light_model.ambient[:3]),
-            local_viewer=scene.light_model.local_viewer, two_side=scene.light_model.two_side,
+            local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
             specular_model=scene.shading.specular)
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
         image[samples] = exact_shading(data, front)
         coverage[samples] = 1.0
         if geometry is not None:
-            geometry[0][samples] = window_depth(p[:, 2], scene.camera.near, scene.camera.far)
+            geometry[0][samples] = window_depth(p[:, 2], projection_of(scene))
             geometry[1][samples] = n
         report((traced.stop - rows.start) / len(rows))
     return image, coverage, np.full(count, np.inf), geometry

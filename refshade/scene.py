@@ -48,6 +48,7 @@ from .material import (
     read_material,
 )
 from .shapes import SHAPES
+from .transforms import ortho, perspective
 
 __all__ = ["Scene", "ImageSpec", "Camera", "Shading", "LightModel", "Light", "SceneObject",
            "Material", "ColorMaterial", "SceneError", "METHODS", "SPECULAR_MODELS", "FLAT_MODES",
@@ -59,6 +60,7 @@ Vec3 = tuple[float, float, float]
 METHODS = ("exact", "flat", "gouraud", "phong")
 SPECULAR_MODELS = ("blinn", "phong")
 FLAT_MODES = ("polygon", "provoking")
+PROJECTIONS = ("perspective", "orthographic")
 CULL_MODES = ("none", "back", "front")
 MAX_LIGHTS = 8
 
@@ -150,7 +152,11 @@ class LightModel:
 
 @dataclass(frozen=True)
 class Camera:
-    """``gluLookAt(eye, target, up)`` followed by ``gluPerspective(fovy, aspect, near, far)``."""
+    """``gluLookAt(eye, target, up)`` followed by ``gluPerspective(fovy, aspect, near, far)``,
+    or with ``projection = "orthographic"`` by ``glOrtho(-w/2, w/2, -h/2, h/2, near, far)``
+    with ``h = height`` (the view volume's full height in eye units; ``fovy`` unused) and
+    ``w = h * aspect``. An orthographic viewer is infinite by nature: lighting uses the
+    view direction (0, 0, 1) whatever ``light_model.local_viewer`` says."""
 
     eye: Vec3 = checked((0.0, 0.0, 5.0), vector(3))
     target: Vec3 = checked((0.0, 0.0, 0.0), vector(3))
@@ -158,6 +164,19 @@ class Camera:
     fovy: float = checked(40.0, number(1e-6, 180.0))
     near: float = checked(0.1, number(0.0, lo_open=True))
     far: float = checked(100.0, number(0.0, lo_open=True))
+    projection: str = checked("perspective", choice(PROJECTIONS))
+    height: float = checked(2.0, number(0.0, lo_open=True))
+
+    @property
+    def orthographic(self) -> bool:
+        return self.projection == "orthographic"
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        """Eye to clip coordinates for an image of ``aspect`` = width / height."""
+        if self.orthographic:
+            half_h = self.height / 2.0
+            return ortho(-half_h * aspect, half_h * aspect, -half_h, half_h, self.near, self.far)
+        return perspective(self.fovy, aspect, self.near, self.far)
 
     def __post_init__(self) -> None:
         context = validate_fields(self)

@@ -42,6 +42,22 @@ def perspective(fovy: float, aspect: float, near: float, far: float) -> np.ndarr
     return m
 
 
+def ortho(left: float, right: float, bottom: float, top: float, near: float,
+          far: float) -> np.ndarray:
+    """``glOrtho`` (OpenGL 2.1, section 2.11.1): eye to clip coordinates, w stays 1.
+
+    diag(2 / (r - l), 2 / (t - b), -2 / (f - n), 1) with the translation
+    -((r + l) / (r - l), (t + b) / (t - b), (f + n) / (f - n)) in the last column.
+    """
+    m = np.eye(4)
+    m[0, 0] = 2.0 / (right - left)
+    m[1, 1] = 2.0 / (top - bottom)
+    m[2, 2] = -2.0 / (far - near)
+    m[:3, 3] = [-(right + left) / (right - left), -(top + bottom) / (top - bottom),
+                -(far + near) / (far - near)]
+    return m
+
+
 def translation(t: ArrayLike) -> np.ndarray:
     """``glTranslate`` (OpenGL 2.1, section 2.11.2)."""
     m = np.eye(4)

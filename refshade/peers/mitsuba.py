@@ -97,6 +97,8 @@ def _can_render(scene: refshade.Scene) -> str | None:
     """None when Mitsuba renders ``scene`` with the same model, else why not."""
     if unavailable():
         return unavailable()
+    if scene.camera.orthographic:
+        return "an orthographic camera (this harness drives the peer's perspective camera only)"
     if len(scene.objects) != 1:
         return "only one convex object: Mitsuba shadows and occludes, OpenGL lighting does not"
     obj = scene.objects[0]

@@ -137,14 +137,21 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshe
     GL.glClearDepth(1.0)
     GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
     GL.glMatrixMode(GL.GL_PROJECTION)
-    GL.glLoadMatrixd(perspective(cam.fovy, width / height, cam.near, cam.far).T.ravel())
+    if cam.orthographic:                  # glOrtho itself, so that Mesa builds its own matrix
+        half_h = cam.height / 2.0
+        GL.glLoadIdentity()
+        GL.glOrtho(-half_h * width / height, half_h * width / height, -half_h, half_h,
+                   cam.near, cam.far)
+    else:
+        GL.glLoadMatrixd(perspective(cam.fovy, width / height, cam.near, cam.far).T.ravel())
     GL.glMatrixMode(GL.GL_MODELVIEW)
     GL.glLoadMatrixd(look_at(cam.eye, cam.target, cam.up).T.ravel())
 
     GL.glEnable(GL.GL_LIGHTING)
     lm = scene.light_model
     GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, lm.ambient)
-    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(lm.local_viewer))
+    # an orthographic viewer is infinite (refshade.scene.Camera); Mesa would use the eye point
+    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(lm.local_viewer and not cam.orthographic))
     GL.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, int(lm.two_side))
     for i, light in enumerate(scene.lights):
         gl_light = GL.GL_LIGHT0 + i

@@ -142,6 +142,8 @@ def _light_reason(light: Light) -> str | None:
 def _can_render(scene: Scene, method: str) -> str | None:
     if unavailable():
         return unavailable()
+    if scene.camera.orthographic:
+        return "an orthographic camera (this harness drives the peer's perspective camera only)"
     if method != "exact":
         return f'POV-Ray traces the true surface, refshade\'s method "exact" (not {method!r})'
     if not scene.light_model.local_viewer:

@@ -71,6 +71,8 @@ def unavailable() -> str | None:
 def _can_render(scene: refshade.Scene) -> str | None:
     if unavailable():
         return unavailable()
+    if scene.camera.orthographic:
+        return "an orthographic camera (this harness drives the peer's perspective camera only)"
     if scene.light_model.two_side:
         return "two-sided lighting (pyrender has no back material)"
     if scene.shading.cull == "front":

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from .._exact import trace
-from .._pipeline import eye_lights, rasterize_scene, render, with_overrides
+from .._pipeline import eye_lights, local_viewer, rasterize_scene, render, with_overrides
 from .._progress import shares
 from ..lighting import (
     attenuation,
@@ -174,7 +174,7 @@ def mistaken_colour(scene: Scene, points: SurfacePoints, mistake: str) -> np.nda
     raw = np.where(use_back[:, None], -points.n, points.n)
     n = raw if mistake == "normal-not-renormalised" else normalize(raw)
     p = points.p
-    v = normalize(-p) if scene.light_model.local_viewer else np.array([0.0, 0.0, 1.0])
+    v = normalize(-p) if local_viewer(scene) else np.array([0.0, 0.0, 1.0])
     s_cm = m["specular"] * m["diffuse"] if mistake == "specular-times-diffuse" else m["specular"]
     c = emission(m["emission"]) + global_ambient(m["ambient"],
                                                  np.asarray(scene.light_model.ambient[:3]))
@@ -233,11 +233,14 @@ def corner_sampled(scene: Scene) -> Image:
 
     A frustum one pixel wider and taller, with the same focal length, puts its pixel
     centres exactly on the corners of the original's pixels (gluPerspective is
-    symmetric, so it grows by half a pixel on every side)."""
+    symmetric, so it grows by half a pixel on every side; an orthographic volume grows its
+    height the same way)."""
     w, h = scene.image.width, scene.image.height
     fovy = math.degrees(2.0 * math.atan(math.tan(math.radians(scene.camera.fovy) / 2.0)
                                         * (h + 1) / h))
-    wider = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, fovy=fovy),
+    camera = dataclasses.replace(scene.camera, fovy=fovy,
+                                 height=scene.camera.height * (h + 1) / h)
+    wider = dataclasses.replace(scene, camera=camera,
                                 image=dataclasses.replace(scene.image, width=w + 1, height=h + 1))
     return render(wider)[:h, :w]
 

@@ -106,3 +106,60 @@ def test_the_command_prints_the_same_json(tmp_path, capsys):
     assert json.loads(out) == refshade.matrices(path)
     rc, _, _ = run(capsys, "matrices", path, "-o", tmp_path / "m.json")
     assert rc == 0 and json.loads((tmp_path / "m.json").read_text())["view"] == json.loads(out)["view"]
+
+
+ORTHO = {**SCENE, "camera": {**SCENE["camera"], "projection": "orthographic", "height": 3.0}}
+
+
+def test_orthographic_projection_is_glortho_of_the_volume():
+    m = refshade.matrices(refshade.scene_from_dict(ORTHO))
+    n, f, h = 0.7, 30.0, 3.0
+    r, t = h / 2 * 80 / 50, h / 2
+    # glOrtho(-r, r, -t, t, n, f), OpenGL 2.1 section 2.11.1, written out
+    expected = np.array([[1 / r, 0, 0, 0], [0, 1 / t, 0, 0],
+                         [0, 0, -2 / (f - n), -(f + n) / (f - n)], [0, 0, 0, 1]])
+    assert np.allclose(m["projection"], expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["phong", "exact"])
+def test_an_orthographic_sphere_is_a_circle_of_its_own_size(method):
+    # a sphere of radius 0.6 in a volume 3 high on 300 rows: a disc of radius 60 pixels, at
+    # any distance and off the axis too (no perspective: no foreshortening)
+    scene = refshade.scene_from_dict({
+        "image": {"width": 300, "height": 300}, "shading": {"method": method},
+        "camera": {"eye": [0, 0, 9], "projection": "orthographic", "height": 3.0},
+        "lights": [{"position": [0, 0, 1, 0]}],
+        "objects": [{"shape": "sphere", "radius": 0.6, "translate": [0.6, 0.3, -2.0],
+                     "segments": 256, "rings": 128}]})
+    coverage = refshade.render_detailed(scene).coverage
+    ys, xs = np.nonzero(coverage)
+    assert abs(coverage.sum() / (np.pi * 60 ** 2) - 1) < 0.01     # tessellation: 0.1 %
+    assert abs(xs.mean() + 0.5 - 210) < 0.1 and abs(ys.mean() + 0.5 - 120) < 0.1
+
+
+def test_orthographic_exact_and_phong_agree_and_light_with_an_infinite_viewer():
+    base = {"image": {"width": 120, "height": 90},
+            "camera": {"eye": [2, 1.5, 5], "projection": "orthographic", "height": 3.0},
+            "lights": [{"position": [1, 2, 3, 1]}],
+            "objects": [{"shape": "sphere", "radius": 1.0, "segments": 256, "rings": 128,
+                         "material": {"specular": [0.8, 0.8, 0.8], "shininess": 40.0}}]}
+    exact = refshade.render_detailed({**base, "shading": {"method": "exact"}})
+    phong = refshade.render_detailed({**base, "shading": {"method": "phong"}})
+    inside = (exact.coverage == 1) & (phong.coverage == 1)
+    assert np.abs(exact.image - phong.image)[inside].max() < 2 / 255     # tessellation only
+    local = refshade.render({**base, "light_model": {"local_viewer": True},
+                             "shading": {"method": "exact"}})
+    assert np.array_equal(local, exact.image)          # no eye point to look from
+
+
+def test_orthographic_depth_of_a_facing_plane_is_glortho_s():
+    scene = refshade.scene_from_dict({
+        "image": {"width": 40, "height": 30},
+        "camera": {"eye": [0, 0, 4], "projection": "orthographic", "height": 2.0, "near": 1.0,
+                   "far": 9.0},
+        "lights": [{"position": [0, 0, 1, 0]}],
+        "objects": [{"shape": "mesh", "positions": [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]],
+                     "faces": [[0, 1, 2], [0, 2, 3]]}]})
+    depth = refshade.render_detailed(scene, aovs=True).depth
+    z_ndc = -2 / 8 * -4.0 - 10 / 8                      # glOrtho's third row at z_eye = -4
+    assert np.allclose(depth, (z_ndc + 1) / 2, atol=1e-12)

@@ -242,3 +242,22 @@ def test_matrices_are_the_ones_mesa_builds_from_the_glu_calls():
     assert np.allclose(m["view"], view, rtol=1e-6, atol=1e-6)
     assert np.allclose(m["objects"][0]["model_view"], model_view, rtol=1e-6, atol=1e-6)
     assert np.allclose(m["lights"][0]["position"], light, rtol=1e-6, atol=1e-5)
+
+
+def test_the_orthographic_projection_is_mesa_s_glortho():
+    import ctypes
+
+    from OpenGL import GL, osmesa
+
+    camera = refshade.Camera(projection="orthographic", height=3.2, near=1.0, far=20.0)
+    context = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+    buffer = (ctypes.c_ubyte * 4)()
+    try:
+        assert osmesa.OSMesaMakeCurrent(context, buffer, GL.GL_UNSIGNED_BYTE, 1, 1)
+        GL.glMatrixMode(GL.GL_PROJECTION)
+        GL.glLoadIdentity()
+        GL.glOrtho(-1.6 * 4 / 3, 1.6 * 4 / 3, -1.6, 1.6, 1.0, 20.0)
+        mesa = np.asarray(GL.glGetDoublev(GL.GL_PROJECTION_MATRIX)).reshape(4, 4).T
+    finally:
+        osmesa.OSMesaDestroyContext(context)
+    assert np.allclose(camera.projection_matrix(4 / 3), mesa, rtol=1e-6, atol=1e-7)  # float32
