@@ -1,4 +1,5 @@
-"""A triangle mesh, inline (``positions``, ``faces``, ``normals``, ``colors``) or from a file.
+"""A triangle mesh, inline (``positions``, ``faces``, ``normals``, ``colors``, per-face
+``materials`` with ``material_ids``) or from a file.
 
 Files are read with trimesh (OBJ, PLY, STL, OFF, glTF/GLB, ...). Their triangle count
 is read from the file's own header or face list first, so that the memory limit
@@ -10,20 +11,30 @@ from __future__ import annotations
 import json
 import re
 import struct
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._checks import Context, SceneError, array_of, join, path_text
+from .._checks import Context, SceneError, array_of, instance_of, join, path_text, tuple_of
 from ..lighting import normalize
+from ..material import Material, read_material
 from ..mesh import Mesh, vertex_normals
 from ._base import Shape
 
 if TYPE_CHECKING:
     from ..scene import SceneObject
 
-INLINE_KEYS = ("positions", "faces", "normals", "colors")
+
+def _indices(value: Any, key: str, source: str) -> np.ndarray:
+    """A list of integers (or a 1-D integer array): one material index per face."""
+    rows = array_of(1, int)(np.asarray(value).reshape(-1, 1) if isinstance(value, np.ndarray)
+                            else [[v] for v in value] if isinstance(value, (list, tuple))
+                            else value, key, source)
+    return rows[:, 0]
+
+INLINE_KEYS = ("positions", "faces", "normals", "colors", "materials", "material_ids")
 BYTES_PER_TRIANGLE_AT_LEAST = 12
 """For a format whose header says nothing, a bound: no format stores a triangle in fewer
 bytes than three 4-byte indices."""
@@ -122,12 +133,26 @@ def load_mesh_file(path: Path, source: str, key: str) -> tuple[np.ndarray, np.nd
 
 class TriangleMesh(Shape):
     """``path`` (a mesh file, relative to the scene file), or ``positions`` and ``faces``
-    (counter-clockwise front) with optional ``normals`` and ``colors`` per position."""
+    (counter-clockwise front) with optional ``normals`` and ``colors`` per position and
+    per-face materials: ``materials`` (a list of material tables) indexed by
+    ``material_ids`` (one per face); the object's ``back_material`` is every face's back."""
 
     name = "mesh"
     parameters = {"path": path_text, "positions": array_of(3, float),
                   "faces": array_of(3, int), "normals": array_of(3, float),
-                  "colors": array_of(4, float, alt_width=3)}
+                  "colors": array_of(4, float, alt_width=3),
+                  "materials": tuple_of(instance_of(Material, read_material)),
+                  "material_ids": _indices}
+
+    def materials(self, obj: SceneObject) -> list[Material]:
+        return list(obj.params["materials"]) if "materials" in obj.params else [obj.material]
+
+    def material_params(self, obj: SceneObject,
+                        change: Callable[[Material], Material]) -> dict[str, Any]:
+        params = dict(obj.params)
+        if "materials" in params:
+            params["materials"] = tuple(change(m) for m in params["materials"])
+        return params
 
     def check(self, params: dict[str, Any], path: str, context: Context) -> None:
         def fail(name: str, reason: str) -> SceneError:
@@ -159,6 +184,21 @@ class TriangleMesh(Shape):
             if per_vertex in params and len(params[per_vertex]) != count:
                 raise fail(per_vertex, f"needs one entry per position ({count}), "
                                        f"got {len(params[per_vertex])}")
+        given = [k for k in ("materials", "material_ids") if k in params]
+        if len(given) == 1:
+            other = "material_ids" if given[0] == "materials" else "materials"
+            raise fail(other, f"per-face materials need both materials and material_ids "
+                              f"({given[0]} given alone)")
+        if given:
+            ids, n = params["material_ids"], len(params["materials"])
+            if not n:
+                raise fail("materials", "must hold at least one material table")
+            if len(ids) != len(faces):
+                raise fail("material_ids", f"needs one entry per face ({len(faces)}), got {len(ids)}")
+            if len(ids) and (ids.min() < 0 or ids.max() >= n):
+                bad = int(np.argmax((ids < 0) | (ids >= n)))
+                raise SceneError(context.source, f"{join(path, 'material_ids')}[{bad}]",
+                                 f"material index out of range 0..{n - 1}, got {int(ids[bad])}")
 
     def triangle_count(self, params: dict[str, Any]) -> int:
         if "path" in params:
@@ -172,4 +212,27 @@ class TriangleMesh(Shape):
         else:
             positions, faces, colors = p["positions"], p["faces"], p.get("colors")
         normals = normalize(p["normals"]) if "normals" in p else vertex_normals(positions, faces)
+        if "materials" in p:
+            ids = np.asarray(p["material_ids"])
+            positions, normals, faces, colors = split_by_material(positions, normals, faces, ids,
+                                                                  colors)
+            return Mesh.of_object(positions, normals, faces, ids, list(p["materials"]), obj, colors)
         return Mesh.single(positions, normals, faces, obj, colors)
+
+
+def split_by_material(positions: np.ndarray, normals: np.ndarray, faces: np.ndarray,
+                      material_ids: np.ndarray, colors: np.ndarray | None) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """One vertex per (vertex, material) pair, with the normal it had before the split.
+
+    OpenGL lights a vertex with the material current when the vertex is drawn: a vertex
+    that two faces of different materials share is lit once per material (glMaterial
+    between the runs of glDrawElements), and its normal, averaged over every face, is the
+    same in both. Splitting it keeps exactly that for Gouraud and GL_FLAT, which light
+    vertices.
+    """
+    pairs = np.stack([faces.ravel(), np.repeat(material_ids, 3)], axis=1)
+    unique, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    vertex = unique[:, 0]
+    return (positions[vertex], normals[vertex], inverse.reshape(faces.shape).astype(np.int64),
+            None if colors is None else colors[vertex])
