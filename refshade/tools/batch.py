@@ -179,7 +179,7 @@ def case_line(case: Case, width: int = 24) -> str:
     v = case.verdict
     assert v is not None
     numbers = (f"{100 * v.share_within:7.3f} % within {v.tolerance:g}, max "
-               f"{v.max_levels:.{0 if v.bits == 8 else 3}f} levels")
+               f"{v.max_text} levels")
     if v.passed:
         return f"PASS  {case.name:<{width}} {numbers}"
     why = v.reasons[0] if v.reasons else ""

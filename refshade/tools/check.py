@@ -115,6 +115,12 @@ class Verdict:
         return "float" if self.bits is None else f"{self.bits}-bit"
 
     @property
+    def max_text(self) -> str:
+        """The largest difference as the image's precision can show it: whole levels for
+        8 bits, three decimals for 16 bits and floats."""
+        return f"{self.max_levels:.{0 if self.bits == 8 else 3}f}"
+
+    @property
     def background_matches(self) -> bool:
         return self.background_share_within >= self.share
 
@@ -123,7 +129,7 @@ class Verdict:
                  f"within {self.tolerance:g} levels away from edges "
                  f"{100 * self.share_within:.3f} % "
                  f"(needed {100 * self.share:g} %), max "
-                 f"{self.max_levels:.{0 if self.bits == 8 else 3}f} levels, bias "
+                 f"{self.max_text} levels, bias "
                  f"{' '.join(f'{b:+.2f}' for b in self.bias)} "
                  f"levels (R G B), RMSE {self.rmse:.5f}"]
         if self.background_pixels:

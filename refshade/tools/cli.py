@@ -196,6 +196,11 @@ def _say(args: argparse.Namespace, text: str) -> None:
         print(text)
 
 
+def _json_file(args: argparse.Namespace) -> Path | None:
+    """The file ``--json`` names (checked before any work), or None for none or standard output."""
+    return check_report_file(Path(args.json), "--json") if args.json and args.json != "-" else None
+
+
 def _check(args: argparse.Namespace) -> int:
     from ..scenefile import load_scene
     from .check import CheckError, check_image, save_difference, write_json
@@ -214,8 +219,7 @@ def _check(args: argparse.Namespace) -> int:
         if getattr(args, flag):
             raise CheckError(f"--{flag}: only with --manifest")
     diff = check_output_file(Path(args.diff)) if args.diff and not args.no_diff else None
-    json_out = (check_report_file(Path(args.json), "--json")
-                if args.json and args.json != "-" else None)
+    json_out = _json_file(args)
     scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
     with Progress("check", enabled=False if args.quiet else None):
         verdict = check_image(scene, args.image, args.tolerance, args.share,
@@ -253,8 +257,7 @@ def _check_manifest(args: argparse.Namespace) -> int:
     if args.diff:
         raise CheckError("--diff: with --manifest, use --results DIR (a folder per case)")
     junit = check_report_file(Path(args.junit), "--junit") if args.junit else None
-    json_out = (check_report_file(Path(args.json), "--json")
-                if args.json and args.json != "-" else None)
+    json_out = _json_file(args)
     results = Path(args.results) if args.results else None
     if results is not None:
         OutputFolder(results).check()

@@ -40,10 +40,6 @@ class ExecutionError(RuntimeError):
 
 # -- files that travel with a task --------------------------------------------------------
 
-def _digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
 class Files:
     """Input files of a task, by their path on the client.
 
@@ -82,7 +78,7 @@ class Files:
         if data is None:
             return path
         try:
-            if path.is_file() and _digest(path.read_bytes()) == _digest(data):
+            if path.is_file() and path.read_bytes() == data:
                 return path
         except OSError:
             pass

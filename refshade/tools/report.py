@@ -114,7 +114,7 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
         return {"scene": name, "page": page, "image": image.name, "verdict": "ERROR", "css": "FAIL",
                 "numbers": error, "explanation": "", "seconds": ""}
     numbers = (f"within {verdict.tolerance:g} levels {100 * verdict.share_within:.3f} % "
-               f"(>= {100 * verdict.share:g} %), max {verdict.max_levels:.{0 if verdict.bits == 8 else 3}f} "
+               f"(>= {100 * verdict.share:g} %), max {verdict.max_text} "
                f"levels, bias {' '.join(f'{b:+.2f}' for b in verdict.bias)} (|bias| <= "
                f"{BIAS_LEVELS:g}), failing regions {sum(r.eroded > 0 for r in verdict.regions)} (0)")
     explanation = "; ".join(f"{e.id} explains {100 * e.explained:.0f} % ({e.description})"
