@@ -1,16 +1,19 @@
 """A triangle mesh, inline (``positions``, ``faces``, ``normals``, ``colors``, per-face
 ``materials`` with ``material_ids``) or from a file.
 
-Files are read with trimesh (OBJ, PLY, STL, OFF, glTF/GLB, ...). Their triangle count
+OBJ (with its MTL) and glTF/GLB are read by :mod:`refshade.meshfiles`, the other
+formats (PLY, STL, OFF, ...) with trimesh. Their triangle count
 is read from the file's own header or face list first, so that the memory limit
 refuses a mesh too large before anything is allocated.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import struct
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -18,8 +21,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._checks import Context, SceneError, array_of, instance_of, join, path_text, tuple_of
+from .._warnings import RefshadeWarning
 from ..lighting import normalize
 from ..material import Material, read_material
+from ..meshfiles import MeshFileError, read_mesh_file
 from ..mesh import Mesh, vertex_normals
 from ._base import Shape
 
@@ -33,6 +38,27 @@ def _indices(value: Any, key: str, source: str) -> np.ndarray:
                             else [[v] for v in value] if isinstance(value, (list, tuple))
                             else value, key, source)
     return rows[:, 0]
+
+def _trimesh(value: Any, key: str, source: str) -> Any:
+    """A ``trimesh.Trimesh`` (through the API only): anything with ``vertices`` and ``faces``."""
+    if not (hasattr(value, "vertices") and hasattr(value, "faces")):
+        raise SceneError(source, key, f"must be a trimesh.Trimesh, got {type(value).__name__}")
+    return value
+
+
+def trimesh_arrays(mesh: Any) -> dict[str, np.ndarray]:
+    """The inline keys a ``trimesh.Trimesh`` stands for: ``positions`` and ``faces`` as it
+    holds them (no merging, no reordering) and ``colors`` for vertex colours. Normals are
+    refshade's average unless ``normals`` is given beside it (``normals=mesh.vertex_normals``
+    for trimesh's): trimesh computes and caches vertex normals on first use, so whether a
+    Trimesh "has" normals cannot be told from outside."""
+    params = {"positions": np.asarray(mesh.vertices, dtype=np.float64),
+              "faces": np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)}
+    visual = getattr(mesh, "visual", None)
+    if visual is not None and getattr(visual, "kind", None) == "vertex":
+        params["colors"] = np.asarray(visual.vertex_colors, dtype=np.float64)[:, :4] / 255.0
+    return params
+
 
 INLINE_KEYS = ("positions", "faces", "normals", "colors", "materials", "material_ids")
 BYTES_PER_TRIANGLE_AT_LEAST = 12
@@ -73,7 +99,9 @@ def _gltf_triangles(path: Path) -> int:
         for primitive in mesh.get("primitives", []):
             index = primitive.get("indices", primitive.get("attributes", {}).get("POSITION"))
             if isinstance(index, int) and 0 <= index < len(accessors):
-                count += int(accessors[index].get("count", 0)) // 3
+                corners = int(accessors[index].get("count", 0))
+                mode = primitive.get("mode", 4)
+                count += corners // 3 if mode == 4 else max(corners - 2, 0) if mode in (5, 6) else 0
     return count
 
 
@@ -109,28 +137,6 @@ def file_triangle_count(path: Path) -> int:
     return size // BYTES_PER_TRIANGLE_AT_LEAST
 
 
-def load_mesh_file(path: Path, source: str, key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Positions, triangles and RGBA vertex colours (or None) of a mesh file, via trimesh."""
-    try:
-        import trimesh
-    except ImportError:
-        raise SceneError(source, key, "reading mesh files needs trimesh: pip install 'refshade[mesh]'") \
-            from None
-    try:
-        loaded: Any = trimesh.load(path, force="mesh", process=False)
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise SceneError(source, key, f"cannot read mesh {path.name}: {exc}") from None
-    positions = np.asarray(loaded.vertices, dtype=np.float64)
-    faces = np.asarray(loaded.faces, dtype=np.int64)
-    if len(faces) == 0:
-        raise SceneError(source, key, f"mesh {path.name} has no triangles")
-    colors = None
-    visual = getattr(loaded, "visual", None)
-    if visual is not None and getattr(visual, "kind", None) == "vertex":
-        colors = np.asarray(visual.vertex_colors, dtype=np.float64)[:, :4] / 255.0
-    return positions, faces, colors
-
-
 class TriangleMesh(Shape):
     """``path`` (a mesh file, relative to the scene file), or ``positions`` and ``faces``
     (counter-clockwise front) with optional ``normals`` and ``colors`` per position and
@@ -142,7 +148,7 @@ class TriangleMesh(Shape):
                   "faces": array_of(3, int), "normals": array_of(3, float),
                   "colors": array_of(4, float, alt_width=3),
                   "materials": tuple_of(instance_of(Material, read_material)),
-                  "material_ids": _indices}
+                  "material_ids": _indices, "trimesh": _trimesh}
 
     def materials(self, obj: SceneObject) -> list[Material]:
         return list(obj.params["materials"]) if "materials" in obj.params else [obj.material]
@@ -159,6 +165,15 @@ class TriangleMesh(Shape):
             return SceneError(context.source, join(path, name), reason)
 
         inline = [k for k in INLINE_KEYS if k in params]
+        if "trimesh" in params:
+            clash = [k for k in ("path", "positions", "faces") if k in params]
+            if clash:
+                raise fail(clash[0], "give either a trimesh or path / positions and faces, not both")
+            arrays = trimesh_arrays(params.pop("trimesh"))
+            for name, value in arrays.items():
+                if name not in params:
+                    params[name] = self.parameters[name](value, join(path, "trimesh"), context.source)
+            inline = [k for k in INLINE_KEYS if k in params]
         if "path" in params:
             if inline:
                 raise fail(inline[0], "give either path or an inline mesh, not both")
@@ -208,9 +223,8 @@ class TriangleMesh(Shape):
     def tessellate(self, obj: SceneObject, source: str, path: str) -> Mesh:
         p = obj.params
         if "path" in p:
-            positions, faces, colors = load_mesh_file(Path(p["path"]), source, f"{path}.path")
-        else:
-            positions, faces, colors = p["positions"], p["faces"], p.get("colors")
+            return self._from_file(obj, Path(p["path"]), source, f"{path}.path")
+        positions, faces, colors = p["positions"], p["faces"], p.get("colors")
         normals = normalize(p["normals"]) if "normals" in p else vertex_normals(positions, faces)
         if "materials" in p:
             ids = np.asarray(p["material_ids"])
@@ -218,6 +232,27 @@ class TriangleMesh(Shape):
                                                                   colors)
             return Mesh.of_object(positions, normals, faces, ids, list(p["materials"]), obj, colors)
         return Mesh.single(positions, normals, faces, obj, colors)
+
+    def _from_file(self, obj: SceneObject, file: Path, source: str, key: str) -> Mesh:
+        """A mesh file's triangles, normals, per-face materials (the object's own material
+        where the file gives none) and vertex colours."""
+        try:
+            read = read_mesh_file(file)
+        except MeshFileError as exc:
+            raise SceneError(source, key, str(exc)) from None
+        normals = read.normals if read.normals is not None else vertex_normals(read.positions,
+                                                                               read.faces)
+        color_material = obj.color_material or read.color_material
+        if read.colors is not None and color_material is None:
+            warnings.warn(f"{file}: vertex colours: not used ({key.removesuffix('.path')} has no "
+                          "color_material table)", RefshadeWarning, stacklevel=2)
+        if read.materials is None or read.material_ids is None:
+            mesh = Mesh.single(read.positions, normals, read.faces, obj, read.colors)
+        else:
+            materials = [obj.material if m is None else m for m in read.materials]
+            mesh = Mesh.of_object(read.positions, normals, read.faces, read.material_ids,
+                                  materials, obj, read.colors)
+        return dataclasses.replace(mesh, color_material=color_material)
 
 
 def split_by_material(positions: np.ndarray, normals: np.ndarray, faces: np.ndarray,

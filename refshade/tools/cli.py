@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any, NoReturn
 
 from .._checks import SceneError
+from .._warnings import RefshadeWarning
 from ..encoding import ENCODINGS
 from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
 from .execution import ExecutionError, executing
@@ -471,6 +473,22 @@ def _error(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    with warnings.catch_warnings():
+        python_shows = warnings.showwarning
+
+        def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: Any = None, line: str | None = None) -> None:
+            """Warnings about the user's files as one line each; others as Python shows them."""
+            if issubclass(category, RefshadeWarning):
+                print(f"refshade: warning: {_one_line(str(message))}", file=sys.stderr)
+            else:
+                python_shows(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     from .check import CheckError
 
     args = build_parser().parse_args(argv)

@@ -23,7 +23,7 @@ def test_a_mesh_file_over_the_limit_is_refused_before_loading(tmp_path, monkeypa
     def never(*args, **kwargs):
         raise AssertionError("the file was read before the memory check")
 
-    monkeypatch.setattr(mesh_shape, "load_mesh_file", never)
+    monkeypatch.setattr(mesh_shape, "read_mesh_file", never)
     monkeypatch.setenv("REFSHADE_MEMORY_LIMIT_GB", "0.5")
     with pytest.raises(refshade.SceneError) as info:
         refshade.render(scene, width=64, height=48)

@@ -1,0 +1,55 @@
+"""Mesh files: OBJ + MTL and glTF 2.0 by refshade's own readers, the rest through trimesh.
+
+OBJ and glTF carry what the lecture's model uses (per-face materials, normals as the
+author gave them or as the format says to compute them, node transforms), so they are
+read here, with the file's line or key in every message and a warning for each thing
+not used. PLY, STL, OFF and the other formats trimesh reads give positions, triangles
+and vertex colours.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._common import MeshFile, MeshFileError
+
+__all__ = ["MeshFile", "MeshFileError", "read_mesh_file"]
+
+
+def read_mesh_file(path: Path) -> MeshFile:
+    """The mesh in ``path``, by its suffix; :class:`MeshFileError` names what is wrong."""
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        from .obj import read_obj
+
+        return read_obj(path)
+    if suffix in (".gltf", ".glb"):
+        from .gltf import read_gltf
+
+        return read_gltf(path)
+    return _read_with_trimesh(path)
+
+
+def _read_with_trimesh(path: Path) -> MeshFile:
+    """Positions, triangles and RGBA vertex colours of any other format trimesh reads."""
+    try:
+        import trimesh
+    except ImportError:
+        raise MeshFileError(f"{path}: reading {path.suffix} files needs trimesh: "
+                            "pip install 'refshade[mesh]'") from None
+    try:
+        loaded: Any = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise MeshFileError(f"{path}: cannot read mesh: {exc}") from None
+    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
+    if len(faces) == 0:
+        raise MeshFileError(f"{path}: no triangles")
+    colors = None
+    visual = getattr(loaded, "visual", None)
+    if visual is not None and getattr(visual, "kind", None) == "vertex":
+        colors = np.asarray(visual.vertex_colors, dtype=np.float64)[:, :4] / 255.0
+    return MeshFile(positions=np.asarray(loaded.vertices, dtype=np.float64), faces=faces,
+                    colors=colors)

@@ -1,0 +1,334 @@
+"""glTF 2.0 (``.gltf`` with its buffers, or ``.glb``): triangles, node transforms and
+materials, mapped onto the lecture's model.
+
+References: Khronos, *glTF 2.0 Specification* (2021): 3.5 "Scenes" / 3.5.3 "Transformations"
+(a node's matrix, or T * R * S from translation, rotation quaternion and scale; a
+child's transform follows its parent's), 3.6 "Binary data storage" (buffers, buffer
+views, accessors, normalised integers), 3.7.2 "Meshes" (primitive modes; "when normals
+are not specified, client implementations MUST calculate flat normals"; a transform
+with a negative determinant reverses the winding), 3.9 "Materials" (baseColorFactor,
+emissiveFactor; COLOR_0 multiplies the base colour), and the extensions
+``KHR_materials_unlit`` and ``KHR_materials_emissive_strength``.
+
+The mapping (written out in ``docs/scene-format.md``): diffuse = ambient = baseColorFactor
+(times COLOR_0 per vertex, through glColorMaterial(AMBIENT_AND_DIFFUSE)), emission =
+emissiveFactor (times emissiveStrength); specular and shininess stay the scene object's
+(metallic-roughness has no counterpart in the classic model: the gap is stated, the
+factors are reported unused). ``KHR_materials_unlit`` is exact: emission = base colour,
+nothing lit. Textures, alpha modes, cameras, lights, animation and skins are reported
+unused; an extension the file *requires* and refshade cannot read is an error.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import struct
+import urllib.parse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._warnings import Unused
+from ..lighting import normalize
+from ..material import ColorMaterial, Material
+from ..transforms import normal_matrix
+from ._common import MeshFile, MeshFileError
+
+COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
+              5126: np.float32}
+WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+SUPPORTED_EXTENSIONS = ("KHR_materials_unlit", "KHR_materials_emissive_strength")
+TEXTURES = ("baseColorTexture", "metallicRoughnessTexture")
+MATERIAL_TEXTURES = ("normalTexture", "occlusionTexture", "emissiveTexture")
+UNUSED_TOP_LEVEL = {"cameras": "cameras (the scene file's camera is used)",
+                    "animations": "animations", "skins": "skins"}
+
+
+class _Document:
+    """The JSON and the binary buffers of a glTF file, with key paths for messages."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        binary = None
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise MeshFileError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        if path.suffix.lower() == ".glb":
+            raw, binary = self._chunks(raw)
+        try:
+            self.json: dict[str, Any] = json.loads(raw)
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise MeshFileError(f"{path}: not glTF JSON: {exc}") from None
+        if not isinstance(self.json, dict):
+            raise MeshFileError(f"{path}: not glTF JSON: the top level is not an object")
+        version = str(self.json.get("asset", {}).get("version", ""))
+        if not version.startswith("2."):
+            raise MeshFileError(f"{path}: asset.version: refshade reads glTF 2.x, got {version!r}")
+        self.binary = binary
+        self.buffers: dict[int, bytes] = {}
+
+    def _chunks(self, raw: bytes) -> tuple[bytes, bytes | None]:
+        """The JSON and BIN chunks of a GLB container (spec 4.4)."""
+        if len(raw) < 20 or raw[:4] != b"glTF":
+            raise MeshFileError(f"{self.path}: not a GLB file (no glTF magic)")
+        offset, json_chunk, binary = 12, None, None
+        while offset + 8 <= len(raw):
+            length, kind = struct.unpack("<II", raw[offset:offset + 8])
+            data = raw[offset + 8:offset + 8 + length]
+            if kind == 0x4E4F534A and json_chunk is None:
+                json_chunk = data
+            elif kind == 0x004E4942 and binary is None:
+                binary = data
+            offset += 8 + length + (-length % 4)
+        if json_chunk is None:
+            raise MeshFileError(f"{self.path}: GLB has no JSON chunk")
+        return json_chunk, binary
+
+    def item(self, kind: str, index: Any, key: str) -> dict[str, Any]:
+        items = self.json.get(kind, [])
+        if not isinstance(index, int) or not 0 <= index < len(items):
+            raise MeshFileError(f"{self.path}: {key}: no {kind}[{index}]")
+        return items[index]  # type: ignore[no-any-return]
+
+    def buffer(self, index: int, key: str) -> bytes:
+        if index not in self.buffers:
+            buffer = self.item("buffers", index, key)
+            uri = buffer.get("uri")
+            if uri is None:
+                if self.binary is None:
+                    raise MeshFileError(f"{self.path}: buffers[{index}]: no uri and no GLB BIN chunk")
+                data = self.binary
+            elif uri.startswith("data:"):
+                try:
+                    data = base64.b64decode(uri.split(",", 1)[1], validate=True)
+                except (IndexError, binascii.Error):
+                    raise MeshFileError(f"{self.path}: buffers[{index}].uri: not base64 data") from None
+            else:
+                file = self.path.parent / urllib.parse.unquote(uri)
+                try:
+                    data = file.read_bytes()
+                except OSError as exc:
+                    raise MeshFileError(f"{self.path}: buffers[{index}].uri: cannot read {file}: "
+                                        f"{exc.strerror or exc}") from None
+            if len(data) < int(buffer.get("byteLength", 0)):
+                raise MeshFileError(f"{self.path}: buffers[{index}]: {len(data)} bytes, byteLength "
+                                    f"says {buffer.get('byteLength')}")
+            self.buffers[index] = data
+        return self.buffers[index]
+
+    def accessor(self, index: Any, key: str) -> np.ndarray:
+        """An accessor's elements as float64 (normalised integers mapped to [0, 1] or
+        [-1, 1], spec 3.11) or int64 indices, shape (count, width)."""
+        accessor = self.item("accessors", index, key)
+        where = f"{self.path}: accessors[{index}]"
+        if "sparse" in accessor:
+            raise MeshFileError(f"{where}: sparse accessors are not supported")
+        dtype = COMPONENTS.get(accessor.get("componentType"))
+        width = WIDTHS.get(accessor.get("type"))
+        count = accessor.get("count")
+        if dtype is None or width is None or not isinstance(count, int) or count < 0:
+            raise MeshFileError(f"{where}: componentType, type or count is not valid glTF")
+        if "bufferView" not in accessor:
+            return np.zeros((count, width))
+        view = self.item("bufferViews", accessor["bufferView"], f"accessors[{index}].bufferView")
+        data = self.buffer(view.get("buffer"), f"bufferViews[{accessor['bufferView']}].buffer")
+        item = np.dtype(dtype).itemsize * width
+        stride = view.get("byteStride") or item
+        start = int(view.get("byteOffset", 0)) + int(accessor.get("byteOffset", 0))
+        end = start + stride * (count - 1) + item if count else start
+        if end > min(len(data), int(view.get("byteOffset", 0)) + int(view.get("byteLength", 0))):
+            raise MeshFileError(f"{where}: reads past the end of its buffer view")
+        raw = np.frombuffer(data, dtype=np.uint8, count=end - start, offset=start) if count else \
+            np.zeros(0, np.uint8)
+        rows = np.lib.stride_tricks.as_strided(
+            np.pad(raw, (0, stride * count - len(raw))) if count else raw,
+            shape=(count, item), strides=(stride, 1)) if count else np.zeros((0, item), np.uint8)
+        values = np.ascontiguousarray(rows).view(np.dtype(dtype).newbyteorder("<")).reshape(count, width)
+        if accessor.get("normalized") and dtype != np.float32:
+            info = np.iinfo(dtype)
+            return np.maximum(values / info.max, -1.0)
+        return values.astype(np.float64 if dtype == np.float32 else np.int64)
+
+
+def _node_matrix(node: dict[str, Any]) -> np.ndarray:
+    """A node's local transform (spec 3.5.3): ``matrix`` (column-major), else T * R * S."""
+    if "matrix" in node:
+        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
+    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
+    rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    m = np.eye(4)
+    m[:3, :3] = rotation * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
+    m[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
+    return m
+
+
+def _triangles(mode: int, count: int, where: str) -> np.ndarray:
+    """Vertex indices (T, 3) of a primitive's triangles, in glTF's order (spec 3.7.2.1)."""
+    i = np.arange(max(count - 2, 0))
+    if mode == 4:
+        return np.arange(count - count % 3).reshape(-1, 3)
+    if mode == 5:
+        return np.stack([i, i + 1 + i % 2, i + 2 - i % 2], axis=1)
+    if mode == 6:
+        return np.stack([i + 1, i + 2, np.zeros_like(i)], axis=1)
+    raise MeshFileError(f"{where}: mode {mode} is not a triangle mode")
+
+
+def _material(document: _Document, index: int, unused: Unused) -> tuple[Material | None, tuple[float, ...]]:
+    """The material a glTF material stands for (``None``: the scene object's), and its
+    base colour (RGB) for vertex colours to multiply."""
+    key = f"materials[{index}]"
+    entry = document.item("materials", index, key)
+    pbr = entry.get("pbrMetallicRoughness", {})
+    base = tuple(float(v) for v in pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)))[:3]
+    for name in ("metallicFactor", "roughnessFactor"):
+        if name in pbr:
+            unused.note(f"{name} (metallic-roughness has no counterpart in the classic model)",
+                        f"{key}.pbrMetallicRoughness.{name}")
+    for name in TEXTURES:
+        if name in pbr:
+            unused.note("texture maps", f"{key}.pbrMetallicRoughness.{name}")
+    for name in MATERIAL_TEXTURES:
+        if name in entry:
+            unused.note("texture maps", f"{key}.{name}")
+    if entry.get("alphaMode", "OPAQUE") != "OPAQUE":
+        unused.note("alphaMode (transparency; refshade draws opaque surfaces)", f"{key}.alphaMode")
+    if "doubleSided" in entry:
+        unused.note("doubleSided (the scene's shading.cull and light_model.two_side decide)",
+                    f"{key}.doubleSided")
+    extensions = entry.get("extensions", {})
+    for name in extensions:
+        if name not in SUPPORTED_EXTENSIONS:
+            unused.note(f"material extension {name}", f"{key}.extensions.{name}")
+    emissive = np.asarray(entry.get("emissiveFactor", (0.0, 0.0, 0.0)), dtype=np.float64)
+    emissive = emissive * float(extensions.get("KHR_materials_emissive_strength", {})
+                                .get("emissiveStrength", 1.0))
+    black = (0.0, 0.0, 0.0, 1.0)
+    if "KHR_materials_unlit" in extensions:
+        return Material(ambient=black, diffuse=black, specular=black,
+                        emission=(*base, 1.0)), base
+    return Material(ambient=(*base, 1.0), diffuse=(*base, 1.0), specular=black,
+                    emission=(*(float(v) for v in emissive), 1.0)), base
+
+
+def read_gltf(path: Path) -> MeshFile:
+    """Every triangle primitive of the default scene, with its node's world transform."""
+    document = _Document(path)
+    unused = Unused(str(path))
+    doc = document.json
+    for name in doc.get("extensionsRequired", []):
+        if name not in SUPPORTED_EXTENSIONS:
+            raise MeshFileError(f"{path}: extensionsRequired: the file needs {name}, which refshade "
+                                "does not read")
+    for name in doc.get("extensionsUsed", []):
+        if name not in SUPPORTED_EXTENSIONS:
+            unused.note(f"extension {name}", "extensionsUsed")
+    for name, what in UNUSED_TOP_LEVEL.items():
+        if doc.get(name):
+            unused.note(what, name)
+    nodes = doc.get("nodes", [])
+    scenes = doc.get("scenes", [])
+    if scenes:
+        roots = list(document.item("scenes", doc.get("scene", 0), "scene").get("nodes", []))
+    else:
+        children = {c for node in nodes for c in node.get("children", [])}
+        roots = [i for i in range(len(nodes)) if i not in children]
+
+    positions, normals, faces, colors, ids = [], [], [], [], []
+    materials: list[Material | None] = []
+    material_slot: dict[int, int] = {}
+    base_colors: list[tuple[float, ...]] = []
+    any_colors = False
+    offset = 0
+    stack = [(root, np.eye(4), f"nodes[{root}]") for root in reversed(roots)]
+    visited: set[int] = set()
+    while stack:
+        index, parent, key = stack.pop()
+        if index in visited:
+            raise MeshFileError(f"{path}: {key}: the node hierarchy has a cycle")
+        visited.add(index)
+        node = document.item("nodes", index, key)
+        world = parent @ _node_matrix(node)
+        for child in reversed(node.get("children", [])):
+            stack.append((child, world, f"nodes[{child}]"))
+        if "camera" in node:
+            unused.note("cameras (the scene file's camera is used)", f"{key}.camera")
+        if "KHR_lights_punctual" in node.get("extensions", {}):
+            unused.note("lights (the scene file's lights are used)", f"{key}.extensions")
+        if "mesh" not in node:
+            continue
+        mesh = document.item("meshes", node["mesh"], f"{key}.mesh")
+        for p, primitive in enumerate(mesh.get("primitives", [])):
+            where = f"meshes[{node['mesh']}].primitives[{p}]"
+            mode = primitive.get("mode", 4)
+            if mode in (0, 1, 2, 3):
+                unused.note("points and lines (not drawn)", f"{where}.mode")
+                continue
+            attributes = primitive.get("attributes", {})
+            for name in attributes:
+                if name not in ("POSITION", "NORMAL", "COLOR_0"):
+                    unused.note(f"attribute {name.split('_')[0]}", f"{where}.attributes.{name}")
+            if primitive.get("targets"):
+                unused.note("morph targets", f"{where}.targets")
+            if "POSITION" not in attributes:
+                raise MeshFileError(f"{path}: {where}.attributes: no POSITION")
+            local = document.accessor(attributes["POSITION"], f"{where}.attributes.POSITION")[:, :3]
+            count = len(local)
+            vertex_index = (document.accessor(primitive["indices"], f"{where}.indices")[:, 0]
+                            if "indices" in primitive else np.arange(count))
+            if len(vertex_index) and (vertex_index.min() < 0 or vertex_index.max() >= count):
+                raise MeshFileError(f"{path}: {where}.indices: index out of range 0..{count - 1}")
+            triangles = vertex_index[_triangles(mode, len(vertex_index), f"{path}: {where}")]
+            world_positions = local @ world[:3, :3].T + world[:3, 3]
+            mirrored = np.linalg.det(world[:3, :3]) < 0
+            if mirrored:
+                triangles = triangles[:, ::-1]
+            if "COLOR_0" in attributes:
+                any_colors = True
+                c = document.accessor(attributes["COLOR_0"], f"{where}.attributes.COLOR_0")[:, :3]
+                if len(c) != count:
+                    raise MeshFileError(f"{path}: {where}.attributes.COLOR_0: {len(c)} colours "
+                                        f"for {count} positions")
+            else:
+                c = np.ones((count, 3))
+            if "NORMAL" in attributes:
+                n = document.accessor(attributes["NORMAL"], f"{where}.attributes.NORMAL")[:, :3]
+                if len(n) != count:
+                    raise MeshFileError(f"{path}: {where}.attributes.NORMAL: {len(n)} normals "
+                                        f"for {count} positions")
+                n = normalize(n @ normal_matrix(world).T)
+            else:                       # flat normals (spec 3.7.2.1): one vertex per corner
+                corner = world_positions[triangles]
+                n = np.repeat(normalize(np.cross(corner[:, 1] - corner[:, 0],
+                                                 corner[:, 2] - corner[:, 0])), 3, axis=0)
+                world_positions, c = corner.reshape(-1, 3), c[triangles.ravel()]
+                triangles = np.arange(3 * len(triangles)).reshape(-1, 3)
+            slot = primitive.get("material", -1)
+            if slot not in material_slot:
+                material, base = (None, (1.0, 1.0, 1.0)) if slot == -1 else \
+                    _material(document, slot, unused)
+                material_slot[slot] = len(materials)
+                materials.append(material)
+                base_colors.append(base)
+            positions.append(world_positions)
+            normals.append(n)
+            faces.append(triangles + offset)
+            colors.append(c * np.asarray(base_colors[material_slot[slot]]))
+            ids.append(np.full(len(triangles), material_slot[slot], dtype=np.int64))
+            offset += len(world_positions)
+    if not faces or not sum(len(f) for f in faces):
+        raise MeshFileError(f"{path}: no triangles in the default scene")
+    unused.warn()
+    rgba = np.concatenate([np.concatenate(colors), np.ones((offset, 1))], axis=1)
+    return MeshFile(positions=np.concatenate(positions), faces=np.concatenate(faces),
+                    normals=np.concatenate(normals), colors=rgba if any_colors else None,
+                    material_ids=np.concatenate(ids), materials=materials,
+                    color_material=ColorMaterial("front_and_back", "ambient_and_diffuse")
+                    if any_colors else None)
+
