@@ -15,6 +15,7 @@ Pillow only; :mod:`refshade.tools` (command line, checking, reports) and
 from ._checks import SceneError
 from ._pipeline import Rendered, matrices, render, render_detailed, tessellate
 from ._version import __version__
+from ._warnings import RefshadeWarning
 from .image import load_image, save_image, to_8bit
 from .material import ColorMaterial, Material
 from .mesh import Mesh, vertex_normals
@@ -25,7 +26,7 @@ from .scenes import builtin_scene, builtin_scene_path
 __all__ = [
     "load_scene", "scene_from_dict", "render", "render_detailed", "Rendered", "tessellate",
     "matrices",
-    "save_image", "load_image",
+    "save_image", "load_image", "RefshadeWarning",
     "to_8bit", "builtin_scene", "builtin_scene_path", "vertex_normals", "SceneError",
     "Scene", "Camera", "ImageSpec", "Shading", "LightModel", "Light", "Material",
     "ColorMaterial", "SceneObject", "Mesh", "__version__",

@@ -37,7 +37,7 @@ from ..material import ColorMaterial, Material
 from ..transforms import normal_matrix
 from ._common import MeshFile, MeshFileError
 
-COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
+COMPONENTS: dict[Any, Any] = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
               5126: np.float32}
 WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 SUPPORTED_EXTENSIONS = ("KHR_materials_unlit", "KHR_materials_emissive_strength")
@@ -92,9 +92,10 @@ class _Document:
         items = self.json.get(kind, [])
         if not isinstance(index, int) or not 0 <= index < len(items):
             raise MeshFileError(f"{self.path}: {key}: no {kind}[{index}]")
-        return items[index]  # type: ignore[no-any-return]
+        item: dict[str, Any] = items[index]
+        return item
 
-    def buffer(self, index: int, key: str) -> bytes:
+    def buffer(self, index: Any, key: str) -> bytes:
         if index not in self.buffers:
             buffer = self.item("buffers", index, key)
             uri = buffer.get("uri")
@@ -127,8 +128,8 @@ class _Document:
         where = f"{self.path}: accessors[{index}]"
         if "sparse" in accessor:
             raise MeshFileError(f"{where}: sparse accessors are not supported")
-        dtype = COMPONENTS.get(accessor.get("componentType"))
-        width = WIDTHS.get(accessor.get("type"))
+        dtype: Any = COMPONENTS.get(accessor.get("componentType"))
+        width = WIDTHS.get(str(accessor.get("type")))
         count = accessor.get("count")
         if dtype is None or width is None or not isinstance(count, int) or count < 0:
             raise MeshFileError(f"{where}: componentType, type or count is not valid glTF")
@@ -180,13 +181,17 @@ def _triangles(mode: int, count: int, where: str) -> np.ndarray:
     raise MeshFileError(f"{where}: mode {mode} is not a triangle mode")
 
 
-def _material(document: _Document, index: int, unused: Unused) -> tuple[Material | None, tuple[float, ...]]:
+RGB = tuple[float, float, float]
+
+
+def _material(document: _Document, index: int, unused: Unused) -> tuple[Material | None, RGB]:
     """The material a glTF material stands for (``None``: the scene object's), and its
     base colour (RGB) for vertex colours to multiply."""
     key = f"materials[{index}]"
     entry = document.item("materials", index, key)
     pbr = entry.get("pbrMetallicRoughness", {})
-    base = tuple(float(v) for v in pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)))[:3]
+    r, g, b = (float(v) for v in pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))[:3])
+    base: RGB = (r, g, b)
     for name in ("metallicFactor", "roughnessFactor"):
         if name in pbr:
             unused.note(f"{name} (metallic-roughness has no counterpart in the classic model)",
@@ -206,15 +211,14 @@ def _material(document: _Document, index: int, unused: Unused) -> tuple[Material
     for name in extensions:
         if name not in SUPPORTED_EXTENSIONS:
             unused.note(f"material extension {name}", f"{key}.extensions.{name}")
-    emissive = np.asarray(entry.get("emissiveFactor", (0.0, 0.0, 0.0)), dtype=np.float64)
-    emissive = emissive * float(extensions.get("KHR_materials_emissive_strength", {})
-                                .get("emissiveStrength", 1.0))
+    strength = float(extensions.get("KHR_materials_emissive_strength", {}).get("emissiveStrength", 1.0))
+    er, eg, eb = (float(v) * strength for v in entry.get("emissiveFactor", (0.0, 0.0, 0.0))[:3])
     black = (0.0, 0.0, 0.0, 1.0)
     if "KHR_materials_unlit" in extensions:
         return Material(ambient=black, diffuse=black, specular=black,
                         emission=(*base, 1.0)), base
     return Material(ambient=(*base, 1.0), diffuse=(*base, 1.0), specular=black,
-                    emission=(*(float(v) for v in emissive), 1.0)), base
+                    emission=(er, eg, eb, 1.0)), base
 
 
 def read_gltf(path: Path) -> MeshFile:
@@ -243,7 +247,7 @@ def read_gltf(path: Path) -> MeshFile:
     positions, normals, faces, colors, ids = [], [], [], [], []
     materials: list[Material | None] = []
     material_slot: dict[int, int] = {}
-    base_colors: list[tuple[float, ...]] = []
+    base_colors: list[RGB] = []
     any_colors = False
     offset = 0
     stack = [(root, np.eye(4), f"nodes[{root}]") for root in reversed(roots)]

@@ -24,8 +24,8 @@ from .._checks import Context, SceneError, array_of, instance_of, join, path_tex
 from .._warnings import RefshadeWarning
 from ..lighting import normalize
 from ..material import Material, read_material
-from ..meshfiles import MeshFileError, read_mesh_file
 from ..mesh import Mesh, vertex_normals
+from ..meshfiles import MeshFileError, read_mesh_file
 from ._base import Shape
 
 if TYPE_CHECKING:
