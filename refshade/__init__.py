@@ -13,7 +13,7 @@ Pillow only; :mod:`refshade.tools` (command line, checking, reports) and
 """
 
 from ._checks import SceneError
-from ._pipeline import Rendered, matrices, render, render_detailed, tessellate
+from ._pipeline import Rendered, matrices, render, render_color_index, render_detailed, tessellate
 from ._version import __version__
 from ._warnings import RefshadeWarning
 from .image import load_image, save_image, to_8bit
@@ -24,7 +24,8 @@ from .scenefile import load_scene, scene_from_dict
 from .scenes import builtin_scene, builtin_scene_path
 
 __all__ = [
-    "load_scene", "scene_from_dict", "render", "render_detailed", "Rendered", "tessellate",
+    "load_scene", "scene_from_dict", "render", "render_detailed", "render_color_index", "Rendered",
+    "tessellate",
     "matrices",
     "save_image", "load_image", "RefshadeWarning",
     "to_8bit", "builtin_scene", "builtin_scene_path", "vertex_normals", "SceneError",

@@ -22,6 +22,7 @@ from ._exact import trace
 from ._limits import check_memory
 from ._progress import part, report
 from ._raster import Fragments, rasterize
+from .colorindex import palette_colors
 from .lighting import EyeLight, normalize
 from .material import Material
 from .mesh import Mesh
@@ -173,7 +174,10 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
     fronts: list[Material] = []
     backs: list[Material] = []
     vertex_offset = material_offset = 0
-    any_colors = any(m.colors is not None and m.color_material is not None for m in meshes)
+    # glColorMaterial has no effect under colour-index lighting (OpenGL 2.1, 2.14.5)
+    index_mode = scene.shading.color_mode == "index"
+    any_colors = not index_mode and any(m.colors is not None and m.color_material is not None
+                                        for m in meshes)
     for mesh in meshes:
         positions.append(apply_point(view, mesh.positions))
         normals.append(mesh.normals @ view[:3, :3].T)
@@ -202,7 +206,7 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
         front=MaterialTable.of(fronts), back=MaterialTable.of(backs),
         lights=eye_lights(scene, view), global_ambient=np.asarray(scene.light_model.ambient[:3]),
         local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-        specular_model=specular_model,
+        specular_model=specular_model, color_index=index_mode,
         colors=np.concatenate(colors) if any_colors else None,
         color_front=np.concatenate(slot_front) if any_colors else None,
         color_back=np.concatenate(slot_back) if any_colors else None)
@@ -257,11 +261,44 @@ def render(scene: SceneLike, *, method: str | None = None, specular: str | None 
     """Render a scene: (height, width, 3) float64, linear, clamped to [0, 1]; row 0 at the top.
 
     ``scene`` is a :class:`Scene`, the path of a scene file or a dict of its tables.
-    Keyword arguments override the scene's ``[shading]`` and ``[image]`` settings.
+    Keyword arguments override the scene's ``[shading]`` and ``[image]`` settings. Under
+    colour-index lighting (``shading.color_mode = "index"``) the image is the index image
+    seen through ``image.palette`` (:func:`render_color_index` gives the indices).
     """
-    return render_detailed(scene, margins=False, method=method, specular=specular,
-                           supersample=supersample, flat=flat, cull=cull, width=width,
-                           height=height).image
+    scene = as_scene(scene)
+    rendered = render_detailed(scene, margins=False, method=method, specular=specular,
+                               supersample=supersample, flat=flat, cull=cull, width=width,
+                               height=height).image
+    if scene.shading.color_mode == "index":
+        return palette_colors(rendered[..., 0], palette_of(scene), top_index(scene))
+    return rendered
+
+
+def render_color_index(scene: SceneLike, **overrides: Any) -> np.ndarray:
+    """Colour-index lighting (OpenGL 2.1, section 2.14.5; :mod:`refshade.colorindex`):
+    (height, width) float64 indices, ``image.background_index`` where nothing is drawn;
+    the scene's ``shading.color_mode`` need not say ``"index"``. Keyword arguments as for
+    :func:`render`."""
+    scene = as_scene(scene)
+    scene = dataclasses.replace(scene, shading=dataclasses.replace(scene.shading, color_mode="index"))
+    return render_detailed(scene, margins=False, **overrides).image[..., 0]
+
+
+def empty_value(scene: Scene) -> np.ndarray | float:
+    """What a pixel holds where nothing is drawn: glClearColor, or glClearIndex."""
+    return scene.image.background_index if scene.shading.color_mode == "index" else \
+        np.asarray(scene.image.background)
+
+
+def palette_of(scene: Scene) -> np.ndarray | None:
+    return None if scene.image.palette is None else np.asarray(scene.image.palette)
+
+
+def top_index(scene: Scene) -> float:
+    """The largest s_m of the scene's materials: the top of the default grey ramp."""
+    tops = [m.color_indexes[2] for obj in scene.objects
+            for m in (*SHAPES[obj.shape].materials(obj), obj.back_material)]
+    return max(tops, default=1.0)
 
 
 @dataclasses.dataclass
@@ -322,12 +359,13 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     width, height = img.width * ss, img.height * ss
     if sh.method == "exact":
         image, coverage, margin, geometry = render_exact(scene, width, height, aovs=aovs)
-        return _box_filter(image, coverage, margin, ss, width, height, geometry)
+        return _box_filter(image, coverage, margin, ss, width, height, geometry,
+                           clamp=sh.color_mode == "rgba")
     with part(0.0, 0.7):
         data, fragments = rasterize_scene(scene, width, height, margins=margins)
 
     image = np.empty((height * width, 3))
-    image[:] = scene.image.background
+    image[:] = empty_value(scene)
     coverage = np.zeros(height * width)
     margin = np.full(height * width, np.inf)
     if len(fragments.pixel):
@@ -343,7 +381,8 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
             margin[fragments.pixel] = fragments.edge_margin
     geometry = _fragment_geometry(scene, data, fragments, width * height) if aovs else None
     report(1.0)
-    return _box_filter(image, coverage, margin, ss, width, height, geometry)
+    return _box_filter(image, coverage, margin, ss, width, height, geometry,
+                       clamp=sh.color_mode == "rgba")
 
 
 def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
@@ -390,7 +429,7 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
     rows = range(height) if rows is None else rows
     count = width * len(rows)
     image = np.empty((count, 3))
-    image[:] = scene.image.background
+    image[:] = empty_value(scene)
     coverage = np.zeros(count)
     geometry = (np.ones(count), np.zeros((count, 3))) if aovs else None
     band = max(1, RAYS_PER_BAND // width)
@@ -402,7 +441,7 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
             vertex_material=material, front=front_table, back=back_table, lights=lights,
             global_ambient=np.asarray(scene.light_model.ambient[:3]),
             local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-            specular_model=scene.shading.specular)
+            specular_model=scene.shading.specular, color_index=scene.shading.color_mode == "index")
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
         image[samples] = exact_shading(data, front)
@@ -415,8 +454,10 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss: int, width: int,
-                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None) -> Rendered:
-    """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum."""
+                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
+                clamp: bool = True) -> Rendered:
+    """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum;
+    colours clamped to [0, 1] (colour indices are not: they were clamped to s_m when lit)."""
     h, w = height // ss, width // ss
 
     def mean(samples: np.ndarray) -> np.ndarray:
@@ -424,5 +465,5 @@ def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss:
         return grid[:, 0, :, 0] if ss == 1 else grid.mean(axis=(1, 3))
 
     depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
-    return Rendered(np.clip(mean(image), 0.0, 1.0), mean(coverage),
+    return Rendered(np.clip(mean(image), 0.0, 1.0) if clamp else mean(image), mean(coverage),
                     margin.reshape(h, ss, w, ss).min(axis=(1, 3)), depth, normal)

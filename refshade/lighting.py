@@ -199,6 +199,7 @@ class SurfaceMaterial:
     specular: np.ndarray
     emission: np.ndarray
     shininess: np.ndarray
+    color_indexes: np.ndarray | None = None      # (..., 3), for colour-index lighting
 
 
 @dataclass(frozen=True)
@@ -217,6 +218,28 @@ class EyeLight:
     @property
     def is_positional(self) -> bool:
         return self.position[3] != 0.0
+
+
+def towards_light(light: EyeLight, p: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """``VP_pli`` [GL21 2.14.1], the unit vector from points ``p`` to the light, and the
+    distance (``None`` for a directional light, which has none)."""
+    if not light.is_positional:
+        return normalize(light.position[:3]).astype(p.dtype), None
+    to_light = light.position[:3] / light.position[3] - p
+    d = np.sqrt(dot(to_light, to_light))
+    return to_light / np.where(d > 0, d, 1)[..., None], d
+
+
+def attenuation_and_spot(light: EyeLight, l: np.ndarray, d: np.ndarray | None) -> np.ndarray | None:
+    """``att_i * spot_i`` [GL21 2.14.1] at points whose light vector is ``l`` and distance
+    ``d``; ``None`` where both are 1 (no work for the common case)."""
+    factor = None
+    if d is not None and light.attenuation != (1.0, 0.0, 0.0):
+        factor = attenuation(d, *light.attenuation)
+    if light.spot_cutoff != 180.0:
+        s = spot(l, light.spot_direction, light.spot_cutoff, light.spot_exponent)
+        factor = s if factor is None else factor * s
+    return factor
 
 
 def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
@@ -255,12 +278,7 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
         use_specular = has["specular"] and np.any(light.specular)
         if not (use_ambient or use_diffuse or use_specular):
             continue
-        if light.is_positional:
-            to_light = light.position[:3] / light.position[3] - p
-            d = np.sqrt(dot(to_light, to_light))
-            l = to_light / np.where(d > 0, d, 1)[..., None]
-        else:
-            l = normalize(light.position[:3]).astype(p.dtype)
+        l, d = towards_light(light, p)
         term = np.zeros_like(c)
         if use_ambient:
             term += light_ambient(material.ambient, light.ambient)
@@ -268,11 +286,6 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
             term += lambert(n, l, material.diffuse, light.diffuse)
         if use_specular:
             term += specular_term(n, l, v, material.specular, light.specular, material.shininess)
-        factor = None
-        if light.is_positional and light.attenuation != (1.0, 0.0, 0.0):
-            factor = attenuation(d, *light.attenuation)
-        if light.spot_cutoff != 180.0:
-            s = spot(l, light.spot_direction, light.spot_cutoff, light.spot_exponent)
-            factor = s if factor is None else factor * s
+        factor = attenuation_and_spot(light, l, d)
         c += term if factor is None else factor[..., None] * term
     return np.clip(c, 0.0, 1.0) if clamp else c

@@ -45,6 +45,9 @@ class Material:
     specular: RGBA = checked(BLACK, colour)
     emission: RGBA = checked(BLACK, colour)
     shininess: float = checked(0.0, number(0.0))
+    color_indexes: tuple[float, float, float] = checked((0.0, 1.0, 1.0), vector(3))
+    """GL_COLOR_INDEXES ``(a_m, d_m, s_m)``: used by colour-index lighting only (OpenGL 2.1,
+    section 2.14.5; :mod:`refshade.colorindex`)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -63,6 +66,8 @@ class ColorMaterial:
 
 LECTURE_KEYS = ("color", "ka", "kd", "ks", "n")
 OPENGL_KEYS = ("ambient", "diffuse", "specular", "emission", "shininess")
+EITHER_KEYS = ("color_indexes",)
+"""Keys that belong to neither vocabulary's colours and go with both."""
 
 
 def read_material(value: Any, key: str, source: str) -> Material:
@@ -74,7 +79,8 @@ def read_material(value: Any, key: str, source: str) -> Material:
     """
     if isinstance(value, Material):
         return value
-    table = _table(value, key, source, LECTURE_KEYS + OPENGL_KEYS)
+    table = _table(value, key, source, LECTURE_KEYS + OPENGL_KEYS + EITHER_KEYS)
+    either = {k: table.pop(k) for k in EITHER_KEYS if k in table}
     lecture = [k for k in LECTURE_KEYS if k in table]
     opengl = [k for k in OPENGL_KEYS if k in table]
     if lecture and opengl:
@@ -87,11 +93,12 @@ def read_material(value: Any, key: str, source: str) -> Material:
         ka, kd, ks = (unit(table.get(k, d), join(key, k), source)
                       for k, d in (("ka", 0.2), ("kd", 0.8), ("ks", 0.0)))
         n = number(0.0)(table.get("n", 0.0), join(key, "n"), source)
-        return Material(ambient=(ka * od[0], ka * od[1], ka * od[2], 1.0),
-                        diffuse=(kd * od[0], kd * od[1], kd * od[2], 1.0),
-                        specular=(ks, ks, ks, 1.0), shininess=n)
+        with checking(source, key):
+            return Material(ambient=(ka * od[0], ka * od[1], ka * od[2], 1.0),
+                            diffuse=(kd * od[0], kd * od[1], kd * od[2], 1.0),
+                            specular=(ks, ks, ks, 1.0), shininess=n, **either)
     with checking(source, key):
-        return Material(**table)
+        return Material(**table, **either)
 
 
 def read_color_material(value: Any, key: str, source: str) -> ColorMaterial:
@@ -116,4 +123,4 @@ def _table(value: Any, key: str, source: str, allowed: tuple[str, ...]) -> dict[
 def only_term(material: Material, term: str) -> Material:
     """``material`` with every colour but ``term`` (emission, ambient, diffuse, specular) black."""
     return Material(**{k: getattr(material, k) if k == term else BLACK for k in TERMS},
-                    shininess=material.shininess)
+                    shininess=material.shininess, color_indexes=material.color_indexes)

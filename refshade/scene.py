@@ -62,6 +62,7 @@ SPECULAR_MODELS = ("blinn", "phong")
 FLAT_MODES = ("polygon", "provoking")
 PROJECTIONS = ("perspective", "orthographic")
 CULL_MODES = ("none", "back", "front")
+COLOR_MODES = ("rgba", "index")
 MAX_LIGHTS = 8
 
 
@@ -206,6 +207,12 @@ class ImageSpec:
     width: int = checked(640, integer(1, MAX_IMAGE_SIDE))
     height: int = checked(480, integer(1, MAX_IMAGE_SIDE))
     background: Vec3 = checked((0.0, 0.0, 0.0), _background)
+    background_index: float = checked(0.0, number())
+    """glClearIndex: the index of empty pixels under colour-index lighting."""
+    palette: tuple[Vec3, ...] | None = checked(None, optional(tuple_of(_background, limit=1 << 16,
+                                                                        what="colours")))
+    """The colour map an index image is viewed through (entry = the index's integer part);
+    ``None``: a grey ramp from 0 to the largest s_m (:func:`refshade.colorindex.palette_colors`)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -218,6 +225,8 @@ class Shading:
     supersample: int = checked(1, integer(1, MAX_SUPERSAMPLE))
     flat: str = checked("polygon", choice(FLAT_MODES))
     cull: str = checked("none", choice(CULL_MODES))
+    color_mode: str = checked("rgba", choice(COLOR_MODES))
+    """``"rgba"`` or ``"index"``: colour-index lighting (OpenGL 2.1, section 2.14.5)."""
 
     def __post_init__(self) -> None:
         validate_fields(self)

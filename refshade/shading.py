@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._raster import Fragments
+from .colorindex import color_index
 from .lighting import EyeLight, SurfaceMaterial, normalize, shade
 
 if TYPE_CHECKING:
@@ -45,6 +46,7 @@ class MaterialTable:
     specular: np.ndarray
     emission: np.ndarray
     shininess: np.ndarray
+    color_indexes: np.ndarray
 
     @classmethod
     def of(cls, materials: Sequence[Material]) -> MaterialTable:
@@ -52,7 +54,8 @@ class MaterialTable:
             return np.array([getattr(m, name)[:3] for m in materials], dtype=np.float64).reshape(-1, 3)
 
         return cls(rgb("ambient"), rgb("diffuse"), rgb("specular"), rgb("emission"),
-                   np.array([m.shininess for m in materials], dtype=np.float64))
+                   np.array([m.shininess for m in materials], dtype=np.float64),
+                   np.array([m.color_indexes for m in materials], dtype=np.float64).reshape(-1, 3))
 
     def at(self, index: np.ndarray, colors: np.ndarray | None = None,
            color_slots: np.ndarray | None = None) -> SurfaceMaterial:
@@ -67,7 +70,8 @@ class MaterialTable:
                 mask = color_slots[..., slot]
                 if np.any(mask):
                     fields[name] = np.where(mask[..., None], colors, fields[name])
-        return SurfaceMaterial(shininess=self.shininess[index], **fields)
+        return SurfaceMaterial(shininess=self.shininess[index], color_indexes=self.color_indexes[index],
+                               **fields)
 
 
 @dataclass
@@ -100,6 +104,7 @@ class ShadingInput:
     colors: np.ndarray | None = None
     color_front: np.ndarray | None = None
     color_back: np.ndarray | None = None
+    color_index: bool = False
 
     @functools.cached_property
     def vertex_attributes(self) -> np.ndarray:
@@ -107,6 +112,13 @@ class ShadingInput:
         return np.concatenate([self.positions, self.normals], axis=1)
 
     def light(self, p: np.ndarray, n: np.ndarray, material: SurfaceMaterial) -> np.ndarray:
+        """RGB colours, or under colour-index lighting the index in all three channels (so
+        that every shading method interpolates it as it does a colour)."""
+        if self.color_index:
+            assert material.color_indexes is not None
+            index = color_index(p, n, material.color_indexes, material.shininess, self.lights,
+                                local_viewer=self.local_viewer, specular_model=self.specular_model)
+            return np.repeat(index[..., None], 3, axis=-1)
         return shade(p, n, material, self.lights, self.global_ambient,
                      local_viewer=self.local_viewer, specular_model=self.specular_model)
 

@@ -95,6 +95,8 @@ def _mi():
 
 def _can_render(scene: refshade.Scene) -> str | None:
     """None when Mitsuba renders ``scene`` with the same model, else why not."""
+    if scene.shading.color_mode == "index":
+        return "colour-index lighting (Mitsuba renders spectra or RGB, never colour indices)"
     if unavailable():
         return unavailable()
     if scene.camera.orthographic:

@@ -62,6 +62,9 @@ def unavailable() -> str | None:
 
 def _can_render(scene: refshade.Scene, method: str) -> str | None:
     """None when Mesa can render ``scene`` with ``method`` like for like, else the reason."""
+    if scene.shading.color_mode == "index":
+        return ("colour-index lighting (Mesa has no colour-index visuals: OSMesa cannot make a "
+                "GL_COLOR_INDEX context current)")
     if unavailable():
         return unavailable()
     if method not in ("gouraud", "flat"):

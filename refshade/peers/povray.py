@@ -140,6 +140,8 @@ def _light_reason(light: Light) -> str | None:
 
 
 def _can_render(scene: Scene, method: str) -> str | None:
+    if scene.shading.color_mode == "index":
+        return "colour-index lighting (POV-Ray renders RGB only)"
     if unavailable():
         return unavailable()
     if scene.camera.orthographic:

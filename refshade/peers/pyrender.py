@@ -69,6 +69,8 @@ def unavailable() -> str | None:
 
 
 def _can_render(scene: refshade.Scene) -> str | None:
+    if scene.shading.color_mode == "index":
+        return "colour-index lighting (pyrender's shaders write RGBA only)"
     if unavailable():
         return unavailable()
     if scene.camera.orthographic:

@@ -50,7 +50,7 @@ def _positive(text: str) -> int:
     return value
 
 
-AOVS = ("depth", "normal", "terms")
+AOVS = ("depth", "normal", "terms", "index")
 TERMS = ("emission", "ambient", "diffuse", "specular")
 
 
@@ -110,8 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--aov", type=_aovs, default=(), metavar="LIST",
                    help="also write, beside the image, any of: depth (the depth buffer, window z "
                         "in [0, 1]), normal (eye-space unit normal; in a PNG (n + 1) / 2), terms "
-                        "(emission, ambient, diffuse, specular each alone), comma-separated; "
-                        "files OUTPUT_STEM.NAME.SUFFIX")
+                        "(emission, ambient, diffuse, specular each alone), index (under "
+                        "colour-index lighting, the indices as float64 in OUTPUT_STEM.index.npy), "
+                        "comma-separated; files OUTPUT_STEM.NAME.SUFFIX")
     r.add_argument("--method", choices=METHODS, help="override shading.method")
     r.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
     r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
@@ -410,7 +411,7 @@ def _render(args: argparse.Namespace) -> int:
     outputs = {"image": out}
     for name in args.aov:
         for part in TERMS if name == "terms" else (name,):
-            outputs[part] = out.with_name(f"{out.stem}.{part}{out.suffix}")
+            outputs[part] = out.with_name(f"{out.stem}.{part}{'.npy' if part == 'index' else out.suffix}")
     for target in outputs.values():
         check_output_file(target)
     scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
@@ -418,6 +419,12 @@ def _render(args: argparse.Namespace) -> int:
     scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
                            supersample=args.supersample, width=width, height=height)
     geometry = "depth" in args.aov or "normal" in args.aov
+    index_mode = scene.shading.color_mode == "index"
+    if "index" in args.aov and not index_mode:
+        raise OutputError("--aov index: the scene does not use colour-index lighting "
+                          "(shading.color_mode = \"index\")")
+    if "terms" in args.aov and index_mode:
+        raise OutputError("--aov terms: colour-index lighting has no separate colour terms")
     with Progress("render", enabled=False if args.quiet else None):
         if args.workers or args.scheduler:
             from .execution import render_tiled
@@ -427,13 +434,22 @@ def _render(args: argparse.Namespace) -> int:
         else:
             rendered = render_detailed(scene, margins=False, aovs=geometry)
         images = {"image": rendered.image}
+        if index_mode:
+            from .._pipeline import palette_of, top_index
+            from ..colorindex import palette_colors
+
+            indices = rendered.image[..., 0]
+            images = {"image": palette_colors(indices, palette_of(scene), top_index(scene))}
+            if "index" in args.aov:
+                images["index"] = indices
         if "terms" in args.aov:
             from .mistakes import materials_keeping
 
             images |= {term: render(materials_keeping(scene, term)) for term in TERMS}
     pixel_format = {"bits": args.bits if suffix == ".png" else 8}
     for name, image in images.items():
-        save_image(image, outputs[name], encoding=args.encoding, **pixel_format)
+        save_image(image, outputs[name], **({} if name == "index" else
+                                            {"encoding": args.encoding, **pixel_format}))
     if rendered.depth is not None and "depth" in args.aov:
         save_image(rendered.depth, outputs["depth"], bits=16 if suffix == ".png" else 8)
     if rendered.normal is not None and "normal" in args.aov:

@@ -261,3 +261,33 @@ def test_the_orthographic_projection_is_mesa_s_glortho():
     finally:
         osmesa.OSMesaDestroyContext(context)
     assert np.allclose(camera.projection_matrix(4 / 3), mesa, rtol=1e-6, atol=1e-7)  # float32
+
+
+def test_mesa_has_no_colour_index_visual_so_no_peer_draws_colour_index_lighting():
+    # the fact behind the peers' n/a: an OSMesa context asked for GL_COLOR_INDEX is made but
+    # cannot be made current, and an RGBA context is not in index mode
+    import ctypes
+
+    from OpenGL import GL, osmesa
+
+    buffer = (ctypes.c_ubyte * (8 * 8 * 4))()
+    indexed = osmesa.OSMesaCreateContextExt(GL.GL_COLOR_INDEX, 24, 0, 0, None)
+    try:
+        assert not osmesa.OSMesaMakeCurrent(indexed, buffer, GL.GL_UNSIGNED_BYTE, 8, 8)
+    finally:
+        if ctypes.cast(indexed, ctypes.c_void_p).value:
+            osmesa.OSMesaDestroyContext(indexed)
+    rgba = osmesa.OSMesaCreateContextExt(osmesa.OSMESA_RGBA, 24, 0, 0, None)
+    try:
+        assert osmesa.OSMesaMakeCurrent(rgba, buffer, GL.GL_UNSIGNED_BYTE, 8, 8)
+        assert not GL.glGetBooleanv(GL.GL_INDEX_MODE) and GL.glGetIntegerv(GL.GL_INDEX_BITS) == 0
+    finally:
+        osmesa.OSMesaDestroyContext(rgba)
+    scene = refshade.scene_from_dict({"shading": {"color_mode": "index"}, "lights": [{}],
+                                      "objects": [{"shape": "sphere"}]})
+    from refshade.peers import PEERS, get_peer
+
+    native = {"opengl": "gouraud", "pyrender": "phong", "mitsuba": "exact", "povray": "exact"}
+    assert set(native) == set(PEERS)
+    for name, method in native.items():
+        assert "colour-index" in (get_peer(name).can_render(scene, method) or ""), name
