@@ -181,3 +181,17 @@ def gltf_materials_of_mtl() -> dict[str, dict]:
     exact (base colour = Kd; ambient = Kd too in refshade's glTF mapping, no specular)."""
     return {name: {"pbrMetallicRoughness": {"baseColorFactor": [*m["Kd"], 1.0]}}
             for name, m in MATERIALS.items()}
+
+
+CATALOGUE_NODES = [
+    {"name": "turn", "rotation": [0.0, 0.21643961, 0.0, 0.97629601], "children": [1]},   # 25 deg about y
+    {"name": "model", "translation": [0.0, 0.0, 0.0], "scale": [1.0, 1.0, 1.0], "mesh": 0},
+]
+"""The glTF catalogue model's node hierarchy: the same turn as the OBJ scene's rotate."""
+
+
+def write_catalogue_gltf(path) -> None:
+    """The two-material model as glTF with :data:`CATALOGUE_NODES` (glTF materials carry no
+    specular: the scene object's material gives it)."""
+    write_gltf(path, gltf_primitives(two_material_model()), gltf_materials_of_mtl(),
+               nodes=CATALOGUE_NODES)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -27,8 +29,9 @@ class MeshFile:
         leaves them to refshade's average of the adjacent polygons.
     colors : (V, 4) float or None
     material_ids : (F,) int or None, into ``materials``
-    materials : list of Material or None; ``None`` entries stand for the scene object's own
-        material (faces the file gives no material)
+    materials : list of Material, dict or None: a whole material; the fields a file sets
+        over the scene object's own material (glTF sets no specular); or ``None``, the
+        object's material itself (faces the file gives no material)
     color_material : what the vertex colours stand for when the format defines it (glTF's
         COLOR_0 multiplies the base colour); ``None`` leaves it to the scene object
     """
@@ -38,5 +41,5 @@ class MeshFile:
     normals: np.ndarray | None = None
     colors: np.ndarray | None = None
     material_ids: np.ndarray | None = None
-    materials: list[Material | None] | None = None
+    materials: Sequence[Material | dict[str, Any] | None] | None = None
     color_material: ColorMaterial | None = None

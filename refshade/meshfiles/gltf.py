@@ -33,7 +33,7 @@ import numpy as np
 
 from .._warnings import Unused
 from ..lighting import normalize
-from ..material import ColorMaterial, Material
+from ..material import ColorMaterial
 from ..transforms import normal_matrix
 from ._common import MeshFile, MeshFileError
 
@@ -184,9 +184,9 @@ def _triangles(mode: int, count: int, where: str) -> np.ndarray:
 RGB = tuple[float, float, float]
 
 
-def _material(document: _Document, index: int, unused: Unused) -> tuple[Material | None, RGB]:
-    """The material a glTF material stands for (``None``: the scene object's), and its
-    base colour (RGB) for vertex colours to multiply."""
+def _material(document: _Document, index: int, unused: Unused) -> tuple[dict[str, Any], RGB]:
+    """The fields a glTF material sets over the scene object's material, and its base
+    colour (RGB) for vertex colours to multiply."""
     key = f"materials[{index}]"
     entry = document.item("materials", index, key)
     pbr = entry.get("pbrMetallicRoughness", {})
@@ -215,10 +215,9 @@ def _material(document: _Document, index: int, unused: Unused) -> tuple[Material
     er, eg, eb = (float(v) * strength for v in entry.get("emissiveFactor", (0.0, 0.0, 0.0))[:3])
     black = (0.0, 0.0, 0.0, 1.0)
     if "KHR_materials_unlit" in extensions:
-        return Material(ambient=black, diffuse=black, specular=black,
-                        emission=(*base, 1.0)), base
-    return Material(ambient=(*base, 1.0), diffuse=(*base, 1.0), specular=black,
-                    emission=(er, eg, eb, 1.0)), base
+        return {"ambient": black, "diffuse": black, "specular": black,
+                "emission": (*base, 1.0)}, base
+    return {"ambient": (*base, 1.0), "diffuse": (*base, 1.0), "emission": (er, eg, eb, 1.0)}, base
 
 
 def read_gltf(path: Path) -> MeshFile:
@@ -245,7 +244,7 @@ def read_gltf(path: Path) -> MeshFile:
         roots = [i for i in range(len(nodes)) if i not in children]
 
     positions, normals, faces, colors, ids = [], [], [], [], []
-    materials: list[Material | None] = []
+    materials: list[dict[str, Any] | None] = []
     material_slot: dict[int, int] = {}
     base_colors: list[RGB] = []
     any_colors = False
@@ -315,8 +314,10 @@ def read_gltf(path: Path) -> MeshFile:
                 triangles = np.arange(3 * len(triangles)).reshape(-1, 3)
             slot = primitive.get("material", -1)
             if slot not in material_slot:
-                material, base = (None, (1.0, 1.0, 1.0)) if slot == -1 else \
-                    _material(document, slot, unused)
+                material: dict[str, Any] | None = None
+                base: RGB = (1.0, 1.0, 1.0)
+                if slot != -1:
+                    material, base = _material(document, slot, unused)
                 material_slot[slot] = len(materials)
                 materials.append(material)
                 base_colors.append(base)

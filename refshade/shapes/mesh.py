@@ -249,7 +249,9 @@ class TriangleMesh(Shape):
         if read.materials is None or read.material_ids is None:
             mesh = Mesh.single(read.positions, normals, read.faces, obj, read.colors)
         else:
-            materials = [obj.material if m is None else m for m in read.materials]
+            materials = [obj.material if m is None else
+                         dataclasses.replace(obj.material, **m) if isinstance(m, dict) else m
+                         for m in read.materials]
             mesh = Mesh.of_object(read.positions, normals, read.faces, read.material_ids,
                                   materials, obj, read.colors)
         return dataclasses.replace(mesh, color_material=color_material)

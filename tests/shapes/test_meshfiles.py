@@ -320,7 +320,8 @@ def test_base_colour_is_ambient_and_diffuse_and_color_0_multiplies_it(tmp_path):
     coloured = {**TRIANGLE, "colors": np.array([[1.0, 0.5, 0.0]] * 3)}
     meshfiles.write_gltf(tmp_path / "t.gltf", [coloured], PLAIN)
     mesh = read_mesh_file(tmp_path / "t.gltf")
-    assert mesh.materials[0].diffuse == mesh.materials[0].ambient == (0.2, 0.4, 0.6, 1.0)
+    assert mesh.materials[0]["diffuse"] == mesh.materials[0]["ambient"] == (0.2, 0.4, 0.6, 1.0)
+    assert "specular" not in mesh.materials[0]             # the scene object's, as documented
     np.testing.assert_allclose(mesh.colors[:, :3], [[0.2, 0.2, 0.0]] * 3, atol=1e-7)
     assert mesh.color_material.mode == "ambient_and_diffuse"
 
@@ -332,8 +333,9 @@ def test_unlit_is_the_base_colour_and_emissive_strength_scales_emission(tmp_path
                        "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 2.0}}}}
     meshfiles.write_gltf(tmp_path / "t.gltf", [TRIANGLE, {**TRIANGLE, "material": "e"}], materials)
     m, e = read_mesh_file(tmp_path / "t.gltf").materials
-    assert m.emission == (0.2, 0.4, 0.6, 1.0) and m.diffuse[:3] == m.ambient[:3] == (0, 0, 0)
-    assert e.emission == pytest.approx((0.2, 0.4, 0.6, 1.0))
+    assert m["emission"] == (0.2, 0.4, 0.6, 1.0) and m["diffuse"][:3] == m["ambient"][:3] == (0, 0, 0)
+    assert m["specular"][:3] == (0, 0, 0)
+    assert e["emission"] == pytest.approx((0.2, 0.4, 0.6, 1.0))
 
 
 def test_strips_and_fans_follow_the_specification_s_order(tmp_path):
@@ -417,14 +419,11 @@ def test_a_broken_gltf_names_the_key(tmp_path, document, message):
 
 # -- the same model as OBJ and as glTF ---------------------------------------------------
 
-def test_the_catalogue_obj_is_the_tested_model():
-    model_folder = SCENES / "opengl" / "models"
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as folder:
-        meshfiles.write_obj(meshfiles.two_material_model(), Path(folder))
-        for name in ("two-materials.obj", "two-materials.mtl"):
-            assert (Path(folder) / name).read_text() == (model_folder / name).read_text()
+def test_the_catalogue_files_are_the_tested_model(tmp_path):
+    meshfiles.write_obj(meshfiles.two_material_model(), tmp_path)
+    meshfiles.write_catalogue_gltf(tmp_path / "two-materials.gltf")
+    for name in ("two-materials.obj", "two-materials.mtl", "two-materials.gltf"):
+        assert (tmp_path / name).read_text() == (SCENES / "opengl" / "models" / name).read_text()
 
 
 @pytest.mark.parametrize("method", ["flat", "gouraud", "phong"])
