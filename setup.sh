@@ -34,7 +34,7 @@ fi
 PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
 
 if [ -z "${REFSHADE_MINIMAL:-}" ]; then
-  "${PIP[@]}" install -e ".[validation,reports,images,cluster,test]"
+  "${PIP[@]}" install -e ".[validation,reports,images,cluster,fast,test]"
   # pyrender 0.1.45 pins PyOpenGL==3.1.0, whose OSMesa binding lacks
   # OSMesaCreateContextAttribs. Its real dependencies are listed in the
   # 'validation' extra with PyOpenGL>=3.1.10; pyrender itself goes in without
@@ -43,5 +43,10 @@ if [ -z "${REFSHADE_MINIMAL:-}" ]; then
     || "${PIP[@]}" install --no-deps "pyrender==0.1.45"
 else
   "${PIP[@]}" install -e ".[test]"
+fi
+if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
+  # compile the engine's kernels once into numba's on-disk cache, so that the first
+  # `refshade render` does not pay for it
+  "$VENV/bin/python" -c "from refshade._compiled import warm; print(f'setup: compiled engine ready ({warm():.1f} s)')"
 fi
 echo "setup: ready ($VENV)"

@@ -18,6 +18,9 @@ from .shapes import SHAPES
 
 BYTES_PER_SAMPLE = 256
 BYTES_PER_TRIANGLE = 700
+BYTES_PER_PIXEL = 48
+"""The finished image when it is assembled band by band: colour, coverage and margin
+(float64), and the 8-bit copy written out."""
 DEFAULT_LIMIT_GB = 4.0
 LIMIT_VARIABLE = "REFSHADE_MEMORY_LIMIT_GB"
 
@@ -55,16 +58,23 @@ def triangle_count(obj: SceneObject) -> int:
     return SHAPES[obj.shape].triangle_count(obj.params)
 
 
-def check_memory(scene: Scene, *, image: bool = True) -> None:
+def check_memory(scene: Scene, *, image: bool = True, samples_at_once: int | None = None) -> None:
     """Raise :class:`SceneError` if the render (or, without ``image``, the tessellation)
-    would need more than the limit."""
+    would need more than the limit. ``samples_at_once``: the render holds only that many
+    samples' fragments at a time (the compiled engine's bands), and the image."""
     limit = memory_limit_bytes()
     samples = scene.image.width * scene.image.height * scene.shading.supersample**2 if image else 0
     counts = [triangle_count(o) for o in scene.objects]
-    estimate = BYTES_PER_SAMPLE * samples + BYTES_PER_TRIANGLE * sum(counts)
+    if samples_at_once is not None and image:
+        pixels = scene.image.width * scene.image.height
+        in_flight = min(samples, samples_at_once + scene.image.width * scene.shading.supersample**2)
+        samples_cost = BYTES_PER_SAMPLE * in_flight + BYTES_PER_PIXEL * pixels
+    else:
+        samples_cost = BYTES_PER_SAMPLE * samples
+    estimate = samples_cost + BYTES_PER_TRIANGLE * sum(counts)
     if estimate <= limit:
         return
-    if BYTES_PER_SAMPLE * samples >= BYTES_PER_TRIANGLE * sum(counts):
+    if samples_cost >= BYTES_PER_TRIANGLE * sum(counts):
         key = "image"
         what = (f"{scene.image.width}x{scene.image.height} pixels x {scene.shading.supersample}^2 "
                 "samples")

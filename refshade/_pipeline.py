@@ -21,7 +21,7 @@ from ._checks import SceneError, checking
 from ._exact import trace
 from ._limits import check_memory
 from ._progress import part, report
-from ._raster import Fragments, rasterize
+from ._raster import Fragments, Frame, setup_triangles
 from .colorindex import palette_colors
 from .lighting import EyeLight, normalize
 from .material import Material
@@ -166,6 +166,51 @@ def _color_slots(mesh: Mesh, face: str) -> np.ndarray | None:
     return np.broadcast_to(slots, (len(mesh.positions), 4))
 
 
+AUTO_SAMPLES = 1 << 22
+AUTO_TRIANGLES = 100_000
+"""``engine = "auto"`` compiles from this many samples or triangles on: below them, the
+NumPy render takes less time than starting numba in a fresh process (about 0.95 s: its
+import and its cached kernels' loading, measured on the 2-core machine)."""
+
+
+def engine_of(scene: Scene) -> str:
+    """The engine that runs: ``shading.engine``; ``"auto"`` is numba where it is installed
+    and the render is worth starting it for (:data:`AUTO_SAMPLES`, :data:`AUTO_TRIANGLES`),
+    or it is already started in this process (:func:`start_compiled_engine`), and NumPy
+    otherwise. Both engines give the same image."""
+    import importlib.util
+    import sys
+
+    wanted = scene.shading.engine
+    if wanted == "numpy":
+        return "numpy"
+    if wanted == "auto" and "refshade._compiled" in sys.modules:
+        return "numba"
+    if importlib.util.find_spec("numba") is None:
+        if wanted == "numba":
+            raise SceneError(scene.source, "shading.engine",
+                             "the numba engine needs numba: pip install 'refshade[fast]'")
+        return "numpy"
+    if wanted == "numba":
+        return "numba"
+    samples = scene.image.width * scene.image.height * scene.shading.supersample ** 2
+    triangles = sum(SHAPES[o.shape].triangle_count(o.params) for o in scene.objects)
+    return "numba" if samples >= AUTO_SAMPLES or triangles >= AUTO_TRIANGLES else "numpy"
+
+
+def start_compiled_engine() -> bool:
+    """Start the compiled engine now (where numba is installed), so that every later
+    ``engine = "auto"`` render in this process uses it: for tools that render many times
+    (sweeps, reports, batch checks). Returns whether it started."""
+    import importlib.util
+
+    if importlib.util.find_spec("numba") is None:
+        return False
+    from . import _compiled  # noqa: F401
+
+    return True
+
+
 def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
     """All meshes as one, in eye space, with material tables and eye-space lights."""
     positions, normals, faces, ids, vertex_material, colors = ([] for _ in range(6))
@@ -206,20 +251,22 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
         front=MaterialTable.of(fronts), back=MaterialTable.of(backs),
         lights=eye_lights(scene, view), global_ambient=np.asarray(scene.light_model.ambient[:3]),
         local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-        specular_model=specular_model, color_index=index_mode,
+        specular_model=specular_model, color_index=index_mode, engine=engine_of(scene),
         colors=np.concatenate(colors) if any_colors else None,
         color_front=np.concatenate(slot_front) if any_colors else None,
         color_back=np.concatenate(slot_back) if any_colors else None)
 
 
 OVERRIDES = {"method": "shading", "specular": "shading", "supersample": "shading",
-             "flat": "shading", "cull": "shading", "width": "image", "height": "image"}
+             "flat": "shading", "cull": "shading", "engine": "shading", "width": "image",
+             "height": "image"}
 
 
 def with_overrides(scene: Scene, **overrides: Any) -> Scene:
     """The scene with shading or image settings replaced; ``None`` values are ignored.
 
-    Keys: ``method``, ``specular``, ``supersample``, ``flat``, ``cull``, ``width``, ``height``,
+    Keys: ``method``, ``specular``, ``supersample``, ``flat``, ``cull``, ``engine``, ``width``,
+    ``height``,
     checked by the same rules as the scene file's ``[shading]`` and ``[image]`` keys.
     """
     given = {k: v for k, v in overrides.items() if v is not None}
@@ -257,7 +304,8 @@ def as_scene(scene: SceneLike) -> Scene:
 
 def render(scene: SceneLike, *, method: str | None = None, specular: str | None = None,
            supersample: int | None = None, flat: str | None = None, cull: str | None = None,
-           width: int | None = None, height: int | None = None) -> np.ndarray:
+           width: int | None = None, height: int | None = None,
+           engine: str | None = None) -> np.ndarray:
     """Render a scene: (height, width, 3) float64, linear, clamped to [0, 1]; row 0 at the top.
 
     ``scene`` is a :class:`Scene`, the path of a scene file or a dict of its tables.
@@ -268,7 +316,7 @@ def render(scene: SceneLike, *, method: str | None = None, specular: str | None 
     scene = as_scene(scene)
     rendered = render_detailed(scene, margins=False, method=method, specular=specular,
                                supersample=supersample, flat=flat, cull=cull, width=width,
-                               height=height).image
+                               height=height, engine=engine).image
     if scene.shading.color_mode == "index":
         return palette_colors(rendered[..., 0], palette_of(scene), top_index(scene))
     return rendered
@@ -353,7 +401,8 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     """
     scene = with_overrides(as_scene(scene), **overrides)
     sh = scene.shading
-    check_memory(scene)
+    check_memory(scene, samples_at_once=SAMPLES_PER_BAND if sh.method != "exact" and
+                 engine_of(scene) == "numba" else None)
     img = scene.image
     ss = sh.supersample
     width, height = img.width * ss, img.height * ss
@@ -361,13 +410,50 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
         image, coverage, margin, geometry = render_exact(scene, width, height, aovs=aovs)
         return _box_filter(image, coverage, margin, ss, width, height, geometry,
                            clamp=sh.color_mode == "rgba")
-    with part(0.0, 0.7):
-        data, fragments = rasterize_scene(scene, width, height, margins=margins)
+    data, frame = frame_of(scene, width, height)
+    if data.engine == "numba":        # bands of whole pixel rows: memory bounded by a band
+        band = max(ss, (SAMPLES_PER_BAND // width) // ss * ss)
+    else:
+        band = height
+    whole: Rendered | None = None
+    for start in range(0, height, band):
+        rows = range(start, min(start + band, height))
+        with part(start / height, rows.stop / height):
+            fragments = frame.fragments(rows, margins=margins, engine=data.engine)
+            piece = _shade_rows(scene, data, fragments, rows, width, aovs)
+        if band == height:
+            whole = piece
+            break
+        if whole is None:                 # the finished image, filled band by band
+            whole = Rendered(*(None if getattr(piece, name) is None else
+                               np.empty((img.height, *getattr(piece, name).shape[1:]))
+                               for name in RENDERED_FIELDS))
+        for name in RENDERED_FIELDS:
+            if getattr(piece, name) is not None:
+                getattr(whole, name)[start // ss:rows.stop // ss] = getattr(piece, name)
+    report(1.0)
+    assert whole is not None
+    return whole
 
-    image = np.empty((height * width, 3))
+
+RENDERED_FIELDS = ("image", "coverage", "edge_margin", "depth", "normal")
+
+
+SAMPLES_PER_BAND = 1 << 20
+"""The compiled engine renders this many samples at a time (rounded to whole pixel rows):
+about 200 MB of fragments and temporaries, whatever the image size."""
+
+
+def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: range, width: int,
+                aovs: bool) -> Rendered:
+    """Shade one band of sample rows and box-filter it to its pixel rows."""
+    sh = scene.shading
+    count = len(rows) * width
+    offset = rows.start * width
+    image = np.empty((count, 3))
     image[:] = empty_value(scene)
-    coverage = np.zeros(height * width)
-    margin = np.full(height * width, np.inf)
+    coverage = np.zeros(count)
+    margin = np.full(count, np.inf)
     if len(fragments.pixel):
         if sh.method == "flat":
             colour = flat_shading(data, fragments, mode=sh.flat)
@@ -375,18 +461,17 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
             colour = gouraud_shading(data, fragments)
         else:
             colour = phong_shading(data, fragments)
-        image[fragments.pixel] = colour
-        coverage[fragments.pixel] = 1.0
+        image[fragments.pixel - offset] = colour
+        coverage[fragments.pixel - offset] = 1.0
         if fragments.edge_margin is not None:
-            margin[fragments.pixel] = fragments.edge_margin
-    geometry = _fragment_geometry(scene, data, fragments, width * height) if aovs else None
-    report(1.0)
-    return _box_filter(image, coverage, margin, ss, width, height, geometry,
+            margin[fragments.pixel - offset] = fragments.edge_margin
+    geometry = _fragment_geometry(scene, data, fragments, count, offset) if aovs else None
+    return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry,
                        clamp=sh.color_mode == "rgba")
 
 
 def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
-                       samples: int) -> tuple[np.ndarray, np.ndarray]:
+                       samples: int, offset: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Per sample, the window depth and the eye-space normal of its fragment (see
     :func:`render_detailed`); 1 and 0 where there is none."""
     depth, normal = np.ones(samples), np.zeros((samples, 3))
@@ -395,21 +480,28 @@ def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
         if scene.shading.method == "flat":
             corners = data.positions[data.faces[fragments.face]]
             n = normalize(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
-        depth[fragments.pixel] = window_depth(p[:, 2], projection_of(scene))
-        normal[fragments.pixel] = n
+        depth[fragments.pixel - offset] = window_depth(p[:, 2], projection_of(scene))
+        normal[fragments.pixel - offset] = n
     return depth, normal
+
+
+def frame_of(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Frame]:
+    """Tessellate, move to eye space, clip and set up the triangles of a ``width`` x
+    ``height``-sample frame (rasterised a band at a time by :meth:`Frame.fragments`)."""
+    cam = scene.camera
+    view = look_at(cam.eye, cam.target, cam.up)
+    data = prepare(scene, tessellate(scene), view, scene.shading.specular)
+    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ \
+        projection_of(scene).T
+    return data, Frame(setup_triangles(clip, data.faces, width, height, scene.shading.cull),
+                       width, height)
 
 
 def rasterize_scene(scene: Scene, width: int, height: int,
                     margins: bool = False) -> tuple[ShadingInput, Fragments]:
     """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
-    cam = scene.camera
-    view = look_at(cam.eye, cam.target, cam.up)
-    projection = projection_of(scene)
-    data = prepare(scene, tessellate(scene), view, scene.shading.specular)
-    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ projection.T
-    return data, rasterize(clip, data.faces, width, height, cull=scene.shading.cull,
-                           margins=margins)
+    data, frame = frame_of(scene, width, height)
+    return data, frame.fragments(range(height), margins=margins, engine=data.engine)
 
 
 RAYS_PER_BAND = 1 << 18
@@ -441,7 +533,8 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
             vertex_material=material, front=front_table, back=back_table, lights=lights,
             global_ambient=np.asarray(scene.light_model.ambient[:3]),
             local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-            specular_model=scene.shading.specular, color_index=scene.shading.color_mode == "index")
+            specular_model=scene.shading.specular, color_index=scene.shading.color_mode == "index",
+            engine=engine_of(scene))
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
         image[samples] = exact_shading(data, front)

@@ -283,7 +283,7 @@ def _depth_planes(setup: _Setup) -> np.ndarray:
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-              cull: str = "none", margins: bool = False) -> Fragments:
+              cull: str = "none", margins: bool = False, engine: str = "numpy") -> Fragments:
     """Visible fragments of triangles given by clip-space vertices.
 
     Parameters
@@ -294,9 +294,63 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
         Triangles in drawing order.
     cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
     margins : also compute :attr:`Fragments.edge_margin` (for cross-checks)
+    engine : ``"numpy"`` (this module's loops) or ``"numba"`` (:mod:`refshade._compiled`,
+        the same spans and depth test compiled, in tiles): the same fragments
     """
-    s = setup_triangles(clip, faces, width, height, cull)
-    planes = _depth_planes(s)
+    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height)
+    return frame.fragments(range(height), margins=margins, engine=engine)
+
+
+class Frame:
+    """Set-up triangles of one frame, rasterised a band of rows at a time: a band's
+    fragments are exactly the rows' share of the whole frame's (each pixel's winner is
+    decided by the triangles covering it alone)."""
+
+    def __init__(self, setup: _Setup, width: int, height: int):
+        self.setup, self.width, self.height = setup, width, height
+        self.planes = _depth_planes(setup)
+
+    def fragments(self, rows: range, *, margins: bool = False, engine: str = "numpy") -> Fragments:
+        """The visible fragment of every covered pixel of ``rows``."""
+        s, width = self.setup, self.width
+        if engine == "numba":
+            from ._compiled import owners as owner_of_each_pixel
+
+            owner = owner_of_each_pixel(s, self.planes, width, rows)
+            covered = np.flatnonzero(owner >= 0)
+            pixel, t = covered + rows.start * width, owner[covered]
+        else:
+            pixel, t = _visible(s, self.planes, width, self.height)
+            if rows != range(self.height):
+                inside = (pixel >= rows.start * width) & (pixel < rows.stop * width)
+                pixel, t = pixel[inside], t[inside]
+        if not len(pixel):
+            empty = np.zeros(0, dtype=np.int64)
+            return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width,
+                             self.height, np.zeros(0))
+        # planes only for the triangles that own a pixel (a mask, not a sort)
+        owns = np.zeros(len(s.origin), dtype=bool)
+        owns[t] = True
+        owners = np.flatnonzero(owns)
+        slot = np.empty(len(s.origin), dtype=np.int64)
+        slot[owners] = np.arange(len(owners))
+        if engine == "numba":
+            from ._compiled import weights
+
+            original = weights(pixel, _weight_planes(s, owners), slot[t], width)
+        else:
+            r = _weight_planes(s, owners)[slot[t]]
+            px, py = (pixel % width + 0.5)[:, None], (pixel // width + 0.5)[:, None]
+            original = r[:, :, 0] + r[:, :, 1] * px + r[:, :, 2] * py
+            original /= np.sum(original, axis=1, keepdims=True)
+        return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
+                         width=width, height=self.height,
+                         edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
+
+
+def _visible(s: _Setup, planes: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every covered pixel (increasing) and the set-up triangle that owns it: the nearest
+    fragment, and on a depth tie the first drawn (GL_LESS)."""
     zbuffer = np.full(width * height, np.inf)
     pixels, depths, tris = [], [], []
     for t, px, py in covered_runs(s):
@@ -309,28 +363,13 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
         tris.append(t)
     if not pixels:
         empty = np.zeros(0, dtype=np.int64)
-        return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width, height,
-                         np.zeros(0))
+        return empty, empty
     pixel, depth, t = np.concatenate(pixels), np.concatenate(depths), np.concatenate(tris)
-    # the nearest fragment of each pixel; on a depth tie the first drawn (GL_LESS)
     nearest = np.flatnonzero(depth == zbuffer[pixel])
     first = np.full(width * height, len(pixel))
     np.minimum.at(first, pixel[nearest], nearest)
     winner = first[first < len(pixel)]
-    pixel, t = pixel[winner], t[winner]
-    # planes only for the triangles that own a pixel (a mask, not a sort)
-    owns = np.zeros(len(s.origin), dtype=bool)
-    owns[t] = True
-    owners = np.flatnonzero(owns)
-    slot = np.empty(len(s.origin), dtype=np.int64)
-    slot[owners] = np.arange(len(owners))
-    r = _weight_planes(s, owners)[slot[t]]
-    px, py = (pixel % width + 0.5)[:, None], (pixel // width + 0.5)[:, None]
-    original = r[:, :, 0] + r[:, :, 1] * px + r[:, :, 2] * py
-    original /= np.sum(original, axis=1, keepdims=True)
-    return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
-                     width=width, height=height,
-                     edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
+    return pixel[winner], t[winner]
 
 
 def _weight_planes(s: _Setup, triangles: np.ndarray) -> np.ndarray:

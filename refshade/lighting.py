@@ -41,15 +41,17 @@ a huge but finite factor (the lit result is clamped) instead of inf or NaN."""
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Dot product over the last axis, broadcasting the leading ones."""
+    """Dot product over the last axis, broadcasting the leading ones.
+
+    Summed left to right, ``(a_0 b_0 + a_1 b_1) + a_2 b_2``, on every machine: NumPy's
+    ``einsum`` and ``matmul`` order (or fuse) the terms by the CPU's vector width, which
+    would make the oracle's last bits, and so its rounding ties, depend on the machine.
+    """
     a, b = np.asarray(a), np.asarray(b)
-    if b.ndim == 1:
-        return a @ b
-    if a.ndim == 1:
-        return b @ a
-    if a.shape == b.shape:
-        return np.einsum("...i,...i->...", a, b)
-    return np.sum(a * b, axis=-1)
+    total = a[..., 0] * b[..., 0]
+    for k in range(1, max(a.shape[-1], b.shape[-1])):
+        total = total + a[..., k] * b[..., k]
+    return total
 
 
 def normalize(v: np.ndarray) -> np.ndarray:

@@ -63,6 +63,7 @@ FLAT_MODES = ("polygon", "provoking")
 PROJECTIONS = ("perspective", "orthographic")
 CULL_MODES = ("none", "back", "front")
 COLOR_MODES = ("rgba", "index")
+ENGINES = ("auto", "numba", "numpy")
 MAX_LIGHTS = 8
 
 
@@ -225,6 +226,9 @@ class Shading:
     supersample: int = checked(1, integer(1, MAX_SUPERSAMPLE))
     flat: str = checked("polygon", choice(FLAT_MODES))
     cull: str = checked("none", choice(CULL_MODES))
+    engine: str = checked("auto", choice(ENGINES))
+    """``"numpy"`` (the oracle), ``"numba"`` (compiled, in parallel tiles; the same image) or
+    ``"auto"``: numba where it is installed."""
     color_mode: str = checked("rgba", choice(COLOR_MODES))
     """``"rgba"`` or ``"index"``: colour-index lighting (OpenGL 2.1, section 2.14.5)."""
 

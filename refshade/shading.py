@@ -105,6 +105,8 @@ class ShadingInput:
     color_front: np.ndarray | None = None
     color_back: np.ndarray | None = None
     color_index: bool = False
+    engine: str = "numpy"
+    """``"numba"``: the per-fragment loops run compiled (:mod:`refshade._compiled`)."""
 
     @functools.cached_property
     def vertex_attributes(self) -> np.ndarray:
@@ -141,6 +143,13 @@ def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate: Evaluate) -> 
         out[front] = evaluate(front, data.front, data.color_front, 1.0)
     out[use_back] = evaluate(use_back, data.back, data.color_back, -1.0)
     return out
+
+
+def weighted_sum(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``w_0 v_0 + w_1 v_1 + w_2 v_2`` per fragment (``weights`` (K, 3), ``values`` (K, 3, C)),
+    summed left to right on every machine (see :func:`refshade.lighting.dot`)."""
+    return (weights[:, 0, None] * values[:, 0] + weights[:, 1, None] * values[:, 1]
+            + weights[:, 2, None] * values[:, 2])
 
 
 def _used(indices: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +189,11 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
         used, _ = _used(corners[select], len(data.positions))
         lit = np.zeros((len(data.positions), 3))
         lit[used] = vertex_colors(data, used, back=sign < 0)
-        return np.einsum("ki,kic->kc", fragments.weights[select], lit[corners[select]])
+        if data.engine == "numba":
+            from ._compiled import blend
+
+            return blend(fragments.weights[select], corners[select], lit)
+        return weighted_sum(fragments.weights[select], lit[corners[select]])
 
     return _two_sided(data, use_back, evaluate)
 
@@ -221,7 +234,7 @@ def interpolate(data: ShadingInput, fragments: Fragments,
     w = fragments.weights[select]
     c = data.faces[fragments.face[select]]
     # one gather of positions and normals side by side, one weighted sum
-    both = np.einsum("ki,kic->kc", w, data.vertex_attributes[c])
+    both = weighted_sum(w, data.vertex_attributes[c])
     return both[:, :3], normalize(both[:, 3:])
 
 
@@ -232,6 +245,10 @@ def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     are interpolated perspective-correctly (OpenGL 2.1, 3.5.1, eq. 3.8), the
     normal renormalised, then :func:`refshade.lighting.shade` runs per pixel.
     """
+    if data.engine == "numba" and not data.color_index:
+        from ._compiled import phong
+
+        return phong(data, fragments)
     use_back = data.sides(fragments.front)
     corners = data.faces[fragments.face]
 
@@ -240,8 +257,8 @@ def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
         p, n = interpolate(data, fragments, select)
         n = sign * n
         c = corners[select]
-        colors = None if data.colors is None else np.einsum(
-            "ki,kic->kc", fragments.weights[select], data.colors[c])
+        colors = None if data.colors is None else weighted_sum(fragments.weights[select],
+                                                               data.colors[c])
         fragment_slots = None if slots is None else slots[c[:, 0]]
         material = table.at(data.material_ids[fragments.face[select]], colors, fragment_slots)
         return data.light(p, n, material)
@@ -256,6 +273,10 @@ def exact_shading(data: ShadingInput, front_facing: np.ndarray) -> np.ndarray:
     Back-facing hits under two-sided lighting take the back material and the
     reversed normal, as the other methods do.
     """
+    if data.engine == "numba" and not data.color_index:
+        from ._compiled import points
+
+        return points(data, front_facing)
     use_back = data.sides(front_facing)
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,

@@ -153,6 +153,9 @@ def run_batch(batch: Batch, *, diagnose: bool = True, on_case: Any = None,
               execution: Execution | None = None) -> Batch:
     """Check every case (each a task of ``execution``, default in this process); results
     and ``on_case(case)`` in the manifest's order."""
+    from .._pipeline import start_compiled_engine
+
+    start_compiled_engine()      # many renders: worth starting numba once
     start = datetime.datetime.now()
     tasks = []
     for case in batch.cases:               # each task carries its own scene's and image's bytes

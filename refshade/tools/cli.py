@@ -14,7 +14,7 @@ from typing import Any, NoReturn
 from .._checks import SceneError
 from .._warnings import RefshadeWarning
 from ..encoding import ENCODINGS
-from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS
+from ..scene import ENGINES, FLAT_MODES, METHODS, SPECULAR_MODELS
 from .execution import ExecutionError, executing
 from .outputs import OutputError, OutputFolder, building, check_output_file, check_report_file
 from .progress import Progress
@@ -64,7 +64,8 @@ def _aovs(text: str) -> tuple[str, ...]:
 
 
 FLAGS = {"supersample": "--supersample", "width": "--size", "height": "--size",
-         "method": "--method", "specular": "--specular", "flat": "--flat", "cull": "--cull"}
+         "method": "--method", "specular": "--specular", "flat": "--flat", "cull": "--cull",
+         "engine": "--engine"}
 """The flag that sets each override: an override's error names the flag."""
 WORKING_DIRECTORY = "relative to the working directory"
 
@@ -116,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--method", choices=METHODS, help="override shading.method")
     r.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
     r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
+    r.add_argument("--engine", choices=ENGINES,
+                   help="override shading.engine: numba (compiled, parallel) or numpy (the oracle); "
+                        "both give the same image")
     r.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
     r.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
     c = sub.add_parser("compare", parents=[common, reads],
@@ -417,7 +421,8 @@ def _render(args: argparse.Namespace) -> int:
     scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
     width, height = args.size if args.size else (None, None)
     scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
-                           supersample=args.supersample, width=width, height=height)
+                           supersample=args.supersample, width=width, height=height,
+                           engine=args.engine)
     geometry = "depth" in args.aov or "normal" in args.aov
     index_mode = scene.shading.color_mode == "index"
     if "index" in args.aov and not index_mode:

@@ -216,6 +216,9 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     and a folder holding files refshade did not write is refused (or, with ``force``,
     written beside them without replacing any).
     """
+    from .._pipeline import start_compiled_engine
+
+    start_compiled_engine()      # many renders: worth starting numba once
     import jinja2
 
     from .sweep import machine_description

@@ -127,6 +127,9 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
     computed here, in order, so the rows do not depend on where the renders ran (their
     times do: workers sharing cores time each other's contention). Peers run here.
     """
+    from .._pipeline import start_compiled_engine
+
+    start_compiled_engine()      # many renders: worth starting numba once
     with Progress("sweep", enabled=None if progress else False):
         return _sweep(list(cases), levels, supersamples, reference_supersample, repeats,
                       peers or {}, execution or Execution())

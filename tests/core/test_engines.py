@@ -1,0 +1,203 @@
+"""The oracle test: the compiled engine (numba) renders what the NumPy pipeline renders.
+
+Every catalogue scene and seeded random scenes (several lights of every kind, colour
+material, two-sided lighting, culling, mixed materials, supersampling), every method:
+identical 8-bit images and float differences within 1e-9. The two engines evaluate the
+same equations in the same order of operations; what may differ is the order of a
+three-term sum (NumPy's einsum against a compiled loop) and libm against LLVM's
+intrinsics, each a few units in the last place of values of order 1 -- far below 1e-9.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refshade
+from refshade._pipeline import engine_of
+
+from helpers import needs, run
+
+pytestmark = needs("numba")
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+CATALOGUE = sorted(p for p in SCENES.rglob("*.toml") if "models" not in p.parts)
+FLOAT_BOUND = 1e-9
+METHODS = ("exact", "flat", "gouraud", "phong")
+
+
+def both(scene, **options):
+    return [refshade.render_detailed(scene, margins=False, engine=engine, **options)
+            for engine in ("numpy", "numba")]
+
+
+def assert_same(scene, **options):
+    oracle, compiled = both(scene, **options)
+    difference = np.abs(oracle.image - compiled.image).max()
+    assert difference <= FLOAT_BOUND, difference
+    np.testing.assert_array_equal(refshade.to_8bit(oracle.image), refshade.to_8bit(compiled.image))
+    np.testing.assert_array_equal(oracle.coverage, compiled.coverage)
+
+
+@pytest.mark.filterwarnings("ignore::refshade.RefshadeWarning")
+@pytest.mark.parametrize("path", CATALOGUE, ids=[str(p.relative_to(SCENES)) for p in CATALOGUE])
+def test_every_catalogue_scene_renders_the_same_in_both_engines(path):
+    scene = refshade.load_scene(path)
+    methods = [m for m in METHODS if m != "exact" or all(
+        refshade.shapes.SHAPES[o.shape].analytic for o in scene.objects)]
+    for method in methods:
+        assert_same(scene, method=method, width=min(scene.image.width, 160),
+                    height=min(scene.image.height, 120))
+
+
+def random_scene(g: np.random.Generator) -> dict:
+    def colour(scale=1.0):
+        return [float(x) for x in g.uniform(0, scale, 3)] + [1.0]
+
+    lights = []
+    for _ in range(int(g.integers(1, 5))):
+        positional = bool(g.integers(0, 2))
+        light = {"position": [*map(float, g.uniform(-4, 4, 3)), 1.0 if positional else 0.0],
+                 "ambient": colour(0.3), "diffuse": colour(), "specular": colour()}
+        if positional and g.uniform() < 0.6:
+            light.update(constant_attenuation=float(g.uniform(0, 1.5)),
+                         linear_attenuation=float(g.uniform(0, 0.5)),
+                         quadratic_attenuation=float(g.uniform(0.01, 0.3)))
+        if positional and g.uniform() < 0.5:
+            light.update(spot_direction=[*map(float, -np.array(light["position"][:3]) + g.normal(0, 0.4, 3))],
+                         spot_cutoff=float(g.choice([float(g.uniform(5, 90)), 90.0])),
+                         spot_exponent=float(g.uniform(0, 128)))
+        lights.append(light)
+
+    def material():
+        return {"ambient": colour(), "diffuse": colour(), "specular": colour(),
+                "emission": colour(0.1), "shininess": float(g.choice([0.0, g.uniform(1, 200), 1000.0]))}
+
+    objects = [{"shape": "sphere", "segments": 20, "rings": 10, "material": material(),
+                "back_material": material(), "translate": [-0.8, 0.0, 0.0]},
+               {"shape": "die", "subdivisions": 2, "material": material(), "translate": [0.9, 0.2, -0.3],
+                "rotate": [[float(g.uniform(0, 360)), *map(float, g.normal(size=3))]]},
+               {"shape": "mesh", "positions": [[-2, -1, -1], [2, -1, -1], [2, -1, 1], [-2, -1, 1]],
+                "faces": [[0, 2, 1], [0, 3, 2]], "colors": [colour() for _ in range(4)],
+                "color_material": {"mode": str(g.choice(["ambient_and_diffuse", "specular",
+                                                         "emission", "diffuse"])),
+                                   "face": str(g.choice(["front", "back", "front_and_back"]))},
+                "material": material()}]
+    return {
+        "image": {"width": 72, "height": 54, "background": colour(0.2)[:3]},
+        "camera": {"eye": [*map(float, g.uniform(-1.5, 1.5, 2)), 4.5], "fovy": 45.0},
+        "light_model": {"ambient": colour(0.3), "local_viewer": bool(g.integers(0, 2)),
+                        "two_side": bool(g.integers(0, 2))},
+        "shading": {"specular": str(g.choice(["blinn", "phong"])),
+                    "cull": str(g.choice(["none", "back", "front"])),
+                    "supersample": int(g.integers(1, 3))},
+        "lights": lights, "objects": objects}
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_seeded_random_scenes_render_the_same_in_both_engines(seed):
+    scene = refshade.scene_from_dict(random_scene(np.random.default_rng(seed)))
+    for method in ("flat", "gouraud", "phong"):
+        assert_same(scene, method=method)
+    for flat in ("polygon", "provoking"):
+        assert_same(scene, method="flat", flat=flat)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_seeded_random_scenes_by_the_exact_method(seed):
+    description = random_scene(np.random.default_rng(100 + seed))
+    description["objects"] = description["objects"][:2]
+    assert_same(refshade.scene_from_dict(description), method="exact")
+
+
+def test_the_fragments_are_identical_not_just_close():
+    from refshade._pipeline import projection_of, rasterize_scene
+
+    scene = refshade.scene_from_dict(random_scene(np.random.default_rng(7)))
+    data, _ = rasterize_scene(scene, 200, 150)
+    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ \
+        projection_of(scene).T
+    from refshade._raster import rasterize
+
+    a = rasterize(clip, data.faces, 200, 150, engine="numpy", margins=True)
+    b = rasterize(clip, data.faces, 200, 150, engine="numba", margins=True)
+    np.testing.assert_array_equal(a.pixel, b.pixel)
+    np.testing.assert_array_equal(a.face, b.face)
+    np.testing.assert_array_equal(a.front, b.front)
+    np.testing.assert_array_equal(a.edge_margin, b.edge_margin)
+    assert np.abs(a.weights - b.weights).max() <= 1e-15
+
+
+def test_colour_index_lighting_is_the_same_in_both_engines():
+    scene = refshade.scene_from_dict({
+        "image": {"width": 64, "height": 48}, "shading": {"color_mode": "index"}, "lights": [{}],
+        "objects": [{"shape": "sphere", "material": {"color_indexes": [2, 20, 31], "shininess": 9}}]})
+    for method in METHODS:
+        np.testing.assert_allclose(refshade.render_color_index(scene, method=method, engine="numba"),
+                                   refshade.render_color_index(scene, method=method, engine="numpy"),
+                                   rtol=0, atol=FLOAT_BOUND)
+
+
+def test_the_engine_is_chosen_by_the_scene_the_override_and_auto():
+    scene = refshade.scene_from_dict({"shading": {"engine": "numpy"}})
+    assert engine_of(scene) == "numpy"
+    assert engine_of(refshade.scene_from_dict({})) == "numba"          # auto, numba installed
+    with pytest.raises(refshade.SceneError, match=r"shading\.engine"):
+        refshade.scene_from_dict({"shading": {"engine": "cuda"}})
+    with pytest.raises(refshade.SceneError, match="engine"):
+        refshade.render({}, engine="cuda")
+
+
+def test_without_numba_auto_falls_back_and_numba_is_one_clear_error(monkeypatch):
+    import importlib.util
+    import sys
+
+    monkeypatch.delitem(sys.modules, "refshade._compiled")
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "numba" else real(name, *a))
+    assert engine_of(refshade.scene_from_dict({})) == "numpy"
+    with pytest.raises(refshade.SceneError, match=r"shading\.engine: the numba engine needs numba"):
+        engine_of(refshade.scene_from_dict({"shading": {"engine": "numba"}}))
+
+
+def test_the_command_line_takes_engine(tmp_path, capsys):
+    from helpers import small_scene
+
+    path = small_scene(tmp_path)
+    for engine in ("numpy", "numba"):
+        status, _, err = run(capsys, "render", str(path), "-o", str(tmp_path / f"{engine}.png"),
+                             "--engine", engine)
+        assert status == 0, err
+    assert (tmp_path / "numpy.png").read_bytes() == (tmp_path / "numba.png").read_bytes()
+    with pytest.raises(SystemExit) as info:
+        run(capsys, "render", str(path), "-o", str(tmp_path / "x.png"), "--engine", "gpu")
+    assert info.value.code == 2 and "--engine" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.parametrize("method", ["flat", "gouraud", "phong"])
+def test_bands_of_rows_give_the_whole_frame_s_render(monkeypatch, method):
+    from refshade import _pipeline
+
+    scene = refshade.scene_from_dict(random_scene(np.random.default_rng(3)))
+    scene = _pipeline.with_overrides(scene, supersample=2, method=method)
+    whole = refshade.render_detailed(scene, aovs=True, engine="numpy")
+    monkeypatch.setattr(_pipeline, "SAMPLES_PER_BAND", 144 * 5)     # 5 sample rows: odd, not even
+    banded = refshade.render_detailed(scene, aovs=True, engine="numba")
+    for name in ("coverage", "edge_margin", "depth"):
+        np.testing.assert_array_equal(getattr(whole, name), getattr(banded, name), err_msg=name)
+    assert np.abs(whole.image - banded.image).max() <= FLOAT_BOUND
+    assert np.abs(whole.normal - banded.normal).max() <= FLOAT_BOUND
+
+
+def test_a_large_render_is_estimated_band_by_band(monkeypatch):
+    from refshade import _limits
+
+    monkeypatch.setenv("REFSHADE_MEMORY_LIMIT_GB", "1.5")
+    big = refshade.scene_from_dict({"image": {"width": 4096, "height": 4096},
+                                    "shading": {"supersample": 2}, "objects": [{"shape": "die"}]})
+    _limits.check_memory(big, samples_at_once=1 << 20)        # within 1.5 GiB in bands
+    with pytest.raises(refshade.SceneError, match="image"):
+        _limits.check_memory(big)                                 # whole-frame: refused
