@@ -47,6 +47,6 @@ fi
 if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
   # compile the engine's kernels once into numba's on-disk cache, so that the first
   # `refshade render` does not pay for it
-  "$VENV/bin/python" -c "from refshade._compiled import warm; print(f'setup: compiled engine ready ({warm():.1f} s)')"
+  "$VENV/bin/python" -c "from refshade._pipeline import compile_engine; print(f'setup: compiled engine ready ({compile_engine():.1f} s)')"
 fi
 echo "setup: ready ($VENV)"

@@ -13,7 +13,9 @@ triangles in drawing order, so the depth test's "first drawn wins a tie" (GL_LES
 holds as in one pass, and no two threads touch one pixel.
 
 Kernels are compiled on first use and cached on disk (numba's ``cache=True``, in
-``__pycache__`` beside this file or ``NUMBA_CACHE_DIR``); ``./setup.sh`` warms the cache.
+``__pycache__`` beside this file or ``NUMBA_CACHE_DIR``); ``./setup.sh`` warms the cache
+(:func:`refshade._pipeline.compile_engine`). At run time this module imports only
+:mod:`refshade.lighting` (for one normalisation), so it sits below the pipeline.
 """
 
 from __future__ import annotations
@@ -24,8 +26,6 @@ import numba
 import numpy as np
 from numba import prange
 
-from ._raster import SUBPIXEL
-
 if TYPE_CHECKING:
     from ._raster import Fragments, _Setup
     from .lighting import EyeLight
@@ -35,21 +35,23 @@ TILE_ROWS = 16
 """Rows per tile: small enough to balance two to sixteen threads on a 512-row image, large
 enough that a tile's walk over the triangle list is short beside its pixels."""
 
-HALF = SUBPIXEL // 2
 Lights = tuple[np.ndarray, ...]
 """A light set as arrays (see :func:`light_arrays`)."""
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes: np.ndarray,
-            width: int, first_row: int, rows: int, tile_rows: int) -> np.ndarray:  # pragma: no cover
+            width: int, first_row: int, rows: int, tile_rows: int,
+            subpixel: int) -> np.ndarray:  # pragma: no cover - compiled
     """The set-up triangle owning each pixel of rows ``first_row .. first_row + rows - 1``
     (-1: none), flat from ``first_row``: :func:`refshade._raster.rasterize`'s row spans and
     depth test, per tile.
 
     ``a, b, c`` (T, 3) int64 edge functions, ``box`` (4, T) the bounding boxes, ``planes``
-    (T, 3) the depth planes ``z = z0 + dz/dx px + dz/dy py``.
+    (T, 3) the depth planes ``z = z0 + dz/dx px + dz/dy py``; ``subpixel`` the steps per
+    pixel of the snapped coordinates (:data:`refshade._raster.SUBPIXEL`).
     """
+    half = subpixel // 2
     count = a.shape[0]
     owner = np.full(width * rows, -1, dtype=np.int64)
     depth = np.full(width * rows, np.inf)
@@ -69,16 +71,16 @@ def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes
             dzdx = planes[t, 1]
             dzdy = planes[t, 2]
             for row in range(max(y0, top), min(y0 + ny, bottom)):
-                sy = row * SUBPIXEL + HALF
+                sy = row * subpixel + half
                 lo = x0
                 hi = x0 + nx - 1
                 for e in range(3):
                     ae = a[t, e]
-                    big_b = ae * HALF + b[t, e] * sy + c[t, e]
+                    big_b = ae * half + b[t, e] * sy + c[t, e]
                     if ae > 0:
-                        lo = max(lo, -(big_b // (ae * SUBPIXEL)))
+                        lo = max(lo, -(big_b // (ae * subpixel)))
                     elif ae < 0:
-                        hi = min(hi, big_b // -(ae * SUBPIXEL))
+                        hi = min(hi, big_b // -(ae * subpixel))
                     elif big_b < 0:
                         hi = lo - 1
                 base = (row - first_row) * width
@@ -90,12 +92,13 @@ def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes
     return owner
 
 
-def owners(setup: _Setup, planes: np.ndarray, width: int, rows: range) -> np.ndarray:
+def owners(setup: _Setup, planes: np.ndarray, width: int, rows: range,
+           subpixel: int) -> np.ndarray:
     """:func:`_owners` for a :class:`refshade._raster._Setup`, rows ``rows``."""
     a, b, c = (np.ascontiguousarray(e, dtype=np.int64) for e in setup.edges)
     box = np.ascontiguousarray(setup.box, dtype=np.int64)
     return _owners(a, b, c, box, np.ascontiguousarray(planes), width, rows.start, len(rows),
-                   TILE_ROWS)
+                   TILE_ROWS, subpixel)
 
 
 # -- lighting: OpenGL 2.1 section 2.14.1 per point, as refshade.lighting.shade -----------
@@ -340,18 +343,3 @@ def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int)
     """:func:`_weights` on contiguous arrays."""
     return _weights(np.ascontiguousarray(pixel), np.ascontiguousarray(planes),
                     np.ascontiguousarray(slot), width)
-
-
-def warm() -> float:
-    """Compile every kernel (into numba's on-disk cache) by rendering a tiny scene with each
-    method; the seconds it took (a few when the cache is warm, about a minute when not)."""
-    import time
-
-    from ._pipeline import render
-
-    start = time.perf_counter()
-    scene = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"engine": "numba"},
-             "objects": [{"shape": "sphere", "segments": 6, "rings": 3}]}
-    for method in ("exact", "flat", "gouraud", "phong"):
-        render(scene, method=method)
-    return time.perf_counter() - start

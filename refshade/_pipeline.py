@@ -182,6 +182,11 @@ def engine_of(scene: Scene) -> str:
     import sys
 
     wanted = scene.shading.engine
+    if scene.shading.precision == "float32":
+        if wanted == "numba":
+            raise SceneError(scene.source, "shading.precision",
+                             "float32 shading runs in the NumPy engine (set engine to numpy or auto)")
+        return "numpy"
     if wanted == "numpy":
         return "numpy"
     if wanted == "auto" and "refshade._compiled" in sys.modules:
@@ -196,6 +201,19 @@ def engine_of(scene: Scene) -> str:
     samples = scene.image.width * scene.image.height * scene.shading.supersample ** 2
     triangles = sum(SHAPES[o.shape].triangle_count(o.params) for o in scene.objects)
     return "numba" if samples >= AUTO_SAMPLES or triangles >= AUTO_TRIANGLES else "numpy"
+
+
+def compile_engine() -> float:
+    """Compile every kernel (into numba's on-disk cache) by rendering a tiny scene with each
+    method; the seconds it took (a few when the cache is warm, about a minute when not)."""
+    import time
+
+    start = time.perf_counter()
+    scene = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"engine": "numba"},
+             "objects": [{"shape": "sphere", "segments": 6, "rings": 3}]}
+    for method in ("exact", "flat", "gouraud", "phong"):
+        render(scene, method=method)
+    return time.perf_counter() - start
 
 
 def start_compiled_engine() -> bool:
@@ -254,12 +272,13 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
         specular_model=specular_model, color_index=index_mode, engine=engine_of(scene),
         colors=np.concatenate(colors) if any_colors else None,
         color_front=np.concatenate(slot_front) if any_colors else None,
-        color_back=np.concatenate(slot_back) if any_colors else None)
+        color_back=np.concatenate(slot_back) if any_colors else None).in_precision(
+            np.float32 if scene.shading.precision == "float32" else np.float64)
 
 
 OVERRIDES = {"method": "shading", "specular": "shading", "supersample": "shading",
-             "flat": "shading", "cull": "shading", "engine": "shading", "width": "image",
-             "height": "image"}
+             "flat": "shading", "cull": "shading", "engine": "shading", "precision": "shading",
+             "width": "image", "height": "image"}
 
 
 def with_overrides(scene: Scene, **overrides: Any) -> Scene:
@@ -305,7 +324,7 @@ def as_scene(scene: SceneLike) -> Scene:
 def render(scene: SceneLike, *, method: str | None = None, specular: str | None = None,
            supersample: int | None = None, flat: str | None = None, cull: str | None = None,
            width: int | None = None, height: int | None = None,
-           engine: str | None = None) -> np.ndarray:
+           engine: str | None = None, precision: str | None = None) -> np.ndarray:
     """Render a scene: (height, width, 3) float64, linear, clamped to [0, 1]; row 0 at the top.
 
     ``scene`` is a :class:`Scene`, the path of a scene file or a dict of its tables.
@@ -316,7 +335,7 @@ def render(scene: SceneLike, *, method: str | None = None, specular: str | None 
     scene = as_scene(scene)
     rendered = render_detailed(scene, margins=False, method=method, specular=specular,
                                supersample=supersample, flat=flat, cull=cull, width=width,
-                               height=height, engine=engine).image
+                               height=height, engine=engine, precision=precision).image
     if scene.shading.color_mode == "index":
         return palette_colors(rendered[..., 0], palette_of(scene), top_index(scene))
     return rendered
@@ -420,16 +439,18 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
         rows = range(start, min(start + band, height))
         with part(start / height, rows.stop / height):
             fragments = frame.fragments(rows, margins=margins, engine=data.engine)
-            piece = _shade_rows(scene, data, fragments, rows, width, aovs)
+            piece = _shade_rows(scene, data, fragments, rows, width, aovs, margins)
         if band == height:
             whole = piece
             break
         if whole is None:                 # the finished image, filled band by band
-            whole = Rendered(*(None if getattr(piece, name) is None else
-                               np.empty((img.height, *getattr(piece, name).shape[1:]))
-                               for name in RENDERED_FIELDS))
+            h, w = img.height, img.width
+            whole = Rendered(np.empty((h, w, 3)), np.empty((h, w)),
+                             np.empty((h, w)) if margins else np.broadcast_to(np.inf, (h, w)),
+                             np.empty((h, w)) if aovs else None,
+                             np.empty((h, w, 3)) if aovs else None)
         for name in RENDERED_FIELDS:
-            if getattr(piece, name) is not None:
+            if _owned(getattr(piece, name)):
                 getattr(whole, name)[start // ss:rows.stop // ss] = getattr(piece, name)
     report(1.0)
     assert whole is not None
@@ -439,13 +460,18 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
 RENDERED_FIELDS = ("image", "coverage", "edge_margin", "depth", "normal")
 
 
+def _owned(array: np.ndarray | None) -> bool:
+    """An array that holds its own values (not None, not a broadcast constant)."""
+    return array is not None and array.strides[0] != 0
+
+
 SAMPLES_PER_BAND = 1 << 20
 """The compiled engine renders this many samples at a time (rounded to whole pixel rows):
 about 200 MB of fragments and temporaries, whatever the image size."""
 
 
 def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: range, width: int,
-                aovs: bool) -> Rendered:
+                aovs: bool, margins: bool = True) -> Rendered:
     """Shade one band of sample rows and box-filter it to its pixel rows."""
     sh = scene.shading
     count = len(rows) * width
@@ -453,7 +479,7 @@ def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: ra
     image = np.empty((count, 3))
     image[:] = empty_value(scene)
     coverage = np.zeros(count)
-    margin = np.full(count, np.inf)
+    margin = np.full(count, np.inf) if margins else None
     if len(fragments.pixel):
         if sh.method == "flat":
             colour = flat_shading(data, fragments, mode=sh.flat)
@@ -463,7 +489,7 @@ def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: ra
             colour = phong_shading(data, fragments)
         image[fragments.pixel - offset] = colour
         coverage[fragments.pixel - offset] = 1.0
-        if fragments.edge_margin is not None:
+        if margin is not None and fragments.edge_margin is not None:
             margin[fragments.pixel - offset] = fragments.edge_margin
     geometry = _fragment_geometry(scene, data, fragments, count, offset) if aovs else None
     return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry,
@@ -534,7 +560,8 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
             global_ambient=np.asarray(scene.light_model.ambient[:3]),
             local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
             specular_model=scene.shading.specular, color_index=scene.shading.color_mode == "index",
-            engine=engine_of(scene))
+            engine=engine_of(scene)).in_precision(
+                np.float32 if scene.shading.precision == "float32" else np.float64)
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
         image[samples] = exact_shading(data, front)
@@ -546,7 +573,7 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
     return image, coverage, np.full(count, np.inf), geometry
 
 
-def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss: int, width: int,
+def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | None, ss: int, width: int,
                 height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
                 clamp: bool = True) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum;
@@ -558,5 +585,7 @@ def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray, ss:
         return grid[:, 0, :, 0] if ss == 1 else grid.mean(axis=(1, 3))
 
     depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
+    edge = (np.broadcast_to(np.inf, (h, w)) if margin is None
+            else margin.reshape(h, ss, w, ss).min(axis=(1, 3)))
     return Rendered(np.clip(mean(image), 0.0, 1.0) if clamp else mean(image), mean(coverage),
-                    margin.reshape(h, ss, w, ss).min(axis=(1, 3)), depth, normal)
+                    edge, depth, normal)

@@ -316,7 +316,7 @@ class Frame:
         if engine == "numba":
             from ._compiled import owners as owner_of_each_pixel
 
-            owner = owner_of_each_pixel(s, self.planes, width, rows)
+            owner = owner_of_each_pixel(s, self.planes, width, rows, SUBPIXEL)
             covered = np.flatnonzero(owner >= 0)
             pixel, t = covered + rows.start * width, owner[covered]
         else:

@@ -31,9 +31,19 @@ def to_8bit(image: np.ndarray) -> np.ndarray:
     """``round(clip(c, 0, 1) * 255)`` as uint8: OpenGL's conversion of a colour to an
     8-bit fixed-point framebuffer value (OpenGL 2.1, section 2.14.9, round to nearest)."""
     image = np.asarray(image, dtype=np.float64)
-    if not np.all(np.isfinite(image)):
-        raise ValueError("image holds NaN or infinite values")
-    return np.rint(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
+    out = np.empty(image.shape, dtype=np.uint8)
+    # a block of rows at a time: a 4K image's float temporaries would be gigabytes
+    rows = max(1, (1 << 20) // max(1, image[0].size)) if image.ndim > 1 else max(1, len(image))
+    for start in range(0, max(len(image), 1) if image.ndim else 1, rows):
+        block = image[start:start + rows] if image.ndim else image
+        if not np.all(np.isfinite(block)):
+            raise ValueError("image holds NaN or infinite values")
+        converted = np.rint(np.clip(block, 0.0, 1.0) * 255.0)
+        if image.ndim:
+            out[start:start + rows] = converted
+        else:
+            out[...] = converted
+    return out
 
 
 SOFTWARE = "refshade"

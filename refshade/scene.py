@@ -64,6 +64,7 @@ PROJECTIONS = ("perspective", "orthographic")
 CULL_MODES = ("none", "back", "front")
 COLOR_MODES = ("rgba", "index")
 ENGINES = ("auto", "numba", "numpy")
+PRECISIONS = ("float64", "float32")
 MAX_LIGHTS = 8
 
 
@@ -229,6 +230,9 @@ class Shading:
     engine: str = checked("auto", choice(ENGINES))
     """``"numpy"`` (the oracle), ``"numba"`` (compiled, in parallel tiles; the same image) or
     ``"auto"``: numba where it is installed."""
+    precision: str = checked("float64", choice(PRECISIONS))
+    """``"float32"``: lighting and interpolation in single precision, as a GPU computes them
+    (in the NumPy engine), to see how far float32 moves an image."""
     color_mode: str = checked("rgba", choice(COLOR_MODES))
     """``"rgba"`` or ``"index"``: colour-index lighting (OpenGL 2.1, section 2.14.5)."""
 

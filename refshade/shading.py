@@ -15,10 +15,11 @@ one RGB colour per fragment.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -124,6 +125,27 @@ class ShadingInput:
         return shade(p, n, material, self.lights, self.global_ambient,
                      local_viewer=self.local_viewer, specular_model=self.specular_model)
 
+    def in_precision(self, dtype: type) -> ShadingInput:
+        """Every quantity lighting reads (vertices, materials, lights) cast to ``dtype``:
+        with float32 the shading computes as a GPU's fragment and vertex stages do (NumPy 2
+        keeps float32 arrays float32 against Python scalars, NEP 50)."""
+        if dtype == np.float64:
+            return self
+
+        def cast(value: Any) -> Any:
+            return value if value is None or value.dtype == bool else value.astype(dtype)
+
+        def table(t: MaterialTable) -> MaterialTable:
+            return MaterialTable(*(cast(getattr(t, f.name)) for f in dataclasses.fields(t)))
+
+        lights = [dataclasses.replace(light, **{name: cast(getattr(light, name)) for name in
+                                                ("position", "ambient", "diffuse", "specular",
+                                                 "spot_direction")}) for light in self.lights]
+        return dataclasses.replace(
+            self, positions=cast(self.positions), normals=cast(self.normals), front=table(self.front),
+            back=table(self.back), lights=lights, global_ambient=cast(self.global_ambient),
+            colors=cast(self.colors))
+
     def sides(self, front_facing: np.ndarray) -> np.ndarray:
         """Which fragments use the back material (two-sided lighting and a back face)."""
         return ~front_facing if self.two_side else np.zeros_like(front_facing)
@@ -148,6 +170,7 @@ def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate: Evaluate) -> 
 def weighted_sum(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
     """``w_0 v_0 + w_1 v_1 + w_2 v_2`` per fragment (``weights`` (K, 3), ``values`` (K, 3, C)),
     summed left to right on every machine (see :func:`refshade.lighting.dot`)."""
+    weights = weights.astype(values.dtype, copy=False)       # float32 shading interpolates in float32
     return (weights[:, 0, None] * values[:, 0] + weights[:, 1, None] * values[:, 1]
             + weights[:, 2, None] * values[:, 2])
 
@@ -187,7 +210,7 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
                  sign: float) -> np.ndarray:
         used, _ = _used(corners[select], len(data.positions))
-        lit = np.zeros((len(data.positions), 3))
+        lit = np.zeros((len(data.positions), 3), dtype=data.positions.dtype)
         lit[used] = vertex_colors(data, used, back=sign < 0)
         if data.engine == "numba":
             from ._compiled import blend

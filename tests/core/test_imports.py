@@ -9,8 +9,9 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[2] / "refshade"
 CORE_THIRD_PARTY = {"numpy", "PIL"}
 """The core needs NumPy and Pillow only; trimesh is imported where a mesh file is read,
-pypng (``png``) and OpenEXR where a 16-bit PNG or an EXR is read or written."""
-OPTIONAL_IN_CORE = {"trimesh", "png", "OpenEXR"}
+pypng (``png``) and OpenEXR where a 16-bit PNG or an EXR is read or written, numba where
+the compiled engine runs (``refshade._compiled``)."""
+OPTIONAL_IN_CORE = {"trimesh", "png", "OpenEXR", "numba"}
 
 
 def module_name(path: Path) -> str:
