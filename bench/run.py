@@ -63,6 +63,7 @@ def peers():
         from refshade.peers import opengl
         if opengl.unavailable() is None:
             out["mesa"] = lambda scene, method: opengl.Renderer(scene, method)
+            out["mesa"].frame = True          # timed as an application draws (Renderer.frame)
     except ImportError:
         pass
     try:
@@ -77,9 +78,12 @@ def peers():
 def time_peer(make, scene, method):
     renderer = make(scene, method)
     try:
-        return median_seconds(renderer.draw)
+        return median_seconds(renderer.frame if getattr(make, "frame", False) else renderer.draw)
     finally:
         renderer.close()
+
+
+ENGINES = ("numpy", "numba")
 
 
 def rasteriser_table(lines):
@@ -88,17 +92,20 @@ def rasteriser_table(lines):
              ("sphere 512^2, 100k tris", sphere(318, 158, 512))]
     available = peers()
     results = {}
-    header = f"{'scene':<26}{'tris':>8}{'method':>9}{'refshade s':>12}" + "".join(
+    header = f"{'scene':<26}{'tris':>8}{'method':>9}{'numpy s':>10}{'numba s':>10}" + "".join(
         f"{p + ' s':>12}{'ratio':>8}" for p in available)
     lines.append(header)
     for name, scene in cases:
         n = triangles(scene)
         for method in ("flat", "gouraud", "phong"):
-            ours = median_seconds(lambda: refshade.render(scene, method=method,
-                                                          flat="provoking" if method == "flat"
-                                                          else None))
+            row = f"{name:<26}{n:>8}{method:>9}"
+            for engine in ENGINES:
+                results[(name, method, engine)] = median_seconds(lambda: refshade.render(
+                    scene, method=method, flat="provoking" if method == "flat" else None,
+                    engine=engine))
+                row += f"{results[(name, method, engine)]:>10.4f}"
+            ours = results[(name, method, "numba")]
             results[(name, method)] = ours
-            row = f"{name:<26}{n:>8}{method:>9}{ours:>12.4f}"
             for peer, make in available.items():
                 # Mesa draws GL_FLAT and GL_SMOOTH; pyrender always shades per pixel
                 gl_method = "flat" if method == "flat" else "gouraud"
@@ -106,6 +113,8 @@ def rasteriser_table(lines):
                 results[(name, method, peer)] = theirs
                 row += f"{theirs:>12.4f}{ours / theirs:>8.2f}"
             lines.append(row)
+    lines.append("ratio: the numba engine's time over the peer's (Mesa: float32 arrays, clear + "
+                 "draw + finish + colour read back)")
     return results
 
 
@@ -178,6 +187,42 @@ def cold_and_memory(lines):
                  f"(tracemalloc) {traced:.0f} MB")
 
 
+def scaling_and_big(lines):
+    """Two cores against one, the 1 M-triangle sphere, the 4K supersampled die's peak memory
+    and the first compile of the kernels (in child processes where it matters)."""
+    import numba
+
+    scene = die(2, 1024)
+    times = {}
+    for threads in (1, numba.config.NUMBA_NUM_THREADS):
+        numba.set_num_threads(threads)
+        times[threads] = median_seconds(lambda: refshade.render(scene, method="phong", engine="numba"))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    lines.append(f"  Phong die 1024^2, {numba.config.NUMBA_NUM_THREADS} threads against 1: "
+                 f"{times[1] / times[numba.config.NUMBA_NUM_THREADS]:.2f}x (target >= 1.6x)")
+    ball = sphere(1000, 500, 1024)
+    seconds = median_seconds(lambda: refshade.render(ball, method="phong", engine="numba"), 3)
+    lines.append(f"  sphere of {triangles(ball):,} triangles at 1024^2, Phong: {seconds:.2f} s "
+                 "(target <= 0.5 s)")
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = ("import resource, refshade\n"
+                 "s = refshade.builtin_scene()\n"
+                 f"refshade.save_image(refshade.render(s, width=4096, height=4096, supersample=2, "
+                 f"engine='numba'), '{tmp}/big.png')\n"
+                 "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n")
+        run = timed(lambda: subprocess.run([sys.executable, "-c", probe], capture_output=True,
+                                           text=True, check=True))
+        peak = float(run[0].stdout.split()[-1])
+        lines.append(f"  die 4096^2 with 2x2 supersampling, written as PNG: {peak:.0f} MB peak "
+                     f"resident, {run[1]:.1f} s (target <= 1.5 GB)")
+        compile_probe = "from refshade._pipeline import compile_engine; print(compile_engine())"
+        first = subprocess.run([sys.executable, "-c", compile_probe], capture_output=True, text=True,
+                               check=True, env={**os.environ, "NUMBA_CACHE_DIR": tmp})
+        seconds = float(first.stdout.split()[-1])
+        lines.append(f"  first compile of every kernel (empty cache): {seconds:.1f} s; ./setup.sh "
+                     "does it once")
+
+
 def main() -> int:
     info = sweep.machine_description()
     lines = [f"# {k}: {v}" for k, v in info.items()]
@@ -192,16 +237,20 @@ def main() -> int:
     def ratio(a, b):
         return f"{results[a] / results[b]:.2f}x"
 
-    for peer in ("pyrender", "mesa"):
-        if (die, "phong", peer) in results:
-            lines.append(f"Phong die 512^2 2k tris / {peer}: "
-                         f"{ratio((die, 'phong'), (die, 'phong', peer))}")
-            lines.append(f"Gouraud die 512^2 2k tris / {peer}: "
-                         f"{ratio((die, 'gouraud'), (die, 'gouraud', peer))}")
+    lines.append("targets of issue 15 (numba engine), measured in this run:")
+    if (die, "phong", "pyrender") in results:
+        lines.append(f"  Phong die 512^2 / pyrender: {ratio((die, 'phong'), (die, 'phong', 'pyrender'))}"
+                     " (target <= 0.25x)")
+    if (die, "gouraud", "mesa") in results:
+        lines.append(f"  Phong die 512^2 / Mesa Gouraud: {ratio((die, 'phong'), (die, 'gouraud', 'mesa'))}"
+                     " (target <= 1.5x)")
+        lines.append(f"  Gouraud die 512^2 / Mesa Gouraud: "
+                     f"{ratio((die, 'gouraud'), (die, 'gouraud', 'mesa'))} (target <= 1.0x)")
     for method in ("gouraud", "phong"):
-        lines.append(f"{method}: 1024^2 / 512^2 = {ratio(('die 1024^2, 2k tris', method), (die, method))},"
-                     f" 200k / 20k tris = "
-                     f"{ratio(('die 512^2, 200k tris', method), ('die 512^2, 20k tris', method))}")
+        lines.append(f"  {method}: 1024^2 / 512^2 = {ratio(('die 1024^2, 2k tris', method), (die, method))}"
+                     f" (target <= 4.5x); numpy / numba = "
+                     f"{ratio((die, method, 'numpy'), (die, method, 'numba'))}")
+    scaling_and_big(lines)
     exact_against_mitsuba(lines)
     lines += tail
     text = "\n".join(lines) + "\n"

@@ -20,7 +20,7 @@ Kernels are compiled on first use and cached on disk (numba's ``cache=True``, in
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
@@ -32,8 +32,7 @@ if TYPE_CHECKING:
     from .shading import MaterialTable, ShadingInput
 
 TILE_ROWS = 16
-"""Rows per tile: small enough to balance two to sixteen threads on a 512-row image, large
-enough that a tile's walk over the triangle list is short beside its pixels."""
+"""The fewest rows per tile (:func:`owners` uses four tiles per thread where rows allow)."""
 
 Lights = tuple[np.ndarray, ...]
 """A light set as arrays (see :func:`light_arrays`)."""
@@ -97,8 +96,11 @@ def owners(setup: _Setup, planes: np.ndarray, width: int, rows: range,
     """:func:`_owners` for a :class:`refshade._raster._Setup`, rows ``rows``."""
     a, b, c = (np.ascontiguousarray(e, dtype=np.int64) for e in setup.edges)
     box = np.ascontiguousarray(setup.box, dtype=np.int64)
+    # enough tiles to balance the threads, few enough that each tile's walk over the
+    # triangle list stays short beside its pixels (every tile reads every bounding box)
+    tiles = max(1, min(-(-len(rows) // TILE_ROWS), 4 * numba.get_num_threads()))
     return _owners(a, b, c, box, np.ascontiguousarray(planes), width, rows.start, len(rows),
-                   TILE_ROWS, subpixel)
+                   -(-len(rows) // tiles), subpixel)
 
 
 # -- lighting: OpenGL 2.1 section 2.14.1 per point, as refshade.lighting.shade -----------
@@ -238,15 +240,17 @@ def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.nda
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _blend(weights: np.ndarray, corners: np.ndarray, lit: np.ndarray) -> np.ndarray:  # pragma: no cover
+def _blend(weights: np.ndarray, corners: np.ndarray, lit: np.ndarray,
+           clamp: bool) -> np.ndarray:  # pragma: no cover - compiled
     """Per fragment, the weighted sum of its three vertices' colours (Gouraud's
-    interpolation, OpenGL 2.1 eq. 3.8)."""
+    interpolation, OpenGL 2.1 eq. 3.8), clamped to [0, 1] with ``clamp``."""
     count = weights.shape[0]
     out = np.empty((count, 3))
     for f in prange(count):
         for k in range(3):
-            out[f, k] = (weights[f, 0] * lit[corners[f, 0], k] + weights[f, 1] * lit[corners[f, 1], k]
-                         + weights[f, 2] * lit[corners[f, 2], k])
+            v = (weights[f, 0] * lit[corners[f, 0], k] + weights[f, 1] * lit[corners[f, 1], k]
+                 + weights[f, 2] * lit[corners[f, 2], k])
+            out[f, k] = min(max(v, 0.0), 1.0) if clamp else v
     return out
 
 
@@ -314,10 +318,10 @@ def points(data: ShadingInput, front_facing: np.ndarray) -> np.ndarray:
                    d.specular_model == "phong")
 
 
-def blend(weights: np.ndarray, corners: np.ndarray, lit: np.ndarray) -> np.ndarray:
+def blend(weights: np.ndarray, corners: np.ndarray, lit: np.ndarray, clamp: bool) -> np.ndarray:
     """:func:`_blend` on contiguous arrays."""
     return _blend(np.ascontiguousarray(weights), np.ascontiguousarray(corners),
-                  np.ascontiguousarray(lit))
+                  np.ascontiguousarray(lit, dtype=np.float64), clamp)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
@@ -343,3 +347,201 @@ def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int)
     """:func:`_weights` on contiguous arrays."""
     return _weights(np.ascontiguousarray(pixel), np.ascontiguousarray(planes),
                     np.ascontiguousarray(slot), width)
+
+
+# -- triangle set-up: refshade._raster.clip_to_window and setup_triangles, per triangle --
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _classify(clip: np.ndarray, faces: np.ndarray, guard: float) -> np.ndarray:  # pragma: no cover
+    """Per face: 0 inside every clip plane, 1 crossing one, 2 wholly outside one
+    (:func:`refshade._raster.clip_to_window`; the planes' distances are sums with exact
+    zero and power-of-two terms, so their signs are those NumPy's product gives)."""
+    count = faces.shape[0]
+    code = np.empty(count, dtype=np.int8)
+    for f in prange(count):
+        any_out = False
+        all_out = False
+        for plane in range(6):
+            out = 0
+            for k in range(3):
+                v = faces[f, k]
+                x, y, z, w = clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
+                if plane == 0:
+                    d = z + w
+                elif plane == 1:
+                    d = -z + w
+                elif plane == 2:
+                    d = -x + guard * w
+                elif plane == 3:
+                    d = x + guard * w
+                elif plane == 4:
+                    d = -y + guard * w
+                else:
+                    d = y + guard * w
+                if d < 0.0:
+                    out += 1
+            any_out = any_out or out > 0
+            all_out = all_out or out == 3
+        code[f] = 2 if all_out else (1 if any_out else 0)
+    return code
+
+
+@numba.njit(cache=True, inline="always")
+def _snap(points: np.ndarray, v: int, width: int, height: int,
+          subpixel: int) -> tuple[Any, ...]:  # pragma: no cover - compiled
+    """Window x, y, z of clip-space point ``v`` and its x, y snapped to the sub-pixel grid."""
+    w = points[v, 3]
+    x = (points[v, 0] / w + 1.0) * (0.5 * width)
+    y = (1.0 - points[v, 1] / w) * (0.5 * height)
+    z = 0.5 * (points[v, 2] / w + 1.0)
+    return x, y, z, np.int64(np.rint(x * subpixel)), np.int64(np.rint(y * subpixel))
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _setup(points: np.ndarray, corners: np.ndarray, weights: np.ndarray, identity: bool,
+           origin: np.ndarray, width: int, height: int, cull: int,
+           subpixel: int) -> tuple[np.ndarray, ...]:  # pragma: no cover - compiled
+    """:func:`refshade._raster.setup_triangles` after clipping: window coordinates, snapping,
+    area and culling (``cull`` 0 none, 1 back, 2 front), the positive orientation, the
+    edge functions with the bottom-left rule and the bounding boxes; the kept triangles in
+    order. Triangle ``t`` has the clip-space corners ``points[corners[t]]``; ``identity``:
+    every triangle's weights are the identity (``weights`` unused)."""
+    count = corners.shape[0]
+    half = subpixel // 2
+    area = np.empty(count, dtype=np.int64)
+    keep = np.zeros(count, dtype=np.int64)
+    for t in prange(count):
+        _, _, _, fx0, fy0 = _snap(points, corners[t, 0], width, height, subpixel)
+        _, _, _, fx1, fy1 = _snap(points, corners[t, 1], width, height, subpixel)
+        _, _, _, fx2, fy2 = _snap(points, corners[t, 2], width, height, subpixel)
+        a = (fx1 - fx0) * (fy2 - fy0) - (fy1 - fy0) * (fx2 - fx0)
+        area[t] = a
+        ok = a != 0
+        if cull == 1:
+            ok = ok and a < 0
+        elif cull == 2:
+            ok = ok and a >= 0
+        keep[t] = 1 if ok else 0
+    slot = np.cumsum(keep) - keep
+    kept = int(keep.sum())
+    x = np.empty((kept, 3))
+    y = np.empty((kept, 3))
+    z = np.empty((kept, 3))
+    w_out = np.empty((kept, 3))
+    weights_out = np.empty((kept, 3, 3))
+    origin_out = np.empty(kept, dtype=np.int64)
+    front = np.empty(kept, dtype=np.bool_)
+    edges = np.empty((3, kept, 3), dtype=np.int64)
+    box = np.empty((4, kept), dtype=np.int64)
+    for t in prange(count):
+        if keep[t] == 0:
+            continue
+        i = slot[t]
+        swap = area[t] < 0
+        j1, j2 = (2, 1) if swap else (1, 2)            # (0, 2, 1) when swapped
+        x[i, 0], y[i, 0], z[i, 0], sx0, sy0 = _snap(points, corners[t, 0], width, height, subpixel)
+        x[i, 1], y[i, 1], z[i, 1], sx1, sy1 = _snap(points, corners[t, j1], width, height, subpixel)
+        x[i, 2], y[i, 2], z[i, 2], sx2, sy2 = _snap(points, corners[t, j2], width, height, subpixel)
+        w_out[i, 0] = points[corners[t, 0], 3]
+        w_out[i, 1] = points[corners[t, j1], 3]
+        w_out[i, 2] = points[corners[t, j2], 3]
+        for k in range(3):
+            j = 0 if k == 0 else (j1 if k == 1 else j2)
+            for m in range(3):
+                weights_out[i, k, m] = (1.0 if j == m else 0.0) if identity else weights[t, j, m]
+        origin_out[i] = origin[t]
+        front[i] = swap
+        # edge e runs from vertex e + 1 to vertex e + 2
+        for e in range(3):
+            px, py = (sx1, sy1) if e == 0 else ((sx2, sy2) if e == 1 else (sx0, sy0))
+            qx, qy = (sx2, sy2) if e == 0 else ((sx0, sy0) if e == 1 else (sx1, sy1))
+            dx = qx - px
+            dy = qy - py
+            bottom_left = 1 if (dy < 0 or (dy == 0 and dx < 0)) else 0
+            edges[0, i, e] = -dy
+            edges[1, i, e] = dx
+            edges[2, i, e] = dy * px - dx * py + bottom_left - 1
+        lo_x, hi_x = min(sx0, sx1, sx2), max(sx0, sx1, sx2)
+        lo_y, hi_y = min(sy0, sy1, sy2), max(sy0, sy1, sy2)
+        x0 = min(max(-((half - lo_x) // subpixel), 0), width)
+        x1 = min(max((hi_x - half) // subpixel, -1), width - 1)
+        y0 = min(max(-((half - lo_y) // subpixel), 0), height)
+        y1 = min(max((hi_y - half) // subpixel, -1), height - 1)
+        box[0, i], box[1, i] = x0, y0
+        box[2, i], box[3, i] = max(x1 - x0 + 1, 0), max(y1 - y0 + 1, 0)
+    return x, y, z, w_out, weights_out, origin_out, front, edges, box
+
+
+def classify(clip: np.ndarray, faces: np.ndarray, guard: float) -> np.ndarray:
+    """:func:`_classify` on contiguous arrays."""
+    return _classify(np.ascontiguousarray(clip, dtype=np.float64),
+                     np.ascontiguousarray(faces, dtype=np.int64), guard)
+
+
+def setup(points: np.ndarray, corners: np.ndarray, weights: np.ndarray | None, origin: np.ndarray,
+          width: int, height: int, cull: str, subpixel: int) -> tuple[np.ndarray, ...]:
+    """:func:`_setup` on contiguous arrays (``weights`` None: the identity for every row)."""
+    return _setup(np.ascontiguousarray(points, dtype=np.float64),
+                  np.ascontiguousarray(corners, dtype=np.int64),
+                  np.zeros((0, 3, 3)) if weights is None else np.ascontiguousarray(weights),
+                  weights is None, np.ascontiguousarray(origin, dtype=np.int64), width, height,
+                  {"none": 0, "back": 1, "front": 2}[cull], subpixel)
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _depth_planes(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """:func:`refshade._raster._depth_planes`: per triangle ``(z0, dz/dx, dz/dy)``."""
+    count = x.shape[0]
+    out = np.empty((count, 3))
+    for t in prange(count):
+        ex1, ey1, ez1 = x[t, 1] - x[t, 0], y[t, 1] - y[t, 0], z[t, 1] - z[t, 0]
+        ex2, ey2, ez2 = x[t, 2] - x[t, 0], y[t, 2] - y[t, 0], z[t, 2] - z[t, 0]
+        area = ex1 * ey2 - ey1 * ex2
+        area = 1.0 if area == 0 else area
+        dzdx = (ez1 * ey2 - ey1 * ez2) / area
+        dzdy = (ex1 * ez2 - ez1 * ex2) / area
+        out[t, 0] = z[t, 0] - dzdx * x[t, 0] - dzdy * y[t, 0]
+        out[t, 1] = dzdx
+        out[t, 2] = dzdy
+    return out
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _weight_planes(x: np.ndarray, y: np.ndarray, w: np.ndarray, weights: np.ndarray,
+                   triangles: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """:func:`refshade._raster._weight_planes` for the set-up triangles ``triangles``."""
+    count = triangles.shape[0]
+    out = np.empty((count, 3, 3))
+    for n in prange(count):
+        t = triangles[n]
+        x0, y0 = x[t, 0], y[t, 0]
+        area = (x[t, 1] - x0) * (y[t, 2] - y0) - (y[t, 1] - y0) * (x[t, 2] - x0)
+        area = 1.0 if area == 0 else area
+        b1, c1 = (y[t, 2] - y0) / area, -(x[t, 2] - x0) / area
+        b2, c2 = -(y[t, 1] - y0) / area, (x[t, 1] - x0) / area
+        a1 = -(b1 * x0 + c1 * y0)
+        a2 = -(b2 * x0 + c2 * y0)
+        q = np.empty((3, 3))
+        q[0, 0], q[0, 1], q[0, 2] = 1 - a1 - a2, -b1 - b2, -c1 - c2
+        q[1, 0], q[1, 1], q[1, 2] = a1, b1, c1
+        q[2, 0], q[2, 1], q[2, 2] = a2, b2, c2
+        for i in range(3):
+            for k in range(3):
+                q[i, k] = q[i, k] / w[t, i]
+        for j in range(3):
+            for k in range(3):
+                out[n, j, k] = (q[0, k] * weights[t, 0, j] + q[1, k] * weights[t, 1, j]
+                                + q[2, k] * weights[t, 2, j])
+    return out
+
+
+def depth_planes(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """:func:`_depth_planes` on contiguous arrays."""
+    return _depth_planes(*(np.ascontiguousarray(a, dtype=np.float64) for a in (x, y, z)))
+
+
+def weight_planes(x: np.ndarray, y: np.ndarray, w: np.ndarray, weights: np.ndarray,
+                  triangles: np.ndarray) -> np.ndarray:
+    """:func:`_weight_planes` on contiguous arrays."""
+    x, y, w, weights = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y, w, weights))
+    return _weight_planes(x, y, w, weights, np.ascontiguousarray(triangles, dtype=np.int64))

@@ -352,9 +352,10 @@ def render_color_index(scene: SceneLike, **overrides: Any) -> np.ndarray:
 
 
 def empty_value(scene: Scene) -> np.ndarray | float:
-    """What a pixel holds where nothing is drawn: glClearColor, or glClearIndex."""
+    """What a pixel holds where nothing is drawn: glClearColor, clamped to [0, 1] as OpenGL
+    clamps it when it is set (OpenGL 2.1, section 4.2.3), or glClearIndex."""
     return scene.image.background_index if scene.shading.color_mode == "index" else \
-        np.asarray(scene.image.background)
+        np.clip(np.asarray(scene.image.background, dtype=np.float64), 0.0, 1.0)
 
 
 def palette_of(scene: Scene) -> np.ndarray | None:
@@ -427,8 +428,7 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     width, height = img.width * ss, img.height * ss
     if sh.method == "exact":
         image, coverage, margin, geometry = render_exact(scene, width, height, aovs=aovs)
-        return _box_filter(image, coverage, margin, ss, width, height, geometry,
-                           clamp=sh.color_mode == "rgba")
+        return _box_filter(image, coverage, margin, ss, width, height, geometry)
     data, frame = frame_of(scene, width, height)
     if data.engine == "numba":        # bands of whole pixel rows: memory bounded by a band
         band = max(ss, (SAMPLES_PER_BAND // width) // ss * ss)
@@ -438,7 +438,7 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     for start in range(0, height, band):
         rows = range(start, min(start + band, height))
         with part(start / height, rows.stop / height):
-            fragments = frame.fragments(rows, margins=margins, engine=data.engine)
+            fragments = frame.fragments(rows, margins=margins)
             piece = _shade_rows(scene, data, fragments, rows, width, aovs, margins)
         if band == height:
             whole = piece
@@ -492,8 +492,7 @@ def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: ra
         if margin is not None and fragments.edge_margin is not None:
             margin[fragments.pixel - offset] = fragments.edge_margin
     geometry = _fragment_geometry(scene, data, fragments, count, offset) if aovs else None
-    return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry,
-                       clamp=sh.color_mode == "rgba")
+    return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry)
 
 
 def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
@@ -519,15 +518,15 @@ def frame_of(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Frame
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
     clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ \
         projection_of(scene).T
-    return data, Frame(setup_triangles(clip, data.faces, width, height, scene.shading.cull),
-                       width, height)
+    return data, Frame(setup_triangles(clip, data.faces, width, height, scene.shading.cull,
+                                       data.engine), width, height, data.engine)
 
 
 def rasterize_scene(scene: Scene, width: int, height: int,
                     margins: bool = False) -> tuple[ShadingInput, Fragments]:
     """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
     data, frame = frame_of(scene, width, height)
-    return data, frame.fragments(range(height), margins=margins, engine=data.engine)
+    return data, frame.fragments(range(height), margins=margins)
 
 
 RAYS_PER_BAND = 1 << 18
@@ -574,10 +573,10 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | None, ss: int, width: int,
-                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
-                clamp: bool = True) -> Rendered:
+                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum;
-    colours clamped to [0, 1] (colour indices are not: they were clamped to s_m when lit)."""
+    every sample is already in [0, 1] (lit colours are clamped when lit, the clear colour by
+    :func:`empty_value`), and so is their mean."""
     h, w = height // ss, width // ss
 
     def mean(samples: np.ndarray) -> np.ndarray:
@@ -587,5 +586,5 @@ def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | No
     depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
     edge = (np.broadcast_to(np.inf, (h, w)) if margin is None
             else margin.reshape(h, ss, w, ss).min(axis=(1, 3)))
-    return Rendered(np.clip(mean(image), 0.0, 1.0) if clamp else mean(image), mean(coverage),
+    return Rendered(mean(image), mean(coverage),
                     edge, depth, normal)

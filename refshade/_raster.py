@@ -123,18 +123,29 @@ def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray,
     return tri[order], weights[order], origin[order]
 
 
-def clip_to_window(clip: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def clip_to_window(clip: np.ndarray, faces: np.ndarray, engine: str = "numpy",
+                   gather: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Clip every triangle against the clip volume; only the triangles that cross a plane pay.
 
-    Returns clip coordinates (T, 3, 4), weights of the original vertices (T, 3, 3)
-    and the original triangle index (T,).
+    Returns clip coordinates (T, 3, 4), weights of the original vertices (T, 3, 3; None
+    when no triangle was clipped: the identity for each) and the original triangle index
+    (T,). ``engine = "numba"`` classifies the triangles compiled (the same signs); without
+    ``gather``, when nothing is clipped the first array is not built (left empty).
     """
     planes = _clip_planes()
-    distance = clip @ planes.T                                      # (V, planes)
-    corner = distance[faces]                                        # (F, 3, planes)
-    outside_all = np.any(np.all(corner < 0.0, axis=1), axis=1)
-    crossing = np.any(corner < 0.0, axis=(1, 2)) & ~outside_all
+    if engine == "numba":
+        from ._compiled import classify
+
+        code = classify(clip, faces, GUARD_BAND)
+        outside_all, crossing = code == 2, code == 1
+    else:
+        distance = clip @ planes.T                                  # (V, planes)
+        corner = distance[faces]                                    # (F, 3, planes)
+        outside_all = np.any(np.all(corner < 0.0, axis=1), axis=1)
+        crossing = np.any(corner < 0.0, axis=(1, 2)) & ~outside_all
     origin = np.flatnonzero(~outside_all)
+    if not np.any(crossing):
+        return (clip[faces[origin]] if gather else np.zeros((0, 3, 4))), None, origin
     tri = clip[faces[origin]]
     weights = np.broadcast_to(np.eye(3), (len(origin), 3, 3))
     if np.any(crossing):
@@ -167,9 +178,21 @@ class _Setup:
 
 
 def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-                    cull: str = "none") -> _Setup:
-    """Clip, project to the window, cull, snap to the sub-pixel grid, set up edge functions."""
-    tri, weights, origin = clip_to_window(np.asarray(clip, np.float64), np.asarray(faces))
+                    cull: str = "none", engine: str = "numpy") -> _Setup:
+    """Clip, project to the window, cull, snap to the sub-pixel grid, set up edge functions
+    (``engine = "numba"``: the per-triangle steps compiled, the same results)."""
+    clip, faces = np.asarray(clip, np.float64), np.asarray(faces)
+    if engine == "numba":
+        from ._compiled import setup
+
+        kept, given, origin = clip_to_window(clip, faces, engine, gather=False)
+        if given is None:            # nothing clipped: the corners straight from the vertices
+            return _Setup(*setup(clip, faces[origin], None, origin, width, height, cull, SUBPIXEL))
+        corners = np.arange(3 * len(kept)).reshape(-1, 3)
+        return _Setup(*setup(kept.reshape(-1, 4), corners, given, origin, width, height, cull,
+                             SUBPIXEL))
+    tri, given, origin = clip_to_window(clip, faces, engine)
+    weights = np.broadcast_to(np.eye(3), (len(origin), 3, 3)) if given is None else given
     w = tri[..., 3]
     x = (tri[..., 0] / w + 1.0) * (0.5 * width)
     y = (1.0 - tri[..., 1] / w) * (0.5 * height)
@@ -297,8 +320,8 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     engine : ``"numpy"`` (this module's loops) or ``"numba"`` (:mod:`refshade._compiled`,
         the same spans and depth test compiled, in tiles): the same fragments
     """
-    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height)
-    return frame.fragments(range(height), margins=margins, engine=engine)
+    frame = Frame(setup_triangles(clip, faces, width, height, cull, engine), width, height, engine)
+    return frame.fragments(range(height), margins=margins)
 
 
 class Frame:
@@ -306,13 +329,18 @@ class Frame:
     fragments are exactly the rows' share of the whole frame's (each pixel's winner is
     decided by the triangles covering it alone)."""
 
-    def __init__(self, setup: _Setup, width: int, height: int):
-        self.setup, self.width, self.height = setup, width, height
-        self.planes = _depth_planes(setup)
+    def __init__(self, setup: _Setup, width: int, height: int, engine: str = "numpy"):
+        self.setup, self.width, self.height, self.engine = setup, width, height, engine
+        if engine == "numba":
+            from ._compiled import depth_planes
 
-    def fragments(self, rows: range, *, margins: bool = False, engine: str = "numpy") -> Fragments:
+            self.planes = depth_planes(setup.x, setup.y, setup.z)
+        else:
+            self.planes = _depth_planes(setup)
+
+    def fragments(self, rows: range, *, margins: bool = False) -> Fragments:
         """The visible fragment of every covered pixel of ``rows``."""
-        s, width = self.setup, self.width
+        s, width, engine = self.setup, self.width, self.engine
         if engine == "numba":
             from ._compiled import owners as owner_of_each_pixel
 
@@ -335,9 +363,9 @@ class Frame:
         slot = np.empty(len(s.origin), dtype=np.int64)
         slot[owners] = np.arange(len(owners))
         if engine == "numba":
-            from ._compiled import weights
+            from ._compiled import weight_planes, weights
 
-            original = weights(pixel, _weight_planes(s, owners), slot[t], width)
+            original = weights(pixel, weight_planes(s.x, s.y, s.w, s.weights, owners), slot[t], width)
         else:
             r = _weight_planes(s, owners)[slot[t]]
             px, py = (pixel % width + 0.5)[:, None], (pixel // width + 0.5)[:, None]
@@ -390,7 +418,10 @@ def _weight_planes(s: _Setup, triangles: np.ndarray) -> np.ndarray:
     a2 = -(b2 * x[:, 0] + c2 * y[:, 0])
     barycentric = np.stack([np.stack([1 - a1 - a2, -b1 - b2, -c1 - c2], 1),
                             np.stack([a1, b1, c1], 1), np.stack([a2, b2, c2], 1)], 1)
-    return np.einsum("tik,tij->tjk", barycentric / w[:, :, None], weights)
+    q = barycentric / w[:, :, None]                         # [t, i, (a, b, c)]
+    # sum over i left to right on every machine (see refshade.lighting.dot)
+    return (q[:, 0, None, :] * weights[:, 0, :, None] + q[:, 1, None, :] * weights[:, 1, :, None]
+            + q[:, 2, None, :] * weights[:, 2, :, None])
 
 
 def _edge_margin(s: _Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:

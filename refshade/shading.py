@@ -212,11 +212,14 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
         used, _ = _used(corners[select], len(data.positions))
         lit = np.zeros((len(data.positions), 3), dtype=data.positions.dtype)
         lit[used] = vertex_colors(data, used, back=sign < 0)
+        # weights sum to 1 up to rounding: clamp again so that the image stays in [0, 1]
+        clamp = not data.color_index
         if data.engine == "numba":
             from ._compiled import blend
 
-            return blend(fragments.weights[select], corners[select], lit)
-        return weighted_sum(fragments.weights[select], lit[corners[select]])
+            return blend(fragments.weights[select], corners[select], lit, clamp)
+        blended = weighted_sum(fragments.weights[select], lit[corners[select]])
+        return np.clip(blended, 0.0, 1.0) if clamp else blended
 
     return _two_sided(data, use_back, evaluate)
 

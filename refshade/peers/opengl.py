@@ -108,6 +108,9 @@ class Renderer:
             raise RuntimeError("OSMesaCreateContextExt failed")
         self.buffer = (ctypes.c_ubyte * (self.width * self.height * 4))()   # outlives draws
         self.meshes = refshade.tessellate(scene)
+        self.float32_meshes = [dataclasses.replace(
+            m, positions=m.positions.astype(np.float32), normals=m.normals.astype(np.float32),
+            colors=None if m.colors is None else m.colors.astype(np.float32)) for m in self.meshes]
 
     def draw(self) -> PeerImage:
         """One frame: Mesa's 8-bit image and the pixels a triangle covered (depth < 1)."""
@@ -123,6 +126,18 @@ class Renderer:
         image = np.frombuffer(rgb, dtype=np.uint8).reshape(self.height, self.width, 3)[::-1].copy()
         depth = np.asarray(depth, dtype=np.float32).reshape(self.height, self.width)[::-1]
         return PeerImage(image=image, covered=depth < 1.0)
+
+    def frame(self) -> np.ndarray:
+        """One frame as an application draws it, for timing: float32 vertex arrays, clear,
+        draw, finish and the colour read back (no depth read, no copies for cross-checks)."""
+        GL = self.GL
+        if not self.osmesa.OSMesaMakeCurrent(self.context, self.buffer, GL.GL_UNSIGNED_BYTE,
+                                             self.width, self.height):
+            raise RuntimeError("OSMesaMakeCurrent failed")
+        _draw(GL, self.scene, self.method, self.width, self.height, self.float32_meshes)
+        GL.glFinish()
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+        return GL.glReadPixels(0, 0, self.width, self.height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
 
     def close(self) -> None:
         if self.context:
@@ -178,15 +193,18 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshe
     GL.glEnableClientState(GL.GL_VERTEX_ARRAY)
     GL.glEnableClientState(GL.GL_NORMAL_ARRAY)
     for mesh in meshes:
-        positions = np.ascontiguousarray(mesh.positions, dtype=np.float64)
-        normals = np.ascontiguousarray(mesh.normals, dtype=np.float64)
-        GL.glVertexPointer(3, GL.GL_DOUBLE, 0, positions)
-        GL.glNormalPointer(GL.GL_DOUBLE, 0, normals)
+        # double arrays as refshade holds them, or float32 ones (Renderer.frame) as given
+        single = mesh.positions.dtype == np.float32
+        kind, gl_kind = (np.float32, GL.GL_FLOAT) if single else (np.float64, GL.GL_DOUBLE)
+        positions = np.ascontiguousarray(mesh.positions, dtype=kind)
+        normals = np.ascontiguousarray(mesh.normals, dtype=kind)
+        GL.glVertexPointer(3, gl_kind, 0, positions)
+        GL.glNormalPointer(gl_kind, 0, normals)
         use_colors = mesh.color_material is not None and mesh.colors is not None
         if use_colors:
-            colors = np.ascontiguousarray(mesh.colors, dtype=np.float64)
+            colors = np.ascontiguousarray(mesh.colors, dtype=kind)
             GL.glEnableClientState(GL.GL_COLOR_ARRAY)
-            GL.glColorPointer(4, GL.GL_DOUBLE, 0, colors)
+            GL.glColorPointer(4, gl_kind, 0, colors)
         faces = np.ascontiguousarray(mesh.faces, dtype=np.uint32)
         ids = mesh.material_ids
         starts = np.flatnonzero(np.diff(ids, prepend=-1))

@@ -201,3 +201,46 @@ def test_a_large_render_is_estimated_band_by_band(monkeypatch):
     _limits.check_memory(big, samples_at_once=1 << 20)        # within 1.5 GiB in bands
     with pytest.raises(refshade.SceneError, match="image"):
         _limits.check_memory(big)                                 # whole-frame: refused
+
+
+def test_float32_shading_computes_in_single_precision_and_stays_within_a_level():
+    from refshade._pipeline import rasterize_scene
+
+    scene = refshade.scene_from_dict(random_scene(np.random.default_rng(5)))
+    single = refshade._pipeline.with_overrides(scene, precision="float32")
+    data, _ = rasterize_scene(single, 72, 54)
+    assert data.positions.dtype == data.front.diffuse.dtype == data.lights[0].diffuse.dtype == np.float32
+    for method in ("flat", "gouraud", "phong", "exact"):
+        if method == "exact":
+            single = refshade._pipeline.with_overrides(refshade.scene_from_dict(
+                {**random_scene(np.random.default_rng(5)), "objects": random_scene(
+                    np.random.default_rng(5))["objects"][:2]}), precision="float32")
+        a = refshade.render(single, method=method, precision="float64")
+        b = refshade.render(single, method=method)
+        difference = np.abs(a - b).max()
+        # float32 carries 24 bits: lighting sums of order 1 move by 1e-7 .. 1e-5 (the
+        # shininess power amplifies the relative error of n . h by the exponent), never
+        # near a level (1/255), and never exactly 0 (the arithmetic really is float32)
+        assert 0 < difference < 1e-4, (method, difference)
+        levels = np.abs(refshade.to_8bit(a).astype(int) - refshade.to_8bit(b).astype(int))
+        assert levels.max() <= 1, method
+    with pytest.raises(refshade.SceneError, match=r"shading\.precision"):
+        refshade.render(single, engine="numba")
+
+
+@pytest.mark.parametrize("cull", ["none", "back", "front"])
+def test_the_triangle_set_up_is_identical_with_clipping_and_culling(cull):
+    from refshade._raster import setup_triangles
+
+    g = np.random.default_rng(11)
+    # triangles crossing the near plane (w small or negative), the guard band and the
+    # frame's edges, degenerate ones (repeated vertices) and ordinary ones
+    clip = np.concatenate([g.normal(0, 1.5, (300, 3)), g.uniform(-0.5, 3, (300, 1))], axis=1)
+    clip[:50, 2] = clip[:50, 3] * g.uniform(-1.5, 1.5, 50)
+    faces = g.integers(0, 300, (900, 3))
+    faces[:20, 1] = faces[:20, 0]
+    a = setup_triangles(clip, faces, 97, 61, cull, engine="numpy")
+    b = setup_triangles(clip, faces, 97, 61, cull, engine="numba")
+    assert len(a.origin) > 300
+    for name in ("x", "y", "z", "w", "weights", "origin", "front", "edges", "box"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
