@@ -137,7 +137,10 @@ def check_task(scene: Scene, image: Path, options: dict[str, Any], diagnose: boo
                files: Files) -> tuple[Verdict | None, str, float]:
     """One case, where the execution puts it: (the verdict or None, the error, seconds)."""
     from .._files import timed
+    from .._pipeline import start_compiled_engine
     from .execution import landing
+
+    start_compiled_engine()      # one engine in every process, so rows match to the bit
 
     with landing() as folder:
         here = files.local(image, folder)

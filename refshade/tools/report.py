@@ -193,6 +193,9 @@ def page_task(scene: refshade.Scene, source: str, name: str, key: str, image: Pa
               files: Files) -> tuple[dict, dict[str, bytes]]:
     """One scene's page, where the execution puts it: its context and rows, and the bytes of
     every file it made (the client writes them)."""
+    from .._pipeline import start_compiled_engine
+
+    start_compiled_engine()      # one engine in every process, so rows match to the bit
     with landing() as folder, tempfile.TemporaryDirectory(prefix="refshade-page-") as out:
         page = scene_page(files.localised(scene, folder), source, name, key, Path(out),
                           image=None if image is None else files.local(image, folder),

@@ -139,8 +139,10 @@ def render_task(scene: Scene, method: str, supersample: int, repeats: int,
                 files: Files) -> tuple[np.ndarray, float, int]:
     """One timed render of the sweep, where the execution puts it: the image, the median of
     ``repeats`` warm renders (0: untimed, one render) and the triangle count."""
-    from .._pipeline import tessellate
+    from .._pipeline import start_compiled_engine, tessellate
     from .execution import landing
+
+    start_compiled_engine()      # one engine in every process, so rows match to the bit
 
     with landing() as folder:
         scene = files.localised(scene, folder)
