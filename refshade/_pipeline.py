@@ -440,6 +440,7 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
         with part(start / height, rows.stop / height):
             fragments = frame.fragments(rows, margins=margins)
             piece = _shade_rows(scene, data, fragments, rows, width, aovs, margins)
+        report(rows.stop / height)                          # progress on long renders: a band done
         if band == height:
             whole = piece
             break

@@ -244,3 +244,16 @@ def test_the_triangle_set_up_is_identical_with_clipping_and_culling(cull):
     assert len(a.origin) > 300
     for name in ("x", "y", "z", "w", "weights", "origin", "front", "edges", "box"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_a_banded_render_reports_progress_band_by_band(monkeypatch):
+    from refshade import _pipeline
+    from refshade._progress import listening
+
+    monkeypatch.setattr(_pipeline, "SAMPLES_PER_BAND", 64 * 6)
+    seen = []
+    with listening(seen.append):
+        refshade.render({"image": {"width": 64, "height": 48}, "lights": [{}],
+                         "objects": [{"shape": "sphere"}]}, engine="numba")
+    bands = sorted(set(round(v, 6) for v in seen))
+    assert len(bands) >= 8 and bands[-1] == 1.0 and seen == sorted(seen)
