@@ -255,5 +255,5 @@ def test_a_banded_render_reports_progress_band_by_band(monkeypatch):
     with listening(seen.append):
         refshade.render({"image": {"width": 64, "height": 48}, "lights": [{}],
                          "objects": [{"shape": "sphere"}]}, engine="numba")
-    bands = sorted(set(round(v, 6) for v in seen))
+    bands = sorted({round(v, 6) for v in seen})
     assert len(bands) >= 8 and bands[-1] == 1.0 and seen == sorted(seen)
