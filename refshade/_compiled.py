@@ -107,23 +107,25 @@ def owners(setup: _Setup, planes: np.ndarray, width: int, rows: range,
 
 @numba.njit(cache=True, inline="always")
 def _shade_point(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
-                 m: np.ndarray, tracked: int, r: float, g: float, b: float, lights: Lights,
+                 table: np.ndarray, row: int, tracked: int, r: float, g: float, b: float,
+                 lights: Lights,
                  a_cs: np.ndarray, local_viewer: bool,
                  phong_model: bool) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """:func:`refshade.lighting.shade` at one point, the same terms in the same order:
     ``e_cm + a_cm a_cs + sum_i att_i spot_i (a_cm a_cli + (n (.) l) d_cm d_cli
     + f_i (n (.) h)^s_rm s_cm s_cli)``, clamped to [0, 1].
 
-    ``m`` is a packed material row (:func:`packed`); ``tracked`` a bit mask of the slots
+    ``table[row]`` is a packed material (:func:`packed`), read in place (a row view per
+    fragment would cost a reference count on the shared table); ``tracked`` a bit mask of the slots
     (1 ambient, 2 diffuse, 4 specular, 8 emission) that take the colour ``(r, g, b)``
     instead (GL_COLOR_MATERIAL, :meth:`refshade.shading.MaterialTable.at`)."""
     (position, l_directional, l_ambient, l_diffuse, l_specular, spot_direction, spot_exponent,
      spot_cutoff, cos_cutoff, attenuation) = lights
-    a0, a1, a2 = (r, g, b) if tracked & 1 else (m[0], m[1], m[2])
-    d0, d1, d2 = (r, g, b) if tracked & 2 else (m[3], m[4], m[5])
-    s0, s1, s2 = (r, g, b) if tracked & 4 else (m[6], m[7], m[8])
-    e0, e1, e2 = (r, g, b) if tracked & 8 else (m[9], m[10], m[11])
-    shininess = m[12]
+    a0, a1, a2 = (r, g, b) if tracked & 1 else (table[row, 0], table[row, 1], table[row, 2])
+    d0, d1, d2 = (r, g, b) if tracked & 2 else (table[row, 3], table[row, 4], table[row, 5])
+    s0, s1, s2 = (r, g, b) if tracked & 4 else (table[row, 6], table[row, 7], table[row, 8])
+    e0, e1, e2 = (r, g, b) if tracked & 8 else (table[row, 9], table[row, 10], table[row, 11])
+    shininess = table[row, 12]
     c0 = e0 + a0 * a_cs[0]
     c1 = e1 + a1 * a_cs[1]
     c2 = e2 + a2 * a_cs[2]
@@ -216,7 +218,7 @@ def _phong(weights: np.ndarray, corners: np.ndarray, material: np.ndarray, use_b
             b = w0 * colors[i0, 2] + w1 * colors[i1, 2] + w2 * colors[i2, 2]
             tracked = slots_back[i0] if back_face else slots_front[i0]
         c = _shade_point(q0, q1, q2, sign * (q3 / length), sign * (q4 / length),
-                         sign * (q5 / length), back[material[f]] if back_face else front[material[f]],
+                         sign * (q5 / length), back if back_face else front, material[f],
                          tracked, r, g, b, lights, a_cs, local_viewer, phong_model)
         out[f, 0], out[f, 1], out[f, 2] = c
     return out
@@ -233,7 +235,7 @@ def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.nda
         back_face = use_back[f]
         sign = -1.0 if back_face else 1.0
         c = _shade_point(p[f, 0], p[f, 1], p[f, 2], sign * n[f, 0], sign * n[f, 1], sign * n[f, 2],
-                         back[material[f]] if back_face else front[material[f]], 0, 0.0, 0.0, 0.0,
+                         back if back_face else front, material[f], 0, 0.0, 0.0, 0.0,
                          lights, a_cs, local_viewer, phong_model)
         out[f, 0], out[f, 1], out[f, 2] = c
     return out
