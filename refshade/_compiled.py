@@ -51,19 +51,18 @@ def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes
     pixel of the snapped coordinates (:data:`refshade._raster.SUBPIXEL`).
     """
     half = subpixel // 2
-    count = a.shape[0]
     owner = np.full(width * rows, -1, dtype=np.int64)
     depth = np.full(width * rows, np.inf)
     tiles = (rows + tile_rows - 1) // tile_rows
     end = first_row + rows
+    start, binned = _bins(box, first_row, rows, tile_rows, tiles)
     for tile in prange(tiles):
         top = first_row + tile * tile_rows
         bottom = min(top + tile_rows, end)
-        for t in range(count):
+        for n in range(start[tile], start[tile + 1]):
+            t = binned[n]
             y0 = box[1, t]
             ny = box[3, t]
-            if ny <= 0 or y0 >= bottom or y0 + ny <= top:
-                continue
             x0 = box[0, t]
             nx = box[2, t]
             z0 = planes[t, 0]
@@ -89,6 +88,33 @@ def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes
                         depth[base + px] = z
                         owner[base + px] = t
     return owner
+
+
+@numba.njit(cache=True, nogil=True)
+def _bins(box: np.ndarray, first_row: int, rows: int, tile_rows: int,
+          tiles: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Per tile of rows, the triangles whose boxes reach it, in drawing order: tile ``k``'s
+    are ``binned[start[k]:start[k + 1]]`` (each tile then reads only its own triangles)."""
+    count = box.shape[1]
+    start = np.zeros(tiles + 1, dtype=np.int64)
+    for t in range(count):
+        y0, ny = box[1, t] - first_row, box[3, t]
+        if ny <= 0 or y0 >= rows or y0 + ny <= 0:
+            continue
+        for k in range(max(y0, 0) // tile_rows, min(y0 + ny - 1, rows - 1) // tile_rows + 1):
+            start[k + 1] += 1
+    for k in range(tiles):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    binned = np.empty(start[tiles], dtype=np.int64)
+    for t in range(count):
+        y0, ny = box[1, t] - first_row, box[3, t]
+        if ny <= 0 or y0 >= rows or y0 + ny <= 0:
+            continue
+        for k in range(max(y0, 0) // tile_rows, min(y0 + ny - 1, rows - 1) // tile_rows + 1):
+            binned[fill[k]] = t
+            fill[k] += 1
+    return start, binned
 
 
 def owners(setup: _Setup, planes: np.ndarray, width: int, rows: range,
