@@ -465,3 +465,40 @@ def test_a_trimesh_object_renders_as_its_arrays_do():
     with pytest.raises(refshade.SceneError, match=r"objects\[0\]\.positions: give either a trimesh"):
         refshade.scene_from_dict({"objects": [{"shape": "mesh", "trimesh": ball,
                                                "positions": ball.vertices}]})
+
+
+@needs("trimesh")
+def test_a_glb_and_a_gltf_with_an_external_buffer_read_as_trimesh_writes_them(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
+    box.export(tmp_path / "box.glb")
+    ours = quiet_read(tmp_path / "box.glb")
+    assert len(ours.faces) == 12
+    np.testing.assert_allclose(np.sort(ours.positions[ours.faces].reshape(-1, 3), axis=0),
+                               np.sort(box.vertices[box.faces].reshape(-1, 3), axis=0), atol=1e-6)
+    # the same triangle with its buffer in a .bin beside the .gltf (a relative uri)
+    import base64
+    import json
+
+    meshfiles.write_gltf(tmp_path / "t.gltf", [TRIANGLE], PLAIN)
+    document = json.loads((tmp_path / "t.gltf").read_text())
+    data = base64.b64decode(document["buffers"][0]["uri"].split(",", 1)[1])
+    (tmp_path / "t data.bin").write_bytes(data)
+    document["buffers"][0]["uri"] = "t%20data.bin"
+    (tmp_path / "external.gltf").write_text(json.dumps(document))
+    np.testing.assert_array_equal(quiet_read(tmp_path / "external.gltf").positions,
+                                  quiet_read(tmp_path / "t.gltf").positions)
+    (tmp_path / "t data.bin").unlink()
+    with pytest.raises(refshade.SceneError, match=r"buffers\[0\]\.uri: cannot read"):
+        refshade.tessellate(scene_of(tmp_path / "external.gltf"))
+
+
+def test_obj_text_as_exporters_write_it_crlf_tabs_comments_and_continuations(tmp_path):
+    text = ("# exported\r\nv\t0 0 0\r\nv 1 0 0 # a comment\r\nv 0 1 0\r\n"
+            "v 1 1 0\r\ng quad\r\no thing\r\nf 1 2 \\\r\n 4 3\r\n")
+    (tmp_path / "q.obj").write_bytes(text.encode())
+    mesh = quiet_read(tmp_path / "q.obj")
+    assert len(mesh.faces) == 2
+    np.testing.assert_allclose(mesh.positions[mesh.faces].reshape(-1, 3)[:, :2].tolist(),
+                               [[0, 0], [1, 0], [1, 1], [0, 0], [1, 1], [0, 1]])
