@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .._warnings import Unused
 from ._common import MeshFile, MeshFileError
 
 __all__ = ["MeshFile", "MeshFileError", "read_mesh_file"]
@@ -30,7 +31,51 @@ def read_mesh_file(path: Path) -> MeshFile:
         from .gltf import read_gltf
 
         return read_gltf(path)
+    if suffix == ".ply":
+        ply_unused(path).warn()
+    if suffix == ".stl":                 # every STL facet carries a normal refshade does not use
+        unused = Unused(str(path))
+        unused.note("facet normals (refshade averages the faces' normals)", "facets")
+        unused.warn()
     return _read_with_trimesh(path)
+
+
+PLY_USED = {"vertex": {"x", "y", "z", "red", "green", "blue", "alpha"},
+            "face": {"vertex_indices", "vertex_index"}}
+PLY_KINDS = {"nx": "vertex normals (nx, ny, nz; refshade averages the faces' normals)",
+             "ny": "vertex normals (nx, ny, nz; refshade averages the faces' normals)",
+             "nz": "vertex normals (nx, ny, nz; refshade averages the faces' normals)",
+             "s": "texture coordinates", "t": "texture coordinates", "u": "texture coordinates",
+             "v": "texture coordinates", "texture_u": "texture coordinates",
+             "texture_v": "texture coordinates"}
+
+
+def ply_unused(path: Path) -> Unused:
+    """What a PLY header declares that refshade does not draw: any property but a vertex's
+    position and colour and a face's vertex list, and any element but vertices and faces,
+    each kind at its first header line."""
+    unused = Unused(str(path))
+    element = ""
+    try:
+        with open(path, "rb") as f:
+            for number, raw in enumerate(f, start=1):
+                words = raw.decode("ascii", errors="replace").split()
+                if not words or words[0] == "end_header" or number > 10_000:
+                    break
+                if words[0] == "element" and len(words) > 1:
+                    element = words[1]
+                    if element not in PLY_USED:
+                        unused.note(f"element '{element}'", str(number))
+                elif words[0] == "property" and element in PLY_USED:
+                    name = words[-1]
+                    if name not in PLY_USED[element]:
+                        kind = PLY_KINDS.get(name, f"{element} property '{name}'") \
+                            if element == "vertex" else f"{element} property '{name}'"
+                        if kind not in unused.places:    # nx, ny, nz are one thing
+                            unused.note(kind, str(number))
+    except OSError:
+        pass                       # an unreadable file is reported by the reader
+    return unused
 
 
 def _read_with_trimesh(path: Path) -> MeshFile:

@@ -502,3 +502,46 @@ def test_obj_text_as_exporters_write_it_crlf_tabs_comments_and_continuations(tmp
     assert len(mesh.faces) == 2
     np.testing.assert_allclose(mesh.positions[mesh.faces].reshape(-1, 3)[:, :2].tolist(),
                                [[0, 0], [1, 0], [1, 1], [0, 0], [1, 1], [0, 1]])
+
+
+PLY_HEADER = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+              "property float z\n{vertex}element face 1\nproperty list uchar int vertex_indices\n"
+              "{face}{extra}end_header\n0 0 0 {values}\n1 0 0 {values}\n0 1 0 {values}\n"
+              "3 0 1 2{face_values}\n")
+PLY_WARNINGS = [
+    ({"vertex": "property float nx\nproperty float ny\nproperty float nz\n", "values": "0 0 1"},
+     ":7: vertex normals (nx, ny, nz"),
+    ({"vertex": "property float u\nproperty float v\n", "values": "0 0"}, ":7: texture coordinates"),
+    ({"vertex": "property float quality\n", "values": "1"}, ":7: vertex property 'quality'"),
+    ({"face": "property uchar red\n", "face_values": " 255"}, ":9: face property 'red'"),
+    ({"extra": "element material 0\nproperty float shininess\n"}, ":9: element 'material'"),
+]
+
+
+@needs("trimesh")
+@pytest.mark.parametrize("parts, expected", PLY_WARNINGS,
+                         ids=[e.split(": ")[1][:24] for _, e in PLY_WARNINGS])
+def test_each_unused_ply_property_is_one_warning_at_its_header_line(tmp_path, parts, expected):
+    text = PLY_HEADER.format(**{"vertex": "", "face": "", "extra": "", "values": "",
+                                "face_values": "", **parts})
+    (tmp_path / "t.ply").write_text(text)
+    said = warnings_of(lambda: read_mesh_file(tmp_path / "t.ply"))
+    assert len(said) == 1 and f"t.ply{expected}" in said[0], said
+    assert warnings_of(lambda: read_mesh_file(tmp_path / "t.ply")) == said     # the same, again
+
+
+@needs("trimesh")
+def test_a_plain_ply_says_nothing(tmp_path):
+    (tmp_path / "t.ply").write_text(PLY_HEADER.format(vertex="", face="", extra="", values="",
+                                                      face_values=""))
+    assert warnings_of(lambda: read_mesh_file(tmp_path / "t.ply")) == []
+
+
+@needs("trimesh")
+def test_an_stl_s_facet_normals_are_one_warning(tmp_path):
+    import trimesh
+
+    trimesh.creation.box().export(tmp_path / "b.stl")
+    said = warnings_of(lambda: read_mesh_file(tmp_path / "b.stl"))
+    assert said == [f"{tmp_path / 'b.stl'}: facets: facet normals (refshade averages the faces' "
+                    "normals): not used"]
