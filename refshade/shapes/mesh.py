@@ -39,6 +39,13 @@ def _indices(value: Any, key: str, source: str) -> np.ndarray:
                             else value, key, source)
     return rows[:, 0]
 
+def _function(value: Any, key: str, source: str) -> Any:
+    """A callable (through the API only)."""
+    if not callable(value):
+        raise SceneError(source, key, f"must be a function of a Material, got {type(value).__name__}")
+    return value
+
+
 def _trimesh(value: Any, key: str, source: str) -> Any:
     """A ``trimesh.Trimesh`` (through the API only): anything with ``vertices`` and ``faces``."""
     if not (hasattr(value, "vertices") and hasattr(value, "faces")):
@@ -141,23 +148,32 @@ class TriangleMesh(Shape):
     """``path`` (a mesh file, relative to the scene file), or ``positions`` and ``faces``
     (counter-clockwise front) with optional ``normals`` and ``colors`` per position and
     per-face materials: ``materials`` (a list of material tables) indexed by
-    ``material_ids`` (one per face); the object's ``back_material`` is every face's back."""
+    ``material_ids`` (one per face); the object's ``back_material`` is every face's back.
+    Through the API, ``material_transform`` (a function of a Material) is applied to every
+    material a mesh file gives (refshade's one-term views use it)."""
 
     name = "mesh"
     parameters = {"path": path_text, "positions": array_of(3, float),
                   "faces": array_of(3, int), "normals": array_of(3, float),
                   "colors": array_of(4, float, alt_width=3),
                   "materials": tuple_of(instance_of(Material, read_material)),
-                  "material_ids": _indices, "trimesh": _trimesh}
+                  "material_ids": _indices, "trimesh": _trimesh,
+                  "material_transform": _function}
 
     def materials(self, obj: SceneObject) -> list[Material]:
         return list(obj.params["materials"]) if "materials" in obj.params else [obj.material]
 
     def material_params(self, obj: SceneObject,
                         change: Callable[[Material], Material]) -> dict[str, Any]:
+        """Inline materials changed in place; a file's materials, read only when the mesh is
+        tessellated, through ``material_transform`` (composed with any given before)."""
         params = dict(obj.params)
         if "materials" in params:
             params["materials"] = tuple(change(m) for m in params["materials"])
+        if "path" in params:
+            before = params.get("material_transform")
+            params["material_transform"] = change if before is None else \
+                (lambda m: change(before(m)))
         return params
 
     def check(self, params: dict[str, Any], path: str, context: Context) -> None:
@@ -249,8 +265,9 @@ class TriangleMesh(Shape):
         if read.materials is None or read.material_ids is None:
             mesh = Mesh.single(read.positions, normals, read.faces, obj, read.colors)
         else:
+            transform = obj.params.get("material_transform", lambda m: m)
             materials = [obj.material if m is None else
-                         dataclasses.replace(obj.material, **m) if isinstance(m, dict) else m
+                         transform(dataclasses.replace(obj.material, **m) if isinstance(m, dict) else m)
                          for m in read.materials]
             mesh = Mesh.of_object(read.positions, normals, read.faces, read.material_ids,
                                   materials, obj, read.colors)

@@ -545,3 +545,23 @@ def test_an_stl_s_facet_normals_are_one_warning(tmp_path):
     said = warnings_of(lambda: read_mesh_file(tmp_path / "b.stl"))
     assert said == [f"{tmp_path / 'b.stl'}: facets: facet normals (refshade averages the faces' "
                     "normals): not used"]
+
+
+@pytest.mark.filterwarnings("ignore::refshade.RefshadeWarning")
+@pytest.mark.parametrize("model", ["obj-materials", "gltf-materials"])
+def test_the_terms_of_a_model_file_s_materials_add_up_to_its_render(model):
+    import dataclasses
+
+    from refshade.tools.mistakes import materials_keeping
+
+    scene = refshade.load_scene(SCENES / "opengl" / f"{model}.toml")
+    scene = dataclasses.replace(scene, image=dataclasses.replace(scene.image, background=(0, 0, 0)))
+    whole = refshade.render(scene, method="phong")
+    terms = {t: refshade.render(materials_keeping(scene, t), method="phong")
+             for t in ("emission", "ambient", "diffuse", "specular")}
+    assert terms["emission"].max() == 0.0               # the files give no emission
+    assert terms["specular"].max() > 0.0 and terms["specular"].mean() < terms["diffuse"].mean()
+    # the terms are separate sums before the clamp: where nothing saturates, they add up
+    total = sum(terms.values())
+    unsaturated = (total < 1.0) & (whole < 1.0)
+    np.testing.assert_allclose(total[unsaturated], whole[unsaturated], atol=1e-12)
