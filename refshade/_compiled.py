@@ -15,7 +15,7 @@ holds as in one pass, and no two threads touch one pixel.
 Kernels are compiled on first use and cached on disk (numba's ``cache=True``, in
 ``__pycache__`` beside this file or ``NUMBA_CACHE_DIR``); ``./setup.sh`` warms the cache
 (:func:`refshade._pipeline.compile_engine`). At run time this module imports only
-:mod:`refshade.lighting` (for one normalisation), so it sits below the pipeline.
+:mod:`refshade.lighting` (its constants and the light set-up), so it sits below the pipeline.
 """
 
 from __future__ import annotations
@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Any
 import numba
 import numpy as np
 from numba import prange
+
+from .lighting import ATTENUATION_FLOOR, normalize, spot_cos_cutoff
 
 if TYPE_CHECKING:
     from ._raster import Fragments, _Setup
@@ -194,7 +196,7 @@ def _shade_point(p0: float, p1: float, p2: float, n0: float, n1: float, n2: floa
             k_c, k_l, k_q = attenuation[i, 0], attenuation[i, 1], attenuation[i, 2]
             denominator = (k_c + (k_l * distance if k_l else 0.0)
                            + (k_q * (distance * distance) if k_q else 0.0))
-            factor = 1.0 / max(denominator, 1e-30)
+            factor = 1.0 / max(denominator, ATTENUATION_FLOOR)
             attenuated = True
         if spot_cutoff[i] != 180.0:
             cos_spot = -(l0 * spot_direction[i, 0] + l1 * spot_direction[i, 1]
@@ -303,8 +305,6 @@ def slot_bits(slots: np.ndarray | None) -> np.ndarray:
 def light_arrays(lights: list[EyeLight]) -> Lights:
     """Eye-space lights as arrays; the directional lights' unit vectors and the spot cones'
     cosines computed by the same NumPy calls as :func:`refshade.lighting.shade` makes."""
-    from .lighting import normalize
-
     count = len(lights)
 
     def rows(name: str, width: int) -> np.ndarray:
@@ -313,7 +313,7 @@ def light_arrays(lights: list[EyeLight]) -> Lights:
     position = rows("position", 4)
     directional = normalize(position[:, :3]) if count else np.zeros((0, 3))
     cutoff = np.array([light.spot_cutoff for light in lights], dtype=np.float64)
-    cos_cutoff = np.array([0.0 if c == 90.0 else np.cos(np.radians(c)) for c in cutoff])
+    cos_cutoff = np.array([spot_cos_cutoff(c) for c in cutoff])
     return (position, np.ascontiguousarray(directional), rows("ambient", 3), rows("diffuse", 3),
             rows("specular", 3), rows("spot_direction", 3),
             np.array([light.spot_exponent for light in lights], dtype=np.float64), cutoff,

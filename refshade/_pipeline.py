@@ -450,15 +450,12 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
                              np.empty((h, w)) if margins else np.broadcast_to(np.inf, (h, w)),
                              np.empty((h, w)) if aovs else None,
                              np.empty((h, w, 3)) if aovs else None)
-        for name in RENDERED_FIELDS:
+        for name in (f.name for f in dataclasses.fields(Rendered)):
             if _owned(getattr(piece, name)):
                 getattr(whole, name)[start // ss:rows.stop // ss] = getattr(piece, name)
     report(1.0)
     assert whole is not None
     return whole
-
-
-RENDERED_FIELDS = ("image", "coverage", "edge_margin", "depth", "normal")
 
 
 def _owned(array: np.ndarray | None) -> bool:

@@ -136,10 +136,14 @@ def spot(l: np.ndarray, s: np.ndarray, cutoff: float, exponent: float) -> np.nda
     if cutoff == 180.0:
         return np.ones(np.shape(l)[:-1])
     cos_spot = -dot(l, s)
-    # cos(radians(90)) is 6e-17, not 0: a point exactly on a 90 degree cone must be inside
-    cos_cutoff = 0.0 if cutoff == 90.0 else np.cos(np.radians(cutoff))
-    inside = cos_spot >= cos_cutoff
+    inside = cos_spot >= spot_cos_cutoff(cutoff)
     return np.where(inside, np.power(np.maximum(cos_spot, 0.0), exponent), 0.0)
+
+
+def spot_cos_cutoff(cutoff: float) -> float:
+    """``cos(cutoff)`` of a spot cone; cos(radians(90)) is 6e-17, not 0, and a point exactly
+    on a 90 degree cone must be inside."""
+    return 0.0 if cutoff == 90.0 else float(np.cos(np.radians(cutoff)))
 
 
 def half_vector(l: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -288,16 +288,17 @@ def read_obj(path: Path) -> MeshFile:
     if not face_sizes:
         raise MeshFileError(f"{path}: no faces")
     pos_index = np.asarray(corner_pos, dtype=np.int64)
-    bad = np.flatnonzero(pos_index >= len(positions))
-    if len(bad):
-        face = int(np.searchsorted(np.cumsum(face_sizes), bad[0], side="right"))
-        raise MeshFileError(f"{path}:{face_lines[face]}: vertex index {bad[0] + 1} out of range "
-                            f"1..{len(positions)}")
     vn_index = np.asarray(corner_vn, dtype=np.int64)
+    ends = np.cumsum(face_sizes)
+    bad = np.flatnonzero(pos_index >= len(positions))    # positive indices past the file's end
+    if len(bad):
+        line = face_lines[int(np.searchsorted(ends, bad[0], side="right"))]
+        raise MeshFileError(f"{path}:{line}: vertex index {pos_index[bad[0]] + 1} out of range "
+                            f"1..{len(positions)}")
     bad = np.flatnonzero(vn_index >= len(vns))
     if len(bad):
-        face = int(np.searchsorted(np.cumsum(face_sizes), bad[0], side="right"))
-        raise MeshFileError(f"{path}:{face_lines[face]}: normal index out of range 1..{len(vns)}")
+        line = face_lines[int(np.searchsorted(ends, bad[0], side="right"))]
+        raise MeshFileError(f"{path}:{line}: normal index out of range 1..{len(vns)}")
 
     given_colors = [c for c in colors if c is not None]
     if given_colors and len(given_colors) < len(colors):
