@@ -451,16 +451,11 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
                              np.empty((h, w)) if aovs else None,
                              np.empty((h, w, 3)) if aovs else None)
         for name in (f.name for f in dataclasses.fields(Rendered)):
-            if _owned(getattr(piece, name)):
-                getattr(whole, name)[start // ss:rows.stop // ss] = getattr(piece, name)
-    report(1.0)
+            target = getattr(whole, name)
+            if target is not None and target.flags.writeable:    # not the margins' constant
+                target[start // ss:rows.stop // ss] = getattr(piece, name)
     assert whole is not None
     return whole
-
-
-def _owned(array: np.ndarray | None) -> bool:
-    """An array that holds its own values (not None, not a broadcast constant)."""
-    return array is not None and array.strides[0] != 0
 
 
 SAMPLES_PER_BAND = 1 << 20
