@@ -18,12 +18,14 @@ culling and two-sided lighting treat them as OpenGL treats front and back faces.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .lighting import normalize
 from .scene import Scene, SceneError
 from .shading import MaterialTable
-from .shapes import SHAPES
+from .shapes import SHAPES, Shape
 from .transforms import look_at, model_matrix, normal_matrix
 
 
@@ -59,12 +61,25 @@ def check_analytic(scene: Scene) -> None:
                              f"(exact supports {', '.join(analytic)})")
 
 
-def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> tuple[
+def intersect(shape: Shape, params: dict[str, Any], o: np.ndarray, d: np.ndarray,
+              engine: str) -> tuple[np.ndarray, np.ndarray]:
+    primitive = shape.primitive(params)
+    if engine == "numba" and primitive is not None:
+        from . import _compiled_rays
+
+        return _compiled_rays.intersect(primitive, o, d)
+    return shape.intersect(params, o, d)
+
+
+def trace(scene: Scene, width: int, height: int, rows: range | None = None,
+          engine: str = "numpy") -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
     """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
 
     Returns ``(hit (N,) bool, p_eye (K, 3), n_eye (K, 3), front (K,) bool,
     material (K,) int into the scene-wide table, tables)`` for the K hit samples.
+    ``engine = "numba"`` intersects with the compiled twins of the shapes' intersections
+    (:mod:`refshade._compiled_rays`), which give the same ``t`` to the last bit.
     """
     check_analytic(scene)
     o_eye, d_eye, view = sample_rays(scene, width, height, rows)
@@ -84,7 +99,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None) -> t
         inverses.append((m, m_inv))
         o = o_world @ m_inv[:3, :3].T + m_inv[:3, 3]
         d = d_world @ m_inv[:3, :3].T
-        entry, exit_ = SHAPES[obj.shape].intersect(obj.params, o, d)
+        entry, exit_ = intersect(SHAPES[obj.shape], obj.params, o, d, engine)
         # the entry is the outside, front-facing as in the tessellation (whose winding is
         # kept counter-clockwise from outside, mirrored or not); the exit is a back face
         for t, front in ((entry, True), (exit_, False)):

@@ -210,7 +210,10 @@ def compile_engine() -> float:
 
     start = time.perf_counter()
     scene = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"engine": "numba"},
-             "objects": [{"shape": "sphere", "segments": 6, "rings": 3}]}
+             "objects": [{"shape": "sphere", "segments": 6, "rings": 3},
+                         {"shape": "cube"}, {"shape": "cylinder", "segments": 3},
+                         {"shape": "die", "subdivisions": 1},
+                         {"shape": "die", "subdivisions": 1, "bevel": 0.0}]}
     for method in ("exact", "flat", "gouraud", "phong"):
         render(scene, method=method)
     return time.perf_counter() - start
@@ -543,16 +546,18 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
     coverage = np.zeros(count)
     geometry = (np.ones(count), np.zeros((count, 3))) if aovs else None
     band = max(1, RAYS_PER_BAND // width)
+    engine = engine_of(scene)
     for start in range(rows.start, rows.stop, band):
         traced = range(start, min(start + band, rows.stop))
-        hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height, traced)
+        hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height, traced,
+                                                                     engine)
         data = ShadingInput(
             positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
             vertex_material=material, front=front_table, back=back_table, lights=lights,
             global_ambient=np.asarray(scene.light_model.ambient[:3]),
             local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
             specular_model=scene.shading.specular, color_index=scene.shading.color_mode == "index",
-            engine=engine_of(scene)).in_precision(
+            engine=engine).in_precision(
                 np.float32 if scene.shading.precision == "float32" else np.float64)
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._checks import MAX_SUBDIVISIONS, Context, SceneError, instance_of, integer, join, number, tuple_of
-from ..lighting import normalize
+from ..lighting import dot, normalize
 from ..material import Material, read_material
 from ..mesh import Mesh, weld
 from ._base import Rays, Shape
@@ -262,8 +262,7 @@ def _rounded_box_hits(o: np.ndarray, d: np.ndarray, half: float, radius: float) 
                              & ((p[:, j] - sj * half) * sj >= -eps))
         for corner in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
             oc = o - corner * half
-            for t in quadratic_roots(np.sum(d * d, 1), np.sum(oc * d, 1),
-                                     np.sum(oc * oc, 1) - radius**2):
+            for t in quadratic_roots(dot(d, d), dot(oc, d), dot(oc, oc) - radius**2):
                 p = o + t[:, None] * d
                 keep(t, np.all((p - corner * half) * corner >= -eps, axis=1))
     stack = np.stack(candidates, axis=1)

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._checks import integer, number
-from ..lighting import normalize
+from ..lighting import dot, normalize
 from ..mesh import Mesh, vertex_normals
 from ._base import Rays, Shape
 from ._rays import missed_as_inf, quadratic_roots
@@ -64,8 +64,7 @@ class Sphere(Shape):
 
     def intersect(self, params: dict[str, Any], o: np.ndarray, d: np.ndarray) -> Rays:
         """``|o + t d| = radius``."""
-        return missed_as_inf(*quadratic_roots(np.sum(d * d, 1), np.sum(o * d, 1),
-                                              np.sum(o * o, 1) - params["radius"] ** 2))
+        return missed_as_inf(*quadratic_roots(dot(d, d), dot(o, d), dot(o, o) - params["radius"] ** 2))
 
     def normal(self, params: dict[str, Any], p: np.ndarray) -> np.ndarray:
         return normalize(p)

@@ -110,6 +110,58 @@ def test_seeded_random_scenes_by_the_exact_method(seed):
     assert_same(refshade.scene_from_dict(description), method="exact")
 
 
+PRIMITIVE_SHAPES = [("sphere", {"radius": 1.3}), ("cube", {"size": 2.0, "subdivisions": 1}),
+                    ("cylinder", {"radius": 0.7, "height": 1.5, "segments": 8}),
+                    ("die", {"size": 2.0, "bevel": 0.16, "pip_radius": 0.17, "subdivisions": 1}),
+                    ("die", {"size": 2.0, "bevel": 0.0, "pip_radius": 0.17, "subdivisions": 1}),
+                    ("die", {"size": 2.0, "bevel": 0.9, "pip_radius": 0.01, "subdivisions": 1})]
+
+
+SEAMS = np.array([0.0, 0.1, 0.7, 0.75, 0.84, 1.0, 1.3])
+"""Where the pieces of PRIMITIVE_SHAPES' surfaces meet: half-widths of the flat faces, radii,
+half-heights, silhouettes."""
+
+
+def hard_rays(g: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rays from outside and inside: a quarter with zero direction components (the slabs'
+    and caps' divisions by zero), a quarter aimed at points near the seams, and half parallel
+    to an axis at 0, 1e-10, 1e-8 or 1e-6 from a seam, where the pieces' tolerance (1e-9 of
+    the size) decides which piece is hit."""
+    o = g.normal(size=(count, 3)) * np.where(g.random((count, 1)) < 0.5, 3.0, 0.3)
+    d = g.normal(size=(count, 3))
+    quarter = count // 4
+    d[:quarter] *= g.integers(0, 2, size=(quarter, 3))
+    d[quarter:2 * quarter] = g.choice(np.concatenate([SEAMS, -SEAMS]), size=(quarter, 3)) - \
+        o[quarter:2 * quarter]
+    rest = slice(2 * quarter, count)
+    n = count - 2 * quarter
+    offsets = g.choice([0.0, 1e-10, -1e-10, 1e-8, -1e-8, 1e-6, -1e-6], size=(n, 3))
+    o[rest] = g.choice(np.concatenate([SEAMS, -SEAMS]), size=(n, 3)) + offsets
+    axis = g.integers(0, 3, n)
+    o[rest][np.arange(n), axis] = 0.0
+    along = np.zeros((n, 3))
+    along[np.arange(n), axis] = g.choice([-1.0, 1.0], n)
+    o[rest] = o[rest] - 5.0 * along
+    d[rest] = along
+    return o, d
+
+
+@pytest.mark.parametrize("shape, params", PRIMITIVE_SHAPES,
+                         ids=[f"{s}-{p.get('bevel', '')}" for s, p in PRIMITIVE_SHAPES])
+def test_the_compiled_ray_cast_hits_what_the_oracle_hits_to_the_last_bit(shape, params):
+    """Entry and exit ``t`` equal bit for bit, so every hit decision on a seam, a silhouette or
+    the near plane is the same in both engines."""
+    from refshade._compiled_rays import intersect
+
+    o, d = hard_rays(np.random.default_rng(5), 30_000)
+    with np.errstate(all="ignore"):
+        expected = refshade.shapes.SHAPES[shape].intersect(params, o, d)
+    got = intersect(refshade.shapes.SHAPES[shape].primitive(params), o, d)
+    assert 0.02 < np.isfinite(expected[0]).mean() < 0.98     # the rays both hit and miss
+    for oracle, compiled in zip(expected, got):
+        np.testing.assert_array_equal(oracle, compiled)
+
+
 def test_the_fragments_are_identical_not_just_close():
     from refshade._pipeline import projection_of, rasterize_scene
 
