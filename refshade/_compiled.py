@@ -39,6 +39,29 @@ TILE_ROWS = 16
 Lights = tuple[np.ndarray, ...]
 """A light set as arrays (see :func:`light_arrays`)."""
 
+HEAP_KEPT = 64 << 20
+"""Bytes of freed heap glibc keeps for the next frame (``M_TOP_PAD``), see :func:`keep_heap`."""
+
+
+def keep_heap() -> bool:
+    """Ask glibc's malloc to keep :data:`HEAP_KEPT` bytes of freed heap instead of handing
+    it back to the system after every frame (``mallopt(M_TOP_PAD)``), as a GPU keeps its
+    framebuffers. A 512^2 frame allocates about 13 MB of image, depth and ownership arrays;
+    returned and taken again, that is 2,600 page faults a frame, measured at about 3.5 us each
+    in a virtual machine (9 ms of a 20 ms frame). No effect where the C library is not glibc.
+    Returns whether it took effect."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        return bool(libc.mallopt(-2, HEAP_KEPT))          # M_TOP_PAD in glibc's malloc.h
+    except (OSError, AttributeError):
+        return False
+
+
+keep_heap()
+
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes: np.ndarray,
@@ -154,6 +177,7 @@ def _shade_point(p0: float, p1: float, p2: float, n0: float, n1: float, n2: floa
     s0, s1, s2 = (r, g, b) if tracked & 4 else (table[row, 6], table[row, 7], table[row, 8])
     e0, e1, e2 = (r, g, b) if tracked & 8 else (table[row, 9], table[row, 10], table[row, 11])
     shininess = table[row, 12]
+    specular_lit = s0 != 0.0 or s1 != 0.0 or s2 != 0.0
     c0 = e0 + a0 * a_cs[0]
     c1 = e1 + a1 * a_cs[1]
     c2 = e2 + a2 * a_cs[2]
@@ -167,10 +191,9 @@ def _shade_point(p0: float, p1: float, p2: float, n0: float, n1: float, n2: floa
         positional = position[i, 3] != 0.0
         distance = 0.0
         if positional:
-            w = position[i, 3]
-            t0 = position[i, 0] / w - p0
-            t1 = position[i, 1] / w - p1
-            t2 = position[i, 2] / w - p2
+            t0 = position[i, 0] - p0
+            t1 = position[i, 1] - p1
+            t2 = position[i, 2] - p2
             distance = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
             scale = distance if distance > 0 else 1.0
             l0, l1, l2 = t0 / scale, t1 / scale, t2 / scale
@@ -179,7 +202,9 @@ def _shade_point(p0: float, p1: float, p2: float, n0: float, n1: float, n2: floa
         n_dot_l = n0 * l0 + n1 * l1 + n2 * l2
         cos_theta = max(n_dot_l, 0.0)
         power = 0.0
-        if n_dot_l > 0.0:
+        # (x + 0 s) is x: a term that cannot light is not computed (no power, no half vector)
+        if n_dot_l > 0.0 and specular_lit and (l_specular[i, 0] != 0.0 or l_specular[i, 1] != 0.0
+                                               or l_specular[i, 2] != 0.0):
             if phong_model:
                 twice = 2.0 * n_dot_l
                 cosine = (twice * n0 - l0) * v0 + (twice * n1 - l1) * v1 + (twice * n2 - l2) * v2
@@ -212,44 +237,75 @@ def _shade_point(p0: float, p1: float, p2: float, n0: float, n1: float, n2: floa
     return (min(max(c0, 0.0), 1.0), min(max(c1, 0.0), 1.0), min(max(c2, 0.0), 1.0))
 
 
+@numba.njit(cache=True, inline="always")
+def _phong_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, row: int,
+              back_face: bool, attributes: np.ndarray, front: np.ndarray, back: np.ndarray,
+              colors: np.ndarray, slots_front: np.ndarray, slots_back: np.ndarray, lights: Lights,
+              a_cs: np.ndarray, local_viewer: bool,
+              phong_model: bool) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """:func:`refshade.shading.phong_shading` at one fragment of the triangle ``i0 i1 i2``
+    with weights ``w``: position and normal interpolated, the normal renormalised (reversed
+    on a two-sided back face), the colour interpolated where GL_COLOR_MATERIAL tracks it
+    (``slots_*``: per vertex, the bit mask of :func:`_shade_point`), the equation evaluated."""
+    q0 = w0 * attributes[i0, 0] + w1 * attributes[i1, 0] + w2 * attributes[i2, 0]
+    q1 = w0 * attributes[i0, 1] + w1 * attributes[i1, 1] + w2 * attributes[i2, 1]
+    q2 = w0 * attributes[i0, 2] + w1 * attributes[i1, 2] + w2 * attributes[i2, 2]
+    q3 = w0 * attributes[i0, 3] + w1 * attributes[i1, 3] + w2 * attributes[i2, 3]
+    q4 = w0 * attributes[i0, 4] + w1 * attributes[i1, 4] + w2 * attributes[i2, 4]
+    q5 = w0 * attributes[i0, 5] + w1 * attributes[i1, 5] + w2 * attributes[i2, 5]
+    length = np.sqrt(q3 * q3 + q4 * q4 + q5 * q5)
+    length = length if length > 0 else 1.0
+    sign = -1.0 if back_face else 1.0
+    r = g = b = 0.0
+    tracked = 0
+    if colors.shape[0] > 0:
+        r = w0 * colors[i0, 0] + w1 * colors[i1, 0] + w2 * colors[i2, 0]
+        g = w0 * colors[i0, 1] + w1 * colors[i1, 1] + w2 * colors[i2, 1]
+        b = w0 * colors[i0, 2] + w1 * colors[i1, 2] + w2 * colors[i2, 2]
+        tracked = slots_back[i0] if back_face else slots_front[i0]
+    return _shade_point(q0, q1, q2, sign * (q3 / length), sign * (q4 / length),
+                        sign * (q5 / length), back if back_face else front, row,
+                        tracked, r, g, b, lights, a_cs, local_viewer, phong_model)
+
+
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _phong(weights: np.ndarray, corners: np.ndarray, material: np.ndarray, use_back: np.ndarray,
            attributes: np.ndarray, front: np.ndarray, back: np.ndarray, colors: np.ndarray,
            slots_front: np.ndarray, slots_back: np.ndarray, lights: Lights, a_cs: np.ndarray,
            local_viewer: bool, phong_model: bool) -> np.ndarray:  # pragma: no cover - compiled
-    """:func:`refshade.shading.phong_shading` per fragment: position and normal
-    interpolated with the perspective-correct weights, the normal renormalised (reversed
-    on a two-sided back face), the colour interpolated where GL_COLOR_MATERIAL tracks it
-    (``slots_*``: per vertex, the bit mask of :func:`_shade_point`), the equation
-    evaluated."""
+    """:func:`_phong_at` for every fragment of a :class:`refshade._raster.Fragments`."""
     count = weights.shape[0]
     out = np.empty((count, 3))
-    has_colors = colors.shape[0] > 0
     for f in prange(count):
-        i0, i1, i2 = corners[f, 0], corners[f, 1], corners[f, 2]
-        w0, w1, w2 = weights[f, 0], weights[f, 1], weights[f, 2]
-        q0 = w0 * attributes[i0, 0] + w1 * attributes[i1, 0] + w2 * attributes[i2, 0]
-        q1 = w0 * attributes[i0, 1] + w1 * attributes[i1, 1] + w2 * attributes[i2, 1]
-        q2 = w0 * attributes[i0, 2] + w1 * attributes[i1, 2] + w2 * attributes[i2, 2]
-        q3 = w0 * attributes[i0, 3] + w1 * attributes[i1, 3] + w2 * attributes[i2, 3]
-        q4 = w0 * attributes[i0, 4] + w1 * attributes[i1, 4] + w2 * attributes[i2, 4]
-        q5 = w0 * attributes[i0, 5] + w1 * attributes[i1, 5] + w2 * attributes[i2, 5]
-        length = np.sqrt(q3 * q3 + q4 * q4 + q5 * q5)
-        length = length if length > 0 else 1.0
-        back_face = use_back[f]
-        sign = -1.0 if back_face else 1.0
-        r = g = b = 0.0
-        tracked = 0
-        if has_colors:
-            r = w0 * colors[i0, 0] + w1 * colors[i1, 0] + w2 * colors[i2, 0]
-            g = w0 * colors[i0, 1] + w1 * colors[i1, 1] + w2 * colors[i2, 1]
-            b = w0 * colors[i0, 2] + w1 * colors[i1, 2] + w2 * colors[i2, 2]
-            tracked = slots_back[i0] if back_face else slots_front[i0]
-        c = _shade_point(q0, q1, q2, sign * (q3 / length), sign * (q4 / length),
-                         sign * (q5 / length), back if back_face else front, material[f],
-                         tracked, r, g, b, lights, a_cs, local_viewer, phong_model)
-        out[f, 0], out[f, 1], out[f, 2] = c
+        out[f, 0], out[f, 1], out[f, 2] = _phong_at(
+            weights[f, 0], weights[f, 1], weights[f, 2], corners[f, 0], corners[f, 1],
+            corners[f, 2], material[f], use_back[f], attributes, front, back, colors,
+            slots_front, slots_back, lights, a_cs, local_viewer, phong_model)
     return out
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _phong_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
+                  planes: np.ndarray, origin: np.ndarray, use_back: np.ndarray, faces: np.ndarray,
+                  material_ids: np.ndarray, attributes: np.ndarray, front: np.ndarray,
+                  back: np.ndarray, colors: np.ndarray, slots_front: np.ndarray,
+                  slots_back: np.ndarray, lights: Lights, a_cs: np.ndarray, local_viewer: bool,
+                  phong_model: bool, clear: np.ndarray,
+                  image: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Phong shading straight into a band of the image: each pixel's owning set-up triangle
+    (``owner``, -1 for none: the clear colour), its weights (:func:`_weights_at`) and
+    :func:`_phong_at`, with no fragment arrays between."""
+    for p in prange(owner.shape[0]):
+        t = owner[p]
+        if t < 0:
+            image[p, 0], image[p, 1], image[p, 2] = clear[0], clear[1], clear[2]
+            continue
+        w0, w1, w2 = _weights_at(planes, slot[t], p % width + 0.5, first_row + p // width + 0.5)
+        f = origin[t]
+        image[p, 0], image[p, 1], image[p, 2] = _phong_at(
+            w0, w1, w2, faces[f, 0], faces[f, 1], faces[f, 2], material_ids[f], use_back[t],
+            attributes, front, back, colors, slots_front, slots_back, lights, a_cs,
+            local_viewer, phong_model)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
@@ -269,19 +325,70 @@ def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.nda
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _blend_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, lit: np.ndarray,
+              k: int, clamp: bool) -> float:  # pragma: no cover - compiled
+    """Channel ``k`` of Gouraud's weighted sum of three lit vertices (OpenGL 2.1 eq. 3.8),
+    clamped to [0, 1] with ``clamp``."""
+    v = w0 * lit[i0, k] + w1 * lit[i1, k] + w2 * lit[i2, k]
+    return min(max(v, 0.0), 1.0) if clamp else v
+
+
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _blend(weights: np.ndarray, corners: np.ndarray, lit: np.ndarray,
            clamp: bool) -> np.ndarray:  # pragma: no cover - compiled
-    """Per fragment, the weighted sum of its three vertices' colours (Gouraud's
-    interpolation, OpenGL 2.1 eq. 3.8), clamped to [0, 1] with ``clamp``."""
+    """Per fragment, :func:`_blend_at` of its three vertices' colours."""
     count = weights.shape[0]
     out = np.empty((count, 3))
     for f in prange(count):
         for k in range(3):
-            v = (weights[f, 0] * lit[corners[f, 0], k] + weights[f, 1] * lit[corners[f, 1], k]
-                 + weights[f, 2] * lit[corners[f, 2], k])
-            out[f, k] = min(max(v, 0.0), 1.0) if clamp else v
+            out[f, k] = _blend_at(weights[f, 0], weights[f, 1], weights[f, 2], corners[f, 0],
+                                  corners[f, 1], corners[f, 2], lit, k, clamp)
     return out
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _gouraud_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
+                    planes: np.ndarray, origin: np.ndarray, use_back: np.ndarray,
+                    faces: np.ndarray, lit_front: np.ndarray, lit_back: np.ndarray, clamp: bool,
+                    clear: np.ndarray, image: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Gouraud's blend straight into a band of the image (see :func:`_phong_pixels`);
+    ``lit_front`` / ``lit_back`` the lit vertices of either side."""
+    for p in prange(owner.shape[0]):
+        t = owner[p]
+        if t < 0:
+            image[p, 0], image[p, 1], image[p, 2] = clear[0], clear[1], clear[2]
+            continue
+        w0, w1, w2 = _weights_at(planes, slot[t], p % width + 0.5, first_row + p // width + 0.5)
+        f = origin[t]
+        lit = lit_back if use_back[t] else lit_front
+        for k in range(3):
+            image[p, k] = _blend_at(w0, w1, w2, faces[f, 0], faces[f, 1], faces[f, 2], lit, k, clamp)
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _flat_pixels(owner: np.ndarray, origin: np.ndarray, use_back: np.ndarray,
+                 colour_front: np.ndarray, colour_back: np.ndarray, clear: np.ndarray,
+                 image: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Constant shading straight into a band of the image: the owning face's colour."""
+    for p in prange(owner.shape[0]):
+        t = owner[p]
+        if t < 0:
+            image[p, 0], image[p, 1], image[p, 2] = clear[0], clear[1], clear[2]
+            continue
+        colour = colour_back if use_back[t] else colour_front
+        f = origin[t]
+        image[p, 0], image[p, 1], image[p, 2] = colour[f, 0], colour[f, 1], colour[f, 2]
+
+
+@numba.njit(cache=True, nogil=True)
+def _owned(owner: np.ndarray, triangles: int) -> np.ndarray:  # pragma: no cover - compiled
+    """Which set-up triangles own at least one pixel."""
+    owns = np.zeros(triangles, dtype=np.bool_)
+    for p in range(owner.shape[0]):
+        if owner[p] >= 0:
+            owns[owner[p]] = True
+    return owns
 
 
 # -- from the pipeline's records to the kernels' arrays ---------------------------------
@@ -303,8 +410,9 @@ def slot_bits(slots: np.ndarray | None) -> np.ndarray:
 
 
 def light_arrays(lights: list[EyeLight]) -> Lights:
-    """Eye-space lights as arrays; the directional lights' unit vectors and the spot cones'
-    cosines computed by the same NumPy calls as :func:`refshade.lighting.shade` makes."""
+    """Eye-space lights as arrays; the positional lights' points (``position[:3] / w``, with
+    ``w`` kept in column 3), the directional lights' unit vectors and the spot cones' cosines
+    computed by the same NumPy calls as :func:`refshade.lighting.shade` makes."""
     count = len(lights)
 
     def rows(name: str, width: int) -> np.ndarray:
@@ -312,6 +420,9 @@ def light_arrays(lights: list[EyeLight]) -> Lights:
 
     position = rows("position", 4)
     directional = normalize(position[:, :3]) if count else np.zeros((0, 3))
+    # a positional light's point, divided by w once as refshade.lighting.towards_light does
+    positional = position[:, 3] != 0.0
+    position[positional, :3] = position[positional, :3] / position[positional, 3:]
     cutoff = np.array([light.spot_cutoff for light in lights], dtype=np.float64)
     cos_cutoff = np.array([spot_cos_cutoff(c) for c in cutoff])
     return (position, np.ascontiguousarray(directional), rows("ambient", 3), rows("diffuse", 3),
@@ -336,6 +447,47 @@ def phong(data: ShadingInput, fragments: Fragments) -> np.ndarray:
                   bool(d.local_viewer), d.specular_model == "phong")
 
 
+def owned(owner: np.ndarray, triangles: int) -> np.ndarray:
+    """The set-up triangles that own a pixel of ``owner`` (:func:`owners`), increasing."""
+    return np.flatnonzero(_owned(owner, triangles))
+
+
+def phong_pixels(data: ShadingInput, setup: _Setup, owner: np.ndarray, first_row: int, width: int,
+                 slot: np.ndarray, planes: np.ndarray, clear: np.ndarray, image: np.ndarray) -> None:
+    """:func:`_phong_pixels`: Phong shading of the pixels ``owner`` gives into ``image``."""
+    d = data
+    tracked = d.colors is not None
+    empty3, empty_slots = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    _phong_pixels(owner, width, first_row, slot, planes, setup.origin,
+                  np.ascontiguousarray(d.sides(setup.front)), np.ascontiguousarray(d.faces),
+                  np.ascontiguousarray(d.material_ids), np.ascontiguousarray(d.vertex_attributes),
+                  packed(d.front), packed(d.back),
+                  np.ascontiguousarray(d.colors) if tracked else empty3,
+                  slot_bits(d.color_front) if tracked else empty_slots,
+                  slot_bits(d.color_back) if tracked else empty_slots,
+                  light_arrays(d.lights), np.asarray(d.global_ambient, dtype=np.float64),
+                  bool(d.local_viewer), d.specular_model == "phong", clear, image)
+
+
+def gouraud_pixels(data: ShadingInput, setup: _Setup, owner: np.ndarray, first_row: int,
+                   width: int, slot: np.ndarray, planes: np.ndarray, lit_front: np.ndarray,
+                   lit_back: np.ndarray, clear: np.ndarray, image: np.ndarray) -> None:
+    """:func:`_gouraud_pixels` into ``image``."""
+    _gouraud_pixels(owner, width, first_row, slot, planes, setup.origin,
+                    np.ascontiguousarray(data.sides(setup.front)), np.ascontiguousarray(data.faces),
+                    np.ascontiguousarray(lit_front, dtype=np.float64),
+                    np.ascontiguousarray(lit_back, dtype=np.float64), not data.color_index, clear,
+                    image)
+
+
+def flat_pixels(data: ShadingInput, setup: _Setup, owner: np.ndarray, colour_front: np.ndarray,
+                colour_back: np.ndarray, clear: np.ndarray, image: np.ndarray) -> None:
+    """:func:`_flat_pixels` into ``image``; ``colour_*`` (F, 3) per face."""
+    _flat_pixels(owner, setup.origin, np.ascontiguousarray(data.sides(setup.front)),
+                 np.ascontiguousarray(colour_front, dtype=np.float64),
+                 np.ascontiguousarray(colour_back, dtype=np.float64), clear, image)
+
+
 def points(data: ShadingInput, front_facing: np.ndarray) -> np.ndarray:
     """:func:`refshade.shading.exact_shading`, compiled."""
     d = data
@@ -352,6 +504,17 @@ def blend(weights: np.ndarray, corners: np.ndarray, lit: np.ndarray, clamp: bool
                   np.ascontiguousarray(lit, dtype=np.float64), clamp)
 
 
+@numba.njit(cache=True, inline="always")
+def _weights_at(plane: np.ndarray, n: int, px: float,
+                py: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """The weights at pixel centre ``(px, py)`` from triangle ``n``'s planes."""
+    r0 = plane[n, 0, 0] + plane[n, 0, 1] * px + plane[n, 0, 2] * py
+    r1 = plane[n, 1, 0] + plane[n, 1, 1] * px + plane[n, 1, 2] * py
+    r2 = plane[n, 2, 0] + plane[n, 2, 1] * px + plane[n, 2, 2] * py
+    total = r0 + r1 + r2
+    return r0 / total, r1 / total, r2 / total
+
+
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _weights(pixel: np.ndarray, plane: np.ndarray, slot: np.ndarray,
              width: int) -> np.ndarray:  # pragma: no cover - compiled
@@ -360,14 +523,8 @@ def _weights(pixel: np.ndarray, plane: np.ndarray, slot: np.ndarray,
     count = pixel.shape[0]
     out = np.empty((count, 3))
     for f in prange(count):
-        px = pixel[f] % width + 0.5
-        py = pixel[f] // width + 0.5
-        r = plane[slot[f]]
-        r0 = r[0, 0] + r[0, 1] * px + r[0, 2] * py
-        r1 = r[1, 0] + r[1, 1] * px + r[1, 2] * py
-        r2 = r[2, 0] + r[2, 1] * px + r[2, 2] * py
-        total = r0 + r1 + r2
-        out[f, 0], out[f, 1], out[f, 2] = r0 / total, r1 / total, r2 / total
+        out[f, 0], out[f, 1], out[f, 2] = _weights_at(plane, slot[f], pixel[f] % width + 0.5,
+                                                      pixel[f] // width + 0.5)
     return out
 
 

@@ -31,10 +31,13 @@ from .shading import (
     COLOR_MODES,
     MaterialTable,
     ShadingInput,
+    distinct,
     exact_shading,
+    face_colors,
     flat_shading,
     gouraud_shading,
     interpolate,
+    lit_vertices,
     phong_shading,
 )
 from .shapes import SHAPES
@@ -441,8 +444,11 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     for start in range(0, height, band):
         rows = range(start, min(start + band, height))
         with part(start / height, rows.stop / height):
-            fragments = frame.fragments(rows, margins=margins)
-            piece = _shade_rows(scene, data, fragments, rows, width, aovs, margins)
+            if data.engine == "numba" and not (aovs or margins or data.color_index):
+                piece = _shade_rows_compiled(scene, data, frame, rows)
+            else:
+                fragments = frame.fragments(rows, margins=margins)
+                piece = _shade_rows(scene, data, fragments, rows, width, aovs, margins)
         report(rows.stop / height)                          # progress on long renders: a band done
         if band == height:
             whole = piece
@@ -489,6 +495,44 @@ def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: ra
             margin[fragments.pixel - offset] = fragments.edge_margin
     geometry = _fragment_geometry(scene, data, fragments, count, offset) if aovs else None
     return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry)
+
+
+def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: range) -> Rendered:
+    """:func:`_shade_rows` in the compiled engine, with no fragment arrays: each pixel's
+    owner (the depth test) is shaded straight into the band's image. What is per vertex or
+    per face (Gouraud's lit vertices, flat colours) is lit in NumPy as in
+    :func:`refshade.shading.gouraud_shading` and :func:`refshade.shading.flat_shading`,
+    for the triangles that own a pixel, a side at a time."""
+    from . import _compiled
+
+    sh, s, width = scene.shading, frame.setup, frame.width
+    owner = frame.owners(rows)
+    image = np.empty((len(owner), 3))
+    clear = np.ascontiguousarray(np.broadcast_to(empty_value(scene), 3), dtype=np.float64)
+    owned = _compiled.owned(owner, len(s.origin))
+    use_back = data.sides(s.front[owned])
+    faces_of_side = [distinct(s.origin[owned[side]], len(data.faces))[0]
+                     for side in (~use_back, use_back)]
+    if sh.method == "flat":
+        colours = []
+        for back, faces in enumerate(faces_of_side):
+            colour = np.zeros((len(data.faces), 3))
+            colour[faces] = face_colors(data, faces, bool(back), sh.flat) if len(faces) else 0.0
+            colours.append(colour)
+        _compiled.flat_pixels(data, s, owner, *colours, clear, image)
+    else:
+        slot = np.empty(len(s.origin), dtype=np.int64)
+        slot[owned] = np.arange(len(owned))
+        planes = _compiled.weight_planes(s.x, s.y, s.w, s.weights, owned)
+        if sh.method == "gouraud":
+            lit = [lit_vertices(data, data.faces[faces], bool(back))
+                   for back, faces in enumerate(faces_of_side)]
+            _compiled.gouraud_pixels(data, s, owner, rows.start, width, slot, planes, *lit, clear,
+                                     image)
+        else:
+            _compiled.phong_pixels(data, s, owner, rows.start, width, slot, planes, clear, image)
+    return _box_filter(image, (owner >= 0).astype(np.float64), None, sh.supersample, width,
+                       len(rows))
 
 
 def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,

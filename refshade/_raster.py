@@ -338,13 +338,18 @@ class Frame:
         else:
             self.planes = _depth_planes(setup)
 
+    def owners(self, rows: range) -> np.ndarray:
+        """The set-up triangle owning each pixel of ``rows`` (-1: none), row by row (the
+        compiled engine's depth test)."""
+        from ._compiled import owners
+
+        return owners(self.setup, self.planes, self.width, rows, SUBPIXEL)
+
     def fragments(self, rows: range, *, margins: bool = False) -> Fragments:
         """The visible fragment of every covered pixel of ``rows``."""
         s, width, engine = self.setup, self.width, self.engine
         if engine == "numba":
-            from ._compiled import owners as owner_of_each_pixel
-
-            owner = owner_of_each_pixel(s, self.planes, width, rows, SUBPIXEL)
+            owner = self.owners(rows)
             covered = np.flatnonzero(owner >= 0)
             pixel, t = covered + rows.start * width, owner[covered]
         else:

@@ -175,7 +175,7 @@ def weighted_sum(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
             + weights[:, 2, None] * values[:, 2])
 
 
-def _used(indices: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+def distinct(indices: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     """The distinct values of ``indices`` (in 0..count-1), sorted, and each index's position
     among them: ``np.unique(..., return_inverse=True)`` by a mask instead of a sort."""
     touched = np.zeros(count, dtype=bool)
@@ -196,6 +196,31 @@ def vertex_colors(data: ShadingInput, vertices: np.ndarray, back: bool) -> np.nd
     return data.light(data.positions[vertices], n, material)
 
 
+def lit_vertices(data: ShadingInput, corners: np.ndarray, back: bool) -> np.ndarray:
+    """(V, 3): the lit, clamped colour of every vertex among ``corners`` (zero elsewhere),
+    with the front or the back material (:func:`vertex_colors`)."""
+    used, _ = distinct(corners, len(data.positions))
+    lit = np.zeros((len(data.positions), 3), dtype=data.positions.dtype)
+    lit[used] = vertex_colors(data, used, back=back)
+    return lit
+
+
+def face_colors(data: ShadingInput, faces: np.ndarray, back: bool, mode: str) -> np.ndarray:
+    """Constant shading's colour of each of the (distinct) ``faces``: lit at the centroid
+    with the polygon's normal (``"polygon"``) or at the last vertex (``"provoking"``); see
+    :func:`flat_shading`."""
+    table, slots = (data.back, data.color_back) if back else (data.front, data.color_front)
+    corners = data.faces[faces]
+    if mode == "provoking":
+        return vertex_colors(data, corners[:, 2], back=back)
+    p = data.positions[corners]
+    n = (-1.0 if back else 1.0) * normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    colors = None if data.colors is None else data.colors[corners].mean(axis=1)
+    face_slots = None if slots is None else slots[corners[:, 0]]
+    material = table.at(data.material_ids[faces], colors, face_slots)
+    return data.light(p.mean(axis=1), n, material)
+
+
 def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     """Method 2: light the vertices, clamp, interpolate the colours perspective-correctly.
 
@@ -209,9 +234,7 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
                  sign: float) -> np.ndarray:
-        used, _ = _used(corners[select], len(data.positions))
-        lit = np.zeros((len(data.positions), 3), dtype=data.positions.dtype)
-        lit[used] = vertex_colors(data, used, back=sign < 0)
+        lit = lit_vertices(data, corners[select], back=sign < 0)
         # weights sum to 1 up to rounding: clamp again so that the image stays in [0, 1]
         clamp = not data.color_index
         if data.engine == "numba":
@@ -237,18 +260,8 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
                  sign: float) -> np.ndarray:
-        faces, inverse = _used(fragments.face[select], len(data.faces))
-        corners = data.faces[faces]
-        if mode == "provoking":
-            colour = vertex_colors(data, corners[:, 2], back=sign < 0)
-        else:
-            p = data.positions[corners]
-            n = sign * normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
-            colors = None if data.colors is None else data.colors[corners].mean(axis=1)
-            face_slots = None if slots is None else slots[corners[:, 0]]
-            material = table.at(data.material_ids[faces], colors, face_slots)
-            colour = data.light(p.mean(axis=1), n, material)
-        return colour[inverse.ravel()]
+        faces, inverse = distinct(fragments.face[select], len(data.faces))
+        return face_colors(data, faces, sign < 0, mode)[inverse.ravel()]
 
     return _two_sided(data, use_back, evaluate)
 

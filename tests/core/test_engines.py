@@ -37,6 +37,10 @@ def assert_same(scene, **options):
     assert difference <= FLOAT_BOUND, difference
     np.testing.assert_array_equal(refshade.to_8bit(oracle.image), refshade.to_8bit(compiled.image))
     np.testing.assert_array_equal(oracle.coverage, compiled.coverage)
+    # the compiled engine shades straight into the image unless margins (or AOVs) are asked
+    # for; then it goes through fragment arrays as NumPy does: both ways give the same floats
+    through_fragments = refshade.render_detailed(scene, margins=True, engine="numba", **options)
+    np.testing.assert_array_equal(through_fragments.image, compiled.image)
 
 
 @pytest.mark.filterwarnings("ignore::refshade.RefshadeWarning")
