@@ -519,7 +519,7 @@ def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: r
             colour = np.zeros((len(data.faces), 3))
             colour[faces] = face_colors(data, faces, bool(back), sh.flat) if len(faces) else 0.0
             colours.append(colour)
-        _compiled.flat_pixels(data, s, owner, *colours, clear, image)
+        _compiled.flat_pixels(data, s, owner, colours[0], colours[1], clear, image)
     else:
         slot = np.empty(len(s.origin), dtype=np.int64)
         slot[owned] = np.arange(len(owned))
@@ -527,8 +527,8 @@ def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: r
         if sh.method == "gouraud":
             lit = [lit_vertices(data, data.faces[faces], bool(back))
                    for back, faces in enumerate(faces_of_side)]
-            _compiled.gouraud_pixels(data, s, owner, rows.start, width, slot, planes, *lit, clear,
-                                     image)
+            _compiled.gouraud_pixels(data, s, owner, rows.start, width, slot, planes, lit[0], lit[1],
+                                     clear, image)
         else:
             _compiled.phong_pixels(data, s, owner, rows.start, width, slot, planes, clear, image)
     return _box_filter(image, (owner >= 0).astype(np.float64), None, sh.supersample, width,
