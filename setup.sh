@@ -44,6 +44,9 @@ if [ -z "${REFSHADE_MINIMAL:-}" ]; then
 else
   "${PIP[@]}" install -e ".[test]"
 fi
+# the bytecode cache, as a non-editable install writes it: where PYTHONDONTWRITEBYTECODE is
+# set, every cold `refshade render` would otherwise compile refshade's modules (0.1 s)
+"$VENV/bin/python" -m compileall -q refshade
 if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
   # compile the engine's kernels once into numba's on-disk cache, so that the first
   # `refshade render` does not pay for it

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import os
 from pathlib import Path
 from typing import Any
@@ -623,7 +624,16 @@ def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | No
 
     def mean(samples: np.ndarray) -> np.ndarray:
         grid = samples.reshape(h, ss, w, ss, *samples.shape[1:])
-        return grid[:, 0, :, 0] if ss == 1 else grid.mean(axis=(1, 3))
+        if ss == 1:
+            return grid[:, 0, :, 0]
+        # the ss^2 samples summed in row order, a whole image at a time (NumPy's mean over
+        # the two strided axes walks them 3 values at a time: 84 ms for 640 x 480 at 2 x 2)
+        total = grid[:, 0, :, 0].copy()
+        for i, j in itertools.product(range(ss), range(ss)):
+            if i or j:
+                total += grid[:, i, :, j]
+        total /= ss * ss
+        return total
 
     depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
     edge = (np.broadcast_to(np.inf, (h, w)) if margin is None

@@ -1,8 +1,7 @@
-"""The version, from the installed package's metadata (written once, in pyproject.toml)."""
+"""The version, written here once (pyproject.toml reads it for the package's metadata).
 
-from importlib.metadata import PackageNotFoundError, version
+A literal rather than ``importlib.metadata.version``: every render writes it into its PNG,
+and looking it up in the installed metadata costs 36 ms of a cold render's imports.
+"""
 
-try:
-    __version__ = version("refshade")
-except PackageNotFoundError:          # running from a source tree that was never installed
-    __version__ = "0+unknown"
+__version__ = "0.2.0"

@@ -218,15 +218,39 @@ def _sensor(scene: refshade.Scene, spp: int, seed: int) -> dict:
             "sampler": {"type": "independent", "sample_count": spp, "seed": seed}}
 
 
+LOADED_KEPT = 4
+"""Scenes whose loaded Mitsuba passes are kept (a sweep renders one scene at many spp)."""
+_loaded: dict[str, list[Any]] = {}
+
+
 def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndarray, float]:
     """Mitsuba's linear image (H, W, 3), top row first, and the render time in seconds
-    (all passes, scene loading excluded)."""
+    (all passes, scene loading excluded). The loaded passes of the last
+    :data:`LOADED_KEPT` scenes are kept: ``mi.render`` takes the sample count and seed
+    per call, so another ``spp`` of the same scene needs no new load."""
     reason = _can_render(scene)
     if reason:
         raise RuntimeError(reason)
     mi = _mi()
+    key = repr(scene)
+    if key not in _loaded:
+        if len(_loaded) >= LOADED_KEPT:
+            _loaded.pop(next(iter(_loaded)))
+        _loaded[key] = _load_passes(scene, spp, seed)
     total = np.zeros((scene.image.height, scene.image.width, 3))
     seconds = 0.0
+    for index, loaded in enumerate(_loaded[key]):
+        image, elapsed = timed(lambda: np.array(mi.render(loaded, spp=spp, seed=seed + 7919 * index)))
+        seconds += elapsed
+        total += image[..., :3]
+    return total, seconds
+
+
+def _load_passes(scene: refshade.Scene, spp: int, seed: int) -> list[Any]:
+    """One loaded Mitsuba scene per pass: each light's diffuse light, the ambient light as a
+    constant environment, the emission seen directly."""
+    mi = _mi()
+    loaded = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         passes = []
@@ -257,12 +281,8 @@ def render(scene: refshade.Scene, spp: int = 64, seed: int = 0) -> tuple[np.ndar
             description = {"type": "scene", "integrator": integrator,
                            "sensor": _sensor(scene, spp, seed + 7919 * index), **emitters,
                            **_shapes(scene, reflectance, folder, emission)}
-            loaded = mi.load_dict(description)
-            image, elapsed = timed(lambda: np.array(mi.render(loaded, spp=spp,
-                                                               seed=seed + 7919 * index)))
-            seconds += elapsed
-            total += image[..., :3]
-    return total, seconds
+            loaded.append(mi.load_dict(description))     # reads the PLY files now
+    return loaded
 
 
 SPP = 256

@@ -292,9 +292,16 @@ def plot(rows: list[Row], path: Path) -> Path:
     for ax in axes.ravel()[:len(cases)]:
         for h, label in zip(*ax.get_legend_handles_labels()):
             by_label.setdefault(label, h)
-    fig.legend(list(by_label.values()), list(by_label), loc="lower center", ncol=7, fontsize=8)
-    fig.suptitle("Error against run time (reference: method 0, the exact surface, 8x8 supersampled)")
-    fig.tight_layout(rect=(0, 0.07, 1, 0.96))
+    width, height = 4.0 * cols, 3.4 * nrows        # inches, as the figure was made
+    ncol = max(1, min(7, int(width / 1.35)))        # legend entries a line, about 1.3 in each
+    fig.legend(list(by_label.values()), list(by_label), loc="lower center", ncol=ncol, fontsize=8)
+    fig.suptitle("Error against run time (reference: method 0, the exact surface, 8x8 supersampled)",
+                 fontsize=10 if cols < 3 else 12)
+    # fixed margins in inches: tight_layout draws the whole figure once more to measure it (3 s)
+    legend_lines = -(-len(by_label) // ncol)
+    fig.subplots_adjust(left=0.75 / width, right=1 - 0.1 / width,
+                        bottom=(0.7 + 0.2 * legend_lines) / height, top=1 - 0.6 / height,
+                        wspace=0.3, hspace=0.5)
     path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=80))
     plt.close(fig)
     return path

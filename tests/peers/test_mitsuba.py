@@ -5,6 +5,7 @@ SSIM >= 0.999 and mean CIEDE2000 <= 0.5 at 256 samples per pixel (see
 ``refshade.peers.mitsuba.SPP`` for why that count); the error falls as spp^-1/2.
 """
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -47,3 +48,20 @@ def test_mitsuba_error_falls_as_one_over_sqrt_spp():
     print("\n", rows, "slope", slope)
     assert -0.6 <= slope <= -0.4
     assert all(r["seconds"] > 0 for r in rows)
+
+
+def test_a_kept_scene_renders_what_a_fresh_load_renders():
+    """The loaded passes are kept between renders of one scene (a sweep's spp levels): the
+    image at a seed is the same as after a fresh load, and a changed scene is loaded anew."""
+    scene = refshade.builtin_scene("die-matte")
+    scene = dataclasses.replace(scene, image=dataclasses.replace(scene.image, width=32, height=24))
+    mitsuba._loaded.clear()
+    fresh, _ = mitsuba.render(scene, spp=4, seed=3)
+    mitsuba.render(scene, spp=16)
+    assert len(mitsuba._loaded) == 1
+    kept, _ = mitsuba.render(scene, spp=4, seed=3)
+    np.testing.assert_array_equal(kept, fresh)
+    brighter = dataclasses.replace(scene, light_model=dataclasses.replace(
+        scene.light_model, ambient=(0.5, 0.5, 0.5, 1.0)))
+    other, _ = mitsuba.render(brighter, spp=4, seed=3)
+    assert len(mitsuba._loaded) == 2 and other.mean() > fresh.mean()
