@@ -167,12 +167,16 @@ def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate: Evaluate) -> 
     return out
 
 
-def weighted_sum(weights: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """``w_0 v_0 + w_1 v_1 + w_2 v_2`` per fragment (``weights`` (K, 3), ``values`` (K, 3, C)),
-    summed left to right on every machine (see :func:`refshade.lighting.dot`)."""
-    weights = weights.astype(values.dtype, copy=False)       # float32 shading interpolates in float32
-    return (weights[:, 0, None] * values[:, 0] + weights[:, 1, None] * values[:, 1]
-            + weights[:, 2, None] * values[:, 2])
+def weighted_sum(weights: np.ndarray, table: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """``w_0 v_0 + w_1 v_1 + w_2 v_2`` per fragment, ``v_j = table[corners[:, j]]``
+    (``weights``, ``corners`` (K, 3), ``table`` (V, C)), summed left to right on every
+    machine (see :func:`refshade.lighting.dot`); a corner's rows are gathered one corner at a
+    time (contiguous, a third of the memory of gathering all three at once)."""
+    weights = weights.astype(table.dtype, copy=False)       # float32 shading interpolates in float32
+    total = weights[:, 0, None] * table[corners[:, 0]]
+    for j in (1, 2):
+        total += weights[:, j, None] * table[corners[:, j]]
+    return total
 
 
 def distinct(indices: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -241,7 +245,7 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
             from ._compiled import blend
 
             return blend(fragments.weights[select], corners[select], lit, clamp)
-        blended = weighted_sum(fragments.weights[select], lit[corners[select]])
+        blended = weighted_sum(fragments.weights[select], lit, corners[select])
         return np.clip(blended, 0.0, 1.0) if clamp else blended
 
     return _two_sided(data, use_back, evaluate)
@@ -273,7 +277,7 @@ def interpolate(data: ShadingInput, fragments: Fragments,
     w = fragments.weights[select]
     c = data.faces[fragments.face[select]]
     # one gather of positions and normals side by side, one weighted sum
-    both = weighted_sum(w, data.vertex_attributes[c])
+    both = weighted_sum(w, data.vertex_attributes, c)
     return both[:, :3], normalize(both[:, 3:])
 
 
@@ -297,7 +301,7 @@ def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
         n = sign * n
         c = corners[select]
         colors = None if data.colors is None else weighted_sum(fragments.weights[select],
-                                                               data.colors[c])
+                                                               data.colors, c)
         fragment_slots = None if slots is None else slots[c[:, 0]]
         material = table.at(data.material_ids[fragments.face[select]], colors, fragment_slots)
         return data.light(p, n, material)
