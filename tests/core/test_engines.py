@@ -313,3 +313,14 @@ def test_a_banded_render_reports_progress_band_by_band(monkeypatch):
                          "objects": [{"shape": "sphere"}]}, engine="numba")
     bands = sorted({round(v, 6) for v in seen})
     assert len(bands) >= 8 and bands[-1] == 1.0 and seen == sorted(seen)
+
+
+def test_the_compiled_engine_keeps_freed_frames_unless_asked_not_to(monkeypatch):
+    import platform
+
+    from refshade._compiled import keep_heap
+
+    monkeypatch.setenv("REFSHADE_KEEP_HEAP", "0")
+    assert keep_heap() is False
+    monkeypatch.delenv("REFSHADE_KEEP_HEAP")
+    assert keep_heap() is (platform.libc_ver()[0] == "glibc")
