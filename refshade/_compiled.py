@@ -26,6 +26,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from ._heap import keep_freed_memory
 from .lighting import ATTENUATION_FLOOR, normalize, spot_cos_cutoff
 
 if TYPE_CHECKING:
@@ -39,38 +40,8 @@ TILE_ROWS = 16
 Lights = tuple[np.ndarray, ...]
 """A light set as arrays (see :func:`light_arrays`)."""
 
-HEAP_KEPT = 64 << 20
-"""Bytes of freed heap glibc keeps for the next frame (``M_TOP_PAD``), see :func:`keep_heap`."""
-HEAP_BLOCKS_UP_TO = 256 << 20
-"""Allocations up to this size come from the heap, not fresh mappings (``M_MMAP_THRESHOLD``)."""
+keep_freed_memory()        # frames reuse the memory the last one freed (refshade._heap)
 
-
-def keep_heap() -> bool:
-    """Ask glibc's malloc to reuse freed frame arrays instead of handing them back to the
-    system after every frame, as a GPU keeps its framebuffers: blocks up to
-    :data:`HEAP_BLOCKS_UP_TO` come from the heap and :data:`HEAP_KEPT` bytes of its free top
-    stay mapped (``mallopt(M_MMAP_THRESHOLD, M_TOP_PAD)``).
-
-    Why: memory handed back and taken again is page-faulted in afresh, measured at about
-    3.5 us a page in a virtual machine. A 512^2 frame allocates about 13 MB (image, depth,
-    ownership): 2,600 faults, 9 ms of a 20 ms frame; a million triangles' set-up 280 MB:
-    0.25 s of 0.75 s. Setting ``REFSHADE_KEEP_HEAP=0`` leaves malloc as it is; there is no
-    effect where the C library is not glibc. Returns whether it took effect."""
-    import ctypes
-    import ctypes.util
-    import os
-
-    if os.environ.get("REFSHADE_KEEP_HEAP", "1") == "0":
-        return False
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        # M_MMAP_THRESHOLD is -3 and M_TOP_PAD -2 in glibc's malloc.h
-        return bool(libc.mallopt(-3, HEAP_BLOCKS_UP_TO)) and bool(libc.mallopt(-2, HEAP_KEPT))
-    except (OSError, AttributeError):
-        return False
-
-
-keep_heap()
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)

@@ -26,7 +26,7 @@ from .lighting import normalize
 from .scene import Scene, SceneError
 from .shading import MaterialTable
 from .shapes import SHAPES, Shape
-from .transforms import look_at, model_matrix, normal_matrix
+from .transforms import apply_point, look_at, model_matrix, normal_matrix
 
 
 def sample_rays(scene: Scene, width: int, height: int,
@@ -42,13 +42,14 @@ def sample_rays(scene: Scene, width: int, height: int,
     half = cam.height / 2.0 if cam.orthographic else np.tan(np.radians(cam.fovy) / 2.0)
     x = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * half * aspect
     y = (1.0 - 2.0 * (np.asarray(rows if rows is not None else range(height)) + 0.5) / height) * half
-    xx, yy = np.meshgrid(x, y)
-    across = np.stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)], axis=1)
-    down = np.broadcast_to([0.0, 0.0, -1.0], across.shape)
+    grid = np.empty((len(y), len(x), 3))
+    grid[..., 0], grid[..., 1] = x, y[:, None]
+    grid[..., 2] = 0.0 if cam.orthographic else -1.0
+    across = grid.reshape(-1, 3)
     if cam.orthographic:
-        origins, directions = across, np.array(down)
-    else:
-        origins, directions = np.zeros_like(across), across + down
+        origins, directions = across, np.tile([0.0, 0.0, -1.0], (len(across), 1))
+    else:       # every ray from the eye: one origin for all (read-only, broadcast)
+        origins, directions = np.broadcast_to(0.0, across.shape), across
     return origins, directions, look_at(cam.eye, cam.target, cam.up)
 
 
@@ -86,7 +87,8 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
     rotation = view[:3, :3]
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     d_world = d_eye @ rotation              # rotation^T applied to each row
-    o_world = eye + o_eye @ rotation
+    perspective = not scene.camera.orthographic
+    o_world = np.broadcast_to(eye, d_eye.shape) if perspective else eye + o_eye @ rotation
     count = len(d_eye)
     best_t = np.full(count, np.inf)
     best_object = np.full(count, -1)
@@ -97,7 +99,10 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
         m = model_matrix(obj.translate, obj.rotate, obj.scale)
         m_inv = np.linalg.inv(m)
         inverses.append((m, m_inv))
-        o = o_world @ m_inv[:3, :3].T + m_inv[:3, 3]
+        if perspective:     # one origin, moved once
+            o = np.broadcast_to(apply_point(m_inv, eye), d_world.shape)
+        else:
+            o = apply_point(m_inv, o_world)
         d = d_world @ m_inv[:3, :3].T
         entry, exit_ = intersect(SHAPES[obj.shape], obj.params, o, d, engine)
         # the entry is the outside, front-facing as in the tessellation (whose winding is

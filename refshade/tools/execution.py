@@ -139,37 +139,12 @@ class Execution:
         return results
 
 
-M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3          # glibc's mallopt parameters (malloc.h)
-_TUNED = False
-
-
-def _tune_allocator() -> None:
-    """Undo, in a Dask worker process, the ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask's nanny
-    sets before it starts a worker (``distributed.nanny.pre-spawn-environ``).
-
-    A fixed trim threshold switches off glibc's adaptive mmap threshold, so every NumPy
-    temporary above 128 KiB is mapped and unmapped fresh and its pages faulted in again:
-    measured here, the sweep's renders run 1.65x slower in such a process. Restoring a
-    large mmap threshold (32 MiB, glibc's own upper bound for the adaptive one) and trim
-    threshold gives the renders back their speed. Elsewhere than glibc, nothing is done.
-    """
-    global _TUNED
-    if _TUNED:
-        return
-    _TUNED = True
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(M_MMAP_THRESHOLD, 32 << 20)
-        libc.mallopt(M_TRIM_THRESHOLD, 1 << 30)
-    except (OSError, AttributeError):
-        pass
-
-
 def _run_task(fn: Callable[..., Any], *args: Any) -> Any:
-    """A task as a worker runs it: the allocator tuned once per process, then ``fn``."""
-    _tune_allocator()
+    """A task as a worker runs it: the allocator tuned once per process
+    (:func:`refshade._heap.keep_freed_memory`), then ``fn``."""
+    from .._heap import keep_freed_memory
+
+    keep_freed_memory()
     return fn(*args)
 
 

@@ -318,9 +318,9 @@ def test_a_banded_render_reports_progress_band_by_band(monkeypatch):
 def test_the_compiled_engine_keeps_freed_frames_unless_asked_not_to(monkeypatch):
     import platform
 
-    from refshade._compiled import keep_heap
+    from refshade import _heap
 
     monkeypatch.setenv("REFSHADE_KEEP_HEAP", "0")
-    assert keep_heap() is False
+    assert _heap.keep_freed_memory() is False
     monkeypatch.delenv("REFSHADE_KEEP_HEAP")
-    assert keep_heap() is (platform.libc_ver()[0] == "glibc")
+    assert _heap.keep_freed_memory() is (platform.libc_ver()[0] == "glibc")
