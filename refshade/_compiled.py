@@ -428,6 +428,34 @@ def phong(data: ShadingInput, fragments: Fragments) -> np.ndarray:
                   bool(d.local_viewer), d.specular_model == "phong")
 
 
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _box_mean(samples: np.ndarray, ss: int, width: int,
+              height: int) -> np.ndarray:  # pragma: no cover - compiled
+    """The box filter of :func:`refshade._pipeline._box_filter`: each pixel's ``ss`` x ``ss``
+    samples (``samples`` (height * width, C), row by row) summed in row order, then divided."""
+    h, w, channels = height // ss, width // ss, samples.shape[1]
+    out = np.empty((h, w, channels))
+    count = float(ss * ss)
+    for py in prange(h):
+        for px in range(w):
+            first = py * ss * width + px * ss
+            for c in range(channels):
+                total = samples[first, c]
+                for i in range(ss):
+                    for j in range(ss):
+                        if i or j:
+                            total += samples[first + i * width + j, c]
+                out[py, px, c] = total / count
+    return out
+
+
+def box_mean(samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarray:
+    """:func:`_box_mean` of (N,) or (N, C) samples: (h, w) or (h, w, C)."""
+    flat = np.ascontiguousarray(samples.reshape(len(samples), -1), dtype=np.float64)
+    out = _box_mean(flat, ss, width, height)
+    return out[..., 0] if samples.ndim == 1 else out
+
+
 def owned(owner: np.ndarray, triangles: int) -> np.ndarray:
     """The set-up triangles that own a pixel of ``owner`` (:func:`owners`), increasing."""
     return np.flatnonzero(_owned(owner, triangles))

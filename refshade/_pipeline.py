@@ -435,7 +435,7 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     width, height = img.width * ss, img.height * ss
     if sh.method == "exact":
         image, coverage, margin, geometry = render_exact(scene, width, height, aovs=aovs)
-        return _box_filter(image, coverage, margin, ss, width, height, geometry)
+        return _box_filter(image, coverage, margin, ss, width, height, geometry, engine_of(scene))
     data, frame = frame_of(scene, width, height)
     if data.engine == "numba":        # bands of whole pixel rows: memory bounded by a band
         band = max(ss, (SAMPLES_PER_BAND // width) // ss * ss)
@@ -495,7 +495,7 @@ def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: ra
         if margin is not None and fragments.edge_margin is not None:
             margin[fragments.pixel - offset] = fragments.edge_margin
     geometry = _fragment_geometry(scene, data, fragments, count, offset) if aovs else None
-    return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry)
+    return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry, data.engine)
 
 
 def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: range) -> Rendered:
@@ -533,7 +533,7 @@ def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: r
         else:
             _compiled.phong_pixels(data, s, owner, rows.start, width, slot, planes, clear, image)
     return _box_filter(image, (owner >= 0).astype(np.float64), None, sh.supersample, width,
-                       len(rows))
+                       len(rows), engine="numba")
 
 
 def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
@@ -616,16 +616,22 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | None, ss: int, width: int,
-                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None) -> Rendered:
+                height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
+                engine: str = "numpy") -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum;
     every sample is already in [0, 1] (lit colours are clamped when lit, the clear colour by
-    :func:`empty_value`), and so is their mean."""
+    :func:`empty_value`), and so is their mean. The compiled engine's sums are the same,
+    in the same order."""
     h, w = height // ss, width // ss
 
     def mean(samples: np.ndarray) -> np.ndarray:
         grid = samples.reshape(h, ss, w, ss, *samples.shape[1:])
         if ss == 1:
             return grid[:, 0, :, 0]
+        if engine == "numba":
+            from ._compiled import box_mean
+
+            return box_mean(samples, ss, width, height)
         # the ss^2 samples summed in row order, a whole image at a time (NumPy's mean over
         # the two strided axes walks them 3 values at a time: 84 ms for 640 x 480 at 2 x 2)
         total = grid[:, 0, :, 0].copy()

@@ -132,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="error against run time of every method (CSV and plot)")
     w.add_argument("-o", "--output", default="reports",
                    help=f"folder for sweep.csv and sweep.png (default: %(default)s, {WORKING_DIRECTORY})")
-    w.add_argument("--repeats", type=_positive, default=3, help="timed renders per point (median)")
+    w.add_argument("--repeats", type=_positive, default=3,
+                   help="timed renders per point (median; fewer once a point's renders take 1 s in all)")
     w.add_argument("--quick", action="store_true", help="fewer levels and cases (a smoke run)")
     w.add_argument("--replot", action="store_true", help="redraw sweep.png from sweep.csv only")
     k = sub.add_parser("check", parents=[common, reads, runs],

@@ -99,11 +99,18 @@ def image_error(image: np.ndarray, reference: np.ndarray) -> tuple[float, float,
             float(np.mean(diff.max(axis=-1) > 1.0 / 255.0)))
 
 
+ENOUGH_SECONDS = 1.0
+"""A point's timed runs stop early once they add up to this (as ``timeit``'s autorange
+judges a measurement long enough): a 1024-spp Monte Carlo render is timed once, a 20 ms
+rasterisation ``repeats`` times."""
+
+
 def timed_median(fn, repeats: int):
-    """(result, median seconds) of ``repeats`` calls after one warm-up call."""
+    """(result, median seconds) of ``repeats`` calls after one warm-up call, fewer where the
+    timed calls reach :data:`ENOUGH_SECONDS` in all (at least one is timed)."""
     result = fn()
-    seconds = []
-    for _ in range(repeats):
+    seconds: list[float] = []
+    while len(seconds) < repeats and sum(seconds) < ENOUGH_SECONDS:
         result, elapsed = timed(fn)
         seconds.append(elapsed)
     return result, statistics.median(seconds)
@@ -187,7 +194,9 @@ def _sweep(cases: list[Case], levels: Iterable[int], supersamples: Iterable[int]
             if (case.name, name) not in warmed:          # JIT compilation and caches, untimed
                 render_peer(case.scene, level)
                 warmed.add((case.name, name))
-            runs = [render_peer(case.scene, level) for _ in range(repeats)]
+            runs = [render_peer(case.scene, level)]
+            while len(runs) < repeats and sum(r[1] for r in runs) < ENOUGH_SECONDS:
+                runs.append(render_peer(case.scene, level))
             image, seconds = runs[-1][0], statistics.median(r[1] for r in runs)
             rmse, max_abs, share_over = image_error(np.clip(image, 0.0, 1.0),
                                                     references[case.name])

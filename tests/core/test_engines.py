@@ -324,3 +324,16 @@ def test_the_compiled_engine_keeps_freed_frames_unless_asked_not_to(monkeypatch)
     assert _heap.keep_freed_memory() is False
     monkeypatch.delenv("REFSHADE_KEEP_HEAP")
     assert _heap.keep_freed_memory() is (platform.libc_ver()[0] == "glibc")
+
+
+@pytest.mark.parametrize("ss", [2, 3, 4, 16])
+def test_the_compiled_box_filter_sums_as_numpy_does(ss):
+    from refshade._pipeline import _box_filter
+
+    g = np.random.default_rng(ss)
+    width, height = 7 * ss, 5 * ss
+    image, coverage = g.random((width * height, 3)), g.random(width * height)
+    oracle = _box_filter(image, coverage, None, ss, width, height)
+    compiled = _box_filter(image, coverage, None, ss, width, height, engine="numba")
+    np.testing.assert_array_equal(oracle.image, compiled.image)
+    np.testing.assert_array_equal(oracle.coverage, compiled.coverage)

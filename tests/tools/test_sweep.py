@@ -45,3 +45,12 @@ def test_sweep_rows_csv_and_plot(tmp_path):
         k: float(f"{getattr(rows[5], k):.6g}") for k in ("seconds", "rmse", "max_abs",
                                                          "share_over_1_255")})
     assert sweep.plot(rows, tmp_path / "sweep.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("elapsed, timed_runs", [(0.01, 3), (0.6, 2), (5.0, 1)])
+def test_a_point_is_timed_repeats_times_or_until_a_second_is_spent(monkeypatch, elapsed, timed_runs):
+    calls = []
+    monkeypatch.setattr(sweep, "timed", lambda fn: (fn(), elapsed))
+    result, seconds = sweep.timed_median(lambda: calls.append(1) or len(calls), repeats=3)
+    assert len(calls) == 1 + timed_runs            # the warm-up call is not timed
+    assert result == len(calls) and seconds == elapsed
