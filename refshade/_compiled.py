@@ -546,37 +546,30 @@ def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int)
 # -- triangle set-up: refshade._raster.clip_to_window and setup_triangles, per triangle --
 
 @numba.njit(parallel=True, cache=True, nogil=True)
+def _outside(clip: np.ndarray, guard: float) -> np.ndarray:  # pragma: no cover - compiled
+    """Per vertex, a bit per clip plane it lies outside (near, far, left, right, bottom,
+    top); the planes' distances are sums with exact zero and power-of-two terms, so their
+    signs are those NumPy's product gives."""
+    count = clip.shape[0]
+    bits = np.empty(count, dtype=np.int64)
+    for v in prange(count):
+        x, y, z, w = clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
+        bits[v] = ((1 if z + w < 0.0 else 0) | (2 if -z + w < 0.0 else 0)
+                   | (4 if -x + guard * w < 0.0 else 0) | (8 if x + guard * w < 0.0 else 0)
+                   | (16 if -y + guard * w < 0.0 else 0) | (32 if y + guard * w < 0.0 else 0))
+    return bits
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
 def _classify(clip: np.ndarray, faces: np.ndarray, guard: float) -> np.ndarray:  # pragma: no cover
     """Per face: 0 inside every clip plane, 1 crossing one, 2 wholly outside one
-    (:func:`refshade._raster.clip_to_window`; the planes' distances are sums with exact
-    zero and power-of-two terms, so their signs are those NumPy's product gives)."""
+    (:func:`refshade._raster.clip_to_window`), from its corners' :func:`_outside` bits."""
+    bits = _outside(clip, guard)
     count = faces.shape[0]
     code = np.empty(count, dtype=np.int8)
     for f in prange(count):
-        any_out = False
-        all_out = False
-        for plane in range(6):
-            out = 0
-            for k in range(3):
-                v = faces[f, k]
-                x, y, z, w = clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
-                if plane == 0:
-                    d = z + w
-                elif plane == 1:
-                    d = -z + w
-                elif plane == 2:
-                    d = -x + guard * w
-                elif plane == 3:
-                    d = x + guard * w
-                elif plane == 4:
-                    d = -y + guard * w
-                else:
-                    d = y + guard * w
-                if d < 0.0:
-                    out += 1
-            any_out = any_out or out > 0
-            all_out = all_out or out == 3
-        code[f] = 2 if all_out else (1 if any_out else 0)
+        b0, b1, b2 = bits[faces[f, 0]], bits[faces[f, 1]], bits[faces[f, 2]]
+        code[f] = 2 if b0 & b1 & b2 else (1 if b0 | b1 | b2 else 0)
     return code
 
 
@@ -602,12 +595,20 @@ def _setup(points: np.ndarray, corners: np.ndarray, weights: np.ndarray, identit
     every triangle's weights are the identity (``weights`` unused)."""
     count = corners.shape[0]
     half = subpixel // 2
+    # each point once (a vertex is a corner of about six triangles)
+    vertices = points.shape[0]
+    wx, wy, wz = np.empty(vertices), np.empty(vertices), np.empty(vertices)
+    snapped_x = np.empty(vertices, dtype=np.int64)
+    snapped_y = np.empty(vertices, dtype=np.int64)
+    for v in prange(vertices):
+        wx[v], wy[v], wz[v], snapped_x[v], snapped_y[v] = _snap(points, v, width, height, subpixel)
     area = np.empty(count, dtype=np.int64)
     keep = np.zeros(count, dtype=np.int64)
     for t in prange(count):
-        _, _, _, fx0, fy0 = _snap(points, corners[t, 0], width, height, subpixel)
-        _, _, _, fx1, fy1 = _snap(points, corners[t, 1], width, height, subpixel)
-        _, _, _, fx2, fy2 = _snap(points, corners[t, 2], width, height, subpixel)
+        v0, v1, v2 = corners[t, 0], corners[t, 1], corners[t, 2]
+        fx0, fy0 = snapped_x[v0], snapped_y[v0]
+        fx1, fy1 = snapped_x[v1], snapped_y[v1]
+        fx2, fy2 = snapped_x[v2], snapped_y[v2]
         a = (fx1 - fx0) * (fy2 - fy0) - (fy1 - fy0) * (fx2 - fx0)
         area[t] = a
         ok = a != 0
@@ -633,9 +634,10 @@ def _setup(points: np.ndarray, corners: np.ndarray, weights: np.ndarray, identit
         i = slot[t]
         swap = area[t] < 0
         j1, j2 = (2, 1) if swap else (1, 2)            # (0, 2, 1) when swapped
-        x[i, 0], y[i, 0], z[i, 0], sx0, sy0 = _snap(points, corners[t, 0], width, height, subpixel)
-        x[i, 1], y[i, 1], z[i, 1], sx1, sy1 = _snap(points, corners[t, j1], width, height, subpixel)
-        x[i, 2], y[i, 2], z[i, 2], sx2, sy2 = _snap(points, corners[t, j2], width, height, subpixel)
+        v0, v1, v2 = corners[t, 0], corners[t, j1], corners[t, j2]
+        x[i, 0], y[i, 0], z[i, 0], sx0, sy0 = wx[v0], wy[v0], wz[v0], snapped_x[v0], snapped_y[v0]
+        x[i, 1], y[i, 1], z[i, 1], sx1, sy1 = wx[v1], wy[v1], wz[v1], snapped_x[v1], snapped_y[v1]
+        x[i, 2], y[i, 2], z[i, 2], sx2, sy2 = wx[v2], wy[v2], wz[v2], snapped_x[v2], snapped_y[v2]
         w_out[i, 0] = points[corners[t, 0], 3]
         w_out[i, 1] = points[corners[t, j1], 3]
         w_out[i, 2] = points[corners[t, j2], 3]

@@ -26,7 +26,7 @@ from .lighting import normalize
 from .scene import Scene, SceneError
 from .shading import MaterialTable
 from .shapes import SHAPES, Shape
-from .transforms import apply_point, look_at, model_matrix, normal_matrix
+from .transforms import apply_linear, apply_point, look_at, model_matrix, normal_matrix
 
 
 def sample_rays(scene: Scene, width: int, height: int,
@@ -86,9 +86,9 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
     o_eye, d_eye, view = sample_rays(scene, width, height, rows)
     rotation = view[:3, :3]
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
-    d_world = d_eye @ rotation              # rotation^T applied to each row
+    d_world = apply_linear(rotation.T, d_eye)
     perspective = not scene.camera.orthographic
-    o_world = np.broadcast_to(eye, d_eye.shape) if perspective else eye + o_eye @ rotation
+    o_world = np.broadcast_to(eye, d_eye.shape) if perspective else eye + apply_linear(rotation.T, o_eye)
     count = len(d_eye)
     best_t = np.full(count, np.inf)
     best_object = np.full(count, -1)
@@ -100,10 +100,10 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
         m_inv = np.linalg.inv(m)
         inverses.append((m, m_inv))
         if perspective:     # one origin, moved once
-            o = np.broadcast_to(apply_point(m_inv, eye), d_world.shape)
+            o = np.broadcast_to(apply_point(m_inv[:3], eye), d_world.shape)
         else:
-            o = apply_point(m_inv, o_world)
-        d = d_world @ m_inv[:3, :3].T
+            o = apply_point(m_inv[:3], o_world)
+        d = apply_linear(m_inv[:3, :3], d_world)
         entry, exit_ = intersect(SHAPES[obj.shape], obj.params, o, d, engine)
         # the entry is the outside, front-facing as in the tessellation (whose winding is
         # kept counter-clockwise from outside, mirrored or not); the exit is a back face
@@ -126,9 +126,9 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
         if np.any(sel):
             m, m_inv = inverses[index]
             p_world = o_world[k[sel]] + best_t[k[sel], None] * d_world[k[sel]]
-            p_obj = p_world @ m_inv[:3, :3].T + m_inv[:3, 3]
+            p_obj = apply_point(m_inv[:3], p_world)
             n_obj = shape.normal(obj.params, p_obj)
-            n_eye[sel] = normalize(n_obj @ normal_matrix(m).T) @ rotation.T
+            n_eye[sel] = apply_linear(rotation, normalize(apply_linear(normal_matrix(m), n_obj)))
             material[sel] = offset + shape.material_index(obj, p_obj, n_obj)
         fronts += materials
         backs += [obj.back_material] * len(materials)

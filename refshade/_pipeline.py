@@ -42,7 +42,7 @@ from .shading import (
     phong_shading,
 )
 from .shapes import SHAPES
-from .transforms import apply_point, look_at, model_matrix, normal_matrix
+from .transforms import apply_linear, apply_point, look_at, model_matrix, normal_matrix
 
 
 def tessellate(scene: SceneLike) -> list[Mesh]:
@@ -82,8 +82,9 @@ def transform_mesh(mesh: Mesh, obj: SceneObject) -> Mesh:
     """
     m = model_matrix(obj.translate, obj.rotate, obj.scale)
     faces = mesh.faces if np.linalg.det(m[:3, :3]) > 0 else mesh.faces[:, ::-1].copy()
-    return dataclasses.replace(mesh, positions=apply_point(m, mesh.positions),
-                               normals=normalize(mesh.normals @ normal_matrix(m).T), faces=faces)
+    return dataclasses.replace(mesh, positions=apply_point(m[:3], mesh.positions),
+                               normals=normalize(apply_linear(normal_matrix(m), mesh.normals)),
+                               faces=faces)
 
 
 @functools.lru_cache(maxsize=16)
@@ -249,8 +250,8 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
     any_colors = not index_mode and any(m.colors is not None and m.color_material is not None
                                         for m in meshes)
     for mesh in meshes:
-        positions.append(apply_point(view, mesh.positions))
-        normals.append(mesh.normals @ view[:3, :3].T)
+        positions.append(apply_point(view[:3], mesh.positions))
+        normals.append(apply_linear(view[:3, :3], mesh.normals))
         faces.append(mesh.faces + vertex_offset)
         ids.append(mesh.material_ids + material_offset)
         per_vertex = np.zeros(len(mesh.positions), dtype=np.int64)
@@ -557,8 +558,7 @@ def frame_of(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Frame
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
-    clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ \
-        projection_of(scene).T
+    clip = apply_point(projection_of(scene), data.positions)
     return data, Frame(setup_triangles(clip, data.faces, width, height, scene.shading.cull,
                                        data.engine), width, height, data.engine)
 

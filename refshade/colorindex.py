@@ -33,7 +33,7 @@ LUMINANCE_WEIGHTS = np.array([0.30, 0.59, 0.11])
 
 def luminance(c: np.ndarray) -> np.ndarray:
     """``lum(c) = 0.30 R + 0.59 G + 0.11 B`` [GL21 2.14.5] over the last axis (RGB or RGBA)."""
-    return np.asarray(c, dtype=np.float64)[..., :3] @ LUMINANCE_WEIGHTS
+    return dot(np.asarray(c, dtype=np.float64)[..., :3], LUMINANCE_WEIGHTS)
 
 
 def color_index(p: np.ndarray, n: np.ndarray, color_indexes: np.ndarray, shininess: np.ndarray,

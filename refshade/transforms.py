@@ -98,6 +98,29 @@ def normal_matrix(m: np.ndarray) -> np.ndarray:
     return np.linalg.inv(m[:3, :3]).T
 
 
+def apply_linear(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``M v`` for a matrix ``M`` (R, C) and vectors ``v`` (..., C): (..., R), each row summed
+    left to right.
+
+    Not ``v @ M.T``: BLAS orders (or fuses) the terms by the CPU, so the last bits would
+    depend on the machine (see :func:`refshade.lighting.dot`), and a threaded BLAS leaves its
+    threads spinning after a large product, which halves the speed of the compiled
+    engine's kernels that run next on the same cores (measured: a 108k-triangle frame's
+    set-up 28 ms against 12 ms with one BLAS thread).
+    """
+    m, v = np.asarray(m, dtype=np.float64), np.asarray(v)
+    out = np.empty(v.shape[:-1] + (m.shape[0],), dtype=np.result_type(v, np.float64))
+    for i in range(m.shape[0]):
+        row = m[i, 0] * v[..., 0]
+        for k in range(1, m.shape[1]):
+            row = row + m[i, k] * v[..., k]
+        out[..., i] = row
+    return out
+
+
 def apply_point(m: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """``(M @ [p, 1])[:3]`` for an affine ``M`` and points (..., 3)."""
-    return p @ m[:3, :3].T + m[:3, 3]
+    """``(M @ [p, 1])`` for points ``p`` (..., 3): every row of ``M`` (3 of an affine
+    3 x 4, 4 of a 4 x 4, the clip coordinates of a projection), by :func:`apply_linear`
+    and then the last column."""
+    m = np.asarray(m, dtype=np.float64)
+    return apply_linear(m[:, :3], p) + m[:, 3]

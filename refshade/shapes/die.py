@@ -383,7 +383,8 @@ class Die(Shape):
             normal_axis = np.array(normal)
             on_face = (axis == np.argmax(np.abs(normal_axis))) & (sign == normal_axis.sum())
             face_number[on_face] = count
-            uv = np.stack([p[on_face] @ np.array(u, float), p[on_face] @ np.array(v, float)], axis=1)
+            uv = np.stack([dot(p[on_face], np.array(u, float)), dot(p[on_face], np.array(v, float))],
+                          axis=1)
             centres = pip_centres(count, q["size"], q["bevel"])
             distance = np.linalg.norm(uv[:, None, :] - centres[None], axis=2).min(axis=1)
             is_pip[np.flatnonzero(on_face)] = distance < q["pip_radius"]
