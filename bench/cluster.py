@@ -59,14 +59,19 @@ def render_tasks(cases):
 
 
 def plain_processes(tasks) -> float:
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(2) as pool:
+    # spawned, not forked: a fork of a process whose numba kernels ran OpenMP threads aborts
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         list(pool.map(noop, range(4)))                                 # started and warm
         return seconds(lambda: list(pool.map(_render, tasks, chunksize=4)))
 
 
 def _render(task):
+    from refshade.tools.execution import share_cores
+
+    share_cores(1)              # one kernel thread per process, as a Dask worker of one thread
     return sweep.render_task(*task)[1]
 
 
@@ -111,7 +116,7 @@ def main() -> None:
         f"({TRIVIAL_TASKS} trivial tasks through the scheduler against calls in process)",
         "ceilings:",
         f"{'  the renders on 2 plain processes':<34} {pool:8.2f} s   against the first serial "
-        f"round {rounds[0][0] / pool:.2f}x (no Dask: what two processes of NumPy renders get "
+        f"round {rounds[0][0] / pool:.2f}x (no Dask: what two processes of renders get "
         "from these cores)",
         f"{'  pure-Python tasks, 2 Dask workers':<34} {burn_spread:8.2f} s   speed-up "
         f"{burn_serial / burn_spread:.2f}x (compute-bound: what the execution layer gets)",

@@ -141,11 +141,33 @@ class Execution:
 
 def _run_task(fn: Callable[..., Any], *args: Any) -> Any:
     """A task as a worker runs it: the allocator tuned once per process
-    (:func:`refshade._heap.keep_freed_memory`), then ``fn``."""
+    (:func:`refshade._heap.keep_freed_memory`), the compiled kernels on the worker's own
+    threads (:func:`_kernel_threads`), then ``fn``."""
     from .._heap import keep_freed_memory
 
     keep_freed_memory()
+    try:
+        from distributed import get_worker
+
+        share_cores(int(get_worker().state.nthreads))
+    except (ImportError, ValueError, AttributeError):     # not in a Dask worker
+        pass
     return fn(*args)
+
+
+def share_cores(threads: int) -> None:
+    """Run this process's numba kernels on ``threads`` threads (a worker's own: one for
+    ``--workers N``), not on every core: the workers are the parallelism. N workers each
+    starting a kernel thread per core oversubscribe the cores, and OpenMP's spinning
+    threads then made a 2-worker sweep on 2 cores 2.5x slower than one process
+    (measured, bench/cluster.py). Nothing where numba is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("numba") is None:
+        return
+    import numba
+
+    numba.set_num_threads(max(1, min(threads, int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
 
 
 class DaskExecution(Execution):

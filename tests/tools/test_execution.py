@@ -55,6 +55,20 @@ def test_a_sweep_on_two_workers_gives_the_serial_rows(cluster):
     assert all(r.seconds > 0 for r in distributed_rows)
 
 
+def kernel_threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
+
+
+@needs("numba")
+def test_a_single_threaded_worker_runs_its_kernels_on_one_thread(cluster):
+    """Two workers on two cores: each worker's compiled kernels on its one thread, not one
+    per core (which oversubscribed the cores)."""
+    _, client = cluster
+    assert DaskExecution(client, "test").map(kernel_threads, [()] * 4) == [1] * 4
+
+
 def test_a_killed_worker_s_tasks_run_again_and_the_sweep_is_complete(cluster, monkeypatch):
     local, client = cluster
     # no progress bar of its own, so that the sweep's progress reaches the listener below
