@@ -177,7 +177,10 @@ def written_by_refshade(path: str | os.PathLike[str]) -> bool:
         from PIL import Image
 
         with Image.open(path) as im:
-            return str(getattr(im, "text", {}).get("Software", "")).startswith(SOFTWARE)
+            # text chunks before the image data are in `info` without decoding the pixels
+            # (refshade writes its own there); `text` decodes the whole image to find later ones
+            software = im.info.get("Software") or getattr(im, "text", {}).get("Software", "")
+            return str(software).startswith(SOFTWARE)
     except Exception:  # not an image, unreadable, no OpenEXR: not known to be ours
         return False
 
