@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._progress import report
+from .transforms import apply_linear
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS
@@ -82,7 +83,7 @@ def _gather(a: np.ndarray, order: np.ndarray) -> np.ndarray:
 def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray,
                    plane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Clip triangles (T, 3, 4) against one plane, keeping winding, weights and draw order."""
-    d = tri @ plane
+    d = apply_linear(plane[None, :], tri)[..., 0]          # summed left to right, no BLAS
     inside = d >= 0.0
     count = inside.sum(axis=1)
     if np.all(count == 3):
@@ -139,7 +140,7 @@ def clip_to_window(clip: np.ndarray, faces: np.ndarray, engine: str = "numpy",
         code = classify(clip, faces, GUARD_BAND)
         outside_all, crossing = code == 2, code == 1
     else:
-        distance = clip @ planes.T                                  # (V, planes)
+        distance = apply_linear(planes, clip)                       # (V, planes)
         corner = distance[faces]                                    # (F, 3, planes)
         outside_all = np.any(np.all(corner < 0.0, axis=1), axis=1)
         crossing = np.any(corner < 0.0, axis=(1, 2)) & ~outside_all
