@@ -64,6 +64,9 @@ def check_analytic(scene: Scene) -> None:
 
 def intersect(shape: Shape, params: dict[str, Any], o: np.ndarray, d: np.ndarray,
               engine: str) -> tuple[np.ndarray, np.ndarray]:
+    """Entry and exit ``t`` of object-space rays with a shape: its compiled twin in the numba
+    engine (:func:`refshade._compiled_rays.intersect`), the shape's own NumPy intersection
+    otherwise; the same numbers either way."""
     primitive = shape.primitive(params)
     if engine == "numba" and primitive is not None:
         from . import _compiled_rays

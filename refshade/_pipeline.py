@@ -513,8 +513,8 @@ def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: r
     clear = np.ascontiguousarray(np.broadcast_to(empty_value(scene), 3), dtype=np.float64)
     owned = _compiled.owned(owner, len(s.origin))
     use_back = data.sides(s.front[owned])
-    faces_of_side = [distinct(s.origin[owned[side]], len(data.faces))[0]
-                     for side in (~use_back, use_back)]
+    faces_of_side = [] if sh.method == "phong" else [
+        distinct(s.origin[owned[side]], len(data.faces))[0] for side in (~use_back, use_back)]
     if sh.method == "flat":
         colours = []
         for back, faces in enumerate(faces_of_side):
