@@ -42,7 +42,7 @@ from .shading import (
     phong_shading,
 )
 from .shapes import SHAPES
-from .transforms import apply_linear, apply_point, look_at, model_matrix, normal_matrix
+from .transforms import apply_linear, apply_point, homogeneous, look_at, model_matrix, normal_matrix
 
 
 def tessellate(scene: SceneLike) -> list[Mesh]:
@@ -558,7 +558,7 @@ def frame_of(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Frame
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
-    clip = apply_point(projection_of(scene), data.positions)
+    clip = homogeneous(projection_of(scene), data.positions)
     return data, Frame(setup_triangles(clip, data.faces, width, height, scene.shading.cull,
                                        data.engine), width, height, data.engine)
 

@@ -119,8 +119,14 @@ def apply_linear(m: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def apply_point(m: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """``(M @ [p, 1])`` for points ``p`` (..., 3): every row of ``M`` (3 of an affine
-    3 x 4, 4 of a 4 x 4, the clip coordinates of a projection), by :func:`apply_linear`
-    and then the last column."""
+    """``(M @ [p, 1])[:3]`` for an affine ``M`` (4 x 4 or 3 x 4) and points (..., 3), by
+    :func:`apply_linear` and then the translation."""
+    m = np.asarray(m, dtype=np.float64)
+    return apply_linear(m[:3, :3], p) + m[:3, 3]
+
+
+def homogeneous(m: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``M @ [p, 1]`` for a 4 x 4 ``M`` (a projection: clip coordinates) and points
+    (..., 3): (..., 4), by :func:`apply_linear` and then the last column."""
     m = np.asarray(m, dtype=np.float64)
     return apply_linear(m[:, :3], p) + m[:, 3]

@@ -163,3 +163,17 @@ def test_orthographic_depth_of_a_facing_plane_is_glortho_s():
     depth = refshade.render_detailed(scene, aovs=True).depth
     z_ndc = -2 / 8 * -4.0 - 10 / 8                      # glOrtho's third row at z_eye = -4
     assert np.allclose(depth, (z_ndc + 1) / 2, atol=1e-12)
+
+
+def test_points_and_vectors_are_transformed_as_the_matrix_product_summed_left_to_right():
+    from refshade.transforms import apply_linear, apply_point, homogeneous
+
+    g = np.random.default_rng(3)
+    m, p = g.normal(size=(4, 4)), g.normal(size=(50, 3))
+    w = np.concatenate([p, np.ones((50, 1))], axis=1)
+    np.testing.assert_allclose(homogeneous(m, p), w @ m.T, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(apply_point(m, p), (w @ m.T)[:, :3], rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(apply_point(m, p), apply_point(m[:3], p))
+    # the order is fixed: ((m0 x + m1 y) + m2 z), whatever BLAS would do
+    expected = (m[1, 0] * p[:, 0] + m[1, 1] * p[:, 1]) + m[1, 2] * p[:, 2]
+    np.testing.assert_array_equal(apply_linear(m[:3, :3], p)[:, 1], expected)
