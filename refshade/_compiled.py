@@ -15,7 +15,8 @@ holds as in one pass, and no two threads touch one pixel.
 Kernels are compiled on first use and cached on disk (numba's ``cache=True``, in
 ``__pycache__`` beside this file or ``NUMBA_CACHE_DIR``); ``./setup.sh`` warms the cache
 (:func:`refshade._pipeline.compile_engine`). At run time this module imports only
-:mod:`refshade.lighting` (its constants and the light set-up), so it sits below the pipeline.
+:mod:`refshade.lighting` (its constants and the light set-up) and :mod:`refshade._heap`, so
+it sits below the pipeline.
 """
 
 from __future__ import annotations
@@ -268,11 +269,11 @@ def _phong(weights: np.ndarray, corners: np.ndarray, material: np.ndarray, use_b
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _phong_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
                   planes: np.ndarray, origin: np.ndarray, use_back: np.ndarray, faces: np.ndarray,
-                  material_ids: np.ndarray, attributes: np.ndarray, front: np.ndarray,
-                  back: np.ndarray, colors: np.ndarray, slots_front: np.ndarray,
-                  slots_back: np.ndarray, lights: Lights, a_cs: np.ndarray, local_viewer: bool,
-                  phong_model: bool, clear: np.ndarray,
-                  image: np.ndarray) -> None:  # pragma: no cover - compiled
+                  material_ids: np.ndarray, clear: np.ndarray, image: np.ndarray,
+                  attributes: np.ndarray, front: np.ndarray, back: np.ndarray, colors: np.ndarray,
+                  slots_front: np.ndarray, slots_back: np.ndarray, lights: Lights,
+                  a_cs: np.ndarray, local_viewer: bool,
+                  phong_model: bool) -> None:  # pragma: no cover - compiled
     """Phong shading straight into a band of the image: each pixel's owning set-up triangle
     (``owner``, -1 for none: the clear colour), its weights (:func:`_weights_at`) and
     :func:`_phong_at`, with no fragment arrays between."""
@@ -412,20 +413,26 @@ def light_arrays(lights: list[EyeLight]) -> Lights:
             cos_cutoff, np.array([light.attenuation for light in lights], dtype=np.float64).reshape(count, 3))
 
 
+def _phong_inputs(d: ShadingInput) -> tuple[Any, ...]:
+    """What :func:`_phong_at` reads of the scene, as the kernels take it: vertex attributes,
+    packed front and back tables, colour material's colours and slots, lights, global
+    ambient, the local viewer and the specular model."""
+    tracked = d.colors is not None
+    empty3, empty_slots = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    return (np.ascontiguousarray(d.vertex_attributes), packed(d.front), packed(d.back),
+            np.ascontiguousarray(d.colors) if tracked else empty3,
+            slot_bits(d.color_front) if tracked else empty_slots,
+            slot_bits(d.color_back) if tracked else empty_slots,
+            light_arrays(d.lights), np.asarray(d.global_ambient, dtype=np.float64),
+            bool(d.local_viewer), d.specular_model == "phong")
+
+
 def phong(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     """:func:`refshade.shading.phong_shading`, compiled."""
     d, f = data, fragments
-    use_back = d.sides(f.front)
-    tracked = d.colors is not None
-    empty3, empty_slots = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
     return _phong(np.ascontiguousarray(f.weights), np.ascontiguousarray(d.faces[f.face]),
-                  np.ascontiguousarray(d.material_ids[f.face]), np.ascontiguousarray(use_back),
-                  np.ascontiguousarray(d.vertex_attributes), packed(d.front), packed(d.back),
-                  np.ascontiguousarray(d.colors) if tracked else empty3,
-                  slot_bits(d.color_front) if tracked else empty_slots,
-                  slot_bits(d.color_back) if tracked else empty_slots,
-                  light_arrays(d.lights), np.asarray(d.global_ambient, dtype=np.float64),
-                  bool(d.local_viewer), d.specular_model == "phong")
+                  np.ascontiguousarray(d.material_ids[f.face]), np.ascontiguousarray(d.sides(f.front)),
+                  *_phong_inputs(d))
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
@@ -465,17 +472,9 @@ def phong_pixels(data: ShadingInput, setup: _Setup, owner: np.ndarray, first_row
                  slot: np.ndarray, planes: np.ndarray, clear: np.ndarray, image: np.ndarray) -> None:
     """:func:`_phong_pixels`: Phong shading of the pixels ``owner`` gives into ``image``."""
     d = data
-    tracked = d.colors is not None
-    empty3, empty_slots = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
     _phong_pixels(owner, width, first_row, slot, planes, setup.origin,
                   np.ascontiguousarray(d.sides(setup.front)), np.ascontiguousarray(d.faces),
-                  np.ascontiguousarray(d.material_ids), np.ascontiguousarray(d.vertex_attributes),
-                  packed(d.front), packed(d.back),
-                  np.ascontiguousarray(d.colors) if tracked else empty3,
-                  slot_bits(d.color_front) if tracked else empty_slots,
-                  slot_bits(d.color_back) if tracked else empty_slots,
-                  light_arrays(d.lights), np.asarray(d.global_ambient, dtype=np.float64),
-                  bool(d.local_viewer), d.specular_model == "phong", clear, image)
+                  np.ascontiguousarray(d.material_ids), clear, image, *_phong_inputs(d))
 
 
 def gouraud_pixels(data: ShadingInput, setup: _Setup, owner: np.ndarray, first_row: int,

@@ -224,16 +224,24 @@ def compile_engine() -> float:
     return time.perf_counter() - start
 
 
+_engine_started = False
+
+
 def start_compiled_engine() -> bool:
     """Start the compiled engine now (where numba is installed), so that every later
     ``engine = "auto"`` render in this process uses it: for tools that render many times
-    (sweeps, reports, batch checks). Returns whether it started."""
+    (sweeps, reports, batch checks). Its kernels are loaded from the cache here, once per
+    process (:func:`compile_engine`, about 1 s), so that the first render a tool times is
+    not charged for them (a report's first scene read 0.64 s for a 0.05 s render).
+    Returns whether it started."""
+    global _engine_started
     import importlib.util
 
     if importlib.util.find_spec("numba") is None:
         return False
-    from . import _compiled  # noqa: F401
-
+    if not _engine_started:
+        _engine_started = True
+        compile_engine()
     return True
 
 

@@ -147,20 +147,17 @@ def clip_to_window(clip: np.ndarray, faces: np.ndarray, engine: str = "numpy",
     origin = np.flatnonzero(~outside_all)
     if not np.any(crossing):
         return (clip[faces[origin]] if gather else np.zeros((0, 3, 4))), None, origin
-    tri = clip[faces[origin]]
-    weights = np.broadcast_to(np.eye(3), (len(origin), 3, 3))
-    if np.any(crossing):
-        keep = ~crossing[origin]
-        c_origin = origin[~keep]
-        c_tri, c_weights = clip[faces[c_origin]], np.broadcast_to(np.eye(3), (len(c_origin), 3, 3))
-        for plane in planes:
-            c_tri, c_weights, c_origin = clip_triangles(c_tri, c_weights, c_origin, plane)
-        tri = np.concatenate([tri[keep], c_tri])
-        weights = np.concatenate([weights[keep], c_weights])
-        origin = np.concatenate([origin[keep], c_origin])
-        order = np.argsort(origin, kind="stable")
-        tri, weights, origin = tri[order], weights[order], origin[order]
-    return tri, weights, origin
+    keep = ~crossing[origin]
+    c_origin = origin[~keep]
+    c_tri, c_weights = clip[faces[c_origin]], np.broadcast_to(np.eye(3), (len(c_origin), 3, 3))
+    for plane in planes:
+        c_tri, c_weights, c_origin = clip_triangles(c_tri, c_weights, c_origin, plane)
+    kept = origin[keep]
+    tri = np.concatenate([clip[faces[kept]], c_tri])
+    weights = np.concatenate([np.broadcast_to(np.eye(3), (len(kept), 3, 3)), c_weights])
+    origin = np.concatenate([kept, c_origin])
+    order = np.argsort(origin, kind="stable")
+    return tri[order], weights[order], origin[order]
 
 
 @dataclass

@@ -142,7 +142,7 @@ class Execution:
 def _run_task(fn: Callable[..., Any], *args: Any) -> Any:
     """A task as a worker runs it: the allocator tuned once per process
     (:func:`refshade._heap.keep_freed_memory`), the compiled kernels on the worker's own
-    threads (:func:`_kernel_threads`), then ``fn``."""
+    threads (:func:`share_cores`), then ``fn``."""
     from .._heap import keep_freed_memory
 
     keep_freed_memory()

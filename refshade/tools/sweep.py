@@ -105,12 +105,18 @@ judges a measurement long enough): a 1024-spp Monte Carlo render is timed once, 
 rasterisation ``repeats`` times."""
 
 
+def another_run(seconds: list[float], repeats: int) -> bool:
+    """Whether a point timed ``seconds`` so far needs another run: fewer than ``repeats``,
+    and less than :data:`ENOUGH_SECONDS` in all."""
+    return len(seconds) < repeats and sum(seconds) < ENOUGH_SECONDS
+
+
 def timed_median(fn, repeats: int):
     """(result, median seconds) of ``repeats`` calls after one warm-up call, fewer where the
     timed calls reach :data:`ENOUGH_SECONDS` in all (at least one is timed)."""
     result = fn()
     seconds: list[float] = []
-    while len(seconds) < repeats and sum(seconds) < ENOUGH_SECONDS:
+    while not seconds or another_run(seconds, repeats):
         result, elapsed = timed(fn)
         seconds.append(elapsed)
     return result, statistics.median(seconds)
@@ -195,7 +201,7 @@ def _sweep(cases: list[Case], levels: Iterable[int], supersamples: Iterable[int]
                 render_peer(case.scene, level)
                 warmed.add((case.name, name))
             runs = [render_peer(case.scene, level)]
-            while len(runs) < repeats and sum(r[1] for r in runs) < ENOUGH_SECONDS:
+            while another_run([r[1] for r in runs], repeats):
                 runs.append(render_peer(case.scene, level))
             image, seconds = runs[-1][0], statistics.median(r[1] for r in runs)
             rmse, max_abs, share_over = image_error(np.clip(image, 0.0, 1.0),
