@@ -13,6 +13,21 @@ import warnings
 from dataclasses import dataclass, field
 
 
+def printable(text: str, limit: int | None = None) -> str:
+    """``text`` safe to print on a terminal or put in XML: every character that is not
+    printable (newlines, terminal escapes, NUL) as its Python escape (``\\x1b``), and at
+    most ``limit`` characters (``...`` marks a cut)."""
+    if limit is not None and len(text) > limit:
+        text = text[:limit] + "..."
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def excerpt(word: str) -> str:
+    """A word quoted from a user's file in a warning: short and escaped (a file that is not
+    what its name says, /etc/passwd as an MTL, is never echoed)."""
+    return printable(word, 24)
+
+
 class RefshadeWarning(UserWarning):
     """Something in an input file is read but not used (the render is still made)."""
 
@@ -36,4 +51,5 @@ class Unused:
         for kind, places in self.places.items():
             more = f" (and {len(places) - 1} more)" if len(places) > 1 else ""
             where = f"{self.file}:{places[0]}" if places[0].isdigit() else f"{self.file}: {places[0]}"
-            warnings.warn(f"{where}: {kind}: not used{more}", RefshadeWarning, stacklevel=3)
+            warnings.warn(f"{where}: {printable(kind, 200)}: not used{more}", RefshadeWarning,
+                          stacklevel=3)

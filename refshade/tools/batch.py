@@ -29,12 +29,13 @@ from pathlib import Path
 from typing import Any
 
 from .._checks import SceneError, boolean, choice, number, text, type_name, vector
+from .._warnings import printable
 from ..encoding import ENCODINGS
 from ..scene import Scene
 from ..scenefile import load_scene, read_toml
 from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files
-from .outputs import REPORT_MARK, json_text
+from .outputs import XML_MARK, json_text, publish_files
 
 OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
            "ignore_background": boolean}
@@ -180,18 +181,19 @@ def run_batch(batch: Batch, *, diagnose: bool = True, on_case: Any = None,
 
 def case_line(case: Case, width: int = 24) -> str:
     """``PASS  name  numbers`` or ``FAIL  name  the first reason; the best explanation``."""
+    name = printable(case.name, 80)
     if case.error:
-        return f"ERROR {case.name:<{width}} {case.error}"
+        return f"ERROR {name:<{width}} {printable(case.error)}"
     v = case.verdict
     assert v is not None
     numbers = (f"{100 * v.share_within:7.3f} % within {v.tolerance:g}, max "
                f"{v.max_text} levels")
     if v.passed:
-        return f"PASS  {case.name:<{width}} {numbers}"
+        return f"PASS  {name:<{width}} {numbers}"
     why = v.reasons[0] if v.reasons else ""
     if v.diagnosis:
         why += f"; likely {v.diagnosis[0].id} ({100 * v.diagnosis[0].explained:.0f} %)"
-    return f"FAIL  {case.name:<{width}} {numbers}: {why}"
+    return f"FAIL  {name:<{width}} {numbers}: {why}"
 
 
 def as_json(batch: Batch) -> dict[str, Any]:
@@ -211,36 +213,47 @@ def as_junit(batch: Batch) -> ET.ElementTree:
     counts = {"tests": str(len(batch.cases)), "failures": str(batch.count("FAIL")),
               "errors": str(batch.count("ERROR")), "skipped": "0", "time": f"{batch.seconds:.3f}"}
     root = ET.Element("testsuites", {"name": suite_name, **counts})
-    root.append(ET.Comment(f" {REPORT_MARK} (check, a manifest of cases) "))   # no "--" in a comment
     suite = ET.SubElement(root, "testsuite", {
         "name": suite_name, **counts, "timestamp": datetime.datetime.now().isoformat(timespec="seconds")})
     for case in batch.cases:
         element = ET.SubElement(suite, "testcase", {
-            "classname": f"refshade.check.{batch.manifest.stem}", "name": case.name,
-            "file": str(case.image), "time": f"{case.seconds:.3f}"})
+            "classname": printable(f"refshade.check.{batch.manifest.stem}"),
+            "name": printable(case.name), "file": printable(str(case.image)),
+            "time": f"{case.seconds:.3f}"})
         if case.error:
-            ET.SubElement(element, "error", {"message": case.error, "type": "CheckError"})
+            ET.SubElement(element, "error", {"message": printable(case.error), "type": "CheckError"})
         elif case.verdict is not None:
             if not case.verdict.passed:
                 failure = ET.SubElement(element, "failure", {
                     "message": case_line(case, 0), "type": "refshade.check"})
-                failure.text = case.verdict.report()
-            ET.SubElement(element, "system-out").text = case.verdict.report()
+                failure.text = _lines(case.verdict.report())
+            ET.SubElement(element, "system-out").text = _lines(case.verdict.report())
     ET.indent(root)
     return ET.ElementTree(root)
 
 
-def write_reports(batch: Batch, junit: Path | None, json_path: Path | None) -> list[Path]:
-    """The JUnit XML and the JSON, each atomically."""
-    from .._files import atomic_write
+def _lines(text: str) -> str:
+    """Text for XML: each line :func:`printable` (XML 1.0 allows no control characters)."""
+    return "\n".join(printable(line) for line in text.split("\n"))
 
-    written = []
+
+def junit_bytes(batch: Batch) -> bytes:
+    """:func:`as_junit` as a file: the XML declaration, refshade's processing instruction
+    (how refshade knows the file is its own, :data:`refshade.tools.outputs.XML_MARK`), the
+    report."""
+    body = ET.tostring(as_junit(batch).getroot(), encoding="unicode")
+    return f"<?xml version='1.0' encoding='utf-8'?>\n{XML_MARK}\n{body}\n".encode()
+
+
+def write_reports(batch: Batch, junit: Path | None, json_path: Path | None) -> list[Path]:
+    """The JUnit XML and the JSON, all or nothing, each replacing only a report of refshade's."""
+    writers: dict[Path, Any] = {}
+    flags = {}
     if junit is not None:
-        with atomic_write(junit, "wb") as f:
-            as_junit(batch).write(f, encoding="utf-8", xml_declaration=True)
-        written.append(junit)
+        data = junit_bytes(batch)
+        writers[junit], flags[junit] = (lambda staged: staged.write_bytes(data)), "--junit"
     if json_path is not None:
-        with atomic_write(json_path, "w") as f:
-            f.write(json_text(as_json(batch)))
-        written.append(json_path)
-    return written
+        text = json_text(as_json(batch))
+        writers[json_path] = lambda staged: staged.write_text(text, encoding="utf-8")
+        flags[json_path] = "--json"
+    return publish_files(writers, flags=flags)

@@ -411,10 +411,9 @@ def write_json(verdict: Verdict, path: Path | None) -> None:
     if path is None:
         print(text, end="")
         return
-    from .._files import atomic_write
+    from .outputs import write_text_file
 
-    with atomic_write(path, "w") as f:
-        f.write(text)
+    write_text_file(path, text, "--json")
 
 
 RESULT_FILES = ("reference.png", "actual.png", "difference.png", "verdict.json")

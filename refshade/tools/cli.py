@@ -16,7 +16,15 @@ from .._warnings import RefshadeWarning
 from ..encoding import ENCODINGS
 from ..scene import ENGINES, FLAT_MODES, METHODS, SPECULAR_MODELS
 from .execution import ExecutionError, executing
-from .outputs import OutputError, OutputFolder, building, check_output_file, check_report_file
+from .outputs import (
+    OutputError,
+    OutputFolder,
+    building,
+    check_output_file,
+    check_report_file,
+    publish_files,
+    write_text_file,
+)
 from .progress import Progress
 
 
@@ -211,12 +219,12 @@ def _json_file(args: argparse.Namespace) -> Path | None:
 
 def _check(args: argparse.Namespace) -> int:
     from ..scenefile import load_scene
+    from .batch import OPTIONS
     from .check import CheckError, check_image, save_difference, write_json
 
-    if args.tolerance < 0:
-        raise CheckError(f"--tolerance: must be at least 0, got {args.tolerance:g}")
-    if not 0.0 <= args.share <= 1.0:
-        raise CheckError(f"--share: must be in [0, 1], got {args.share:g}")
+    # the manifest's checks: a finite number in range (nan and inf are refused)
+    args.tolerance = OPTIONS["tolerance"](args.tolerance, "--tolerance", "<flag>")
+    args.share = OPTIONS["share"](args.share, "--share", "<flag>")
     if args.manifest:
         if args.scene or args.image:
             raise CheckError("--manifest: give either a manifest or SCENE IMAGE, not both")
@@ -226,7 +234,7 @@ def _check(args: argparse.Namespace) -> int:
     for flag in ("junit", "results", "workers", "scheduler"):
         if getattr(args, flag):
             raise CheckError(f"--{flag}: only with --manifest")
-    diff = check_output_file(Path(args.diff)) if args.diff and not args.no_diff else None
+    diff = check_output_file(Path(args.diff), "--diff") if args.diff and not args.no_diff else None
     json_out = _json_file(args)
     scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
     with Progress("check", enabled=False if args.quiet else None):
@@ -248,7 +256,8 @@ def _check(args: argparse.Namespace) -> int:
             print(f"refshade: note: no difference image: {exc}", file=sys.stderr)
     if diff is not None:
         try:
-            written = save_difference(verdict, diff)
+            [written] = publish_files({diff: lambda staged: save_difference(verdict, staged)},
+                                      flags={diff: "--diff"})
         except ImportError:
             print("refshade: note: the difference image needs matplotlib (the reports extra)",
                   file=sys.stderr)
@@ -260,7 +269,7 @@ def _check(args: argparse.Namespace) -> int:
 def _check_manifest(args: argparse.Namespace) -> int:
     from . import batch as batches
     from .check import CheckError, write_results
-    from .outputs import json_text, safe_name
+    from .outputs import json_text, unique_names
 
     if args.diff:
         raise CheckError("--diff: with --manifest, use --results DIR (a folder per case)")
@@ -293,10 +302,12 @@ def _check_manifest(args: argparse.Namespace) -> int:
     for path in batches.write_reports(batch, junit, json_out):
         _say(args, f"wrote {path}")
     if results is not None:
-        results.mkdir(exist_ok=True)
-        for case in batch.cases:
-            if case.verdict is not None:
-                write_results(case.verdict, results / safe_name(case.name), "check")
+        folder = OutputFolder(results)
+        with folder.locked():
+            folder.check()
+            for case, name in zip(batch.cases, unique_names(c.name for c in batch.cases)):
+                if case.verdict is not None:
+                    write_results(case.verdict, results / name, "check")
         _say(args, f"wrote {results}/ (a folder per case)")
     if batch.count("ERROR"):
         return 2
@@ -418,7 +429,7 @@ def _render(args: argparse.Namespace) -> int:
         for part in TERMS if name == "terms" else (name,):
             outputs[part] = out.with_name(f"{out.stem}.{part}{'.npy' if part == 'index' else out.suffix}")
     for target in outputs.values():
-        check_output_file(target)
+        check_output_file(target, "-o" if args.output else "")
     scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
     width, height = args.size if args.size else (None, None)
     scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
@@ -453,14 +464,19 @@ def _render(args: argparse.Namespace) -> int:
 
             images |= {term: render(materials_keeping(scene, term)) for term in TERMS}
     pixel_format = {"bits": args.bits if suffix == ".png" else 8}
+    writers: dict[Path, Any] = {}
     for name, image in images.items():
-        save_image(image, outputs[name], **({} if name == "index" else
-                                            {"encoding": args.encoding, **pixel_format}))
+        options = {} if name == "index" else {"encoding": args.encoding, **pixel_format}
+        writers[outputs[name]] = lambda staged, image=image, options=options: save_image(
+            image, staged, **options)
     if rendered.depth is not None and "depth" in args.aov:
-        save_image(rendered.depth, outputs["depth"], bits=16 if suffix == ".png" else 8)
+        writers[outputs["depth"]] = lambda staged: save_image(rendered.depth, staged,
+                                                              bits=16 if suffix == ".png" else 8)
     if rendered.normal is not None and "normal" in args.aov:
         normal = (rendered.normal + 1.0) / 2.0 if suffix == ".png" else rendered.normal
-        save_image(normal, outputs["normal"], bits=16 if suffix == ".png" else 8)
+        writers[outputs["normal"]] = lambda staged: save_image(normal, staged,
+                                                               bits=16 if suffix == ".png" else 8)
+    publish_files(writers, flags=dict.fromkeys(writers, "-o" if args.output else ""))
     h, w = rendered.image.shape[:2]
     for name, target in outputs.items():
         _say(args, f"wrote {target}" + (f" ({w}x{h})" if name == "image" else f" ({name})"))
@@ -476,10 +492,7 @@ def _matrices(args: argparse.Namespace) -> int:
     if out is None:
         print(json_text(data), end="")
         return 0
-    from .._files import atomic_write
-
-    with atomic_write(out, "w") as f:
-        f.write(json_text({"written_by": "refshade", **data}))
+    write_text_file(out, json_text({"written_by": "refshade", **data}), "--output")
     _say(args, f"wrote {out}")
     return 0
 
@@ -521,6 +534,8 @@ def _main(argv: list[str] | None) -> int:
     except SceneError as exc:
         if exc.source == "<override>" and exc.key in FLAGS:
             return _error(f"{FLAGS[exc.key]}: {exc.reason}")
+        if exc.source == "<flag>":
+            return _error(f"{exc.key}: {exc.reason}")
         return _error(str(exc))
     except (OutputError, CheckError, ExecutionError) as exc:
         return _error(str(exc))

@@ -1,31 +1,59 @@
 """Where the tools write: never over, never beside, never instead of the user's files.
 
-A folder refshade writes into is either new, empty, or one refshade made: the manifest
-``.refshade-output.json`` inside lists every file refshade wrote there with its SHA-256.
-A folder holding anything else is refused unless ``--force`` is given, and even then a
-file of the user's is never replaced or deleted: a name clash is refused before anything
-is written. Every file goes in atomically (:mod:`refshade._files`). A single output file
-(``render -o``) may replace only a PNG that refshade wrote (it says so in the PNG).
+Every writer of the tools goes through this module.
+
+*Output folders* (``report -o``, ``sweep``, ``figures``, ``--results``, the pytest
+plugin's folders). A folder refshade writes into is new, empty, or one refshade made:
+its manifest ``.refshade-output.json`` lists every file refshade wrote there with its
+SHA-256. The manifest is data, not authority: an entry must name a plain file directly
+inside the folder (no separator, no ``..``, no hidden name of refshade's own), or the
+folder is refused as not refshade's. A file is replaced or deleted only when its bytes
+at that moment match the recorded hash, judged on the file actually moved (see
+:mod:`refshade._files`); a symlink is never followed, copied or counted as refshade's.
+
+A run locks the folder (``flock`` on the folder itself: nothing is left behind) from its
+first check to its last write, so two runs cannot interleave. It builds its files in a
+hidden staging folder inside the output folder, then publishes them all or nothing: a
+journal naming the staged files and the stale ones is written first, then the files are
+moved in. An interrupted run is finished (journal present) or undone (no journal) by the
+next run, which recognises the leftovers as refshade's and cleans them.
+
+*Single files* (``render -o`` and its AOVs, ``--diff``, ``--json``, ``--junit``,
+``matrices -o``) replace only a file refshade wrote, recognised by a structured marker at
+a fixed place: a PNG's or EXR's ``Software`` entry, a JSON document's top-level
+``"written_by": "refshade"``, the XML processing instruction ``<?refshade?>`` after the XML
+declaration; never by words anywhere in the text. The check is made before the work and
+again on the file being replaced; files that go together (an image and its AOVs) are all
+written before any of them takes its place.
 """
 
 from __future__ import annotations
 
 import contextlib
-import functools
+import errno
+import fcntl
 import hashlib
 import json
 import os
 import re
 import shutil
+import stat
 import tempfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from .._files import atomic_save, atomic_write
+from .._files import ReplaceIf, ReplaceRefused, is_plain_file, move_into
 
 MANIFEST = ".refshade-output.json"
+JOURNAL = ".refshade-journal.json"
+STAGING_PREFIX = ".refshade-build-"
 IMAGE_SUFFIXES = (".png", ".exr", ".npy")
+MAX_MANIFEST_BYTES = 16 << 20
+MAX_REPORT_BYTES = 256 << 20
+_LEFTOVER = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]{8}\.tmp$|^\.(?P<old>.+)\.[0-9a-f]{8}\.old$")
+"""The names :mod:`refshade._files` gives a temporary file and an aside copy."""
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
 
 
 class OutputError(ValueError):
@@ -38,36 +66,164 @@ def safe_name(text: str, limit: int = 120) -> str:
     return re.sub(r"[^A-Za-z0-9_.\[\]-]+", "-", text).strip("-.")[:limit] or "unnamed"
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def unique_names(texts: Iterable[str], limit: int = 120) -> list[str]:
+    """A distinct :func:`safe_name` for each of ``texts`` (distinct texts give distinct
+    names): a text that is not already a safe name, or whose name another text also gets,
+    gets the first 8 hex digits of its SHA-256 appended (``die run`` -> ``die-run-5c1f...``)."""
+    texts = list(texts)
+    plain = [safe_name(t, limit) for t in texts]
+    taken: dict[str, int] = {}
+    for name in plain:
+        taken[name.lower()] = taken.get(name.lower(), 0) + 1
+    names = []
+    for text, name in zip(texts, plain):
+        if name != text or taken[name.lower()] > 1:
+            name = f"{name[:limit - 9]}-{hashlib.sha256(text.encode('utf-8', 'replace')).hexdigest()[:8]}"
+        names.append(name)
+    if len({n.lower() for n in names}) < len(names):        # equal texts: the caller's mistake
+        raise ValueError("two entries have the same name")
+    return names
 
 
-def check_output_file(path: Path) -> Path:
-    """Refuse, in one line naming ``path``, an output file refshade should not write."""
+def _digest_file(path: Path) -> str | None:
+    """SHA-256 of a regular file's bytes, read without following a symlink; None for
+    anything else (a symlink, a folder, a FIFO, a missing file)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
+        return None
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
+            return None
+        digest = hashlib.sha256()
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _name_error(name: Any) -> str | None:
+    """Why ``name`` cannot be a manifest entry (None: it can)."""
+    if not isinstance(name, str) or not name or len(name) > 255:
+        return "not a file name"
+    if name in (".", "..") or "/" in name or "\\" in name or "\0" in name or os.sep in name:
+        return "not a plain name inside the folder"
+    if name in (MANIFEST, JOURNAL) or name.startswith(STAGING_PREFIX) or _LEFTOVER.match(name):
+        return "one of refshade's own bookkeeping names"
+    return None
+
+
+# -- single files ----------------------------------------------------------------------
+
+def image_is_ours(path: Path) -> bool:
     from ..image import written_by_refshade
 
-    text = str(path)
-    if text.endswith(("/", os.sep)) or path.is_dir():
-        raise OutputError(f"{text}: is a folder; give the image's file name (NAME.png)")
-    if path.suffix.lower() not in IMAGE_SUFFIXES:
-        raise OutputError(f"{text}: refshade writes {', '.join(IMAGE_SUFFIXES)} images; "
+    return path.suffix.lower() != ".npy" and written_by_refshade(path)
+
+
+XML_MARK = "<?refshade written-by=\"refshade\"?>"
+"""The processing instruction every XML report of refshade's carries right after the XML
+declaration: how refshade recognises its own XML."""
+_XML_HEAD = re.compile(rb"^(\xef\xbb\xbf)?<\?xml[^>]{0,200}\?>\s{0,8}<\?refshade\s")
+
+
+def report_is_ours(path: Path) -> bool:
+    """A JSON document whose top level holds ``"written_by": "refshade"``, or an XML file
+    whose second node is refshade's processing instruction."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
+        return False
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(f.fileno())
+        if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_REPORT_BYTES:
+            return False
+        head = f.read(512)
+        if _XML_HEAD.match(head):
+            return True
+        try:
+            document = json.loads(head + f.read())
+        except (ValueError, RecursionError):
+            return False
+    return isinstance(document, dict) and document.get("written_by") == "refshade"
+
+
+def _check_file(path: Path, flag: str, ours: ReplaceIf, kinds: tuple[str, ...] | None) -> Path:
+    text = f"{flag}: {path}" if flag else str(path)
+    if str(path).endswith(("/", os.sep)) or path.is_dir():
+        raise OutputError(f"{text}: is a folder; give a file name")
+    if kinds is not None and path.suffix.lower() not in kinds:
+        raise OutputError(f"{text}: refshade writes {', '.join(kinds)} images; "
                           f"{path.suffix or 'no extension'} is not one of them")
     parent = path.parent
     if not parent.is_dir():
         raise OutputError(f"{text}: the folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{text}: the folder {parent} is not writable")
-    if path.exists() and path.suffix.lower() == ".npy":
-        raise OutputError(f"{text}: exists; a .npy cannot record that refshade wrote it, so "
-                          "refshade never replaces one (choose another name, or remove it yourself)")
-    if path.exists() and not written_by_refshade(path):
-        raise OutputError(f"{text}: exists and refshade did not write it; it is left alone "
-                          "(choose another name, or remove it yourself)")
+    if os.path.lexists(path):
+        if path.suffix.lower() == ".npy" and kinds is not None:
+            raise OutputError(f"{text}: exists; a .npy cannot record that refshade wrote it, so "
+                              "refshade never replaces one (choose another name, or remove it yourself)")
+        if not (is_plain_file(path) and ours(path)):
+            raise OutputError(f"{text}: exists and refshade did not write it; it is left alone "
+                              "(choose another name, or remove it yourself)")
     return path
 
 
-REPORT_MARK = "written by refshade"
-"""Every JSON and XML report refshade writes carries this text near its start."""
+def check_output_file(path: Path, flag: str = "") -> Path:
+    """Refuse, in one line naming ``path``, an output image refshade should not write."""
+    return _check_file(Path(path), flag, image_is_ours, IMAGE_SUFFIXES)
+
+
+def check_report_file(path: Path, flag: str) -> Path:
+    """Refuse, naming ``flag`` and ``path``, a JSON or XML report that would replace a user's file."""
+    return _check_file(Path(path), flag, report_is_ours, None)
+
+
+def publish_files(writers: dict[Path, Callable[[Path], Any]], *, flags: dict[Path, str] | None = None
+                  ) -> list[Path]:
+    """Write each file with ``writers[path](staged_path)``, all of them before any takes
+    its place, each then replacing only a file of refshade's (judged at the move).
+
+    A failure while writing (a full disk) leaves every target as it was."""
+    if not writers:
+        return []
+    flags = flags or {}
+    stagings: dict[Path, Path] = {}
+    try:
+        staged = {}
+        for target in writers:
+            parent = target.parent
+            if parent not in stagings:
+                stagings[parent] = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=parent))
+            staged[target] = stagings[parent] / f"{len(staged)}{target.suffix}"
+            writers[target](staged[target])
+        for target, new in staged.items():
+            ours = report_is_ours if target.suffix.lower() in (".json", ".xml") else image_is_ours
+            os.chmod(new, 0o666 & ~_umask())
+            try:
+                aside = move_into(new, target, ours, _aside(stagings[target.parent], target.name))
+            except ReplaceRefused as exc:
+                flag = flags.get(target, "")
+                raise OutputError(f"{flag + ': ' if flag else ''}{target}: {exc.strerror}") from None
+            if aside is not None:
+                aside.unlink()
+    finally:
+        for folder in stagings.values():
+            shutil.rmtree(folder, ignore_errors=True)
+    return list(writers)
+
+
+def write_text_file(path: Path, text: str, flag: str = "") -> Path:
+    """``text`` (UTF-8) to ``path`` through :func:`publish_files`."""
+    publish_files({path: lambda staged: staged.write_text(text, encoding="utf-8")},
+                  flags={path: flag})
+    return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def json_text(data: Any) -> str:
@@ -78,65 +234,178 @@ def json_text(data: Any) -> str:
                   text) + "\n"
 
 
-def check_report_file(path: Path, flag: str) -> Path:
-    """Refuse, naming ``flag`` and ``path``, a JSON or XML report that would replace a user's file."""
-    text = str(path)
-    if text.endswith(("/", os.sep)) or path.is_dir():
-        raise OutputError(f"{flag}: {text}: is a folder; give a file name")
-    if not path.parent.is_dir():
-        raise OutputError(f"{flag}: {text}: the folder {path.parent} does not exist")
-    if path.exists():
-        try:
-            with open(path, encoding="utf-8", errors="replace") as f:
-                head = f.read(4096)
-            ours = REPORT_MARK in head or '"written_by": "refshade"' in head
-        except OSError:
-            ours = False
-        if not ours:
-            raise OutputError(f"{flag}: {text}: exists and refshade did not write it; it is left "
-                              "alone (choose another name, or remove it yourself)")
-    return path
+# -- output folders --------------------------------------------------------------------
 
-
-def _copy(source: Path, into: IO[bytes]) -> None:
-    with open(source, "rb") as f:
-        shutil.copyfileobj(f, into)
+def _aside(staging: Path, name: str) -> Path:
+    """Where a file being replaced waits, inside the staging folder (apart from the staged
+    files, whose names are plain)."""
+    folder = staging / ".aside"
+    folder.mkdir(exist_ok=True)
+    return folder / name
 
 
 class OutputFolder:
     """A folder the tools may write into (see the module docstring).
 
-    ``check()`` refuses before any work; ``publish(built, tool)`` moves a finished build
-    in file by file, each atomically, after recording the names in the manifest (so an
-    interrupted run still knows what it wrote), and then removes what an earlier run of
-    the same tool wrote and this one did not, if it is still as refshade left it.
+    Use it through :func:`building`, or ``with folder.locked(): ...`` around
+    :meth:`check`, :meth:`stage` and :meth:`publish`.
     """
 
     def __init__(self, path: Path, *, force: bool = False):
         self.path, self.force = Path(path), force
         self.manifest: dict[str, dict[str, str]] = {}
+        self._lock_fd: int | None = None
+        self.created = False
+
+    # the lock and what an interrupted run left
+
+    @contextlib.contextmanager
+    def locked(self, *, create: bool = True) -> Iterator[OutputFolder]:
+        """Hold the folder (made if ``create`` and missing) for this run: another run that
+        tries is refused at once. Leftovers of an interrupted run are finished or undone."""
+        self._refuse_non_folder()
+        if not self.path.exists():
+            if not create:
+                yield self
+                return
+            try:
+                self.path.mkdir()
+            except FileExistsError:
+                pass
+            except OSError as exc:
+                raise OutputError(f"{self.path}: cannot make the folder ({exc.strerror})") from None
+            else:
+                self.created = True
+        self._refuse_non_folder()
+        fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                raise OutputError(f"{self.path}: another refshade run is writing this folder; "
+                                  "run again when it has finished") from None
+            raise
+        self._lock_fd = fd
+        try:
+            self.recover()
+            yield self
+        finally:
+            self._lock_fd = None
+            os.close(fd)
+
+    def _refuse_non_folder(self) -> None:
+        if os.path.islink(self.path):
+            raise OutputError(f"{self.path}: is a symlink; give the folder itself")
+        if self.path.exists() and not self.path.is_dir():
+            raise OutputError(f"{self.path}: is a file, not a folder")
+        if not self.path.exists() and not self.path.parent.is_dir():
+            raise OutputError(f"{self.path}: the folder {self.path.parent} does not exist")
 
     def _read_manifest(self) -> dict[str, dict[str, str]]:
         marker = self.path / MANIFEST
-        if not marker.is_file():
+        if not os.path.lexists(marker):
             return {}
+        refused = OutputError(f"{self.path}: its {MANIFEST} is not refshade's; the folder is left alone")
+        if not is_plain_file(marker) or marker.stat().st_size > MAX_MANIFEST_BYTES:
+            raise refused
         try:
-            files = json.loads(marker.read_text())["files"]
-            return {str(name): {"sha256": str(entry["sha256"]), "tool": str(entry["tool"])}
-                    for name, entry in files.items()}
+            data = json.loads(marker.read_bytes())
+            if data.get("written_by") != "refshade":
+                raise refused
+            files = data["files"]
+            manifest = {}
+            for name, entry in files.items():
+                sha, tool = entry["sha256"], entry["tool"]
+                if _name_error(name) or not isinstance(sha, str) or not isinstance(tool, str) \
+                        or not (sha == "" or _SHA256.match(sha)):
+                    raise refused
+                manifest[name] = {"sha256": sha, "tool": tool}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
+            raise refused from None
+        return manifest
+
+    def _save_manifest(self) -> None:
+        from .._files import atomic_write
+
+        with atomic_write(self.path / MANIFEST, "w") as f:
+            json.dump({"written_by": "refshade", "files": dict(sorted(self.manifest.items()))},
+                      f, indent=1)
+            f.write("\n")
+
+    def _is_recorded(self, name: str) -> bool:
+        """``name`` holds the bytes the manifest recorded for it."""
+        entry = self.manifest.get(name)
+        return bool(entry and entry["sha256"]) and _digest_file(self.path / name) == entry["sha256"]
+
+    def recover(self) -> None:
+        """Finish a publish whose journal was written, undo one whose was not, and remove
+        the temporary and aside files of refshade's own writes."""
+        if not self.path.is_dir():
+            return
+        self.manifest = self._read_manifest()
+        journal = self.path / JOURNAL
+        if os.path.lexists(journal):
+            plan = self._read_journal(journal)
+            if plan is not None:
+                self._apply(plan, recovering=True)
+            with contextlib.suppress(FileNotFoundError):
+                journal.unlink()
+        with os.scandir(self.path) as entries:
+            for entry in entries:
+                if entry.name.startswith(STAGING_PREFIX) and entry.is_dir(follow_symlinks=False):
+                    shutil.rmtree(entry.path, ignore_errors=True)
+                    continue
+                match = _LEFTOVER.match(entry.name)
+                if match is None or not entry.is_file(follow_symlinks=False):
+                    continue
+                name = match.group("name") or match.group("old")
+                if match.group("name") and (name in self.manifest or name == MANIFEST):
+                    os.unlink(entry.path)          # a write of refshade's that never finished
+                elif match.group("old") and name in self.manifest:
+                    self._settle_aside(name, Path(entry.path))
+
+    def _settle_aside(self, name: str, aside: Path) -> None:
+        """An aside copy left by a kill during a move: refshade's old bytes are removed; any
+        other bytes go back under their name if it is free (else they stay, as the user's)."""
+        target = self.path / name
+        if _digest_file(aside) == self.manifest[name]["sha256"] and os.path.lexists(target):
+            aside.unlink()
+            return
+        if not os.path.lexists(target):
+            with contextlib.suppress(OSError):
+                os.link(aside, target, follow_symlinks=False)
+                aside.unlink()
+
+    def _read_journal(self, journal: Path) -> dict[str, Any] | None:
+        try:
+            plan = json.loads(journal.read_bytes()) if is_plain_file(journal) else None
+            staging = plan["staging"]
+            ok = (isinstance(staging, str) and staging.startswith(STAGING_PREFIX)
+                  and _name_error(staging) is not None and "/" not in staging
+                  and all(_name_error(n) is None and isinstance(s, str) and _SHA256.match(s)
+                          for n, s in plan["files"].items())
+                  and all(_name_error(n) is None for n in plan["stale"])
+                  and isinstance(plan["tool"], str))
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
-            raise OutputError(f"{self.path}: its {MANIFEST} is not refshade's; the folder is left "
-                              "alone") from None
+            ok = False
+        return plan if ok else None
+
+    # refusing before any work
 
     def _theirs(self, enough: int = 4) -> list[str]:
-        """Up to ``enough`` entries refshade did not write: files the manifest does not list,
-        folders without a manifest of their own (one level deep: the tools write flat)."""
+        """Up to ``enough`` entries refshade did not write: names the manifest does not list
+        (or lists but whose bytes changed, or that became symlinks), and folders without a
+        manifest of their own (one level deep: the tools write flat)."""
         found = []
         with os.scandir(self.path) as entries:
             for entry in entries:
-                if entry.name == MANIFEST or entry.name in self.manifest:
+                if entry.name in (MANIFEST, JOURNAL) or (entry.name.startswith(STAGING_PREFIX)
+                                                         and entry.is_dir(follow_symlinks=False)):
                     continue
-                if entry.is_dir(follow_symlinks=False) and Path(entry.path, MANIFEST).is_file():
+                if entry.name in self.manifest and entry.is_file(follow_symlinks=False):
+                    continue
+                if entry.is_dir(follow_symlinks=False) and is_plain_file(Path(entry.path, MANIFEST)):
                     continue
                 found.append(entry.name)
                 if len(found) >= enough:
@@ -144,12 +413,10 @@ class OutputFolder:
         return sorted(found)
 
     def check(self, names: Iterable[str] = ()) -> None:
-        """Refuse (OutputError) a folder that is not refshade's, or a clash with a user's file."""
-        if self.path.exists() and not self.path.is_dir():
-            raise OutputError(f"{self.path}: is a file, not a folder")
+        """Refuse (OutputError) a folder that is not refshade's, or a clash with a user's file
+        (a name refshade would write that is not refshade's, or was changed since)."""
+        self._refuse_non_folder()
         if not self.path.exists():
-            if not self.path.parent.is_dir():
-                raise OutputError(f"{self.path}: the folder {self.path.parent} does not exist")
             return
         self.manifest = self._read_manifest()
         theirs = self._theirs()
@@ -158,50 +425,118 @@ class OutputFolder:
             raise OutputError(f"{self.path}: holds files refshade did not write ({shown}); write "
                               "to a new or empty folder, or add --force to write beside them "
                               "(nothing of yours is replaced or deleted)")
-        clash = sorted(n for n in names if n not in self.manifest and (self.path / n).exists())
-        if clash:
-            raise OutputError(f"{self.path / clash[0]}: is not refshade's and would be replaced; "
-                              "it is left alone (remove it yourself or write elsewhere)")
-
-    def _save_manifest(self) -> None:
-        with atomic_write(self.path / MANIFEST, "w") as f:
-            json.dump({"written_by": "refshade", "files": dict(sorted(self.manifest.items()))},
-                      f, indent=1)
-            f.write("\n")
-
-    def publish(self, built: Path, tool: str) -> list[Path]:
-        """Move every file of the folder ``built`` in (see the class docstring)."""
-        names = sorted(p.name for p in built.iterdir() if p.is_file())
-        self.check(names)
-        self.path.mkdir(parents=True, exist_ok=True)
-        before = dict(self.manifest)
-        for name in names:
-            self.manifest[name] = {"sha256": before.get(name, {}).get("sha256", ""), "tool": tool}
-        self._save_manifest()
-        written = []
-        for name in names:
+        for name in sorted(names):
+            error = _name_error(name)
+            if error:
+                raise OutputError(f"{self.path}: {name!r}: {error}")
             target = self.path / name
-            atomic_save(target, functools.partial(_copy, built / name))
-            self.manifest[name]["sha256"] = _digest(target)
-            written.append(target)
-        for name, entry in before.items():
-            stale = self.path / name
-            if (name not in names and entry["tool"] == tool and stale.is_file()
-                    and entry["sha256"] and _digest(stale) == entry["sha256"]):
-                stale.unlink()
-                del self.manifest[name]
+            if not os.path.lexists(target):
+                continue
+            if name not in self.manifest:
+                raise OutputError(f"{target}: is not refshade's and would be replaced; it is left "
+                                  "alone (remove it yourself or write elsewhere)")
+            if not self._is_recorded(name):
+                raise OutputError(f"{target}: was changed since refshade wrote it; it is left alone "
+                                  "(remove it yourself or write elsewhere)")
+
+    # building and publishing
+
+    def stage(self) -> Path:
+        """A new hidden staging folder inside this one (see the module docstring)."""
+        return Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.path))
+
+    def publish(self, staging: Path, tool: str) -> list[Path]:
+        """Move every file of ``staging`` in, all or nothing, and remove what an earlier run
+        of the same tool wrote and this one did not, if it is still as refshade left it."""
+        if self._lock_fd is None:
+            raise RuntimeError("OutputFolder.publish outside OutputFolder.locked()")
+        names = sorted(p.name for p in staging.iterdir() if is_plain_file(p))
+        self.check(names)
+        plan = {"staging": staging.name, "tool": tool,
+                "files": {n: _digest_file(staging / n) for n in names},
+                "stale": sorted(n for n, e in self.manifest.items()
+                                if e["tool"] == tool and n not in names)}
+        from .._files import atomic_write
+
+        with atomic_write(self.path / JOURNAL, "w") as f:
+            json.dump(plan, f)
+        self._apply(plan, recovering=False)
+        (self.path / JOURNAL).unlink()
+        shutil.rmtree(staging, ignore_errors=True)
+        return [self.path / n for n in names]
+
+    def _apply(self, plan: dict[str, Any], *, recovering: bool) -> None:
+        """Carry out a journal: move the staged files in (each replacing only refshade's
+        recorded bytes), delete the stale files that are still refshade's, save the manifest.
+        A refusal on a first run moves back what it had moved; on recovery the names that
+        cannot be finished are left as they are."""
+        staging = self.path / plan["staging"]
+        done: list[tuple[str, Path | None]] = []
+        for name, sha in plan["files"].items():
+            target, new = self.path / name, staging / name
+            if _digest_file(target) == sha:
+                self.manifest[name] = {"sha256": sha, "tool": plan["tool"]}
+                continue
+            if not is_plain_file(new) or _digest_file(new) != sha:
+                continue                              # (recovery) nothing left to move
+            recorded = self.manifest.get(name, {}).get("sha256", "")
+            try:
+                aside = move_into(new, target, lambda p, r=recorded: bool(r) and _digest_file(p) == r,
+                                  _aside(staging, name))
+            except ReplaceRefused:
+                if recovering:
+                    continue
+                self._undo(done)
+                raise OutputError(f"{target}: was changed while refshade was writing this folder; "
+                                  "it is left alone and nothing was published") from None
+            done.append((name, aside))
+            self.manifest[name] = {"sha256": sha, "tool": plan["tool"]}
+        for name in plan["stale"]:
+            recorded = self.manifest.get(name, {}).get("sha256", "")
+            target = self.path / name
+            if recorded and os.path.lexists(target):
+                aside = _aside(staging, name) if staging.is_dir() else \
+                    self.path / f".{name}.{os.urandom(4).hex()}.old"
+                try:
+                    os.rename(target, aside)
+                except OSError:
+                    continue
+                if _digest_file(aside) == recorded:
+                    aside.unlink()
+                else:                                 # changed by the user: theirs now
+                    with contextlib.suppress(OSError):
+                        os.link(aside, target, follow_symlinks=False)
+                        aside.unlink()
+            self.manifest.pop(name, None)
         self._save_manifest()
-        return written
+
+    def _undo(self, done: list[tuple[str, Path | None]]) -> None:
+        for name, aside in reversed(done):
+            target = self.path / name
+            with contextlib.suppress(OSError):
+                target.unlink()
+                if aside is not None:
+                    os.link(aside, target, follow_symlinks=False)
+                    aside.unlink()
 
 
 @contextlib.contextmanager
 def building(out: Path, tool: str, *, force: bool = False) -> Iterator[Path]:
-    """Build ``tool``'s outputs in a private temporary folder, then publish them into ``out``.
+    """Build ``tool``'s outputs in a staging folder, then publish them into ``out``.
 
-    ``out`` is checked before the work starts and touched only once it is finished: an
-    interrupted or failed build leaves it exactly as it was."""
+    ``out`` is locked and checked before the work starts and changed only once the work is
+    finished: an interrupted or failed build leaves it as it was (a folder this run made is
+    removed again)."""
     folder = OutputFolder(out, force=force)
-    folder.check()
-    with tempfile.TemporaryDirectory(prefix="refshade-build-") as tmp:
-        yield Path(tmp)
-        folder.publish(Path(tmp), tool)
+    with folder.locked():
+        folder.check()
+        staging = folder.stage()
+        try:
+            yield staging
+            folder.publish(staging, tool)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            if folder.created:
+                with contextlib.suppress(OSError):
+                    folder.path.rmdir()              # only if still empty
+            raise

@@ -32,6 +32,7 @@ from refshade.peers import get_peer
 from refshade.peers.base import Kept, PeerRow
 from refshade.peers.compare import compare_all
 
+from .._files import is_plain_file
 from .check import BIAS_LEVELS, CheckError, Verdict, check_image, save_difference
 from .execution import Execution, Files, landing
 from .mistakes import materials_keeping
@@ -258,8 +259,10 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
         figures = []
         for filename, caption in FIGURES:
             source = Path(figures_from or out.parent) / filename
-            if source.exists():
-                shutil.copy(source, tmp / filename)
+            if is_plain_file(source):
+                # never through a symlink: a report is often published, and a planted link
+                # would copy a private file into it
+                shutil.copyfile(source, tmp / filename, follow_symlinks=False)
                 figures.append({"src": filename, "caption": caption})
         info = machine_description()
         order = {id(r): i for i, r in enumerate(rows)}
