@@ -65,22 +65,28 @@ def check_memory(scene: Scene, *, image: bool = True, samples_at_once: int | Non
     limit = memory_limit_bytes()
     samples = scene.image.width * scene.image.height * scene.shading.supersample**2 if image else 0
     counts = [triangle_count(o) for o in scene.objects]
+    reading = [SHAPES[o.shape].reading_bytes(o.params) for o in scene.objects]
     if samples_at_once is not None and image:
         pixels = scene.image.width * scene.image.height
         in_flight = min(samples, samples_at_once + scene.image.width * scene.shading.supersample**2)
         samples_cost = BYTES_PER_SAMPLE * in_flight + BYTES_PER_PIXEL * pixels
     else:
         samples_cost = BYTES_PER_SAMPLE * samples
-    estimate = samples_cost + BYTES_PER_TRIANGLE * sum(counts)
+    # a file's reader is done (and its memory freed but for the mesh) before the render
+    # allocates its samples, so the peak is the larger of the two stages
+    geometry = BYTES_PER_TRIANGLE * sum(counts)
+    estimate = max(samples_cost + geometry, max(reading, default=0) + geometry)
     if estimate <= limit:
         return
-    if samples_cost >= BYTES_PER_TRIANGLE * sum(counts):
+    if samples_cost >= max(reading, default=0) and samples_cost >= geometry:
         key = "image"
         what = (f"{scene.image.width}x{scene.image.height} pixels x {scene.shading.supersample}^2 "
                 "samples")
     else:
-        i = max(range(len(counts)), key=counts.__getitem__)
+        i = max(range(len(counts)), key=lambda j: BYTES_PER_TRIANGLE * counts[j] + reading[j])
         key, what = f"objects[{i}]", f"about {counts[i]:,} triangles"
+        if reading[i]:
+            key, what = f"{key}.path", f"{what} (reading the file {scene.objects[i].params['path']})"
     raise SceneError(scene.source, key,
                      f"{what} would need about {human_bytes(estimate)}, over the limit of "
                      f"{human_bytes(limit)} (set {LIMIT_VARIABLE} to change it)")

@@ -25,7 +25,7 @@ def printable(text: str, limit: int | None = None) -> str:
 def excerpt(word: str) -> str:
     """A word quoted from a user's file in a warning: short and escaped (a file that is not
     what its name says, /etc/passwd as an MTL, is never echoed)."""
-    return printable(word, 24)
+    return printable(word, 16)
 
 
 class RefshadeWarning(UserWarning):
@@ -43,13 +43,20 @@ class Unused:
 
     file: str
     places: dict[str, list[str]] = field(default_factory=dict)
+    examples: dict[str, str] = field(default_factory=dict)
 
-    def note(self, kind: str, where: str) -> None:
+    def note(self, kind: str, where: str, example: str | None = None) -> None:
+        """``example``: the word from the file, quoted once per kind as a short escaped
+        excerpt (a file of anything but the format gives one warning, not one a line)."""
         self.places.setdefault(kind, []).append(where)
+        if example is not None:
+            self.examples.setdefault(kind, excerpt(example))
 
     def warn(self) -> None:
         for kind, places in self.places.items():
             more = f" (and {len(places) - 1} more)" if len(places) > 1 else ""
+            if kind in self.examples:
+                kind = f"{kind} (the first: '{self.examples[kind]}')"
             where = f"{self.file}:{places[0]}" if places[0].isdigit() else f"{self.file}: {places[0]}"
             warnings.warn(f"{where}: {printable(kind, 200)}: not used{more}", RefshadeWarning,
                           stacklevel=3)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ._checks import SceneError, checking, choice, integer, join, type_name
+from ._paths import MAX_TEXT_BYTES, InputRefused, read_bytes
 from .scene import MAX_LIGHTS, Camera, ImageSpec, Light, LightModel, Scene, SceneObject, Shading
 from .shapes import SHAPES
 
@@ -108,14 +109,38 @@ def load_scene(path: str | os.PathLike[str], *, allow_outside_paths: bool = Fals
     return scene_from_dict(read_toml(path), source=str(path), allow_outside_paths=allow_outside_paths)
 
 
+MAX_KEY_PARTS = 64
+"""Dotted keys in one TOML key or table header: tomllib's time grows with the square of
+their number (100,000 took 26 s), and a scene's deepest key has 3."""
+
+
+def _deep_keys(text: str) -> int | None:
+    """The first line whose key (left of ``=``) or table header has more than
+    :data:`MAX_KEY_PARTS` parts, or None."""
+    for number, line in enumerate(text.splitlines(), start=1):
+        head = line.lstrip()
+        key = head if head.startswith("[") else head.split("=", 1)[0]
+        if key.count(".") >= MAX_KEY_PARTS:
+            return number
+    return None
+
+
 def read_toml(path: Path) -> dict[str, Any]:
-    """A UTF-8 TOML file's tables; any failure is a :class:`SceneError` naming the file."""
+    """A UTF-8 TOML file's tables; any failure is a :class:`SceneError` naming the file.
+
+    Only a regular file of at most :data:`refshade._paths.MAX_TEXT_BYTES` is read (a FIFO
+    or ``/dev/zero`` given as a scene is refused, never opened for reading)."""
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise SceneError(str(path), "", f"cannot read the file ({exc.strerror or exc})") from None
+        raw = read_bytes(path, MAX_TEXT_BYTES, "scene file")
+    except InputRefused as exc:
+        raise SceneError(str(path), "", f"cannot read the file: {exc}") from None
     try:
-        return tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
+        deep = _deep_keys(text)
+        if deep is not None:
+            raise SceneError(str(path), "", f"line {deep}: a key of more than {MAX_KEY_PARTS} "
+                                            "dotted parts is not a scene's")
+        return tomllib.loads(text)
     except UnicodeDecodeError as exc:
         raise SceneError(str(path), "", f"not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:

@@ -20,17 +20,39 @@ from ._common import MeshFile, MeshFileError
 __all__ = ["MeshFile", "MeshFileError", "read_mesh_file"]
 
 
-def read_mesh_file(path: Path) -> MeshFile:
-    """The mesh in ``path``, by its suffix; :class:`MeshFileError` names what is wrong."""
+def file_dependencies(path: Path, root: Path | None = None) -> list[Path]:
+    """The other files a mesh file names and its reader reads (an OBJ's MTL libraries, a
+    glTF's external buffers), resolved as the reader resolves them; names that do not
+    resolve to a readable file are left out (the reader reports them)."""
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".obj":
+            from .obj import mtl_libraries
+
+            return mtl_libraries(path, root)
+        if suffix in (".gltf", ".glb"):
+            from .gltf import buffer_files
+
+            return buffer_files(path, root)
+    except MeshFileError:
+        pass
+    return []
+
+
+def read_mesh_file(path: Path, root: Path | None = None) -> MeshFile:
+    """The mesh in ``path``, by its suffix; :class:`MeshFileError` names what is wrong.
+
+    ``root``: the folder that the files the mesh file names (an OBJ's MTL libraries, a
+    glTF's buffers) must stay inside (:func:`refshade._paths.resolve`); None allows any."""
     suffix = path.suffix.lower()
     if suffix == ".obj":
         from .obj import read_obj
 
-        return read_obj(path)
+        return read_obj(path, root)
     if suffix in (".gltf", ".glb"):
         from .gltf import read_gltf
 
-        return read_gltf(path)
+        return read_gltf(path, root)
     if suffix == ".ply":
         ply_unused(path).warn()
     if suffix == ".stl":                 # every STL facet carries a normal refshade does not use
@@ -92,6 +114,10 @@ def _read_with_trimesh(path: Path) -> MeshFile:
     faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0:
         raise MeshFileError(f"{path}: no triangles")
+    count = len(getattr(loaded, "vertices", ()))
+    if faces.min() < 0 or faces.max() >= count:
+        bad = int(np.argmax((faces < 0).any(1) | (faces >= count).any(1)))
+        raise MeshFileError(f"{path}: face {bad}: vertex index out of range 0..{count - 1}")
     colors = None
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "kind", None) == "vertex":

@@ -25,13 +25,14 @@ import base64
 import binascii
 import json
 import struct
-import urllib.parse
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._warnings import Unused
+from .._checks import MAX_MAGNITUDE
+from .._paths import InputRefused, read_bytes, regular_file_error, resolve
+from .._warnings import Unused, excerpt, printable
 from ..lighting import normalize
 from ..material import ColorMaterial
 from ..transforms import normal_matrix
@@ -47,29 +48,89 @@ UNUSED_TOP_LEVEL = {"cameras": "cameras (the scene file's camera is used)",
                     "animations": "animations", "skins": "skins"}
 
 
-class _Document:
-    """The JSON and the binary buffers of a glTF file, with key paths for messages."""
+MAX_COUNT = 1 << 31
+"""The most elements an accessor may declare (glTF's indices are 32-bit)."""
 
-    def __init__(self, path: Path):
-        self.path = path
+
+def _int(value: Any, where: str, lo: int = 0, hi: int = MAX_COUNT) -> int:
+    """A JSON integer in [lo, hi] (glTF 2.0's schema: indices, counts and offsets are
+    integers >= 0), else :class:`MeshFileError` naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise MeshFileError(f"{where}: must be an integer in [{lo}, {hi}], got "
+                            f"'{excerpt(json.dumps(value) if _plain(value) else type(value).__name__)}'")
+    return value
+
+
+def _plain(value: Any) -> bool:
+    return isinstance(value, (int, float, str, bool)) or value is None
+
+
+def _numbers(value: Any, where: str, count: int) -> list[float]:
+    """``count`` finite JSON numbers."""
+    if not isinstance(value, list) or len(value) != count or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= MAX_MAGNITUDE
+            for v in value):
+        raise MeshFileError(f"{where}: must be an array of {count} finite numbers")
+    return [float(v) for v in value]
+
+
+def _object(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise MeshFileError(f"{where}: must be a JSON object")
+    return value
+
+
+def _list(value: Any, where: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise MeshFileError(f"{where}: must be a JSON array")
+    return value
+
+
+class _Document:
+    """The JSON and the binary buffers of a glTF file, with key paths for messages.
+
+    ``root``: where buffer URIs must resolve (:func:`refshade._paths.resolve`)."""
+
+    def __init__(self, path: Path, root: Path | None = None):
+        from .._limits import memory_limit_bytes
+
+        self.path, self.root = path, root
+        self.limit = memory_limit_bytes()
         binary = None
         try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise MeshFileError(f"{path}: cannot read: {exc.strerror or exc}") from None
+            raw = read_bytes(path, self.limit / 4, "mesh file under the memory limit")
+        except InputRefused as exc:
+            raise MeshFileError(f"{path}: cannot read: {exc}") from None
         if path.suffix.lower() == ".glb":
             raw, binary = self._chunks(raw)
         try:
             self.json: dict[str, Any] = json.loads(raw)
         except (ValueError, UnicodeDecodeError) as exc:
-            raise MeshFileError(f"{path}: not glTF JSON: {exc}") from None
+            raise MeshFileError(f"{path}: not glTF JSON: {excerpt(str(exc))}") from None
+        except RecursionError:
+            raise MeshFileError(f"{path}: not glTF JSON: nested too deeply") from None
         if not isinstance(self.json, dict):
             raise MeshFileError(f"{path}: not glTF JSON: the top level is not an object")
-        version = str(self.json.get("asset", {}).get("version", ""))
+        asset = self.json.get("asset", {})
+        version = str(asset.get("version", "")) if isinstance(asset, dict) else ""
         if not version.startswith("2."):
-            raise MeshFileError(f"{path}: asset.version: refshade reads glTF 2.x, got {version!r}")
+            raise MeshFileError(f"{path}: asset.version: refshade reads glTF 2.x, got "
+                                f"'{excerpt(version)}'")
+        for kind in ("buffers", "bufferViews", "accessors", "meshes", "nodes", "materials", "scenes"):
+            _list(self.json.get(kind, []), f"{path}: {kind}")
         self.binary = binary
         self.buffers: dict[int, bytes] = {}
+        self.files: dict[Path, bytes] = {}
+
+    def buffer_file(self, index: int, uri: Any) -> Path:
+        """Where a buffer's URI points, checked (:func:`refshade._paths.resolve`)."""
+        where = f"{self.path}: buffers[{index}].uri"
+        if not isinstance(uri, str):
+            raise MeshFileError(f"{where}: must be a string")
+        try:
+            return resolve(self.path.parent, uri, self.root, uri=True)
+        except InputRefused as exc:
+            raise MeshFileError(f"{where}: '{excerpt(uri)}': {exc}") from None
 
     def _chunks(self, raw: bytes) -> tuple[bytes, bytes | None]:
         """The JSON and BIN chunks of a GLB container (spec 4.4)."""
@@ -90,10 +151,11 @@ class _Document:
 
     def item(self, kind: str, index: Any, key: str) -> dict[str, Any]:
         items = self.json.get(kind, [])
-        if not isinstance(index, int) or not 0 <= index < len(items):
-            raise MeshFileError(f"{self.path}: {key}: no {kind}[{index}]")
-        item: dict[str, Any] = items[index]
-        return item
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(items):
+            shown = index if isinstance(index, int) else excerpt(json.dumps(index)) \
+                if _plain(index) else type(index).__name__
+            raise MeshFileError(f"{self.path}: {key}: no {kind}[{shown}]")
+        return _object(items[index], f"{self.path}: {kind}[{index}]")
 
     def buffer(self, index: Any, key: str) -> bytes:
         if index not in self.buffers:
@@ -108,14 +170,21 @@ class _Document:
                     data = base64.b64decode(uri.split(",", 1)[1], validate=True)
                 except (IndexError, binascii.Error):
                     raise MeshFileError(f"{self.path}: buffers[{index}].uri: not base64 data") from None
+            elif not isinstance(uri, str):
+                raise MeshFileError(f"{self.path}: buffers[{index}].uri: must be a string")
             else:
-                file = self.path.parent / urllib.parse.unquote(uri)
-                try:
-                    data = file.read_bytes()
-                except OSError as exc:
-                    raise MeshFileError(f"{self.path}: buffers[{index}].uri: cannot read {file}: "
-                                        f"{exc.strerror or exc}") from None
-            if len(data) < int(buffer.get("byteLength", 0)):
+                file = self.buffer_file(index, uri)
+                if file not in self.files:             # each file read once
+                    try:
+                        self.files[file] = read_bytes(file, self.limit / 4,
+                                                      "buffer under the memory limit")
+                    except InputRefused as exc:
+                        raise MeshFileError(f"{self.path}: buffers[{index}].uri: cannot read "
+                                            f"'{excerpt(uri)}': {exc}") from None
+                data = self.files[file]
+            length = _int(buffer.get("byteLength", 0), f"{self.path}: buffers[{index}].byteLength",
+                          hi=1 << 62)
+            if len(data) < length:
                 raise MeshFileError(f"{self.path}: buffers[{index}]: {len(data)} bytes, byteLength "
                                     f"says {buffer.get('byteLength')}")
             self.buffers[index] = data
@@ -128,20 +197,34 @@ class _Document:
         where = f"{self.path}: accessors[{index}]"
         if "sparse" in accessor:
             raise MeshFileError(f"{where}: sparse accessors are not supported")
-        dtype: Any = COMPONENTS.get(accessor.get("componentType"))
-        width = WIDTHS.get(str(accessor.get("type")))
-        count = accessor.get("count")
-        if dtype is None or width is None or not isinstance(count, int) or count < 0:
-            raise MeshFileError(f"{where}: componentType, type or count is not valid glTF")
+        component = accessor.get("componentType")
+        dtype: Any = COMPONENTS.get(component) if isinstance(component, int) else None
+        kind = accessor.get("type")
+        width = WIDTHS.get(kind) if isinstance(kind, str) else None
+        if dtype is None or width is None:
+            raise MeshFileError(f"{where}: componentType or type is not valid glTF")
+        count = _int(accessor.get("count"), f"{where}.count")
         if "bufferView" not in accessor:
+            if count * width * 8 > self.limit:        # zeros, as the spec says, but not unbounded
+                from .._limits import human_bytes
+
+                raise MeshFileError(f"{where}.count: {count:,} elements would need about "
+                                    f"{human_bytes(count * width * 8)}, over the memory limit "
+                                    f"of {human_bytes(self.limit)}")
             return np.zeros((count, width))
-        view = self.item("bufferViews", accessor["bufferView"], f"accessors[{index}].bufferView")
-        data = self.buffer(view.get("buffer"), f"bufferViews[{accessor['bufferView']}].buffer")
+        view_index = accessor["bufferView"]
+        view = self.item("bufferViews", view_index, f"accessors[{index}].bufferView")
+        data = self.buffer(view.get("buffer"), f"bufferViews[{view_index}].buffer")
         item = np.dtype(dtype).itemsize * width
-        stride = view.get("byteStride") or item
-        start = int(view.get("byteOffset", 0)) + int(accessor.get("byteOffset", 0))
+        view_key = f"{self.path}: bufferViews[{view_index}]"
+        stride = _int(view.get("byteStride", 0), f"{view_key}.byteStride", hi=252) or item
+        view_offset = _int(view.get("byteOffset", 0), f"{view_key}.byteOffset", hi=1 << 62)
+        view_length = _int(view.get("byteLength", 0), f"{view_key}.byteLength", hi=1 << 62)
+        start = view_offset + _int(accessor.get("byteOffset", 0), f"{where}.byteOffset", hi=1 << 62)
         end = start + stride * (count - 1) + item if count else start
-        if end > min(len(data), int(view.get("byteOffset", 0)) + int(view.get("byteLength", 0))):
+        if stride < item:
+            raise MeshFileError(f"{view_key}.byteStride: {stride} is less than an element ({item})")
+        if end > min(len(data), view_offset + view_length):
             raise MeshFileError(f"{where}: reads past the end of its buffer view")
         raw = np.frombuffer(data, dtype=np.uint8, count=end - start, offset=start) if count else \
             np.zeros(0, np.uint8)
@@ -155,17 +238,17 @@ class _Document:
         return values.astype(np.float64 if dtype == np.float32 else np.int64)
 
 
-def _node_matrix(node: dict[str, Any]) -> np.ndarray:
+def _node_matrix(node: dict[str, Any], where: str) -> np.ndarray:
     """A node's local transform (spec 3.5.3): ``matrix`` (column-major), else T * R * S."""
     if "matrix" in node:
-        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
-    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
+        return np.asarray(_numbers(node["matrix"], f"{where}.matrix", 16)).reshape(4, 4).T
+    x, y, z, w = _numbers(node.get("rotation", [0.0, 0.0, 0.0, 1.0]), f"{where}.rotation", 4)
     rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
     m = np.eye(4)
-    m[:3, :3] = rotation * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
-    m[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
+    m[:3, :3] = rotation * np.asarray(_numbers(node.get("scale", [1.0, 1.0, 1.0]), f"{where}.scale", 3))
+    m[:3, 3] = _numbers(node.get("translation", [0.0, 0.0, 0.0]), f"{where}.translation", 3)
     return m
 
 
@@ -220,9 +303,36 @@ def _material(document: _Document, index: int, unused: Unused) -> tuple[dict[str
     return {"ambient": (*base, 1.0), "diffuse": (*base, 1.0), "emission": (er, eg, eb, 1.0)}, base
 
 
-def read_gltf(path: Path) -> MeshFile:
-    """Every triangle primitive of the default scene, with its node's world transform."""
-    document = _Document(path)
+def buffer_files(path: Path, root: Path | None = None) -> list[Path]:
+    """The external files a glTF's buffers name (not data: URIs), resolved, each once."""
+    document = _Document(path, root)
+    found: list[Path] = []
+    for index, buffer in enumerate(document.json.get("buffers", [])):
+        uri = buffer.get("uri") if isinstance(buffer, dict) else None
+        if isinstance(uri, str) and not uri.startswith("data:"):
+            file = document.buffer_file(index, uri)
+            if file not in found and regular_file_error(file) is None:
+                found.append(file)
+    return found
+
+
+def read_gltf(path: Path, root: Path | None = None) -> MeshFile:
+    """Every triangle primitive of the default scene, with its node's world transform.
+
+    Values of the wrong JSON type anywhere are a :class:`MeshFileError` naming the file
+    (the keys read for drawing are checked by name; the rest by the guard below)."""
+    try:
+        return _read_gltf(path, root)
+    except MeshFileError:
+        raise
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError,
+            RecursionError, struct.error) as exc:
+        raise MeshFileError(f"{path}: not valid glTF 2.0 ({type(exc).__name__}: "
+                            f"{printable(str(exc), 80)})") from None
+
+
+def _read_gltf(path: Path, root: Path | None) -> MeshFile:
+    document = _Document(path, root)
     unused = Unused(str(path))
     doc = document.json
     for name in doc.get("extensionsRequired", []):
@@ -257,8 +367,10 @@ def read_gltf(path: Path) -> MeshFile:
             raise MeshFileError(f"{path}: {key}: the node hierarchy has a cycle")
         visited.add(index)
         node = document.item("nodes", index, key)
-        world = parent @ _node_matrix(node)
-        for child in reversed(node.get("children", [])):
+        world = parent @ _node_matrix(node, f"{path}: {key}")
+        if not np.all(np.isfinite(world)) or np.abs(world).max() > MAX_MAGNITUDE:
+            raise MeshFileError(f"{path}: {key}: the node's world transform is not finite")
+        for child in reversed(_list(node.get("children", []), f"{path}: {key}.children")):
             stack.append((child, world, f"nodes[{child}]"))
         if "camera" in node:
             unused.note("cameras (the scene file's camera is used)", f"{key}.camera")

@@ -27,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._warnings import Unused
+from .._checks import MAX_MAGNITUDE
+from .._paths import InputRefused, read_bytes, regular_file_error, resolve
+from .._warnings import Unused, excerpt
 from ..lighting import normalize
 from ..material import Material
 from ..mesh import vertex_normals
@@ -41,13 +43,22 @@ NAMES = ("g", "o")
 """Group and object names: they organise a file and change nothing drawn."""
 
 
+def read_text(path: Path) -> str:
+    """A regular file's text (:func:`refshade._paths.read_bytes`), at most the memory
+    limit's worth of bytes."""
+    from .._limits import memory_limit_bytes
+
+    try:
+        return read_bytes(path, memory_limit_bytes() / 8, "mesh file under the memory limit"
+                          ).decode("utf-8", errors="replace")
+    except InputRefused as exc:
+        raise MeshFileError(f"{path}: cannot read: {exc}") from None
+
+
 def _lines(path: Path) -> list[tuple[int, list[str]]]:
     """(line number, words) of every statement, comments dropped, ``\\`` continuations
     joined."""
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise MeshFileError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    text = read_text(path)
     statements: list[tuple[int, list[str]]] = []
     pending: list[str] = []
     start = 0
@@ -72,10 +83,11 @@ def _numbers(words: list[str], where: str, counts: tuple[int, ...]) -> list[floa
     try:
         values = [float(w) for w in words[1:]]
     except ValueError:
-        raise MeshFileError(f"{where}: '{words[0]}' needs numbers, got {' '.join(words[1:])!r}") \
-            from None
-    if not all(np.isfinite(values)):
-        raise MeshFileError(f"{where}: '{words[0]}' needs finite numbers")
+        raise MeshFileError(f"{where}: '{words[0]}' needs numbers, got "
+                            f"'{excerpt(' '.join(words[1:]))}'") from None
+    if not all(abs(v) <= MAX_MAGNITUDE for v in values):      # also refuses nan and inf
+        raise MeshFileError(f"{where}: '{words[0]}' needs finite numbers of magnitude at most "
+                            f"{MAX_MAGNITUDE:g}")
     return values
 
 
@@ -143,6 +155,28 @@ def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
     return Material(**{k: (*v, 1.0) for k, v in rgb.items()}, shininess=shininess)
 
 
+def mtl_libraries(path: Path, root: Path | None) -> list[Path]:
+    """The MTL files an OBJ's ``mtllib`` statements name that exist, each once, in order;
+    :class:`MeshFileError` for a name outside ``root``."""
+    found: list[Path] = []
+    for number, words in _lines(path):
+        if words[0] == "mtllib":
+            for name in words[1:]:
+                mtl = _library(path, number, name, root)
+                if mtl is not None and mtl not in found:
+                    found.append(mtl)
+    return found
+
+
+def _library(path: Path, number: int, name: str, root: Path | None) -> Path | None:
+    """Where ``mtllib name`` points (None: no such regular file)."""
+    try:
+        mtl = resolve(path.parent, name, root)
+    except InputRefused as exc:
+        raise MeshFileError(f"{path}:{number}: mtllib '{excerpt(name)}': {exc}") from None
+    return None if regular_file_error(mtl) else mtl
+
+
 def read_mtl(path: Path) -> dict[str, Material]:
     """The materials of an MTL file by name."""
     unused = Unused(str(path))
@@ -153,7 +187,7 @@ def read_mtl(path: Path) -> dict[str, Material]:
             entries.append(MtlEntry(" ".join(words[1:]), number))
             continue
         if not entries:
-            unused.note(f"'{key}' (before any newmtl)", str(number))
+            unused.note("statements before any newmtl", str(number), example=key)
             continue
         entry = entries[-1]
         if key in COLOR_KEYS:
@@ -182,7 +216,7 @@ def read_mtl(path: Path) -> dict[str, Material]:
         elif key in MTL_UNUSED:
             unused.note(MTL_UNUSED[key], str(number))
         else:
-            unused.note(f"unknown statement '{key}'", str(number))
+            unused.note("unknown statements", str(number), example=key)
     materials = {entry.name: mtl_material(entry, unused) for entry in entries}
     unused.warn()
     return materials
@@ -194,28 +228,33 @@ def _corner(word: str, counts: tuple[int, int], where: str) -> tuple[int, int]:
     """Zero-based position and normal index (-1: none) of a face corner ``v[/vt][/vn]``."""
     parts = word.split("/")
     if len(parts) > 3 or not parts[0]:
-        raise MeshFileError(f"{where}: face corner '{word}' is not v, v/vt, v//vn or v/vt/vn")
+        raise MeshFileError(f"{where}: face corner '{excerpt(word)}' is not v, v/vt, v//vn or v/vt/vn")
     try:
         indices = [int(p) if p else 0 for p in parts]
     except ValueError:
-        raise MeshFileError(f"{where}: face corner '{word}' needs integer indices") from None
+        raise MeshFileError(f"{where}: face corner '{excerpt(word)}' needs integer indices") from None
+    if any(abs(i) >= 2**62 for i in indices):
+        raise MeshFileError(f"{where}: face corner '{excerpt(word)}': index out of range")
     resolved = []
     for index, (value, count) in enumerate(zip((indices[0], indices[2] if len(indices) == 3 else 0),
                                                counts)):
         if index == 1 and value == 0:
             resolved.append(-1)
         elif value == 0:
-            raise MeshFileError(f"{where}: index 0 in '{word}' (OBJ indices start at 1)")
+            raise MeshFileError(f"{where}: index 0 in '{excerpt(word)}' (OBJ indices start at 1)")
         else:
             resolved.append(value - 1 if value > 0 else count + value)
             if value < 0 and resolved[-1] < 0:
-                raise MeshFileError(f"{where}: relative index {value} in '{word}' reaches before "
+                raise MeshFileError(f"{where}: relative index {value} in '{excerpt(word)}' reaches before "
                                     "the first vertex")
     return resolved[0], resolved[1]
 
 
-def read_obj(path: Path) -> MeshFile:
-    """The mesh of an OBJ file (see the module's description), warnings for what is unused."""
+def read_obj(path: Path, root: Path | None = None) -> MeshFile:
+    """The mesh of an OBJ file (see the module's description), warnings for what is unused.
+
+    ``mtllib`` names resolve inside ``root`` (see :func:`refshade.meshfiles.read_mesh_file`);
+    each library is read once however often it is named."""
     unused = Unused(str(path))
     positions: list[list[float]] = []
     colors: list[list[float] | None] = []
@@ -227,6 +266,7 @@ def read_obj(path: Path) -> MeshFile:
     face_material: list[int] = []
     face_group: list[int] = []
     library: dict[str, Material] = {}
+    libraries_read: set[Path] = set()
     used_names: dict[str, int] = {}
     material, group = -1, 0
     for number, words in _lines(path):
@@ -252,26 +292,28 @@ def read_obj(path: Path) -> MeshFile:
             value = words[1] if len(words) > 1 else "off"
             if value == "off":
                 group = 0
-            elif value.isdigit():
+            elif value.isascii() and value.isdigit() and len(value) <= 9:
                 group = int(value)
             else:
-                raise MeshFileError(f"{where}: 's' needs a group number or 'off', got {value!r}")
+                raise MeshFileError(f"{where}: 's' needs a group number (up to 9 digits) or 'off', "
+                                    f"got '{excerpt(value)}'")
         elif key == "usemtl":
             name = " ".join(words[1:])
             if name in library:
                 material = used_names.setdefault(name, len(used_names))
             else:
-                unused.note(f"usemtl '{name}' (no such material in the library: the object's "
-                            "material is drawn)", str(number))
+                unused.note("usemtl of a material the library lacks (the object's material is "
+                            "drawn)", str(number), example=name)
                 material = -1
         elif key == "mtllib":
             for name in words[1:]:
-                mtl = path.parent / name
-                if mtl.is_file():
+                mtl = _library(path, number, name, root)
+                if mtl is None:
+                    unused.note("mtllib of a file that does not exist (the object's material is "
+                                "drawn)", str(number), example=name)
+                elif mtl not in libraries_read:
+                    libraries_read.add(mtl)
                     library.update(read_mtl(mtl))
-                else:
-                    unused.note(f"mtllib {name} (no such file next to the OBJ: the object's "
-                                "material is drawn)", str(number))
         elif key == "vt":
             unused.note("vt (texture coordinates)", str(number))
         elif key in ("l", "p"):
@@ -283,7 +325,7 @@ def read_obj(path: Path) -> MeshFile:
         elif key in RENDER_ATTRIBUTES:
             unused.note(f"'{key}' (a display attribute)", str(number))
         elif key not in NAMES:
-            unused.note(f"unknown statement '{key}'", str(number))
+            unused.note("unknown statements", str(number), example=key)
 
     if not face_sizes:
         raise MeshFileError(f"{path}: no faces")

@@ -80,6 +80,11 @@ class Shape:
         """Exactly the number of triangles :meth:`tessellate` makes (before allocating)."""
         raise NotImplementedError
 
+    def reading_bytes(self, params: dict[str, Any]) -> int:
+        """Peak memory of reading the shape's input file, from the file's own numbers
+        (0: the shape reads no file)."""
+        return 0
+
     def tessellate(self, obj: SceneObject, source: str, path: str) -> Mesh:
         """The object's triangles in its own coordinates (before the modelling transform)."""
         raise NotImplementedError

@@ -20,8 +20,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._checks import Context, SceneError, array_of, instance_of, join, path_text, tuple_of
-from .._warnings import RefshadeWarning
+from .._checks import MAX_MAGNITUDE, Context, SceneError, array_of, instance_of, join, path_text, tuple_of
+from .._paths import InputRefused, regular_file_error, resolve
+from .._warnings import RefshadeWarning, printable
 from ..lighting import normalize
 from ..material import Material, read_material
 from ..mesh import Mesh, vertex_normals
@@ -68,24 +69,90 @@ def trimesh_arrays(mesh: Any) -> dict[str, np.ndarray]:
 
 
 INLINE_KEYS = ("positions", "faces", "normals", "colors", "materials", "material_ids")
+ROOT = "_root"
+"""The parameter the check sets (never a file's key): the folder every file the mesh file
+names must stay inside, "" when outside paths are allowed."""
 BYTES_PER_TRIANGLE_AT_LEAST = 12
 """For a format whose header says nothing, a bound: no format stores a triangle in fewer
 bytes than three 4-byte indices."""
 
 
+OBJ_BYTES_PER_WORD = 140
+OBJ_BYTES_PER_TRIANGLE = 800
+GLTF_BYTES_PER_TRIANGLE = 720
+GLTF_BYTES_PER_POSITION = 240
+TRIMESH_BYTES_PER_TRIANGLE = 1000
+"""The readers' peak traced memory (tracemalloc), measured on generated meshes of 10k to
+100k triangles and rounded up (``tests/security/test_limits_files.py`` measures it again
+and fails if a reader outgrows its estimate): an OBJ's words (every ``v``, ``vn`` and
+``f`` line, as Python strings and lists) and its triangles (index arrays, the vertex
+merge); a glTF's triangles and positions, per node that draws the mesh."""
+
+
+@dataclasses.dataclass(frozen=True)
+class FileEstimate:
+    """What a mesh file will cost, from its own numbers: the triangles it draws and the
+    reader's peak memory in bytes."""
+
+    triangles: int
+    reading_bytes: int
+
+
+_OBJ_STATEMENT = re.compile(rb"^[ \t]*(v|vn|f)[ \t]([^\n]*)", re.MULTILINE)
+
+
+def _obj_estimate(path: Path) -> FileEstimate:
+    """Every ``v``, ``vn`` and ``f`` statement however written (leading blanks, ``\\r``
+    line ends): an ``f`` of k corners is k - 2 triangles (a fan)."""
+    triangles = words = 0
+    with open(path, "rb") as f:
+        data = f.read()
+    for match in _OBJ_STATEMENT.finditer(data):
+        count = len(match.group(2).split())
+        words += count + 1
+        if match.group(1) == b"f":
+            triangles += max(count - 2, 0)
+    return FileEstimate(triangles, OBJ_BYTES_PER_WORD * words + OBJ_BYTES_PER_TRIANGLE * triangles)
+
+
+def _gltf_estimate(path: Path) -> FileEstimate:
+    """Each node's mesh counted once per node that draws it: the triangles of every
+    primitive (from its indices' or positions' count) and its positions."""
+    raw = path.read_bytes() if path.suffix.lower() == ".gltf" else _glb_json(path)
+    document = json.loads(raw)
+    accessors = document.get("accessors", [])
+
+    def count(index: Any) -> int:
+        if isinstance(index, int) and 0 <= index < len(accessors) and isinstance(accessors[index], dict):
+            value = accessors[index].get("count", 0)
+            return value if isinstance(value, int) and value > 0 else 0
+        return 0
+
+    per_mesh = []
+    for mesh in document.get("meshes", []):
+        triangles = positions = 0
+        for primitive in mesh.get("primitives", []) if isinstance(mesh, dict) else []:
+            if not isinstance(primitive, dict):
+                continue
+            attributes = primitive.get("attributes", {})
+            corners = count(primitive.get("indices", attributes.get("POSITION")))
+            mode = primitive.get("mode", 4)
+            triangles += corners // 3 if mode == 4 else max(corners - 2, 0) if mode in (5, 6) else 0
+            positions += count(attributes.get("POSITION")) if isinstance(attributes, dict) else 0
+        per_mesh.append((triangles, positions))
+    triangles = positions = 0
+    for node in document.get("nodes", []):
+        mesh = node.get("mesh") if isinstance(node, dict) else None
+        if isinstance(mesh, int) and 0 <= mesh < len(per_mesh):
+            triangles += per_mesh[mesh][0]
+            positions += per_mesh[mesh][1]
+    return FileEstimate(triangles, GLTF_BYTES_PER_TRIANGLE * triangles
+                        + GLTF_BYTES_PER_POSITION * positions)
+
+
 def _ply_faces(header: bytes) -> int:
     match = re.search(rb"^element\s+face\s+(\d+)", header, re.MULTILINE)
     return int(match.group(1)) if match else 0
-
-
-def _obj_triangles(path: Path) -> int:
-    """Each ``f`` line of k vertices is k - 2 triangles (a fan), read line by line."""
-    count = 0
-    with open(path, "rb") as f:
-        for line in f:
-            if line.startswith(b"f ") or line.startswith(b"f\t"):
-                count += max(len(line.split()) - 3, 0)
-    return count
 
 
 def _stl_triangles(path: Path, size: int) -> int:
@@ -97,21 +164,6 @@ def _stl_triangles(path: Path, size: int) -> int:
         return sum(line.lstrip().startswith(b"facet") for line in f)
 
 
-def _gltf_triangles(path: Path) -> int:
-    raw = path.read_bytes() if path.suffix.lower() == ".gltf" else _glb_json(path)
-    document = json.loads(raw)
-    accessors = document.get("accessors", [])
-    count = 0
-    for mesh in document.get("meshes", []):
-        for primitive in mesh.get("primitives", []):
-            index = primitive.get("indices", primitive.get("attributes", {}).get("POSITION"))
-            if isinstance(index, int) and 0 <= index < len(accessors):
-                corners = int(accessors[index].get("count", 0))
-                mode = primitive.get("mode", 4)
-                count += corners // 3 if mode == 4 else max(corners - 2, 0) if mode in (5, 6) else 0
-    return count
-
-
 def _glb_json(path: Path) -> bytes:
     with open(path, "rb") as f:
         header = f.read(20)
@@ -121,27 +173,38 @@ def _glb_json(path: Path) -> bytes:
         return f.read(length)
 
 
-def file_triangle_count(path: Path) -> int:
-    """Triangles a mesh file holds, read from its header or face list (no mesh is built)."""
+def file_estimate(path: Path) -> FileEstimate:
+    """What a mesh file will cost, read from its header or statements (no mesh is built);
+    a header that cannot be read is bounded by the file's size."""
     suffix = path.suffix.lower()
     size = path.stat().st_size
     try:
+        if suffix == ".obj":
+            return _obj_estimate(path)
+        if suffix in (".gltf", ".glb"):
+            return _gltf_estimate(path)
+        triangles = -1
         if suffix == ".ply":
             with open(path, "rb") as f:
-                return _ply_faces(f.read(65536).split(b"end_header")[0])
-        if suffix == ".obj":
-            return _obj_triangles(path)
-        if suffix == ".stl":
-            return _stl_triangles(path, size)
-        if suffix == ".off":
+                triangles = _ply_faces(f.read(65536).split(b"end_header")[0])
+        elif suffix == ".stl":
+            triangles = _stl_triangles(path, size)
+        elif suffix == ".off":
             with open(path, "rb") as f:
                 words = b" ".join(line.split(b"#")[0] for line in f.readlines(65536)).split()
-            return int(words[2]) if words[:1] == [b"OFF"] and len(words) > 3 else 0
-        if suffix in (".gltf", ".glb"):
-            return _gltf_triangles(path)
-    except (OSError, ValueError, KeyError, IndexError, struct.error):
+            triangles = int(words[2]) if words[:1] == [b"OFF"] and len(words) > 3 else -1
+        if triangles >= 0:
+            return FileEstimate(triangles, TRIMESH_BYTES_PER_TRIANGLE * triangles)
+    except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, RecursionError,
+            struct.error):
         pass                     # an unreadable header is refused by the reader, with its reason
-    return size // BYTES_PER_TRIANGLE_AT_LEAST
+    bound = size // BYTES_PER_TRIANGLE_AT_LEAST
+    return FileEstimate(bound, TRIMESH_BYTES_PER_TRIANGLE * bound)
+
+
+def file_triangle_count(path: Path) -> int:
+    """Triangles a mesh file holds, read from its header or statements (no mesh is built)."""
+    return file_estimate(path).triangles
 
 
 class TriangleMesh(Shape):
@@ -194,12 +257,17 @@ class TriangleMesh(Shape):
             if inline:
                 raise fail(inline[0], "give either path or an inline mesh, not both")
             base = context.folder or Path.cwd()
-            resolved = (base / params["path"]).resolve()
-            if not context.allow_outside_paths and base.resolve() not in resolved.parents:
-                raise fail("path", f"'{params['path']}' is outside the scene file's folder "
-                                   f"({base}); allow it with --allow-outside-paths")
-            if not resolved.is_file():
-                raise fail("path", f"no such file: {resolved}")
+            if ROOT not in params or context.loader:
+                root = None if context.allow_outside_paths else base.resolve()
+                params[ROOT] = "" if root is None else str(root)
+            root = Path(params[ROOT]) if params[ROOT] else None
+            try:
+                resolved = resolve(base, str(params["path"]), root)
+            except InputRefused as exc:
+                raise fail("path", f"'{printable(str(params['path']), 200)}': {exc}") from None
+            error = regular_file_error(resolved)
+            if error:
+                raise fail("path", f"{resolved}: {error}")
             params["path"] = resolved
             return
         for needed in ("positions", "faces"):
@@ -236,6 +304,9 @@ class TriangleMesh(Shape):
             return file_triangle_count(Path(params["path"]))
         return len(params["faces"])
 
+    def reading_bytes(self, params: dict[str, Any]) -> int:
+        return file_estimate(Path(params["path"])).reading_bytes if "path" in params else 0
+
     def tessellate(self, obj: SceneObject, source: str, path: str) -> Mesh:
         p = obj.params
         if "path" in p:
@@ -252,10 +323,16 @@ class TriangleMesh(Shape):
     def _from_file(self, obj: SceneObject, file: Path, source: str, key: str) -> Mesh:
         """A mesh file's triangles, normals, per-face materials (the object's own material
         where the file gives none) and vertex colours."""
+        root = obj.params.get(ROOT)
         try:
-            read = read_mesh_file(file)
+            read = read_mesh_file(file, Path(root) if root else None)
         except MeshFileError as exc:
             raise SceneError(source, key, str(exc)) from None
+        for name, values in (("positions", read.positions), ("normals", read.normals)):
+            if values is not None and not (np.all(np.isfinite(values))
+                                           and np.abs(values).max(initial=0) <= MAX_MAGNITUDE):
+                raise SceneError(source, key, f"{file}: {name} beyond {MAX_MAGNITUDE:g} after the "
+                                              "file's transforms")
         normals = read.normals if read.normals is not None else vertex_normals(read.positions,
                                                                                read.faces)
         color_material = obj.color_material or read.color_material

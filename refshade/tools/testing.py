@@ -100,14 +100,17 @@ def scene_digest(scene: Scene) -> str:
         if is_dataclass(value) and not isinstance(value, type):
             return {f.name: walk(getattr(value, f.name)) for f in fields(value)
                     if f.name not in ("source", "name")}
-        if isinstance(value, dict):
-            return {str(k): walk(v) for k, v in sorted(value.items())}
+        if isinstance(value, dict):       # "_root": where the scene lies, not what it draws
+            return {str(k): walk(v) for k, v in sorted(value.items()) if not str(k).startswith("_")}
         if isinstance(value, (list, tuple)):
             return [walk(v) for v in value]
         if isinstance(value, np.ndarray):
             return [value.dtype.str, list(value.shape), hashlib.sha256(value.tobytes()).hexdigest()]
-        if isinstance(value, Path):
-            return hashlib.sha256(value.read_bytes()).hexdigest()
+        if isinstance(value, Path):       # a mesh file and every file it names (MTL, buffers)
+            from ..meshfiles import file_dependencies
+
+            return [hashlib.sha256(p.read_bytes()).hexdigest()
+                    for p in (value, *file_dependencies(value))]
         return value
 
     return hashlib.sha256(json.dumps(walk(scene), sort_keys=True, default=repr).encode()).hexdigest()
