@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ._files import atomic_save
+from ._paths import regular_file_error
 from ._version import __version__
 from .encoding import encode
 
@@ -219,6 +220,12 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int | None]:
     """
     path = Path(path)
     suffix = path.suffix.lower()
+    error = regular_file_error(path)
+    if error == "no such file":
+        raise FileNotFoundError(path)
+    if error:
+        raise ValueError(error)
+    _refuse_over_limit(path, suffix)
     if suffix == ".npy":
         values, bits = _read_npy(path), None
     elif suffix == ".exr":
@@ -239,6 +246,53 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int | None]:
     if values.ndim == 2:
         values = np.repeat(values[..., None], 3, axis=2)
     return values, bits
+
+
+BYTES_PER_DECODED_PIXEL = 64
+"""Decoding an image holds its stored samples and the (H, W, 3) float64 values twice (the
+read, the conversion): 48 bytes a pixel, and the stored samples, rounded up."""
+
+
+def declared_size(path: Path, suffix: str) -> tuple[int, int] | None:
+    """(width, height) an image file declares in its header, without decoding the pixels
+    (PNG's IHDR, an EXR's data window, a .npy's header); None when the header is unreadable
+    (the decoder then says why)."""
+    try:
+        if suffix == ".npy":
+            array = np.load(path, mmap_mode="r", allow_pickle=False)
+            return (int(array.shape[1]), int(array.shape[0])) if array.ndim >= 2 else None
+        if suffix == ".exr":
+            import OpenEXR
+
+            with OpenEXR.File(str(path), header_only=True) as exr:
+                (x0, y0), (x1, y1) = exr.header()["dataWindow"]
+            return int(x1) - int(x0) + 1, int(y1) - int(y0) + 1
+        with open(path, "rb") as f:
+            head = f.read(24)
+        if head[:8] == PNG_SIGNATURE and head[12:16] == b"IHDR":
+            return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+        from PIL import Image
+
+        with Image.open(path) as im:            # Pillow reads the header only here
+            return im.size
+    except Exception:  # noqa: BLE001 - any unreadable header: the decoder reports it
+        return None
+
+
+def _refuse_over_limit(path: Path, suffix: str) -> None:
+    """ValueError before decoding an image whose declared size would not fit the memory
+    limit (a 12000^2 16-bit PNG of 840 KB decodes to 5 GB)."""
+    from ._limits import human_bytes, memory_limit_bytes
+
+    size = declared_size(path, suffix)
+    if size is None:
+        return
+    need = BYTES_PER_DECODED_PIXEL * size[0] * size[1]
+    limit = memory_limit_bytes()
+    if need > limit:
+        raise ValueError(f"declares {size[0]}x{size[1]} pixels, which would need about "
+                         f"{human_bytes(need)} to decode, over the memory limit of "
+                         f"{human_bytes(limit)} (set REFSHADE_MEMORY_LIMIT_GB to change it)")
 
 
 def _read_npy(path: Path) -> np.ndarray:
@@ -268,6 +322,8 @@ def _read_exr(path: Path) -> np.ndarray:
         for name in ("RGB", "RGBA", "Y"):
             if name in channels:
                 pixels = np.array(channels[name].pixels, dtype=np.float64)
+                if not np.all(np.isfinite(pixels)):
+                    raise ValueError("the EXR holds NaN or infinite values")
                 return pixels[..., :3] if pixels.ndim == 3 else pixels
         names = ", ".join(sorted(channels))
     raise ValueError(f"no RGB or Y channels (it has {names})")

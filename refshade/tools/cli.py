@@ -58,6 +58,15 @@ def _positive(text: str) -> int:
     return value
 
 
+def _scheduler(text: str) -> str:
+    from .execution import check_scheduler
+
+    try:
+        return check_scheduler(text)
+    except ExecutionError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--scheduler: ")) from None
+
+
 AOVS = ("depth", "normal", "terms", "index")
 TERMS = ("emission", "ambient", "diffuse", "specular")
 
@@ -98,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--workers", type=_positive, metavar="N",
                        help="run the tasks on N local worker processes (Dask, bound to 127.0.0.1); "
                             "render: the exact method in tiles of rows")
-    where.add_argument("--scheduler", metavar="ADDRESS",
+    where.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                        help="run the tasks on the Dask cluster whose scheduler is at ADDRESS "
                             "(tcp://host:8786; see README, 'Running on a cluster')")
     parser = Parser(prog="refshade", description="refshade: the classic lighting and shading "

@@ -25,12 +25,14 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import hashlib
+import os
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 from .._progress import report
+from .._warnings import printable
 from ..scene import Scene
 
 
@@ -43,56 +45,79 @@ class ExecutionError(RuntimeError):
 class Files:
     """Input files of a task, by their path on the client.
 
+    A mesh file travels with every file it names (an OBJ's MTL libraries, a glTF's
+    buffers: :func:`refshade.meshfiles.file_dependencies`), laid out as on the client
+    relative to their common folder, so the reader finds them beside the copy.
     Only their paths are kept until the task is sent to another process: pickling reads
     the bytes (so a task run in this process reads nothing twice)."""
 
     def __init__(self) -> None:
         self.paths: list[str] = []
+        self.together: dict[str, list[str]] = {}        # a file and the files it names
         self.contents: dict[str, bytes] = {}
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"paths": self.paths, "contents": {p: Path(p).read_bytes() for p in self.paths}}
+        every = dict.fromkeys(p for path in self.paths for p in self.together[path])
+        return {"paths": self.paths, "together": self.together,
+                "contents": {p: Path(p).read_bytes() for p in every}}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.paths, self.contents = state["paths"], state["contents"]
+        self.paths, self.together, self.contents = state["paths"], state["together"], state["contents"]
 
     def __bool__(self) -> bool:
         return bool(self.paths)
 
-    def add(self, path: Path) -> Path:
+    def add(self, path: Path, named: Sequence[Path] = ()) -> Path:
         if str(path) not in self.paths:
             self.paths.append(str(path))
+            self.together[str(path)] = [str(path), *(str(p) for p in named)]
         return path
 
     def add_scene(self, scene: Scene) -> Scene:
+        from ..meshfiles import file_dependencies
+
         for obj in scene.objects:
+            root = obj.params.get("_root")
             for value in obj.params.values():
                 if isinstance(value, Path):
-                    self.add(value)
+                    self.add(value, file_dependencies(value, Path(root) if root else None))
         return scene
+
+    def _copies(self, path: Path, folder: Callable[[], Path]) -> tuple[Path, Path | None]:
+        """Where this process reads ``path`` and the folder its copies share (None: the
+        files themselves, when this process sees them with the same bytes)."""
+        group = self.together.get(str(path), [str(path)])
+        if any(p not in self.contents for p in group):
+            return path, None
+        try:
+            if all(Path(p).is_file() and Path(p).read_bytes() == self.contents[p] for p in group):
+                return path, None
+        except OSError:
+            pass
+        common = Path(os.path.commonpath([str(Path(p).parent) for p in group]))
+        top = folder() / hashlib.sha256(str(path).encode()).hexdigest()[:16]
+        for p in group:
+            copy = top / Path(p).relative_to(common)
+            copy.parent.mkdir(parents=True, exist_ok=True)
+            copy.write_bytes(self.contents[p])
+        return top / path.relative_to(common), top
 
     def local(self, path: Path, folder: Callable[[], Path]) -> Path:
         """Where this process reads ``path``: the path itself if it holds the same bytes,
-        else a copy written under ``folder()`` with the same file name."""
-        data = self.contents.get(str(path))
-        if data is None:
-            return path
-        try:
-            if path.is_file() and path.read_bytes() == data:
-                return path
-        except OSError:
-            pass
-        copy = folder() / hashlib.sha256(str(path).encode()).hexdigest()[:16] / path.name
-        copy.parent.mkdir(parents=True, exist_ok=True)
-        copy.write_bytes(data)
-        return copy
+        else a copy written under ``folder()`` with the same file name (and the files it
+        names beside it)."""
+        return self._copies(path, folder)[0]
 
     def localised(self, scene: Scene, folder: Callable[[], Path]) -> Scene:
         """The scene with each mesh file path replaced by where this process reads it."""
         objects = []
         for obj in scene.objects:
-            params = {k: self.local(v, folder) if isinstance(v, Path) else v
-                      for k, v in obj.params.items()}
+            params = dict(obj.params)
+            for key, value in obj.params.items():
+                if isinstance(value, Path):
+                    params[key], top = self._copies(value, folder)
+                    if top is not None and params.get("_root"):
+                        params["_root"] = str(top.resolve())   # the copies' folder is the scene's here
             objects.append(obj if params == obj.params else dataclasses.replace(obj, params=params))
         return dataclasses.replace(scene, objects=tuple(objects))
 
@@ -211,6 +236,10 @@ def executing(workers: int | None = None, scheduler: str | None = None) -> Itera
     if workers is None and scheduler is None:
         yield Execution()
         return
+    if workers is not None:
+        check_workers(workers)
+    if scheduler is not None:
+        scheduler = check_scheduler(scheduler)
     try:
         import distributed
     except ImportError:
@@ -219,18 +248,77 @@ def executing(workers: int | None = None, scheduler: str | None = None) -> Itera
     if scheduler is not None:
         try:
             client = distributed.Client(scheduler, timeout="10s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ExecutionError(f"--scheduler: cannot reach a Dask scheduler at {scheduler} "
-                                 f"({type(exc).__name__}: {exc})") from None
+        except Exception as exc:  # noqa: BLE001 - a server that is not Dask's fails in any way
+            raise ExecutionError(f"--scheduler: cannot use a Dask scheduler at {printable(scheduler)} "
+                                 f"({type(exc).__name__}: {printable(str(exc), 200)})") from None
         with client:
             yield DaskExecution(client, f"the Dask scheduler at {scheduler}")
         return
+    security = _private_security()
     # one thread per worker process: the tasks are NumPy-heavy, one per core
     with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                  silence_logs=50) as cluster, \
-            distributed.Client(cluster, set_as_default=False) as client:
+                                  silence_logs=50, security=security,
+                                  protocol="tls://" if security else None) as cluster, \
+            distributed.Client(cluster, set_as_default=False, security=security) as client:
         yield DaskExecution(client, f"{workers} local worker processes")
+
+
+BYTES_PER_WORKER = 256 << 20
+"""A worker process before any task: Python, NumPy, Dask's worker and refshade imported
+(about 180 MB resident here), rounded up."""
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def check_workers(workers: int) -> None:
+    """Refuse more local workers than cores, or than the memory limit holds."""
+    from .._limits import LIMIT_VARIABLE, human_bytes, memory_limit_bytes
+
+    cores = usable_cores()
+    if workers > cores:
+        raise ExecutionError(f"--workers: at most {cores} on this machine (one per core), got {workers}")
+    limit = memory_limit_bytes()
+    if workers * BYTES_PER_WORKER > limit:
+        raise ExecutionError(f"--workers: {workers} workers need about "
+                             f"{human_bytes(workers * BYTES_PER_WORKER)}, over the memory limit of "
+                             f"{human_bytes(limit)} (set {LIMIT_VARIABLE} to change it)")
+
+
+SCHEDULER_SCHEMES = ("tcp", "tls")
+
+
+def check_scheduler(address: str) -> str:
+    """A scheduler address Dask's TCP or TLS comm can reach: ``[tcp|tls://]host:port``.
+    TLS takes its certificates from Dask's configuration (``distributed.comm.tls``)."""
+    import re
+
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    match = re.fullmatch(r"(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):(\d{1,5})", rest)
+    if scheme not in SCHEDULER_SCHEMES or match is None or not 0 < int(match.group(2)) < 65536:
+        raise ExecutionError(f"--scheduler: expected tcp://HOST:PORT or tls://HOST:PORT, got "
+                             f"'{printable(address, 80)}'")
+    return f"{scheme}://{rest}"
+
+
+def _private_security() -> Any:
+    """TLS with a certificate made for this run (``Security.temporary()``), so that nothing
+    else on the machine can connect to the local cluster and run code in its workers;
+    None where the ``cryptography`` package is missing (then plain TCP on 127.0.0.1)."""
+    try:
+        from distributed.security import Security
+
+        return Security.temporary()
+    except ImportError:
+        return None
 
 
 # -- a large render in tiles ----------------------------------------------------------------
@@ -270,6 +358,7 @@ def render_tiled(scene: Scene, execution: Execution, *, aovs: bool = False,
     """
     import numpy as np
 
+    from .._limits import check_memory
     from .._pipeline import RAYS_PER_BAND, Rendered
 
     files = Files()
@@ -281,6 +370,7 @@ def render_tiled(scene: Scene, execution: Execution, *, aovs: bool = False,
     width, height = scene.image.width * ss, scene.image.height * ss
     step = tile_rows or RAYS_PER_BAND // width
     step = max(ss, step // ss * ss)                # whole pixel rows: the box filter's blocks
+    check_memory(scene, samples_at_once=step * width)  # a tile at a time, and the whole image
     tasks = [(scene, width, height, range(start, min(start + step, height)), aovs, files)
              for start in range(0, height, step)]
     tiles = execution.map(tile_task, tasks)

@@ -445,17 +445,18 @@ class OutputFolder:
         """A new hidden staging folder inside this one (see the module docstring)."""
         return Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.path))
 
-    def publish(self, staging: Path, tool: str) -> list[Path]:
+    def publish(self, staging: Path, tool: str, *, adding: bool = False) -> list[Path]:
         """Move every file of ``staging`` in, all or nothing, and remove what an earlier run
-        of the same tool wrote and this one did not, if it is still as refshade left it."""
+        of the same tool wrote and this one did not, if it is still as refshade left it
+        (``adding``: keep them; the run adds files one at a time)."""
         if self._lock_fd is None:
             raise RuntimeError("OutputFolder.publish outside OutputFolder.locked()")
         names = sorted(p.name for p in staging.iterdir() if is_plain_file(p))
         self.check(names)
         plan = {"staging": staging.name, "tool": tool,
                 "files": {n: _digest_file(staging / n) for n in names},
-                "stale": sorted(n for n, e in self.manifest.items()
-                                if e["tool"] == tool and n not in names)}
+                "stale": [] if adding else sorted(n for n, e in self.manifest.items()
+                                                  if e["tool"] == tool and n not in names)}
         from .._files import atomic_write
 
         with atomic_write(self.path / JOURNAL, "w") as f:
@@ -518,6 +519,22 @@ class OutputFolder:
                 if aside is not None:
                     os.link(aside, target, follow_symlinks=False)
                     aside.unlink()
+
+
+def add_file(out: Path, name: str, save: Callable[[Path], Any], tool: str) -> Path:
+    """One file ``name`` into the output folder ``out``, written by ``save(staged_path)``
+    and published as :meth:`OutputFolder.publish` publishes (the folder's other files of
+    ``tool`` are kept)."""
+    folder = OutputFolder(out)
+    with folder.locked():
+        folder.check([name])
+        staging = folder.stage()
+        try:
+            save(staging / name)
+            [written] = folder.publish(staging, tool, adding=True)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+    return written
 
 
 @contextlib.contextmanager

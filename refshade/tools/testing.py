@@ -40,7 +40,7 @@ from .._pipeline import Rendered, render_detailed, with_overrides
 from ..scene import Scene
 from ..scenefile import load_scene
 from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, CheckError, Verdict, check_image, write_results
-from .outputs import OutputError, OutputFolder, building, safe_name
+from .outputs import OutputError, OutputFolder, add_file, building, safe_name
 
 __all__ = ["assert_matches_reference", "result_folder", "scene_digest", "store_reference",
            "stored_reference"]
@@ -205,7 +205,9 @@ class Session:
         name = self.name(test)
         scene, options = _sized(scene, image, options)
         if self.generate is not None:
-            self.generated.append(store_reference(scene, self.generate / f"{name}.npz"))
+            self.generated.append(add_file(self.generate, f"{name}.npz",
+                                           lambda staged: store_reference(scene, staged),
+                                           "pytest-generate"))
             return None
         reference = None
         if self.reference is not None:
