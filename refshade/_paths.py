@@ -43,8 +43,6 @@ def resolve(base: Path, name: str, root: Path | None, *, uri: bool = False) -> P
         if parsed.scheme or parsed.netloc:
             raise InputRefused(f"only relative file URIs are read, not {parsed.scheme or 'a network'}:")
         name = urllib.parse.unquote(parsed.path)
-    if root is not None and os.path.isabs(name):
-        raise InputRefused("an absolute path (allow it with --allow-outside-paths)")
     resolved = (base / name).resolve()
     if root is not None:
         top = root.resolve()

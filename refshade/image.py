@@ -282,7 +282,7 @@ def declared_size(path: Path, suffix: str) -> tuple[int, int] | None:
 def _refuse_over_limit(path: Path, suffix: str) -> None:
     """ValueError before decoding an image whose declared size would not fit the memory
     limit (a 12000^2 16-bit PNG of 840 KB decodes to 5 GB)."""
-    from ._limits import human_bytes, memory_limit_bytes
+    from ._memory import human_bytes, memory_limit_bytes
 
     size = declared_size(path, suffix)
     if size is None:

@@ -92,7 +92,7 @@ class _Document:
     ``root``: where buffer URIs must resolve (:func:`refshade._paths.resolve`)."""
 
     def __init__(self, path: Path, root: Path | None = None):
-        from .._limits import memory_limit_bytes
+        from .._memory import memory_limit_bytes
 
         self.path, self.root = path, root
         self.limit = memory_limit_bytes()
@@ -206,7 +206,7 @@ class _Document:
         count = _int(accessor.get("count"), f"{where}.count")
         if "bufferView" not in accessor:
             if count * width * 8 > self.limit:        # zeros, as the spec says, but not unbounded
-                from .._limits import human_bytes
+                from .._memory import human_bytes
 
                 raise MeshFileError(f"{where}.count: {count:,} elements would need about "
                                     f"{human_bytes(count * width * 8)}, over the memory limit "

@@ -46,7 +46,7 @@ NAMES = ("g", "o")
 def read_text(path: Path) -> str:
     """A regular file's text (:func:`refshade._paths.read_bytes`), at most the memory
     limit's worth of bytes."""
-    from .._limits import memory_limit_bytes
+    from .._memory import memory_limit_bytes
 
     try:
         return read_bytes(path, memory_limit_bytes() / 8, "mesh file under the memory limit"

@@ -20,7 +20,17 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._checks import MAX_MAGNITUDE, Context, SceneError, array_of, instance_of, join, path_text, tuple_of
+from .._checks import (
+    MAX_MAGNITUDE,
+    Context,
+    SceneError,
+    array_of,
+    instance_of,
+    join,
+    path_text,
+    text,
+    tuple_of,
+)
 from .._paths import InputRefused, regular_file_error, resolve
 from .._warnings import RefshadeWarning, printable
 from ..lighting import normalize
@@ -77,7 +87,7 @@ BYTES_PER_TRIANGLE_AT_LEAST = 12
 bytes than three 4-byte indices."""
 
 
-OBJ_BYTES_PER_WORD = 140
+OBJ_BYTES_PER_WORD = 160
 OBJ_BYTES_PER_TRIANGLE = 800
 GLTF_BYTES_PER_TRIANGLE = 720
 GLTF_BYTES_PER_POSITION = 240
@@ -98,7 +108,8 @@ class FileEstimate:
     reading_bytes: int
 
 
-_OBJ_STATEMENT = re.compile(rb"^[ \t]*(v|vn|f)[ \t]([^\n]*)", re.MULTILINE)
+_OBJ_STATEMENT = re.compile(rb"(?:^|[\r\n])[ \t]*(v|vn|f)[ \t]([^\r\n]*)")
+"""A statement at the start of a line, whatever ends lines (\\n, \\r\\n or \\r alone)."""
 
 
 def _obj_estimate(path: Path) -> FileEstimate:
@@ -221,7 +232,7 @@ class TriangleMesh(Shape):
                   "colors": array_of(4, float, alt_width=3),
                   "materials": tuple_of(instance_of(Material, read_material)),
                   "material_ids": _indices, "trimesh": _trimesh,
-                  "material_transform": _function}
+                  "material_transform": _function, ROOT: text}
 
     def materials(self, obj: SceneObject) -> list[Material]:
         return list(obj.params["materials"]) if "materials" in obj.params else [obj.material]

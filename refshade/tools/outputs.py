@@ -256,6 +256,7 @@ class OutputFolder:
         self.manifest: dict[str, dict[str, str]] = {}
         self._lock_fd: int | None = None
         self.created = False
+        self.committed = False
 
     # the lock and what an interrupted run left
 
@@ -461,6 +462,9 @@ class OutputFolder:
 
         with atomic_write(self.path / JOURNAL, "w") as f:
             json.dump(plan, f)
+        # from here the publish is decided: an interruption leaves the journal and the
+        # staged files for the next run to finish
+        self.committed = True
         self._apply(plan, recovering=False)
         (self.path / JOURNAL).unlink()
         shutil.rmtree(staging, ignore_errors=True)
@@ -488,6 +492,8 @@ class OutputFolder:
                 if recovering:
                     continue
                 self._undo(done)
+                (self.path / JOURNAL).unlink(missing_ok=True)
+                self.committed = False
                 raise OutputError(f"{target}: was changed while refshade was writing this folder; "
                                   "it is left alone and nothing was published") from None
             done.append((name, aside))
@@ -552,6 +558,8 @@ def building(out: Path, tool: str, *, force: bool = False) -> Iterator[Path]:
             yield staging
             folder.publish(staging, tool)
         except BaseException:
+            if folder.committed:
+                raise                                    # the next run finishes the publish
             shutil.rmtree(staging, ignore_errors=True)
             if folder.created:
                 with contextlib.suppress(OSError):
