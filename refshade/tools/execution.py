@@ -249,7 +249,7 @@ def executing(workers: int | None = None, scheduler: str | None = None) -> Itera
         try:
             client = distributed.Client(scheduler, timeout="10s", set_as_default=False)
         except Exception as exc:  # noqa: BLE001 - a server that is not Dask's fails in any way
-            raise ExecutionError(f"--scheduler: cannot use a Dask scheduler at {printable(scheduler)} "
+            raise ExecutionError(f"--scheduler: cannot reach a Dask scheduler at {printable(scheduler)} "
                                  f"({type(exc).__name__}: {printable(str(exc), 200)})") from None
         with client:
             yield DaskExecution(client, f"the Dask scheduler at {scheduler}")

@@ -27,7 +27,7 @@ def test_a_mesh_file_over_the_limit_is_refused_before_loading(tmp_path, monkeypa
     monkeypatch.setenv("REFSHADE_MEMORY_LIMIT_GB", "0.5")
     with pytest.raises(refshade.SceneError) as info:
         refshade.render(scene, width=64, height=48)
-    assert info.value.key == "objects[0]" and "1,300,000 triangles" in info.value.reason
+    assert info.value.key == "objects[0].path" and "1,300,000 triangles" in info.value.reason
 
 
 def test_a_mesh_file_within_the_limit_renders(tmp_path):

@@ -10,10 +10,11 @@ import threading
 
 import numpy as np
 import pytest
-from helpers import needs, one_error_line, run
 
 from refshade import load_scene, render
 from refshade.tools.execution import ExecutionError, Files, check_workers, executing, landing
+
+from helpers import needs, one_error_line, run
 
 OBJ = ("mtllib materials/m.mtl\nv -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\n"
        "usemtl red\nf 1 2 3\nusemtl green\nf 1 3 4\n")

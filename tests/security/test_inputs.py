@@ -13,12 +13,13 @@ import warnings
 
 import numpy as np
 import pytest
-from helpers import needs, one_error_line, run
 
 from refshade import load_scene
 from refshade._checks import SceneError
 from refshade.meshfiles import MeshFileError, read_mesh_file
 from refshade.shapes.mesh import file_estimate
+
+from helpers import needs, one_error_line, run
 
 TRIANGLE_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
 
@@ -305,9 +306,9 @@ def test_an_image_declaring_more_pixels_than_the_limit_is_refused_before_decodin
 
 @needs("OpenEXR")
 def test_an_exr_with_a_nan_pixel_is_refused(tmp_path, capsys):
-    from helpers import small_scene
-
     import OpenEXR
+
+    from helpers import small_scene
 
     pixels = np.ones((24, 32, 3), np.float32)
     pixels[3, 3, 1] = np.nan

@@ -192,13 +192,13 @@ OBJ_WARNINGS = [
     (TRI + "maplib a.mpc\n", "t.obj:5: maplib (texture maps)"),
     ("cstype bezier\n" + TRI, "t.obj:1: free-form curves and surfaces"),
     (TRI + "lod 3\n", "t.obj:5: 'lod' (a display attribute)"),
-    (TRI + "fancy 1\n", "t.obj:5: unknown statement 'fancy'"),
-    ("usemtl nowhere\n" + TRI, "t.obj:1: usemtl 'nowhere' (no such material"),
-    ("mtllib gone.mtl\n" + TRI, "t.obj:1: mtllib gone.mtl (no such file"),
+    (TRI + "fancy 1\n", "t.obj:5: unknown statements (the first: 'fancy')"),
+    ("usemtl nowhere\n" + TRI, "t.obj:1: usemtl of a material the library lacks (the object's material is drawn) (the first: 'nowhere')"),
+    ("mtllib gone.mtl\n" + TRI, "t.obj:1: mtllib of a file that does not exist (the object's material is drawn) (the first: 'gone.mtl')"),
     ("v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "t.obj:1: vertex colours (given on only some"),
 ]
 MTL_WARNINGS = [
-    ("Kd 1 1 1\nnewmtl x\n", "m.mtl:1: 'Kd' (before any newmtl)"),
+    ("Kd 1 1 1\nnewmtl x\n", "m.mtl:1: statements before any newmtl (the first: 'Kd')"),
     ("newmtl x\nd 0.5\n", "m.mtl:2: d (transparency"),
     ("newmtl x\nTr 0.5\n", "m.mtl:2: Tr (transparency"),
     ("newmtl x\nd -halo 1\n", "m.mtl:2: d (transparency"),
@@ -206,7 +206,7 @@ MTL_WARNINGS = [
     ("newmtl x\nillum 7\n", "m.mtl:1: illum 7's reflection and refraction (lit as illum 2)"),
     ("newmtl x\nillum 0\nKs 1 1 1\n", "m.mtl:1: Ks under illum 0"),
     ("newmtl x\nillum 1\nNs 20\n", "m.mtl:1: Ns under illum 1"),
-    ("newmtl x\nwobble 2\n", "m.mtl:2: unknown statement 'wobble'"),
+    ("newmtl x\nwobble 2\n", "m.mtl:2: unknown statements (the first: 'wobble')"),
 ] + [(f"newmtl x\n{key} 1\n", f"m.mtl:2: {key} (") for key in (
     "Tf", "Ni", "sharpness", "Pr", "Pm", "Ps", "Pc", "Pcr", "aniso", "anisor", "bump", "disp",
     "decal", "refl", "norm")]
