@@ -241,7 +241,9 @@ def junit_bytes(batch: Batch) -> bytes:
     """:func:`as_junit` as a file: the XML declaration, refshade's processing instruction
     (how refshade knows the file is its own, :data:`refshade.tools.outputs.XML_MARK`), the
     report."""
-    body = ET.tostring(as_junit(batch).getroot(), encoding="unicode")
+    root = as_junit(batch).getroot()
+    assert root is not None
+    body = ET.tostring(root, encoding="unicode")
     return f"<?xml version='1.0' encoding='utf-8'?>\n{XML_MARK}\n{body}\n".encode()
 
 

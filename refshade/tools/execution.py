@@ -279,7 +279,7 @@ def usable_cores() -> int:
 
 def check_workers(workers: int) -> None:
     """Refuse more local workers than cores, or than the memory limit holds."""
-    from .._limits import LIMIT_VARIABLE, human_bytes, memory_limit_bytes
+    from .._memory import LIMIT_VARIABLE, human_bytes, memory_limit_bytes
 
     cores = usable_cores()
     if workers > cores:

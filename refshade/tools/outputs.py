@@ -190,7 +190,7 @@ def publish_files(writers: dict[Path, Callable[[Path], Any]], *, flags: dict[Pat
     flags = flags or {}
     stagings: dict[Path, Path] = {}
     try:
-        staged = {}
+        staged: dict[Path, Path] = {}
         for target in writers:
             parent = target.parent
             if parent not in stagings:
@@ -336,8 +336,8 @@ class OutputFolder:
 
     def _is_recorded(self, name: str) -> bool:
         """``name`` holds the bytes the manifest recorded for it."""
-        entry = self.manifest.get(name)
-        return bool(entry and entry["sha256"]) and _digest_file(self.path / name) == entry["sha256"]
+        recorded = self.manifest.get(name, {}).get("sha256", "")
+        return bool(recorded) and _digest_file(self.path / name) == recorded
 
     def recover(self) -> None:
         """Finish a publish whose journal was written, undo one whose was not, and remove
@@ -379,6 +379,7 @@ class OutputFolder:
                 aside.unlink()
 
     def _read_journal(self, journal: Path) -> dict[str, Any] | None:
+        plan: Any = None
         try:
             plan = json.loads(journal.read_bytes()) if is_plain_file(journal) else None
             staging = plan["staging"]
@@ -485,9 +486,12 @@ class OutputFolder:
             if not is_plain_file(new) or _digest_file(new) != sha:
                 continue                              # (recovery) nothing left to move
             recorded = self.manifest.get(name, {}).get("sha256", "")
+
+            def still_recorded(p: Path, r: str = recorded) -> bool:
+                return bool(r) and _digest_file(p) == r
+
             try:
-                aside = move_into(new, target, lambda p, r=recorded: bool(r) and _digest_file(p) == r,
-                                  _aside(staging, name))
+                aside = move_into(new, target, still_recorded, _aside(staging, name))
             except ReplaceRefused:
                 if recovering:
                     continue

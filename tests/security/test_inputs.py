@@ -239,7 +239,8 @@ def test_a_gltf_value_of_the_wrong_kind_is_one_error(tmp_path, case):
 
 
 def test_a_gltf_nested_very_deeply_is_one_error(tmp_path):
-    (tmp_path / "m.gltf").write_text('{"asset": {"version": "2.0"}, "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    deep = "[" * 100_000 + "]" * 100_000
+    (tmp_path / "m.gltf").write_text('{"asset": {"version": "2.0"}, "x": ' + deep + "}")
     with pytest.raises(MeshFileError, match="nested too deeply"):
         read_mesh_file(tmp_path / "m.gltf")
 

@@ -193,8 +193,12 @@ OBJ_WARNINGS = [
     ("cstype bezier\n" + TRI, "t.obj:1: free-form curves and surfaces"),
     (TRI + "lod 3\n", "t.obj:5: 'lod' (a display attribute)"),
     (TRI + "fancy 1\n", "t.obj:5: unknown statements (the first: 'fancy')"),
-    ("usemtl nowhere\n" + TRI, "t.obj:1: usemtl of a material the library lacks (the object's material is drawn) (the first: 'nowhere')"),
-    ("mtllib gone.mtl\n" + TRI, "t.obj:1: mtllib of a file that does not exist (the object's material is drawn) (the first: 'gone.mtl')"),
+    ("usemtl nowhere\n" + TRI, "t.obj:1: usemtl of a material the library lacks "
+                          "(the object's material is drawn) "
+                          "(the first: 'nowhere')"),
+    ("mtllib gone.mtl\n" + TRI, "t.obj:1: mtllib of a file that does not exist "
+                         "(the object's material is drawn) "
+                         "(the first: 'gone.mtl')"),
     ("v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "t.obj:1: vertex colours (given on only some"),
 ]
 MTL_WARNINGS = [

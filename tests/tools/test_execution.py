@@ -179,7 +179,8 @@ def test_local_workers_listen_on_the_loopback_only():
         addresses = [info["address"], *info["workers"]]
         link = execution.client.dashboard_link
         assert execution.map(pow, [(2, 3), (3, 2)]) == [8, 9]
-    assert len(addresses) == 3 and all(a.startswith(("tcp://127.0.0.1:", "tls://127.0.0.1:")) for a in addresses)
+    loopback = ("tcp://127.0.0.1:", "tls://127.0.0.1:")
+    assert len(addresses) == 3 and all(a.startswith(loopback) for a in addresses)
     assert link.startswith("http://127.0.0.1:") and ":8787" not in link
 
 
