@@ -43,7 +43,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from .._files import ReplaceIf, ReplaceRefused, is_plain_file, move_into
+from .._files import ReplaceIf, ReplaceRefused, _umask, is_plain_file, move_into
 
 MANIFEST = ".refshade-output.json"
 JOURNAL = ".refshade-journal.json"
@@ -218,12 +218,6 @@ def write_text_file(path: Path, text: str, flag: str = "") -> Path:
     publish_files({path: lambda staged: staged.write_text(text, encoding="utf-8")},
                   flags={path: flag})
     return path
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def json_text(data: Any) -> str:
