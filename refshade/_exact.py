@@ -25,7 +25,7 @@ import numpy as np
 from .lighting import normalize
 from .scene import Scene, SceneError
 from .shading import MaterialTable
-from .shapes import SHAPES, Shape
+from .shapes import SHAPES
 from .transforms import apply_linear, apply_point, look_at, model_matrix, normal_matrix
 
 
@@ -62,29 +62,18 @@ def check_analytic(scene: Scene) -> None:
                              f"(exact supports {', '.join(analytic)})")
 
 
-def intersect(shape: Shape, params: dict[str, Any], o: np.ndarray, d: np.ndarray,
-              engine: str) -> tuple[np.ndarray, np.ndarray]:
-    """Entry and exit ``t`` of object-space rays with a shape: its compiled twin in the numba
-    engine (:func:`refshade._compiled_rays.intersect`), the shape's own NumPy intersection
-    otherwise; the same numbers either way."""
-    primitive = shape.primitive(params)
-    if engine == "numba" and primitive is not None:
-        from . import _compiled_rays
-
-        return _compiled_rays.intersect(primitive, o, d)
-    return shape.intersect(params, o, d)
-
-
 def trace(scene: Scene, width: int, height: int, rows: range | None = None,
-          engine: str = "numpy") -> tuple[
+          engine: Any = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
     """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
 
     Returns ``(hit (N,) bool, p_eye (K, 3), n_eye (K, 3), front (K,) bool,
     material (K,) int into the scene-wide table, tables)`` for the K hit samples.
-    ``engine = "numba"`` intersects with the compiled twins of the shapes' intersections
-    (:mod:`refshade._compiled_rays`), which give the same ``t`` to the last bit.
+    ``engine`` (a module of :mod:`refshade.engines`, NumPy's by default) intersects: the
+    compiled engine's twins of the shapes' intersections give the same ``t`` to the last bit.
     """
+    if engine is None:
+        from .engines import numpy_engine as engine
     check_analytic(scene)
     o_eye, d_eye, view = sample_rays(scene, width, height, rows)
     rotation = view[:3, :3]
@@ -107,7 +96,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
         else:
             o = apply_point(m_inv[:3], o_world)
         d = apply_linear(m_inv[:3, :3], d_world)
-        entry, exit_ = intersect(SHAPES[obj.shape], obj.params, o, d, engine)
+        entry, exit_ = engine.intersect(SHAPES[obj.shape], obj.params, o, d)
         # the entry is the outside, front-facing as in the tessellation (whose winding is
         # kept counter-clockwise from outside, mirrored or not); the exit is a back face
         for t, front in ((entry, True), (exit_, False)):

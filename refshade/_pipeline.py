@@ -11,36 +11,28 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import itertools
 import os
+import threading
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from . import engines
 from ._checks import SceneError, checking
 from ._exact import trace
 from ._limits import check_memory
 from ._progress import part, report
-from ._raster import Fragments, Frame, setup_triangles
+from ._raster import Fragments, Frame
 from .colorindex import palette_colors
+from .engines import choose_engine, numpy_engine
 from .lighting import EyeLight, normalize
 from .material import Material
 from .mesh import Mesh
 from .scene import Scene, SceneObject
-from .shading import (
-    COLOR_MODES,
-    MaterialTable,
-    ShadingInput,
-    distinct,
-    exact_shading,
-    face_colors,
-    flat_shading,
-    gouraud_shading,
-    interpolate,
-    lit_vertices,
-    phong_shading,
-)
+from .shading import COLOR_MODES, MaterialTable, ShadingInput, interpolate
 from .shapes import SHAPES
 from .transforms import apply_linear, apply_point, homogeneous, look_at, model_matrix, normal_matrix
 
@@ -171,47 +163,14 @@ def _color_slots(mesh: Mesh, face: str) -> np.ndarray | None:
     return np.broadcast_to(slots, (len(mesh.positions), 4))
 
 
-AUTO_SAMPLES = 1 << 22
-AUTO_TRIANGLES = 100_000
-"""``engine = "auto"`` compiles from this many samples or triangles on: below them, the
-NumPy render takes less time than starting numba in a fresh process (about 0.95 s: its
-import and its cached kernels' loading, measured on the 2-core machine)."""
-
-
-def engine_of(scene: Scene) -> str:
-    """The engine that runs: ``shading.engine``; ``"auto"`` is numba where it is installed
-    and the render is worth starting it for (:data:`AUTO_SAMPLES`, :data:`AUTO_TRIANGLES`),
-    or it is already started in this process (:func:`start_compiled_engine`), and NumPy
-    otherwise. Both engines give the same image."""
-    import importlib.util
-    import sys
-
-    wanted = scene.shading.engine
-    if scene.shading.precision == "float32":
-        if wanted == "numba":
-            raise SceneError(scene.source, "shading.precision",
-                             "float32 shading runs in the NumPy engine (set engine to numpy or auto)")
-        return "numpy"
-    if wanted == "numpy":
-        return "numpy"
-    if wanted == "auto" and "refshade._compiled" in sys.modules:
-        return "numba"
-    if importlib.util.find_spec("numba") is None:
-        if wanted == "numba":
-            raise SceneError(scene.source, "shading.engine",
-                             "the numba engine needs numba: pip install 'refshade[fast]'")
-        return "numpy"
-    if wanted == "numba":
-        return "numba"
-    samples = scene.image.width * scene.image.height * scene.shading.supersample ** 2
-    triangles = sum(SHAPES[o.shape].triangle_count(o.params) for o in scene.objects)
-    return "numba" if samples >= AUTO_SAMPLES or triangles >= AUTO_TRIANGLES else "numpy"
-
-
 def compile_engine() -> float:
-    """Compile every kernel (into numba's on-disk cache) by rendering a tiny scene with each
-    method; the seconds it took (a few when the cache is warm, about a minute when not)."""
+    """Compile every kernel of the compiled engine (into numba's on-disk cache) by rendering a
+    tiny scene with each method, with margins and AOVs, with and without supersampling, and
+    with an equation flaw of the diagnosis; the seconds it took (a few when the cache is
+    warm, about a minute when not)."""
     import time
+
+    from .engines.records import Flaw
 
     start = time.perf_counter()
     scene = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"engine": "numba"},
@@ -220,29 +179,54 @@ def compile_engine() -> float:
                          {"shape": "die", "subdivisions": 1},
                          {"shape": "die", "subdivisions": 1, "bevel": 0.0}]}
     for method in ("exact", "flat", "gouraud", "phong"):
-        render(scene, method=method)
+        for supersample in (1, 2):
+            render_detailed(scene, method=method, supersample=supersample, aovs=True)
+        if method in ("exact", "phong"):
+            sample(scene, method=method).shade(flaws=Flaw.SPECULAR_NOT_GATED)
     return time.perf_counter() - start
 
 
-_engine_started = False
+_starting: threading.Thread | None = None
+_start_lock = threading.Lock()
+_background = True
 
 
 def start_compiled_engine() -> bool:
     """Start the compiled engine now (where numba is installed), so that every later
     ``engine = "auto"`` render in this process uses it: for tools that render many times
-    (sweeps, reports, batch checks). Its kernels are loaded from the cache here, once per
-    process (:func:`compile_engine`, about 1 s), so that the first render a tool times is
-    not charged for them (a report's first scene read 0.64 s for a 0.05 s render).
-    Returns whether it started."""
-    global _engine_started
-    import importlib.util
-
-    if importlib.util.find_spec("numba") is None:
+    (checks, sweeps, reports, batch checks). Its kernels are loaded from the cache here,
+    once per process (:func:`compile_engine`, about 1 s), so that the first render a tool
+    times is not charged for them. Returns whether it started."""
+    if not engines.numba_installed():
         return False
-    if not _engine_started:
-        _engine_started = True
-        compile_engine()
+    with _start_lock:
+        if not engines.started():
+            compile_engine()
+            engines.mark_started()
     return True
+
+
+def background_start(enabled: bool) -> None:
+    """Whether a small ``auto`` render may start the compiled engine in the background
+    (:func:`_start_in_background`): off where a process renders once (``refshade render``:
+    nothing later would use it, and its loading would compete with the render) and in the
+    test suite (a test's engine is its scene's or its fixture's)."""
+    global _background
+    _background = enabled
+
+
+def _start_in_background() -> None:
+    """A library user's first small ``auto`` render runs in NumPy and starts the compiled
+    engine in a daemon thread, so that repeated renders get it as soon as it is ready
+    (about a second later) without waiting for it."""
+    global _starting
+    if not _background or _starting is not None or not engines.numba_installed():
+        return
+    with _start_lock:
+        if _starting is None:
+            _starting = threading.Thread(target=start_compiled_engine, name="refshade-numba",
+                                         daemon=True)
+            _starting.start()
 
 
 def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
@@ -285,7 +269,7 @@ def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: 
         front=MaterialTable.of(fronts), back=MaterialTable.of(backs),
         lights=eye_lights(scene, view), global_ambient=np.asarray(scene.light_model.ambient[:3]),
         local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-        specular_model=specular_model, color_index=index_mode, engine=engine_of(scene),
+        specular_model=specular_model, color_index=index_mode,
         colors=np.concatenate(colors) if any_colors else None,
         color_front=np.concatenate(slot_front) if any_colors else None,
         color_back=np.concatenate(slot_back) if any_colors else None).in_precision(
@@ -436,123 +420,156 @@ def render_detailed(scene: SceneLike, *, margins: bool = True, aovs: bool = Fals
     nothing is drawn), each averaged over a pixel's samples as the colour is.
     """
     scene = with_overrides(as_scene(scene), **overrides)
-    sh = scene.shading
-    check_memory(scene, samples_at_once=SAMPLES_PER_BAND if sh.method != "exact" and
-                 engine_of(scene) == "numba" else None)
-    img = scene.image
-    ss = sh.supersample
-    width, height = img.width * ss, img.height * ss
-    if sh.method == "exact":
-        image, coverage, margin, geometry = render_exact(scene, width, height, aovs=aovs)
-        return _box_filter(image, coverage, margin, ss, width, height, geometry, engine_of(scene))
-    data, frame = frame_of(scene, width, height)
-    if data.engine == "numba":        # bands of whole pixel rows: memory bounded by a band
-        band = max(ss, (SAMPLES_PER_BAND // width) // ss * ss)
-    else:
-        band = height
-    whole: Rendered | None = None
-    for start in range(0, height, band):
-        rows = range(start, min(start + band, height))
-        with part(start / height, rows.stop / height):
-            if data.engine == "numba" and not (aovs or margins or data.color_index):
-                piece = _shade_rows_compiled(scene, data, frame, rows)
-            else:
-                fragments = frame.fragments(rows, margins=margins)
-                piece = _shade_rows(scene, data, fragments, rows, width, aovs, margins)
-        report(rows.stop / height)                          # progress on long renders: a band done
-        if band == height:
-            whole = piece
-            break
-        if whole is None:                 # the finished image, filled band by band
-            h, w = img.height, img.width
-            whole = Rendered(np.empty((h, w, 3)), np.empty((h, w)),
-                             np.empty((h, w)) if margins else np.broadcast_to(np.inf, (h, w)),
-                             np.empty((h, w)) if aovs else None,
-                             np.empty((h, w, 3)) if aovs else None)
-        for name in (f.name for f in dataclasses.fields(Rendered)):
-            target = getattr(whole, name)
-            if target is not None and target.flags.writeable:    # not the margins' constant
-                target[start // ss:rows.stop // ss] = getattr(piece, name)
-    assert whole is not None
-    return whole
+    return Sampled(scene, keep=False).shade(margins=margins, aovs=aovs)
 
 
 SAMPLES_PER_BAND = 1 << 20
 """The compiled engine renders this many samples at a time (rounded to whole pixel rows):
 about 200 MB of fragments and temporaries, whatever the image size."""
 
+RAYS_PER_BAND = 1 << 18
+"""The exact method traces this many samples at a time: bounded memory, and progress."""
 
-def _shade_rows(scene: Scene, data: ShadingInput, fragments: Fragments, rows: range, width: int,
-                aovs: bool, margins: bool = True) -> Rendered:
-    """Shade one band of sample rows and box-filter it to its pixel rows."""
-    sh = scene.shading
-    count = len(rows) * width
-    offset = rows.start * width
-    image = np.empty((count, 3))
-    image[:] = empty_value(scene)
-    coverage = np.zeros(count)
-    margin = np.full(count, np.inf) if margins else None
-    if len(fragments.pixel):
-        if sh.method == "flat":
-            colour = flat_shading(data, fragments, mode=sh.flat)
-        elif sh.method == "gouraud":
-            colour = gouraud_shading(data, fragments)
+Change = Callable[[ShadingInput], ShadingInput]
+"""A substitution of the shading's inputs (lights, materials, light model): the diagnosis
+shades its mistakes as changes of the reference's inputs over the same samples."""
+
+
+class Sampled:
+    """A scene's samples found once, shaded any number of times.
+
+    The engine is chosen here, once (:func:`refshade.engines.choose_engine`), and passed down.
+    Rasterising methods tessellate, set up the triangles and run the depth test (each
+    sample's owner) a band of rows at a time; the exact method casts its rays. With
+    ``keep``, the bands' owners (or hits) are kept, so that :meth:`shade` with other inputs
+    (the diagnosis's mistakes, the terms alone) or another shading method over the same
+    rasterisation only shades; without it, one :meth:`shade` streams band by band in
+    bounded memory.
+    """
+
+    def __init__(self, scene: Scene, *, keep: bool = True):
+        self.scene, self.keep = scene, keep
+        self.engine = choose_engine(scene)
+        if self.engine is numpy_engine and _left_to_refshade(scene):
+            _start_in_background()
+        sh = scene.shading
+        self.exact = sh.method == "exact"
+        self.ss = ss = sh.supersample
+        self.width, self.height = scene.image.width * ss, scene.image.height * ss
+        compiled = self.engine is not numpy_engine
+        check_memory(scene, samples_at_once=SAMPLES_PER_BAND if compiled and not self.exact
+                     else None)
+        self.engine.start_render()
+        self.clear = np.ascontiguousarray(np.broadcast_to(empty_value(scene), 3), dtype=np.float64)
+        self.data: ShadingInput | None = None
+        self.frame: Frame | None = None
+        if self.exact:
+            band = max(1, RAYS_PER_BAND // self.width)
+            self.lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target,
+                                                    scene.camera.up))
         else:
-            colour = phong_shading(data, fragments)
-        image[fragments.pixel - offset] = colour
-        coverage[fragments.pixel - offset] = 1.0
-        if margin is not None and fragments.edge_margin is not None:
-            margin[fragments.pixel - offset] = fragments.edge_margin
-    geometry = _fragment_geometry(scene, data, fragments, count, offset) if aovs else None
-    return _box_filter(image, coverage, margin, sh.supersample, width, len(rows), geometry, data.engine)
+            self.data, self.frame = frame_of(scene, self.width, self.height, self.engine)
+            # the compiled engine in bands of whole pixel rows: memory bounded by a band
+            band = max(ss, (SAMPLES_PER_BAND // self.width) // ss * ss) if compiled else self.height
+        self.bands = [range(start, min(start + band, self.height))
+                      for start in range(0, self.height, band)]
+        self._kept: dict[int, Any] = {}
+
+    def _samples_of(self, rows: range) -> Any:
+        """A band's owners (rasterised) or ray hits (exact), kept with ``keep``."""
+        found = self._kept.get(rows.start)
+        if found is None:
+            if self.exact:
+                found = trace(self.scene, self.width, self.height, rows, self.engine)
+            else:
+                assert self.frame is not None
+                found = self.frame.owners(rows)
+            if self.keep:
+                self._kept[rows.start] = found
+        return found
+
+    @property
+    def coverage(self) -> np.ndarray:
+        """(H, W) share of each pixel's samples that an object covers."""
+        return self.shade(only_coverage=True).coverage
+
+    def shade(self, change: Change | None = None, *, method: str | None = None,
+              flat: str | None = None, flaws: int = 0, margins: bool = False,
+              aovs: bool = False, only_coverage: bool = False) -> Rendered:
+        """The render of the samples: shaded by the scene's method (or ``method``, a
+        rasterising one, with the constant shading's ``flat`` mode), with the inputs the
+        scene gives (changed by ``change``) and the equation's
+        :class:`~refshade.engines.records.Flaw` switches ``flaws``."""
+        if self.exact:
+            return self._shade_exact(change, flaws, aovs, only_coverage)
+        assert self.data is not None and self.frame is not None
+        sh = self.scene.shading
+        method = method or sh.method
+        flat = flat or sh.flat
+        data = self.data if change is None else change(self.data)
+        width, ss = self.width, self.ss
+        img = self.scene.image
+        whole: Rendered | None = None
+        for rows in self.bands:
+            with part(rows.start / self.height, rows.stop / self.height):
+                owner = self._samples_of(rows)
+                coverage = (owner >= 0).astype(np.float64)
+                samples = coverage[:, None] if only_coverage else self.engine.shade_band(
+                    data, self.frame.setup, owner, rows, width, method, flat, self.clear, flaws)
+                margin = geometry = None
+                if margins or aovs:
+                    fragments = self.frame.fragments(rows, margins=margins, owner=owner)
+                    if margins:
+                        margin = np.full(len(owner), np.inf)
+                        margin[fragments.pixel - rows.start * width] = fragments.edge_margin
+                    if aovs:
+                        geometry = _fragment_geometry(self.scene, method, data, fragments,
+                                                      len(owner), rows.start * width)
+                piece = _box_filter(samples, coverage, margin, ss, width, len(rows), geometry,
+                                    self.engine)
+            report(rows.stop / self.height)                # progress on long renders: a band done
+            if len(self.bands) == 1:
+                return piece
+            if whole is None:                 # the finished image, filled band by band
+                h, w = img.height, img.width
+                whole = Rendered(np.empty((h, w, piece.image.shape[-1])), np.empty((h, w)),
+                                 np.empty((h, w)) if margins else np.broadcast_to(np.inf, (h, w)),
+                                 np.empty((h, w)) if aovs else None,
+                                 np.empty((h, w, 3)) if aovs else None)
+            for name in (f.name for f in dataclasses.fields(Rendered)):
+                target = getattr(whole, name)
+                if target is not None and target.flags.writeable:    # not the margins' constant
+                    target[rows.start // ss:rows.stop // ss] = getattr(piece, name)
+        assert whole is not None
+        return whole
+
+    def _shade_exact(self, change: Change | None, flaws: int, aovs: bool,
+                     only_coverage: bool) -> Rendered:
+        image, coverage, margin, geometry = render_exact(
+            self.scene, self.width, self.height, aovs=aovs, engine=self.engine, change=change,
+            flaws=flaws, traced=self._samples_of, lights=self.lights, shade=not only_coverage)
+        return _box_filter(image, coverage, margin, self.ss, self.width, self.height, geometry,
+                           self.engine)
 
 
-def _shade_rows_compiled(scene: Scene, data: ShadingInput, frame: Frame, rows: range) -> Rendered:
-    """:func:`_shade_rows` in the compiled engine, with no fragment arrays: each pixel's
-    owner (the depth test) is shaded straight into the band's image. What is per vertex or
-    per face (Gouraud's lit vertices, flat colours) is lit in NumPy as in
-    :func:`refshade.shading.gouraud_shading` and :func:`refshade.shading.flat_shading`,
-    for the triangles that own a pixel, a side at a time."""
-    from . import _compiled
-
-    sh, s, width = scene.shading, frame.setup, frame.width
-    owner = frame.owners(rows)
-    image = np.empty((len(owner), 3))
-    clear = np.ascontiguousarray(np.broadcast_to(empty_value(scene), 3), dtype=np.float64)
-    owned = _compiled.owned(owner, len(s.origin))
-    use_back = data.sides(s.front[owned])
-    faces_of_side = [] if sh.method == "phong" else [
-        distinct(s.origin[owned[side]], len(data.faces))[0] for side in (~use_back, use_back)]
-    if sh.method == "flat":
-        colours = []
-        for back, faces in enumerate(faces_of_side):
-            colour = np.zeros((len(data.faces), 3))
-            colour[faces] = face_colors(data, faces, bool(back), sh.flat) if len(faces) else 0.0
-            colours.append(colour)
-        _compiled.flat_pixels(data, s, owner, colours[0], colours[1], clear, image)
-    else:
-        slot = np.empty(len(s.origin), dtype=np.int64)
-        slot[owned] = np.arange(len(owned))
-        planes = _compiled.weight_planes(s.x, s.y, s.w, s.weights, owned)
-        if sh.method == "gouraud":
-            lit = [lit_vertices(data, data.faces[faces], bool(back))
-                   for back, faces in enumerate(faces_of_side)]
-            _compiled.gouraud_pixels(data, s, owner, rows.start, width, slot, planes, lit[0], lit[1],
-                                     clear, image)
-        else:
-            _compiled.phong_pixels(data, s, owner, rows.start, width, slot, planes, clear, image)
-    return _box_filter(image, (owner >= 0).astype(np.float64), None, sh.supersample, width,
-                       len(rows), engine="numba")
+def _left_to_refshade(scene: Scene) -> bool:
+    """The scene leaves the engine to refshade (``auto``, float64)."""
+    return scene.shading.engine == "auto" and scene.shading.precision == "float64"
 
 
-def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
+def sample(scene: SceneLike, **overrides: Any) -> Sampled:
+    """``scene``'s samples, kept to be shaded many times (:class:`Sampled`)."""
+    return Sampled(with_overrides(as_scene(scene), **overrides), keep=True)
+
+
+def _fragment_geometry(scene: Scene, method: str, data: ShadingInput, fragments: Fragments,
                        samples: int, offset: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Per sample, the window depth and the eye-space normal of its fragment (see
     :func:`render_detailed`); 1 and 0 where there is none."""
     depth, normal = np.ones(samples), np.zeros((samples, 3))
     if len(fragments.pixel):
         p, n = interpolate(data, fragments)
-        if scene.shading.method == "flat":
+        if method == "flat":
             corners = data.positions[data.faces[fragments.face]]
             n = normalize(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
         depth[fragments.pixel - offset] = window_depth(p[:, 2], projection_of(scene))
@@ -560,15 +577,18 @@ def _fragment_geometry(scene: Scene, data: ShadingInput, fragments: Fragments,
     return depth, normal
 
 
-def frame_of(scene: Scene, width: int, height: int) -> tuple[ShadingInput, Frame]:
+def frame_of(scene: Scene, width: int, height: int,
+             engine: ModuleType | None = None) -> tuple[ShadingInput, Frame]:
     """Tessellate, move to eye space, clip and set up the triangles of a ``width`` x
-    ``height``-sample frame (rasterised a band at a time by :meth:`Frame.fragments`)."""
+    ``height``-sample frame (rasterised a band at a time by :meth:`Frame.owners`), with
+    ``engine`` (the scene's, :func:`refshade.engines.choose_engine`, by default)."""
+    engine = choose_engine(scene) if engine is None else engine
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
     clip = homogeneous(projection_of(scene), data.positions)
-    return data, Frame(setup_triangles(clip, data.faces, width, height, scene.shading.cull,
-                                       data.engine), width, height, data.engine)
+    setup = engine.setup_triangles(clip, data.faces, width, height, scene.shading.cull)
+    return data, Frame(setup, width, height, engine)
 
 
 def rasterize_scene(scene: Scene, width: int, height: int,
@@ -578,20 +598,22 @@ def rasterize_scene(scene: Scene, width: int, height: int,
     return data, frame.fragments(range(height), margins=margins)
 
 
-RAYS_PER_BAND = 1 << 18
-"""The exact method traces this many samples at a time: bounded memory, and progress."""
-
-
 def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
-                 rows: range | None = None) -> tuple[
+                 rows: range | None = None, engine: ModuleType | None = None,
+                 change: Change | None = None, flaws: int = 0,
+                 traced: Callable[[range], Any] | None = None,
+                 lights: list[EyeLight] | None = None, shade: bool = True) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage,
     margin) and, with ``aovs``, (depth, normal) as :func:`render_detailed` describes;
-    with ``rows``, only those sample rows (a tile of the image).
+    with ``rows``, only those sample rows (a tile of the image). ``change`` and ``flaws``
+    as :meth:`Sampled.shade` takes them; ``traced`` gives a band's hits (kept ones).
 
     Rays are traced in bands of rows; every band is lit by the same equation, so the
     result does not depend on the band size, nor a tile on the others."""
-    lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up))
+    engine = choose_engine(scene) if engine is None else engine
+    if lights is None:
+        lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up))
     rows = range(height) if rows is None else rows
     count = width * len(rows)
     image = np.empty((count, 3))
@@ -599,58 +621,47 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
     coverage = np.zeros(count)
     geometry = (np.ones(count), np.zeros((count, 3))) if aovs else None
     band = max(1, RAYS_PER_BAND // width)
-    engine = engine_of(scene)
+    precision = np.float32 if scene.shading.precision == "float32" else np.float64
     for start in range(rows.start, rows.stop, band):
-        traced = range(start, min(start + band, rows.stop))
-        hit, p, n, front, material, (front_table, back_table) = trace(scene, width, height, traced,
-                                                                     engine)
-        data = ShadingInput(
-            positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
-            vertex_material=material, front=front_table, back=back_table, lights=lights,
-            global_ambient=np.asarray(scene.light_model.ambient[:3]),
-            local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-            specular_model=scene.shading.specular, color_index=scene.shading.color_mode == "index",
-            engine=engine).in_precision(
-                np.float32 if scene.shading.precision == "float32" else np.float64)
+        rays = range(start, min(start + band, rows.stop))
+        hit, p, n, front, material, (front_table, back_table) = (
+            traced(rays) if traced is not None else trace(scene, width, height, rays, engine))
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
-        image[samples] = exact_shading(data, front)
+        if shade:
+            data = ShadingInput(
+                positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
+                vertex_material=material, front=front_table, back=back_table, lights=lights,
+                global_ambient=np.asarray(scene.light_model.ambient[:3]),
+                local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
+                specular_model=scene.shading.specular,
+                color_index=scene.shading.color_mode == "index").in_precision(precision)
+            if change is not None:
+                data = change(data)
+            image[samples] = engine.shade_points(data, front, flaws)
         coverage[samples] = 1.0
         if geometry is not None:
             geometry[0][samples] = window_depth(p[:, 2], projection_of(scene))
             geometry[1][samples] = n
-        report((traced.stop - rows.start) / len(rows))
+        report((rays.stop - rows.start) / len(rows))
     return image, coverage, np.full(count, np.inf), geometry
 
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | None, ss: int, width: int,
                 height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
-                engine: str = "numpy") -> Rendered:
-    """Average ``ss`` x ``ss`` samples per pixel (a box filter); margins take the minimum;
-    every sample is already in [0, 1] (lit colours are clamped when lit, the clear colour by
-    :func:`empty_value`), and so is their mean. The compiled engine's sums are the same,
-    in the same order."""
+                engine: ModuleType = numpy_engine) -> Rendered:
+    """Average ``ss`` x ``ss`` samples per pixel (a box filter, ``engine.box_mean``); margins
+    take the minimum; every sample is already in [0, 1] (lit colours are clamped when lit,
+    the clear colour by :func:`empty_value`), and so is their mean. Both engines' sums are
+    the same, in the same order."""
     h, w = height // ss, width // ss
 
     def mean(samples: np.ndarray) -> np.ndarray:
-        grid = samples.reshape(h, ss, w, ss, *samples.shape[1:])
         if ss == 1:
-            return grid[:, 0, :, 0]
-        if engine == "numba":
-            from ._compiled import box_mean
-
-            return box_mean(samples, ss, width, height)
-        # the ss^2 samples summed in row order, a whole image at a time (NumPy's mean over
-        # the two strided axes walks them 3 values at a time: 84 ms for 640 x 480 at 2 x 2)
-        total = grid[:, 0, :, 0].copy()
-        for i, j in itertools.product(range(ss), range(ss)):
-            if i or j:
-                total += grid[:, i, :, j]
-        total /= ss * ss
-        return total
+            return samples.reshape(h, w, *samples.shape[1:])
+        return engine.box_mean(samples, ss, width, height)
 
     depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
     edge = (np.broadcast_to(np.inf, (h, w)) if margin is None
             else margin.reshape(h, ss, w, ss).min(axis=(1, 3)))
-    return Rendered(mean(image), mean(coverage),
-                    edge, depth, normal)
+    return Rendered(mean(image), mean(coverage), edge, depth, normal)

@@ -22,12 +22,15 @@ The conventions are OpenGL 2.1's, chapter 3 and section 2.12-2.13:
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ._progress import report
+from .engines.records import Fragments, Setup
 from .transforms import apply_linear
+
+__all__ = ["Fragments", "Setup", "rasterize", "Frame", "fragments_of", "setup_triangles"]
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS
@@ -35,39 +38,8 @@ GUARD_BAND = 4.0
 CANDIDATES_PER_CHUNK = 1 << 21
 
 
-@dataclass
-class Fragments:
-    """The visible fragment of every covered pixel.
-
-    Attributes
-    ----------
-    pixel : (K,) int64
-        Flat index ``y * width + x`` (row 0 at the top), increasing.
-    face : (K,) int64
-        Index of the original triangle.
-    weights : (K, 3) float64
-        Perspective-correct barycentric weights of the triangle's three vertices.
-    front : (K,) bool
-        Whether the triangle is front-facing in the window.
-    edge_margin : (K,) float
-        Distance in pixels from the sample to the nearest edge of its triangle.
-        Below a snapping step (1/256 pixel) another rasteriser may give the
-        sample to the neighbouring triangle: cross-checks use it to tell such
-        ties from real disagreements.
-    """
-
-    pixel: np.ndarray
-    face: np.ndarray
-    weights: np.ndarray
-    front: np.ndarray
-    width: int
-    height: int
-    edge_margin: np.ndarray | None = None
-
-
-def _clip_planes() -> np.ndarray:
-    """Planes ``dot(plane, (x, y, z, w)) >= 0`` of the clip volume (with the guard band)."""
-    g = GUARD_BAND
+def _clip_planes(g: float = GUARD_BAND) -> np.ndarray:
+    """Planes ``dot(plane, (x, y, z, w)) >= 0`` of the clip volume (with the guard band ``g``)."""
     return np.array([
         [0, 0, 1, 1],        # near: z >= -w
         [0, 0, -1, 1],       # far: z <= w
@@ -124,26 +96,29 @@ def clip_triangles(tri: np.ndarray, weights: np.ndarray, origin: np.ndarray,
     return tri[order], weights[order], origin[order]
 
 
-def clip_to_window(clip: np.ndarray, faces: np.ndarray, engine: str = "numpy",
+def classify(clip: np.ndarray, faces: np.ndarray, guard: float = GUARD_BAND) -> np.ndarray:
+    """Per face: 0 inside every clip plane, 1 crossing one, 2 wholly outside one (a plane
+    that all three corners lie outside of, OpenGL 2.1 section 2.13)."""
+    planes = _clip_planes(guard)
+    distance = apply_linear(planes, clip)                       # (V, planes)
+    corner = distance[faces]                                    # (F, 3, planes)
+    outside_all = np.any(np.all(corner < 0.0, axis=1), axis=1)
+    crossing = np.any(corner < 0.0, axis=(1, 2)) & ~outside_all
+    return np.where(outside_all, 2, np.where(crossing, 1, 0)).astype(np.int8)
+
+
+def clip_to_window(clip: np.ndarray, faces: np.ndarray, code: np.ndarray | None = None,
                    gather: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Clip every triangle against the clip volume; only the triangles that cross a plane pay.
 
     Returns clip coordinates (T, 3, 4), weights of the original vertices (T, 3, 3; None
     when no triangle was clipped: the identity for each) and the original triangle index
-    (T,). ``engine = "numba"`` classifies the triangles compiled (the same signs); without
-    ``gather``, when nothing is clipped the first array is not built (left empty).
+    (T,). ``code`` is :func:`classify`'s (an engine's); without ``gather``, when nothing is
+    clipped the first array is not built (left empty).
     """
     planes = _clip_planes()
-    if engine == "numba":
-        from ._compiled import classify
-
-        code = classify(clip, faces, GUARD_BAND)
-        outside_all, crossing = code == 2, code == 1
-    else:
-        distance = apply_linear(planes, clip)                       # (V, planes)
-        corner = distance[faces]                                    # (F, 3, planes)
-        outside_all = np.any(np.all(corner < 0.0, axis=1), axis=1)
-        crossing = np.any(corner < 0.0, axis=(1, 2)) & ~outside_all
+    code = classify(clip, faces) if code is None else code
+    outside_all, crossing = code == 2, code == 1
     origin = np.flatnonzero(~outside_all)
     if not np.any(crossing):
         return (clip[faces[origin]] if gather else np.zeros((0, 3, 4))), None, origin
@@ -160,36 +135,11 @@ def clip_to_window(clip: np.ndarray, faces: np.ndarray, engine: str = "numpy",
     return tri[order], weights[order], origin[order]
 
 
-@dataclass
-class _Setup:
-    """Triangles after clipping and culling, positively oriented, with edge functions."""
-
-    x: np.ndarray            # (T, 3) image coordinates, float
-    y: np.ndarray
-    z: np.ndarray            # window depth in [0, 1]
-    w: np.ndarray            # clip w
-    weights: np.ndarray      # (T, 3, 3) weights of the original vertices
-    origin: np.ndarray       # (T,) original triangle
-    front: np.ndarray        # (T,) front-facing
-    edges: np.ndarray        # (3, T, 3): a, b, c of E = a sx + b sy + c per edge (fixed point)
-    box: np.ndarray          # (4, T): first column, first row, columns, rows
-
-
 def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-                    cull: str = "none", engine: str = "numpy") -> _Setup:
-    """Clip, project to the window, cull, snap to the sub-pixel grid, set up edge functions
-    (``engine = "numba"``: the per-triangle steps compiled, the same results)."""
+                    cull: str = "none") -> Setup:
+    """Clip, project to the window, cull, snap to the sub-pixel grid, set up edge functions."""
     clip, faces = np.asarray(clip, np.float64), np.asarray(faces)
-    if engine == "numba":
-        from ._compiled import setup
-
-        kept, given, origin = clip_to_window(clip, faces, engine, gather=False)
-        if given is None:            # nothing clipped: the corners straight from the vertices
-            return _Setup(*setup(clip, faces[origin], None, origin, width, height, cull, SUBPIXEL))
-        corners = np.arange(3 * len(kept)).reshape(-1, 3)
-        return _Setup(*setup(kept.reshape(-1, 4), corners, given, origin, width, height, cull,
-                             SUBPIXEL))
-    tri, given, origin = clip_to_window(clip, faces, engine)
+    tri, given, origin = clip_to_window(clip, faces)
     weights = np.broadcast_to(np.eye(3), (len(origin), 3, 3)) if given is None else given
     w = tri[..., 3]
     x = (tri[..., 0] / w + 1.0) * (0.5 * width)
@@ -229,10 +179,11 @@ def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int
     y0 = np.clip(-((half - fy.min(axis=1)) // SUBPIXEL), 0, height)
     y1 = np.clip((fy.max(axis=1) - half) // SUBPIXEL, -1, height - 1)
     box = np.stack([x0, y0, np.maximum(x1 - x0 + 1, 0), np.maximum(y1 - y0 + 1, 0)])
-    return _Setup(x, y, z, w, weights, origin, front, edges, box)
+    return Setup(x=x, y=y, z=z, w=w, weights=weights, origin=origin, front=front,
+                 edges=edges, box=box)
 
 
-def _row_spans(setup: _Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _row_spans(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every (triangle, row) pair of the bounding boxes and the covered run of pixels on it.
 
     On a row, each edge function is affine in the column: E = A px + B with
@@ -263,7 +214,7 @@ def _row_spans(setup: _Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return tri[keep], row[keep], lo[keep], count[keep]
 
 
-def covered_runs(setup: _Setup) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def covered_runs(setup: Setup) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Yield (triangle, px, py) arrays of every covered sample, chunk by chunk, in draw order.
 
     Runs of covered pixels per (triangle, row) come from :func:`_row_spans` for all
@@ -284,13 +235,13 @@ def covered_runs(setup: _Setup) -> Iterator[tuple[np.ndarray, np.ndarray, np.nda
         start = stop
 
 
-def covered_samples(setup: _Setup, width: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def covered_samples(setup: Setup, width: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Yield (pixel, triangle) pairs of every covered sample (see :func:`covered_runs`)."""
     for t, px, py in covered_runs(setup):
         yield py * width + px, t
 
 
-def _depth_planes(setup: _Setup) -> np.ndarray:
+def depth_planes(setup: Setup) -> np.ndarray:
     """Per triangle (z0, dz/dx, dz/dy) with z = z0 + dz/dx px + dz/dy py (window depth is
     affine in window coordinates, OpenGL 2.1 eq. 3.9)."""
     x, y, z = setup.x, setup.y, setup.z
@@ -304,8 +255,9 @@ def _depth_planes(setup: _Setup) -> np.ndarray:
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-              cull: str = "none", margins: bool = False, engine: str = "numpy") -> Fragments:
-    """Visible fragments of triangles given by clip-space vertices.
+              cull: str = "none", margins: bool = False) -> Fragments:
+    """Visible fragments of triangles given by clip-space vertices (this module's NumPy
+    steps; an engine's: ``Frame(engine.setup_triangles(...), width, height, engine)``).
 
     Parameters
     ----------
@@ -315,71 +267,59 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
         Triangles in drawing order.
     cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
     margins : also compute :attr:`Fragments.edge_margin` (for cross-checks)
-    engine : ``"numpy"`` (this module's loops) or ``"numba"`` (:mod:`refshade._compiled`,
-        the same spans and depth test compiled, in tiles): the same fragments
     """
-    frame = Frame(setup_triangles(clip, faces, width, height, cull, engine), width, height, engine)
+    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height, _Steps)
     return frame.fragments(range(height), margins=margins)
 
 
 class Frame:
-    """Set-up triangles of one frame, rasterised a band of rows at a time: a band's
-    fragments are exactly the rows' share of the whole frame's (each pixel's winner is
-    decided by the triangles covering it alone)."""
+    """Set-up triangles of one frame, rasterised a band of rows at a time by ``engine`` (a
+    module of :mod:`refshade.engines`): a band's fragments are exactly the rows' share of
+    the whole frame's (each pixel's winner is decided by the triangles covering it alone)."""
 
-    def __init__(self, setup: _Setup, width: int, height: int, engine: str = "numpy"):
+    def __init__(self, setup: Setup, width: int, height: int, engine: Any):
         self.setup, self.width, self.height, self.engine = setup, width, height, engine
-        if engine == "numba":
-            from ._compiled import depth_planes
-
-            self.planes = depth_planes(setup.x, setup.y, setup.z)
-        else:
-            self.planes = _depth_planes(setup)
+        self.planes = engine.depth_planes(setup)
 
     def owners(self, rows: range) -> np.ndarray:
-        """The set-up triangle owning each pixel of ``rows`` (-1: none), row by row (the
-        compiled engine's depth test)."""
-        from ._compiled import owners
+        """The set-up triangle owning each pixel of ``rows`` (-1: none): the depth test."""
+        return self.engine.owners(self.setup, self.planes, self.width, self.height, rows)
 
-        return owners(self.setup, self.planes, self.width, rows, SUBPIXEL)
-
-    def fragments(self, rows: range, *, margins: bool = False) -> Fragments:
-        """The visible fragment of every covered pixel of ``rows``."""
-        s, width, engine = self.setup, self.width, self.engine
-        if engine == "numba":
-            owner = self.owners(rows)
-            covered = np.flatnonzero(owner >= 0)
-            pixel, t = covered + rows.start * width, owner[covered]
-        else:
-            pixel, t = _visible(s, self.planes, width, self.height)
-            if rows != range(self.height):
-                inside = (pixel >= rows.start * width) & (pixel < rows.stop * width)
-                pixel, t = pixel[inside], t[inside]
-        if not len(pixel):
-            empty = np.zeros(0, dtype=np.int64)
-            return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width,
-                             self.height, np.zeros(0))
-        # planes only for the triangles that own a pixel (a mask, not a sort)
-        owns = np.zeros(len(s.origin), dtype=bool)
-        owns[t] = True
-        owners = np.flatnonzero(owns)
-        slot = np.empty(len(s.origin), dtype=np.int64)
-        slot[owners] = np.arange(len(owners))
-        if engine == "numba":
-            from ._compiled import weight_planes, weights
-
-            original = weights(pixel, weight_planes(s.x, s.y, s.w, s.weights, owners), slot[t], width)
-        else:
-            r = _weight_planes(s, owners)[slot[t]]
-            px, py = (pixel % width + 0.5)[:, None], (pixel // width + 0.5)[:, None]
-            original = r[:, :, 0] + r[:, :, 1] * px + r[:, :, 2] * py
-            original /= np.sum(original, axis=1, keepdims=True)
-        return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
-                         width=width, height=self.height,
-                         edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
+    def fragments(self, rows: range, *, margins: bool = False,
+                  owner: np.ndarray | None = None) -> Fragments:
+        """The visible fragment of every covered pixel of ``rows`` (``owner``: the rows'
+        :meth:`owners`, when already at hand)."""
+        owner = self.owners(rows) if owner is None else owner
+        return fragments_of(self.setup, owner, rows, self.width, self.engine, margins=margins,
+                            height=self.height)
 
 
-def _visible(s: _Setup, planes: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+def fragments_of(setup: Setup, owner: np.ndarray, rows: range, width: int, engine: Any, *,
+                 margins: bool = False, height: int | None = None) -> Fragments:
+    """The fragments of the pixels of ``rows`` that ``owner`` gives a triangle: the face,
+    the facing and the perspective-correct weights of the original vertices (``engine``'s
+    ``weight_planes`` and ``weights``), and with ``margins`` the distance to the edges."""
+    s = setup
+    height = rows.stop if height is None else height
+    covered = np.flatnonzero(owner >= 0)
+    pixel, t = covered + rows.start * width, owner[covered]
+    if not len(pixel):
+        empty = np.zeros(0, dtype=np.int64)
+        return Fragments(empty, empty, np.zeros((0, 3)), np.zeros(0, bool), width, height,
+                         np.zeros(0))
+    # planes only for the triangles that own a pixel (a mask, not a sort)
+    owns = np.zeros(len(s.origin), dtype=bool)
+    owns[t] = True
+    owning = np.flatnonzero(owns)
+    slot = np.empty(len(s.origin), dtype=np.int64)
+    slot[owning] = np.arange(len(owning))
+    original = engine.weights(pixel, engine.weight_planes(s, owning), slot[t], width)
+    return Fragments(pixel=pixel, face=s.origin[t], weights=original, front=s.front[t],
+                     width=width, height=height,
+                     edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
+
+
+def visible(s: Setup, planes: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
     """Every covered pixel (increasing) and the set-up triangle that owns it: the nearest
     fragment, and on a depth tie the first drawn (GL_LESS)."""
     zbuffer = np.full(width * height, np.inf)
@@ -403,7 +343,28 @@ def _visible(s: _Setup, planes: np.ndarray, width: int, height: int) -> tuple[np
     return pixel[winner], t[winner]
 
 
-def _weight_planes(s: _Setup, triangles: np.ndarray) -> np.ndarray:
+def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range) -> np.ndarray:
+    """The set-up triangle owning each pixel of ``rows`` (-1: none), flat from ``rows.start``:
+    the nearest fragment, the first drawn on a tie (:func:`visible`)."""
+    pixel, t = visible(setup, planes, width, height)
+    owner = np.full(len(rows) * width, -1, dtype=np.int64)
+    inside = (pixel >= rows.start * width) & (pixel < rows.stop * width)
+    owner[pixel[inside] - rows.start * width] = t[inside]
+    return owner
+
+
+def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int) -> np.ndarray:
+    """The weights of the original vertices at each pixel's centre: the planes
+    ``r_j = a_j + b_j px + c_j py`` of :func:`weight_planes` (triangle ``slot`` of each
+    pixel), normalised."""
+    r = planes[slot]
+    px, py = (pixel % width + 0.5)[:, None], (pixel // width + 0.5)[:, None]
+    original = r[:, :, 0] + r[:, :, 1] * px + r[:, :, 2] * py
+    original /= np.sum(original, axis=1, keepdims=True)
+    return original
+
+
+def weight_planes(s: Setup, triangles: np.ndarray) -> np.ndarray:
     """Per triangle, three planes r_j = a + b px + c py whose ratios r_j / sum(r) are the
     perspective-correct weights of the ORIGINAL vertices (OpenGL 2.1, 3.5.1, eq. 3.8).
 
@@ -427,10 +388,19 @@ def _weight_planes(s: _Setup, triangles: np.ndarray) -> np.ndarray:
             + q[:, 2, None, :] * weights[:, 2, :, None])
 
 
-def _edge_margin(s: _Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:
+def _edge_margin(s: Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.ndarray:
     """Pixels from each sample to the nearest edge of its (snapped) triangle."""
     a, b, c = (e[t].astype(np.float64) for e in s.edges)
     sx = (pixel % width) * SUBPIXEL + SUBPIXEL // 2
     sy = (pixel // width) * SUBPIXEL + SUBPIXEL // 2
     distance = (a * sx[:, None] + b * sy[:, None] + c) / np.hypot(a, b)
     return distance.min(axis=1) / SUBPIXEL
+
+
+class _Steps:
+    """This module's steps under the engine interface's names (:func:`rasterize`'s frame)."""
+
+    depth_planes = staticmethod(depth_planes)
+    owners = staticmethod(owners)
+    weight_planes = staticmethod(weight_planes)
+    weights = staticmethod(weights)

@@ -376,3 +376,82 @@ def silhouette_band(coverage: np.ndarray, width: int = 1) -> np.ndarray:
     for _ in range(width - 1):
         band = ~_erode(~band)
     return band
+
+
+def erode_square(mask: np.ndarray) -> np.ndarray:
+    """Binary erosion by a 3 x 3 square: a pixel stays when it and its 8 neighbours are set;
+    outside the image counts as unset (``scipy.ndimage.binary_erosion``'s border)."""
+    h, w = mask.shape
+    padded = np.zeros((h + 2, w + 2), dtype=bool)
+    padded[1:-1, 1:-1] = mask
+    rows = padded[:-2] & padded[1:-1] & padded[2:]
+    return rows[:, :-2] & rows[:, 1:-1] & rows[:, 2:]
+
+
+def dilate_square(mask: np.ndarray) -> np.ndarray:
+    """Binary dilation by a 3 x 3 square: a pixel is set when it or a neighbour is."""
+    h, w = mask.shape
+    padded = np.zeros((h + 2, w + 2), dtype=bool)
+    padded[1:-1, 1:-1] = mask
+    rows = padded[:-2] | padded[1:-1] | padded[2:]
+    return rows[:, :-2] | rows[:, 1:-1] | rows[:, 2:]
+
+
+def connected_regions(mask: np.ndarray, counted: np.ndarray | None = None) -> list[tuple[int, ...]]:
+    """The 8-connected regions of ``mask``, in raster order of their first pixel (the order
+    of ``scipy.ndimage.label``): ``(x0, y0, x1, y1, pixels, counted)`` each, the bounding box
+    inclusive and ``counted`` the region's pixels that are also set in ``counted``.
+
+    Found on runs, not pixels: each row's runs of set pixels, the runs of consecutive rows
+    that touch (8-neighbours: overlapping once widened by one pixel), then those pairs
+    merged by a union-find that hooks every root to its smallest neighbour and compresses
+    the paths, all in array operations (a few rounds, however the regions wind).
+    """
+    h, w = mask.shape
+    padded = np.zeros((h, w + 2), dtype=np.int8)
+    padded[:, 1:-1] = mask
+    change = np.diff(padded, axis=1)                  # +1 at a run's start, -1 after its end
+    start_row, start = np.nonzero(change == 1)
+    _, end = np.nonzero(change == -1)                 # the same order: row by row, left to right
+    runs = len(start)
+    if not runs:
+        return []
+    stride = w + 2
+    key_start = start_row * stride + start
+    key_end = start_row * stride + end
+    # runs of the next row touching run i: end_j >= start_i and start_j <= end_i (widened by one)
+    first = np.searchsorted(key_end, (start_row + 1) * stride + start, side="left")
+    last = np.searchsorted(key_start, (start_row + 1) * stride + end, side="right")
+    pairs = np.maximum(last - first, 0)
+    a = np.repeat(np.arange(runs), pairs)
+    b = np.arange(pairs.sum()) - np.repeat(np.cumsum(pairs) - pairs, pairs) + np.repeat(first, pairs)
+    parent = np.arange(runs)
+    while len(a):
+        ra, rb = parent[a], parent[b]
+        apart = ra != rb
+        if not apart.any():
+            break
+        np.minimum.at(parent, np.maximum(ra, rb)[apart], np.minimum(ra, rb)[apart])
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped
+    roots, region = np.unique(parent, return_inverse=True)
+    count = len(roots)
+    length = end - start
+    pixels = np.bincount(region, weights=length, minlength=count).astype(np.int64)
+    x0 = np.full(count, w)
+    np.minimum.at(x0, region, start)
+    x1 = np.full(count, -1)
+    np.maximum.at(x1, region, end - 1)
+    y0 = np.full(count, h)
+    np.minimum.at(y0, region, start_row)
+    y1 = np.full(count, -1)
+    np.maximum.at(y1, region, start_row)
+    inside = np.zeros(count, dtype=np.int64)
+    if counted is not None and counted.any():
+        cy, cx = np.nonzero(counted & mask)
+        run = np.searchsorted(key_start, cy * stride + cx + 1, side="right") - 1
+        inside = np.bincount(region[run], minlength=count)
+    return [tuple(int(v) for v in values) for values in zip(x0, y0, x1, y1, pixels, inside)]

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .engines.records import Flaw
+
 __all__ = [
     "normalize", "dot", "emission", "global_ambient", "light_ambient", "lambert",
     "attenuation", "spot", "half_vector", "reflect", "blinn_specular", "phong_specular",
@@ -88,7 +90,8 @@ def light_ambient(a_cm: np.ndarray, a_cli: np.ndarray) -> np.ndarray:
     return np.multiply(a_cm, a_cli)
 
 
-def lambert(n: np.ndarray, l: np.ndarray, d_cm: np.ndarray, d_cli: np.ndarray) -> np.ndarray:
+def lambert(n: np.ndarray, l: np.ndarray, d_cm: np.ndarray, d_cli: np.ndarray, *,
+            clamped: bool = True) -> np.ndarray:
     """Lambert diffuse reflection: ``(n (.) l) d_cm d_cli`` [GL21 2.14.1].
 
     The lecture's ``I_p k_d O_d cos(theta) = I_p k_d O_d (N . L)`` [LEC c], with
@@ -98,8 +101,9 @@ def lambert(n: np.ndarray, l: np.ndarray, d_cm: np.ndarray, d_cli: np.ndarray) -
     ----------
     n, l : (..., 3) unit normal and unit vector towards the light
     d_cm, d_cli : (..., C) material diffuse and light diffuse colour
+    clamped : False for the diagnosis's ``LAMBERT_NOT_CLAMPED`` (lights behind darken)
     """
-    cos_theta = np.maximum(dot(n, l), 0.0)
+    cos_theta = np.maximum(dot(n, l), 0.0) if clamped else dot(n, l)
     return cos_theta[..., None] * np.multiply(d_cm, d_cli)
 
 
@@ -157,14 +161,17 @@ def reflect(l: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def _gated_power(cosine: np.ndarray, n_dot_l: np.ndarray, exponent: np.ndarray | float,
-                 s_cm: np.ndarray, s_cli: np.ndarray) -> np.ndarray:
-    """``f (cosine (.) 1)^exponent s_cm s_cli`` with ``f = (n . l > 0)``, exponent broadcast."""
+                 s_cm: np.ndarray, s_cli: np.ndarray, gated: bool = True) -> np.ndarray:
+    """``f (cosine (.) 1)^exponent s_cm s_cli`` with ``f = (n . l > 0)`` (1 everywhere unless
+    ``gated``), exponent broadcast."""
     power = np.power(np.maximum(cosine, 0.0), exponent)
-    return np.where(n_dot_l > 0.0, power, 0.0)[..., None] * np.multiply(s_cm, s_cli)
+    if gated:
+        power = np.where(n_dot_l > 0.0, power, 0.0)
+    return power[..., None] * np.multiply(s_cm, s_cli)
 
 
 def blinn_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray,
-                   s_cli: np.ndarray, s_rm: np.ndarray | float) -> np.ndarray:
+                   s_cli: np.ndarray, s_rm: np.ndarray | float, *, gated: bool = True) -> np.ndarray:
     """OpenGL's specular term ``f_i (n (.) h_i)^s_rm s_cm s_cli`` [GL21 2.14.1].
 
     ``f_i = 1`` where ``n . l > 0`` and 0 elsewhere, so that a light behind the
@@ -177,19 +184,20 @@ def blinn_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray
         (``(0, 0, 1)`` for OpenGL's infinite viewer)
     s_cm, s_cli : (..., C) material and light specular colour
     s_rm : (...) or scalar shininess
+    gated : False for the diagnosis's ``SPECULAR_NOT_GATED`` (``f_i = 1`` everywhere)
     """
-    return _gated_power(dot(n, half_vector(l, v)), dot(n, l), s_rm, s_cm, s_cli)
+    return _gated_power(dot(n, half_vector(l, v)), dot(n, l), s_rm, s_cm, s_cli, gated)
 
 
 def phong_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray,
-                   s_cli: np.ndarray, s_rm: np.ndarray | float) -> np.ndarray:
+                   s_cli: np.ndarray, s_rm: np.ndarray | float, *, gated: bool = True) -> np.ndarray:
     """The lecture's Phong specular term ``k_s (R . V)^n I_p`` [LEC, "Phong's model"].
 
     ``W(theta) = k_s`` (optionally coloured, ``s_cm``); ``R`` is ``l`` mirrored
     about ``n`` (:func:`reflect`). Gated by ``n . l > 0`` like :func:`blinn_specular`,
     so that both models light the same set of points.
     """
-    return _gated_power(dot(reflect(l, n), v), dot(n, l), s_rm, s_cm, s_cli)
+    return _gated_power(dot(reflect(l, n), v), dot(n, l), s_rm, s_cm, s_cli, gated)
 
 
 @dataclass(frozen=True)
@@ -226,13 +234,17 @@ class EyeLight:
         return self.position[3] != 0.0
 
 
-def towards_light(light: EyeLight, p: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    """``VP_pli`` [GL21 2.14.1], the unit vector from points ``p`` to the light, and the
-    distance (``None`` for a directional light, which has none)."""
+def towards_light(light: EyeLight, p: np.ndarray,
+                  normalised: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """``VP_pli`` [GL21 2.14.1], the unit vector from points ``p`` to the light (not divided
+    by its length unless ``normalised``: the diagnosis's ``LIGHT_VECTOR_NOT_NORMALISED``), and
+    the distance (``None`` for a directional light, which has none)."""
     if not light.is_positional:
         return normalize(light.position[:3]).astype(p.dtype), None
     to_light = light.position[:3] / light.position[3] - p
     d = np.sqrt(dot(to_light, to_light))
+    if not normalised:
+        return to_light, d
     return to_light / np.where(d > 0, d, 1)[..., None], d
 
 
@@ -250,7 +262,7 @@ def attenuation_and_spot(light: EyeLight, l: np.ndarray, d: np.ndarray | None) -
 
 def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
           lights: Sequence[EyeLight], a_cs: np.ndarray, *, local_viewer: bool = False,
-          specular_model: str = "blinn", clamp: bool = True) -> np.ndarray:
+          specular_model: str = "blinn", clamp: bool = True, flaws: int = 0) -> np.ndarray:
     """The whole equation of [GL21 2.14.1] at points ``p`` with normals ``n``, eye space.
 
     Only the terms the inputs can make non-zero are evaluated: no power without a
@@ -268,15 +280,21 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
         at infinity along +z
     specular_model : ``"blinn"`` (OpenGL, (N.H)^s) or ``"phong"`` (lecture, (R.V)^n)
     clamp : clamp the result to [0, 1] as OpenGL does
+    flaws : :class:`refshade.engines.records.Flaw` switches, each one step of the equation
+        done wrong (the diagnosis's equation mistakes); 0 is the specification's equation
 
     Returns
     -------
     (..., 3) colour.
     """
     specular_term = {"blinn": blinn_specular, "phong": phong_specular}[specular_model]
+    flaws = Flaw(flaws)
+    s_cm = (np.multiply(material.specular, material.diffuse) if flaws & Flaw.SPECULAR_TIMES_DIFFUSE
+            else material.specular)
     c = emission(material.emission) + global_ambient(material.ambient, a_cs)
     c = np.broadcast_to(c, np.shape(p)[:-1] + (3,)).copy()
-    has = {k: bool(np.any(getattr(material, k))) for k in ("ambient", "diffuse", "specular")}
+    has = {k: bool(np.any(getattr(material, k))) for k in ("ambient", "diffuse")}
+    has["specular"] = bool(np.any(s_cm))
     v = normalize(-p) if local_viewer else np.array([0.0, 0.0, 1.0], dtype=p.dtype)
     for light in lights:
         use_ambient = has["ambient"] and np.any(light.ambient)
@@ -285,13 +303,17 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
         if not (use_ambient or use_diffuse or use_specular):
             continue
         l, d = towards_light(light, p)
+        lit_by = (towards_light(light, p, normalised=False)[0]
+                  if flaws & Flaw.LIGHT_VECTOR_NOT_NORMALISED and light.is_positional else l)
         term = np.zeros_like(c)
         if use_ambient:
             term += light_ambient(material.ambient, light.ambient)
         if use_diffuse:
-            term += lambert(n, l, material.diffuse, light.diffuse)
+            term += lambert(n, lit_by, material.diffuse, light.diffuse,
+                            clamped=not flaws & Flaw.LAMBERT_NOT_CLAMPED)
         if use_specular:
-            term += specular_term(n, l, v, material.specular, light.specular, material.shininess)
+            term += specular_term(n, lit_by, v, s_cm, light.specular, material.shininess,
+                                  gated=not flaws & Flaw.SPECULAR_NOT_GATED)
         factor = attenuation_and_spot(light, l, d)
         c += term if factor is None else factor[..., None] * term
     return np.clip(c, 0.0, 1.0) if clamp else c

@@ -29,7 +29,6 @@ WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)
 
 COLOR_MATERIAL_FACES = ("front", "back", "front_and_back")
 COLOR_MATERIAL_MODES = ("emission", "ambient", "diffuse", "specular", "ambient_and_diffuse")
-TERMS = ("emission", "ambient", "diffuse", "specular")
 
 
 @dataclass(frozen=True)
@@ -118,9 +117,3 @@ def _table(value: Any, key: str, source: str, allowed: tuple[str, ...]) -> dict[
         raise SceneError(source, join(key, str(unknown[0])),
                          f"unknown key (allowed here: {', '.join(sorted(allowed))})")
     return dict(value)
-
-
-def only_term(material: Material, term: str) -> Material:
-    """``material`` with every colour but ``term`` (emission, ambient, diffuse, specular) black."""
-    return Material(**{k: getattr(material, k) if k == term else BLACK for k in TERMS},
-                    shininess=material.shininess, color_indexes=material.color_indexes)

@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._raster import Fragments
 from .colorindex import color_index
+from .engines.records import Flaw, Fragments
 from .lighting import EyeLight, SurfaceMaterial, normalize, shade
 
 if TYPE_CHECKING:
@@ -106,24 +106,25 @@ class ShadingInput:
     color_front: np.ndarray | None = None
     color_back: np.ndarray | None = None
     color_index: bool = False
-    engine: str = "numpy"
-    """``"numba"``: the per-fragment loops run compiled (:mod:`refshade._compiled`)."""
 
     @functools.cached_property
     def vertex_attributes(self) -> np.ndarray:
         """(V, 6) positions and normals side by side, for one gather per interpolation."""
         return np.concatenate([self.positions, self.normals], axis=1)
 
-    def light(self, p: np.ndarray, n: np.ndarray, material: SurfaceMaterial) -> np.ndarray:
+    def light(self, p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
+              flaws: int = 0) -> np.ndarray:
         """RGB colours, or under colour-index lighting the index in all three channels (so
-        that every shading method interpolates it as it does a colour)."""
+        that every shading method interpolates it as it does a colour); ``flaws`` the
+        :class:`~refshade.engines.records.Flaw` switches of :func:`refshade.lighting.shade`."""
         if self.color_index:
             assert material.color_indexes is not None
             index = color_index(p, n, material.color_indexes, material.shininess, self.lights,
                                 local_viewer=self.local_viewer, specular_model=self.specular_model)
             return np.repeat(index[..., None], 3, axis=-1)
         return shade(p, n, material, self.lights, self.global_ambient,
-                     local_viewer=self.local_viewer, specular_model=self.specular_model)
+                     local_viewer=self.local_viewer, specular_model=self.specular_model,
+                     flaws=flaws)
 
     def in_precision(self, dtype: type) -> ShadingInput:
         """Every quantity lighting reads (vertices, materials, lights) cast to ``dtype``:
@@ -241,10 +242,6 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
         lit = lit_vertices(data, corners[select], back=sign < 0)
         # weights sum to 1 up to rounding: clamp again so that the image stays in [0, 1]
         clamp = not data.color_index
-        if data.engine == "numba":
-            from ._compiled import blend
-
-            return blend(fragments.weights[select], corners[select], lit, clamp)
         blended = weighted_sum(fragments.weights[select], lit, corners[select])
         return np.clip(blended, 0.0, 1.0) if clamp else blended
 
@@ -270,61 +267,56 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
     return _two_sided(data, use_back, evaluate)
 
 
-def interpolate(data: ShadingInput, fragments: Fragments,
-                select: Select = slice(None)) -> tuple[np.ndarray, np.ndarray]:
+def interpolate(data: ShadingInput, fragments: Fragments, select: Select = slice(None),
+                renormalise: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Eye-space position and unit normal at fragments, interpolated perspective-correctly
-    from the triangle's vertices (OpenGL 2.1, 3.5.1, eq. 3.8), the normal renormalised."""
+    from the triangle's vertices (OpenGL 2.1, 3.5.1, eq. 3.8), the normal renormalised
+    (unless ``renormalise`` is false: the diagnosis's ``NORMAL_NOT_RENORMALISED``)."""
     w = fragments.weights[select]
     c = data.faces[fragments.face[select]]
     # one gather of positions and normals side by side, one weighted sum
     both = weighted_sum(w, data.vertex_attributes, c)
-    return both[:, :3], normalize(both[:, 3:])
+    return both[:, :3], normalize(both[:, 3:]) if renormalise else both[:, 3:]
 
 
-def phong_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
+def phong_shading(data: ShadingInput, fragments: Fragments, flaws: int = 0) -> np.ndarray:
     """Method 3: interpolate position and normal, normalise, evaluate the equation per pixel.
 
     The lecture's Phong shading steps 1-4; the normal and eye-space position
     are interpolated perspective-correctly (OpenGL 2.1, 3.5.1, eq. 3.8), the
     normal renormalised, then :func:`refshade.lighting.shade` runs per pixel.
+    ``flaws``: the diagnosis's :class:`~refshade.engines.records.Flaw` switches.
     """
-    if data.engine == "numba" and not data.color_index:
-        from ._compiled import phong
-
-        return phong(data, fragments)
+    renormalise = not flaws & Flaw.NORMAL_NOT_RENORMALISED
     use_back = data.sides(fragments.front)
     corners = data.faces[fragments.face]
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
                  sign: float) -> np.ndarray:
-        p, n = interpolate(data, fragments, select)
+        p, n = interpolate(data, fragments, select, renormalise)
         n = sign * n
         c = corners[select]
         colors = None if data.colors is None else weighted_sum(fragments.weights[select],
                                                                data.colors, c)
         fragment_slots = None if slots is None else slots[c[:, 0]]
         material = table.at(data.material_ids[fragments.face[select]], colors, fragment_slots)
-        return data.light(p, n, material)
+        return data.light(p, n, material, flaws)
 
     return _two_sided(data, use_back, evaluate)
 
 
-def exact_shading(data: ShadingInput, front_facing: np.ndarray) -> np.ndarray:
+def exact_shading(data: ShadingInput, front_facing: np.ndarray, flaws: int = 0) -> np.ndarray:
     """Method 0: the equation at exact surface points (``data.positions``, ``data.normals``
     hold one point per sample, ``data.material_ids`` its material).
 
     Back-facing hits under two-sided lighting take the back material and the
-    reversed normal, as the other methods do.
+    reversed normal, as the other methods do; ``flaws`` as :func:`phong_shading`'s.
     """
-    if data.engine == "numba" and not data.color_index:
-        from ._compiled import points
-
-        return points(data, front_facing)
     use_back = data.sides(front_facing)
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
                  sign: float) -> np.ndarray:
         material = table.at(data.material_ids[select])
-        return data.light(data.positions[select], sign * data.normals[select], material)
+        return data.light(data.positions[select], sign * data.normals[select], material, flaws)
 
     return _two_sided(data, use_back, evaluate)

@@ -35,3 +35,15 @@ SQUARE_FACES = [[0, 1, 2], [0, 2, 3]]
 
 def rng(seed=0):
     return np.random.default_rng(seed)
+
+
+refshade._pipeline.background_start(False)      # a test's engine is its scene's or the fixture's
+
+
+@pytest.fixture(params=["numpy", "numba"])
+def engine(request):
+    """Each engine in turn (like Mitsuba's variant fixtures): the test renders with
+    ``engine=engine``; numba's runs skip where numba is not installed."""
+    if request.param == "numba" and not refshade.engines.numba_installed():
+        pytest.skip("numba is not installed")
+    return request.param

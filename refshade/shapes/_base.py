@@ -7,7 +7,6 @@ shape's name.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -68,11 +67,6 @@ class Shape:
     def materials(self, obj: SceneObject) -> list[Material]:
         """The front materials that the object's ``material_ids`` index."""
         return [obj.material]
-
-    def material_params(self, obj: SceneObject,
-                        change: Callable[[Material], Material]) -> dict[str, Any]:
-        """``obj.params`` with ``change`` applied to every material the keys hold."""
-        return dict(obj.params)
 
     # -- tessellation -------------------------------------------------------------------
 

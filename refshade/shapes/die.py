@@ -18,7 +18,6 @@ has no cracks and no T-junctions.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -303,13 +302,6 @@ class Die(Shape):
         p = obj.params
         body = list(p["face_materials"]) if "face_materials" in p else [obj.material]
         return [*body, p["pip_material"]]
-
-    def material_params(self, obj: SceneObject,
-                        change: Callable[[Material], Material]) -> dict[str, Any]:
-        params = {**obj.params, "pip_material": change(obj.params["pip_material"])}
-        if "face_materials" in params:
-            params["face_materials"] = tuple(change(m) for m in params["face_materials"])
-        return params
 
     def triangle_count(self, params: dict[str, Any]) -> int:
         """Per face: the grid's quads (3n flat cells a side, n more in each bevel band) less

@@ -14,7 +14,6 @@ import json
 import re
 import struct
 import warnings
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -236,19 +235,6 @@ class TriangleMesh(Shape):
 
     def materials(self, obj: SceneObject) -> list[Material]:
         return list(obj.params["materials"]) if "materials" in obj.params else [obj.material]
-
-    def material_params(self, obj: SceneObject,
-                        change: Callable[[Material], Material]) -> dict[str, Any]:
-        """Inline materials changed in place; a file's materials, read only when the mesh is
-        tessellated, through ``material_transform`` (composed with any given before)."""
-        params = dict(obj.params)
-        if "materials" in params:
-            params["materials"] = tuple(change(m) for m in params["materials"])
-        if "path" in params:
-            before = params.get("material_transform")
-            params["material_transform"] = change if before is None else \
-                (lambda m: change(before(m)))
-        return params
 
     def check(self, params: dict[str, Any], path: str, context: Context) -> None:
         def fail(name: str, reason: str) -> SceneError:

@@ -33,10 +33,18 @@ from typing import Any
 
 import numpy as np
 
-from .._pipeline import Rendered, render_detailed, with_overrides
+from .._pipeline import Rendered, Sampled, sample, with_overrides
 from .._progress import part
 from ..encoding import decode, encode
-from ..image import level_difference, neighbours, quantise, read_image, silhouette_band, to_8bit
+from ..image import (
+    connected_regions,
+    dilate_square,
+    erode_square,
+    quantise,
+    read_image,
+    silhouette_band,
+    to_8bit,
+)
 from ..scene import Scene
 
 DEFAULT_TOLERANCE = 2
@@ -239,34 +247,34 @@ def in_levels(theirs: np.ndarray, ours: np.ndarray, bits: int | None) -> np.ndar
 
 
 def failing_regions(failing: np.ndarray) -> list[Region]:
-    """Connected (8-neighbour) regions of ``failing``, largest first (scipy.ndimage)."""
-    from scipy import ndimage
-
-    labels, count = ndimage.label(failing, structure=np.ones((3, 3)))
-    if not count:
-        return []
-    eroded = ndimage.binary_erosion(failing, structure=np.ones((ERODE, ERODE)))
-    regions = []
-    for index, box in enumerate(ndimage.find_objects(labels), start=1):
-        inside = labels[box] == index
-        regions.append(Region(box[1].start, box[0].start, box[1].stop - 1, box[0].stop - 1,
-                              int(inside.sum()), int((eroded[box] & inside).sum())))
+    """Connected (8-neighbour) regions of ``failing``, largest first, each with the pixels
+    left after a 3 x 3 erosion (:func:`refshade.image.connected_regions`)."""
+    found = connected_regions(failing, erode_square(failing))
+    regions = [Region(*values) for values in found]
     regions.sort(key=lambda r: (-r.eroded, -r.pixels))
     return regions
 
 
 def jumps(levels: np.ndarray) -> np.ndarray:
     """Pixels within one pixel of a jump of more than :data:`JUMP_LEVELS` to a neighbour."""
-    from scipy import ndimage
-
-    contrast = np.max([level_difference(shifted, levels) for shifted in neighbours(levels)],
-                      axis=0)
-    return ndimage.binary_dilation(contrast > JUMP_LEVELS, structure=np.ones((3, 3)))
+    levels = levels.astype(np.int16)
+    steep = np.zeros(levels.shape[:2], dtype=bool)
+    # each of the 4 directions marks both ends of a steep step: the 8 neighbours, each once
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        h, w = levels.shape[0] - dy, levels.shape[1] - abs(dx)
+        a = levels[:h, max(0, -dx):max(0, -dx) + w]
+        b = levels[dy:dy + h, max(0, dx):max(0, dx) + w]
+        step = np.abs(a - b).max(axis=-1) > JUMP_LEVELS
+        steep[:h, max(0, -dx):max(0, -dx) + w] |= step
+        steep[dy:dy + h, max(0, dx):max(0, dx) + w] |= step
+    return dilate_square(steep)
 
 
 def _most_common(pixels: np.ndarray) -> tuple[int, ...]:
-    values, counts = np.unique(pixels.reshape(-1, 3), axis=0, return_counts=True)
-    return tuple(int(v) for v in values[np.argmax(counts)])
+    """The most common 8-bit colour (the smallest of equally common ones)."""
+    packed = pixels.reshape(-1, 3).astype(np.int64) @ np.array([1 << 16, 1 << 8, 1])
+    value = int(np.argmax(np.bincount(packed, minlength=1)))
+    return (value >> 16, (value >> 8) & 255, value & 255)
 
 
 def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
@@ -296,9 +304,11 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         raise CheckError(f"{theirs.name}: {theirs.size[0]}x{theirs.size[1]} pixels, the scene is "
                          f"{expected[0]}x{expected[1]} (render at the image's size with "
                          "--size image)")
+    sampled: Sampled | None = None
     if reference is None:
         with part(0.0, 0.1):
-            reference = render_detailed(scene, margins=False)
+            sampled = sample(scene)           # found once: the diagnosis shades the same samples
+            reference = sampled.shade()
     elif reference.image.shape[:2] != theirs.values.shape[:2]:
         raise CheckError(f"{theirs.name}: the stored reference is {reference.image.shape[1]}x"
                          f"{reference.image.shape[0]} pixels")
@@ -352,10 +362,11 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         from .mistakes import term_split
 
         theirs_linear = decode(theirs.values, encoding)
+        sampled = sample(scene) if sampled is None else sampled
         with part(0.1, 0.8):
-            verdict.diagnosis = rank(scene, reference.image, theirs_linear)
+            verdict.diagnosis = rank(scene, reference.image, theirs_linear, sampled)
         with part(0.8, 1.0):
-            verdict.terms = term_split(scene, reference.image, theirs_linear, obj)
+            verdict.terms = term_split(scene, reference.image, theirs_linear, obj, sampled)
     return verdict
 
 

@@ -423,7 +423,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from .. import load_scene, render, save_image
+    from .. import load_scene, save_image
     from .._pipeline import render_detailed, with_overrides
 
     path = _scene_path(args)
@@ -469,9 +469,11 @@ def _render(args: argparse.Namespace) -> int:
             if "index" in args.aov:
                 images["index"] = indices
         if "terms" in args.aov:
-            from .mistakes import materials_keeping
+            from .._pipeline import sample
+            from .mistakes import MATERIAL_TERMS
 
-            images |= {term: render(materials_keeping(scene, term)) for term in TERMS}
+            sampled = sample(scene)
+            images |= {term: sampled.shade(change).image for term, change in MATERIAL_TERMS.items()}
     pixel_format = {"bits": args.bits if suffix == ".png" else 8}
     writers: dict[Path, Any] = {}
     for name, image in images.items():

@@ -185,14 +185,10 @@ def share_cores(threads: int) -> None:
     ``--workers N``), not on every core: the workers are the parallelism. N workers each
     starting a kernel thread per core oversubscribe the cores, and OpenMP's spinning
     threads then made a 2-worker sweep on 2 cores 2.5x slower than one process
-    (measured, bench/cluster.py). Nothing where numba is not installed."""
-    import importlib.util
+    (measured, bench/cluster.py); :mod:`refshade.engines.threads` keeps the count."""
+    from ..engines import threads as kernel_threads
 
-    if importlib.util.find_spec("numba") is None:
-        return
-    import numba
-
-    numba.set_num_threads(max(1, min(threads, int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
+    kernel_threads.share_cores(threads)
 
 
 class DaskExecution(Execution):

@@ -1,22 +1,27 @@
-"""The classic shading mistakes, each rendered by refshade, and the split onto the terms.
+"""The classic shading mistakes as substitutions, and the split onto the terms.
 
-:func:`variants` renders the scene as each mistake would show it, so that
-:func:`diagnose` can rank them by how much of a difference each explains. Three kinds:
+The catalogue (:data:`MISTAKES`, :data:`DESCRIPTIONS`) says what each mistake changes;
+this module holds no lighting arithmetic. Every variant is a shading pass over the
+reference's own samples (:class:`refshade._pipeline.Sampled`: rasterised, or ray cast,
+once), by whichever engine renders the scene. Four kinds:
 
-* scene mistakes, the scene rendered with one setting wrong (the viewer, the specular
-  model, the ambient, attenuation or spot ignored, per-vertex lighting, face normals,
-  one-sided lighting);
-* equation mistakes, the equation evaluated at refshade's own surface points and
-  interpolated normals with one step wrong (no ``n . l > 0`` gate on the highlight, the
+* input mistakes, the shading's inputs changed (:data:`INPUT_MISTAKES`: the viewer, the
+  specular model, no ambient, attenuation or spot ignored, one-sided lighting);
+* method mistakes, another shading method over the same rasterisation (per-vertex
+  lighting, face normals);
+* equation mistakes, one step of OpenGL 2.1's equation switched
+  (:class:`refshade.engines.records.Flaw`: no ``n . l > 0`` gate on the highlight, the
   interpolated normal or the light vector not normalised, Lambert not clamped, the
-  highlight tinted by the diffuse colour); each term still comes from
-  :mod:`refshade.lighting`;
+  highlight tinted by the diffuse colour), made per pixel, so only in Phong and exact
+  scenes;
 * image mistakes, the right image written wrongly (sRGB or gamma 2.2 encoded, R and B
-  swapped, upside down, sampled at pixel corners instead of centres).
+  swapped, upside down, sampled at pixel corners instead of centres: the one variant
+  rendered anew, since its samples are others).
 
 :func:`term_split` fits the difference, by least squares, as a combination of the
 images of each term alone (emission, global ambient, and each light's ambient, diffuse
-and specular), so that a difference reads "light 1 specular x 0.80".
+and specular), each also an input substitution, so that a difference reads
+"light 1 specular x 0.80".
 """
 
 from __future__ import annotations
@@ -25,32 +30,14 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from .._exact import trace
-from .._pipeline import eye_lights, local_viewer, rasterize_scene, render, with_overrides
+from .._pipeline import Sampled, render, sample, with_overrides
 from .._progress import shares
-from ..lighting import (
-    attenuation,
-    blinn_specular,
-    dot,
-    emission,
-    global_ambient,
-    half_vector,
-    lambert,
-    light_ambient,
-    normalize,
-    phong_specular,
-    reflect,
-    spot,
-)
-from ..material import Material, only_term
-from ..scene import Light, Scene
-from ..shading import MaterialTable
-from ..shapes import SHAPES
-from ..transforms import look_at
+from ..engines.records import Flaw
+from ..scene import Scene
+from ..shading import MaterialTable, ShadingInput
 
 MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-normalised",
             "viewer-swapped", "srgb-encoded", "gamma-2.2", "ambient-missing",
@@ -81,142 +68,52 @@ DESCRIPTIONS = {
 }
 
 Image = np.ndarray
+Change = Callable[[ShadingInput], ShadingInput]
 
-
-def _replace_lights(scene: Scene, change: Callable[[Light], dict[str, Any]]) -> Scene:
-    return dataclasses.replace(scene, lights=tuple(dataclasses.replace(light, **change(light))
-                                                   for light in scene.lights))
-
-
-def _scene_variant(scene: Scene, mistake: str) -> Scene | None:
-    """The scene with one setting wrong, or None when the mistake cannot show in it."""
-    sh, lm = scene.shading, scene.light_model
-    if mistake == "viewer-swapped":
-        return dataclasses.replace(scene, light_model=dataclasses.replace(
-            lm, local_viewer=not lm.local_viewer))
-    if mistake == "ambient-missing":
-        black = (0.0, 0.0, 0.0, 1.0)
-        return _replace_lights(dataclasses.replace(scene, light_model=dataclasses.replace(
-            lm, ambient=black)), lambda light: {"ambient": black})
-    if mistake == "phong-blinn-swapped":
-        return with_overrides(scene, specular="phong" if sh.specular == "blinn" else "blinn")
-    if mistake == "attenuation-ignored":
-        if not any(light.is_attenuated for light in scene.lights):
-            return None
-        return _replace_lights(scene, lambda light: {"constant_attenuation": 1.0,
-                                                     "linear_attenuation": 0.0,
-                                                     "quadratic_attenuation": 0.0})
-    if mistake == "spot-ignored":
-        if not any(light.is_spot for light in scene.lights):
-            return None
-        return _replace_lights(scene, lambda light: {"spot_cutoff": 180.0})
-    if mistake == "per-vertex-lighting":
-        return with_overrides(scene, method="gouraud") if sh.method in ("phong", "exact") else None
-    if mistake == "flat-normals":
-        return with_overrides(scene, method="flat", flat="polygon") if sh.method != "flat" else None
-    if mistake == "two-side-ignored":
-        return dataclasses.replace(scene, light_model=dataclasses.replace(
-            lm, two_side=False)) if lm.two_side else None
-    raise KeyError(mistake)
-
-
-SCENE_MISTAKES = ("viewer-swapped", "ambient-missing", "phong-blinn-swapped", "attenuation-ignored",
-                  "spot-ignored", "per-vertex-lighting", "flat-normals", "two-side-ignored")
-EQUATION_MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-normalised",
-                     "lambert-not-clamped", "specular-times-diffuse")
+INPUT_MISTAKES = ("viewer-swapped", "ambient-missing", "phong-blinn-swapped", "attenuation-ignored",
+                  "spot-ignored", "two-side-ignored")
+METHOD_MISTAKES = {"per-vertex-lighting": ("gouraud", None), "flat-normals": ("flat", "polygon")}
+"""Mistake -> (shading method, constant shading's mode) it shades with instead."""
+FLAWS = {"specular-not-gated": Flaw.SPECULAR_NOT_GATED,
+         "normal-not-renormalised": Flaw.NORMAL_NOT_RENORMALISED,
+         "light-vector-not-normalised": Flaw.LIGHT_VECTOR_NOT_NORMALISED,
+         "lambert-not-clamped": Flaw.LAMBERT_NOT_CLAMPED,
+         "specular-times-diffuse": Flaw.SPECULAR_TIMES_DIFFUSE}
 IMAGE_MISTAKES = ("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically",
                   "half-pixel-shift")
+BLACK = np.zeros(3)
 
 
-# -- equation mistakes: the equation at refshade's surface points, one step wrong ----------
-
-@dataclass
-class SurfacePoints:
-    """Every sample's eye-space point, raw interpolated normal, material and side."""
-
-    pixel: np.ndarray         # (K,) flat sample index
-    p: np.ndarray             # (K, 3)
-    n: np.ndarray             # (K, 3), not normalised (exact: unit)
-    material: np.ndarray      # (K,) index into the tables
-    front: np.ndarray         # (K,) bool
-    tables: tuple[MaterialTable, MaterialTable]
-    width: int
-    height: int
+def _lights_changed(data: ShadingInput, **fields: object) -> ShadingInput:
+    return dataclasses.replace(data, lights=[dataclasses.replace(light, **fields)
+                                             for light in data.lights])
 
 
-def surface_points(scene: Scene) -> SurfacePoints:
-    """refshade's own geometry at every sample: rasterised (interpolated, perspective-correct)
-    or, for the exact method, the ray-cast hits."""
-    ss = scene.shading.supersample
-    width, height = scene.image.width * ss, scene.image.height * ss
-    if scene.shading.method == "exact":
-        hit, p, n, front, material, tables = trace(scene, width, height)
-        return SurfacePoints(np.flatnonzero(hit), p, n, material, front, tables, width, height)
-    data, fragments = rasterize_scene(scene, width, height)
-    corners = data.faces[fragments.face]
-    w = fragments.weights
-    p = np.einsum("ki,kic->kc", w, data.positions[corners])
-    n = np.einsum("ki,kic->kc", w, data.normals[corners])
-    return SurfacePoints(fragments.pixel, p, n, data.material_ids[fragments.face], fragments.front,
-                         (data.front, data.back), width, height)
-
-
-def mistaken_colour(scene: Scene, points: SurfacePoints, mistake: str) -> np.ndarray:
-    """The colour at ``points`` with ``mistake`` made (OpenGL 2.1, 2.14.1, otherwise right)."""
-    lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up))
-    two_side = scene.light_model.two_side
-    use_back = ~points.front if two_side else np.zeros(len(points.p), dtype=bool)
-    front, back = points.tables
-    ids = points.material
-    m = {k: np.where(use_back[:, None], getattr(back, k)[ids], getattr(front, k)[ids])
-         for k in ("ambient", "diffuse", "specular", "emission")}
-    shininess = np.where(use_back, back.shininess[ids], front.shininess[ids])
-    raw = np.where(use_back[:, None], -points.n, points.n)
-    n = raw if mistake == "normal-not-renormalised" else normalize(raw)
-    p = points.p
-    v = normalize(-p) if local_viewer(scene) else np.array([0.0, 0.0, 1.0])
-    s_cm = m["specular"] * m["diffuse"] if mistake == "specular-times-diffuse" else m["specular"]
-    c = emission(m["emission"]) + global_ambient(m["ambient"],
-                                                 np.asarray(scene.light_model.ambient[:3]))
-    for light in lights:
-        if light.is_positional:
-            to_light = light.position[:3] / light.position[3] - p
-            d = np.sqrt(dot(to_light, to_light))
-            unit = to_light / np.where(d > 0, d, 1.0)[:, None]
-            l = to_light if mistake == "light-vector-not-normalised" else unit
-        else:
-            d, unit = None, np.broadcast_to(normalize(light.position[:3]), p.shape)
-            l = unit
-        term = light_ambient(m["ambient"], light.ambient)
-        if mistake == "lambert-not-clamped":
-            term = term + dot(n, l)[:, None] * m["diffuse"] * light.diffuse
-        else:
-            term = term + lambert(n, l, m["diffuse"], light.diffuse)
-        if mistake == "specular-not-gated":
-            cosine = dot(n, half_vector(l, v)) if scene.shading.specular == "blinn" else dot(
-                reflect(l, n), v)
-            term = term + (np.power(np.maximum(cosine, 0.0), shininess)[:, None] * s_cm
-                           * light.specular)
-        else:
-            highlight = blinn_specular if scene.shading.specular == "blinn" else phong_specular
-            term = term + highlight(n, l, v, s_cm, light.specular, shininess)
-        factor = np.ones(len(p))
-        if d is not None and light.attenuation != (1.0, 0.0, 0.0):
-            factor = factor * attenuation(d, *light.attenuation)
-        if light.spot_cutoff != 180.0:
-            factor = factor * spot(unit, light.spot_direction, light.spot_cutoff,
-                                   light.spot_exponent)
-        c = c + factor[:, None] * term
-    return np.clip(c, 0.0, 1.0)
-
-
-def _assemble(scene: Scene, points: SurfacePoints, colour: np.ndarray) -> Image:
-    image = np.empty((points.width * points.height, 3))
-    image[:] = scene.image.background
-    image[points.pixel] = colour
-    ss = scene.shading.supersample
-    h, w = scene.image.height, scene.image.width
-    return np.clip(image.reshape(h, ss, w, ss, 3).mean(axis=(1, 3)), 0.0, 1.0)
+def input_change(scene: Scene, mistake: str) -> Change | None:
+    """How ``mistake`` changes the shading's inputs, or None when it cannot show in the scene
+    (no attenuated light for ``attenuation-ignored``, an orthographic viewer that is at
+    infinity either way for ``viewer-swapped``...)."""
+    lights, lm = scene.lights, scene.light_model
+    if mistake == "viewer-swapped":
+        if scene.camera.orthographic:
+            return None
+        return lambda d: dataclasses.replace(d, local_viewer=not d.local_viewer)
+    if mistake == "ambient-missing":
+        return lambda d: _lights_changed(dataclasses.replace(d, global_ambient=BLACK), ambient=BLACK)
+    if mistake == "phong-blinn-swapped":
+        return lambda d: dataclasses.replace(
+            d, specular_model="phong" if d.specular_model == "blinn" else "blinn")
+    if mistake == "attenuation-ignored":
+        if not any(light.is_attenuated for light in lights):
+            return None
+        return lambda d: _lights_changed(d, attenuation=(1.0, 0.0, 0.0))
+    if mistake == "spot-ignored":
+        if not any(light.is_spot for light in lights):
+            return None
+        return lambda d: _lights_changed(d, spot_cutoff=180.0)
+    if mistake == "two-side-ignored":
+        return (lambda d: dataclasses.replace(d, two_side=False)) if lm.two_side else None
+    raise KeyError(mistake)
 
 
 # -- image mistakes ------------------------------------------------------------------------
@@ -259,60 +156,98 @@ def _image_variant(scene: Scene, reference: Image, mistake: str) -> Image:
     raise KeyError(mistake)
 
 
-def variants(scene: Scene, reference: Image) -> dict[str, Image]:
-    """Each mistake's image of ``scene`` (linear, [0, 1]); mistakes that cannot show in the
-    scene (no spot light for ``spot-ignored``...) are left out, and so are the equation
-    mistakes of a per-vertex or flat scene (they are made per pixel)."""
+def variants(scene: Scene, reference: Image, sampled: Sampled | None = None) -> dict[str, Image]:
+    """Each mistake's image of ``scene`` (linear, [0, 1]), shaded over ``sampled`` (the
+    reference's samples; found here when not given). Mistakes that cannot show in the
+    scene are left out, and so are the equation mistakes of a per-vertex or flat scene
+    (they are made per pixel) and the method mistakes that are the scene's own method."""
+    sampled = sample(scene) if sampled is None else sampled
+    method = scene.shading.method
     out: dict[str, Image] = {}
-    slices = shares(len(SCENE_MISTAKES) + 1 + len(IMAGE_MISTAKES))
-    for mistake in SCENE_MISTAKES:
-        with next(slices):
-            variant = _scene_variant(scene, mistake)
-            if variant is not None:
-                out[mistake] = render(variant)
+    slices = shares(4)
     with next(slices):
-        if scene.shading.method in ("phong", "exact"):      # the equation is evaluated per pixel
-            points = surface_points(scene)
-            for mistake in EQUATION_MISTAKES:
-                out[mistake] = _assemble(scene, points, mistaken_colour(scene, points, mistake))
-    for mistake in IMAGE_MISTAKES:
-        with next(slices):
+        for mistake in INPUT_MISTAKES:
+            change = input_change(scene, mistake)
+            if change is not None:
+                out[mistake] = sampled.shade(change).image
+    with next(slices):
+        rasterised = sampled if method != "exact" else None
+        for mistake, (instead, flat) in METHOD_MISTAKES.items():
+            if instead == method or (mistake == "per-vertex-lighting" and method != "phong"
+                                     and method != "exact"):
+                continue
+            if rasterised is None:      # the exact method's samples are ray hits: rasterise once
+                rasterised = sample(with_overrides(scene, method="gouraud"))
+            out[mistake] = rasterised.shade(method=instead, flat=flat).image
+    with next(slices):
+        if method in ("phong", "exact"):      # the equation is evaluated per pixel
+            for mistake, flaw in FLAWS.items():
+                out[mistake] = sampled.shade(flaws=flaw).image
+    with next(slices):
+        for mistake in IMAGE_MISTAKES:
             out[mistake] = _image_variant(scene, reference, mistake)
-    return out
+    return {m: out[m] for m in MISTAKES if m in out}
 
 
 # -- the least-squares split onto the terms -------------------------------------------------
 
-def materials_keeping(scene: Scene, term: str) -> Scene:
-    """Every material of the scene with only ``term`` (emission, ambient, diffuse, specular)."""
-    def only(material: Material) -> Material:
-        return only_term(material, term)
+def _without_emission(data: ShadingInput) -> ShadingInput:
+    """The inputs with no emission: the tables' zeroed, and no vertex colour taking its slot."""
+    def table(t: MaterialTable) -> MaterialTable:
+        return dataclasses.replace(t, emission=np.zeros_like(t.emission))
 
-    objects = tuple(dataclasses.replace(o, material=only(o.material),
-                                        back_material=only(o.back_material),
-                                        params=SHAPES[o.shape].material_params(o, only))
-                    for o in scene.objects)
-    return dataclasses.replace(scene, objects=objects)
+    def slots(s: np.ndarray | None) -> np.ndarray | None:
+        if s is None:
+            return None
+        s = s.copy()
+        s[..., 3] = False
+        return s
 
-
-def _keeping(scene: Scene, term: str, lights: tuple[int, ...], global_ambient_too: bool) -> Scene:
-    kept = materials_keeping(scene, term)
-    light_model = scene.light_model if global_ambient_too else dataclasses.replace(
-        scene.light_model, ambient=(0.0, 0.0, 0.0, 1.0))
-    return dataclasses.replace(kept, light_model=light_model,
-                               lights=tuple(scene.lights[i] for i in lights))
+    return dataclasses.replace(data, front=table(data.front), back=table(data.back),
+                               color_front=slots(data.color_front),
+                               color_back=slots(data.color_back))
 
 
-def term_images(scene: Scene) -> dict[str, Image]:
-    """Each term of the equation alone: emission, global ambient, light i ambient / diffuse /
-    specular (lights counted from 1, as people count them)."""
-    images = {"emission": render(_keeping(scene, "emission", (), False)),
-              "global ambient": render(_keeping(scene, "ambient", (), True))}
+def keeping(*, emission: bool = False, global_ambient: bool = False,
+            lights: tuple[int, ...] | None = None, light_terms: tuple[str, ...] = ()) -> Change:
+    """The change that keeps only the named terms of the equation: the emission, the global
+    ambient, and of the lights ``lights`` (None: all) their ``light_terms`` (ambient,
+    diffuse, specular)."""
+    def change(data: ShadingInput) -> ShadingInput:
+        kept = [dataclasses.replace(light, **{name: BLACK for name in ("ambient", "diffuse", "specular")
+                                              if name not in light_terms})
+                for i, light in enumerate(data.lights) if lights is None or i in lights]
+        changed = data if emission else _without_emission(data)
+        return dataclasses.replace(changed, lights=kept,
+                                   global_ambient=data.global_ambient if global_ambient else BLACK)
+
+    return change
+
+
+MATERIAL_TERMS = {"emission": keeping(emission=True),
+                  "ambient": keeping(global_ambient=True, light_terms=("ambient",)),
+                  "diffuse": keeping(light_terms=("diffuse",)),
+                  "specular": keeping(light_terms=("specular",))}
+"""Each of a material's four colours alone, with every light (the report's term pictures)."""
+
+
+def term_changes(scene: Scene) -> dict[str, Change]:
+    """Each term of the equation alone, as a change of the inputs: emission, global ambient,
+    light i ambient / diffuse / specular (lights counted from 1, as people count them)."""
+    changes = {"emission": keeping(emission=True), "global ambient": keeping(global_ambient=True)}
     for i, light in enumerate(scene.lights):
         for term, colour in (("ambient", light.ambient), ("diffuse", light.diffuse),
                              ("specular", light.specular)):
             if colour is not None and any(colour[:3]):
-                images[f"light {i + 1} {term}"] = render(_keeping(scene, term, (i,), False))
+                changes[f"light {i + 1} {term}"] = keeping(lights=(i,), light_terms=(term,))
+    return changes
+
+
+def term_images(scene: Scene, sampled: Sampled | None = None) -> dict[str, Image]:
+    """Each term alone (:func:`term_changes`) shaded over ``sampled``; terms that light no
+    pixel are left out."""
+    sampled = sample(scene) if sampled is None else sampled
+    images = {name: sampled.shade(change).image for name, change in term_changes(scene).items()}
     return {name: image for name, image in images.items() if image.any()}
 
 
@@ -333,11 +268,14 @@ class TermSplit:
         return out
 
 
-def term_split(scene: Scene, ours: Image, theirs: Image, mask: np.ndarray) -> TermSplit | None:
+def term_split(scene: Scene, ours: Image, theirs: Image, mask: np.ndarray,
+               sampled: Sampled | None = None) -> TermSplit | None:
     """Least-squares factors of the term images over ``mask``'s unsaturated pixels."""
-    terms = term_images(scene)
     usable = mask & (ours < 1.0).all(axis=-1) & (theirs < 1.0).all(axis=-1) & (ours > 0.0).any(-1)
-    if not terms or usable.sum() < 8:
+    if usable.sum() < 8:
+        return None
+    terms = term_images(scene, sampled)
+    if not terms:
         return None
     names = list(terms)
     a = np.stack([terms[n][usable].ravel() for n in names], axis=1)
@@ -362,7 +300,8 @@ EXPLAINS = 0.5
 """An explanation is offered when it accounts for at least half of the squared difference."""
 
 
-def diagnose(scene: Scene, ours: Image, theirs: Image) -> list[Explanation]:
+def diagnose(scene: Scene, ours: Image, theirs: Image,
+             sampled: Sampled | None = None) -> list[Explanation]:
     """The catalogue's mistakes ranked by the share of ``sum((theirs - ours)^2)`` that each
     removes: ``1 - sum((theirs - variant)^2) / sum((theirs - ours)^2)`` over the image,
     in levels of 255 (each variant rounded as an 8-bit image would be)."""
@@ -373,7 +312,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image) -> list[Explanation]:
     if total == 0.0:
         return []
     found = []
-    for mistake, image in variants(scene, ours).items():
+    for mistake, image in variants(scene, ours, sampled).items():
         left = float(np.sum((theirs_levels - to_8bit(image).astype(np.float64)) ** 2))
         found.append(Explanation(mistake, 1.0 - left / total, DESCRIPTIONS[mistake]))
     found.sort(key=lambda e: -e.explained)

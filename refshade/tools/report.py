@@ -26,7 +26,7 @@ import numpy as np
 
 import refshade
 from refshade._files import timed
-from refshade._pipeline import render_detailed
+from refshade._pipeline import render_detailed, sample
 from refshade.image import FORMATS
 from refshade.peers import get_peer
 from refshade.peers.base import Kept, PeerRow
@@ -35,7 +35,7 @@ from refshade.peers.compare import compare_all
 from .._files import is_plain_file
 from .check import BIAS_LEVELS, CheckError, Verdict, check_image, save_difference
 from .execution import Execution, Files, landing
-from .mistakes import materials_keeping
+from .mistakes import MATERIAL_TERMS
 from .outputs import building, safe_name
 from .progress import Progress
 
@@ -172,8 +172,9 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
     differences = [{"src": _heatmap(levels, folder / file, title, top), "caption": title}
                    for file, title, levels in maps]
     terms = []
-    for term in ("emission", "ambient", "diffuse", "specular"):
-        picture = refshade.render(materials_keeping(scene, term))
+    sampled = sample(scene)
+    for term, change in MATERIAL_TERMS.items():
+        picture = sampled.shade(change).image
         terms.append({"src": _save_png(picture, folder / f"{key}-{term}.png"), "caption": term})
     table = [_peer_row(name, key, r, refshade_seconds) for r in peer_rows]
     gap = [f"{peer}: {get_peer(peer).model}" for peer in dict.fromkeys(r.peer for r in peer_rows)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import refshade
-from refshade._pipeline import engine_of
+from refshade.engines import by_name, choose_engine
 
 from helpers import needs, run
 
@@ -37,10 +37,11 @@ def assert_same(scene, **options):
     assert difference <= FLOAT_BOUND, difference
     np.testing.assert_array_equal(refshade.to_8bit(oracle.image), refshade.to_8bit(compiled.image))
     np.testing.assert_array_equal(oracle.coverage, compiled.coverage)
-    # the compiled engine shades straight into the image unless margins (or AOVs) are asked
-    # for; then it goes through fragment arrays as NumPy does: both ways give the same floats
-    through_fragments = refshade.render_detailed(scene, margins=True, engine="numba", **options)
-    np.testing.assert_array_equal(through_fragments.image, compiled.image)
+    # margins come from fragment arrays built from the same owners: the same in both engines
+    with_margins = [refshade.render_detailed(scene, margins=True, engine=engine, **options)
+                    for engine in ("numpy", "numba")]
+    np.testing.assert_array_equal(with_margins[0].edge_margin, with_margins[1].edge_margin)
+    np.testing.assert_array_equal(with_margins[1].image, compiled.image)
 
 
 @pytest.mark.filterwarnings("ignore::refshade.RefshadeWarning")
@@ -155,7 +156,7 @@ def hard_rays(g: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarra
 def test_the_compiled_ray_cast_hits_what_the_oracle_hits_to_the_last_bit(shape, params):
     """Entry and exit ``t`` equal bit for bit, so every hit decision on a seam, a silhouette or
     the near plane is the same in both engines."""
-    from refshade._compiled_rays import intersect
+    from refshade.engines.numba_rays import intersect
 
     o, d = hard_rays(np.random.default_rng(5), 30_000)
     with np.errstate(all="ignore"):
@@ -173,10 +174,12 @@ def test_the_fragments_are_identical_not_just_close():
     data, _ = rasterize_scene(scene, 200, 150)
     clip = np.concatenate([data.positions, np.ones((len(data.positions), 1))], axis=1) @ \
         projection_of(scene).T
-    from refshade._raster import rasterize
+    from refshade._raster import Frame, rasterize
 
-    a = rasterize(clip, data.faces, 200, 150, engine="numpy", margins=True)
-    b = rasterize(clip, data.faces, 200, 150, engine="numba", margins=True)
+    a = rasterize(clip, data.faces, 200, 150, margins=True)
+    numba = by_name("numba")
+    b = Frame(numba.setup_triangles(clip, data.faces, 200, 150), 200, 150, numba).fragments(
+        range(150), margins=True)
     np.testing.assert_array_equal(a.pixel, b.pixel)
     np.testing.assert_array_equal(a.face, b.face)
     np.testing.assert_array_equal(a.front, b.front)
@@ -194,10 +197,18 @@ def test_colour_index_lighting_is_the_same_in_both_engines():
                                    rtol=0, atol=FLOAT_BOUND)
 
 
-def test_the_engine_is_chosen_by_the_scene_the_override_and_auto():
+def test_the_engine_is_chosen_by_the_scene_the_override_and_auto(monkeypatch):
+    from refshade import engines
+
     scene = refshade.scene_from_dict({"shading": {"engine": "numpy"}})
-    assert engine_of(scene) == "numpy"
-    assert engine_of(refshade.scene_from_dict({})) == "numba"          # auto, numba installed
+    assert choose_engine(scene).NAME == "numpy"
+    assert choose_engine(refshade.scene_from_dict({"shading": {"engine": "numba"}})).NAME == "numba"
+    big = refshade.scene_from_dict({"image": {"width": 2048, "height": 2048}})
+    assert choose_engine(big).NAME == "numba"                          # auto, worth starting
+    monkeypatch.setattr(engines, "_started", __import__("threading").Event())
+    assert choose_engine(refshade.scene_from_dict({})).NAME == "numpy"   # small, not started
+    engines._started.set()
+    assert choose_engine(refshade.scene_from_dict({})).NAME == "numba"   # started in this process
     with pytest.raises(refshade.SceneError, match=r"shading\.engine"):
         refshade.scene_from_dict({"shading": {"engine": "cuda"}})
     with pytest.raises(refshade.SceneError, match="engine"):
@@ -206,16 +217,18 @@ def test_the_engine_is_chosen_by_the_scene_the_override_and_auto():
 
 def test_without_numba_auto_falls_back_and_numba_is_one_clear_error(monkeypatch):
     import importlib.util
-    import sys
 
-    monkeypatch.delitem(sys.modules, "refshade._compiled")
+    from refshade import engines
 
+    monkeypatch.setattr(engines, "_started", __import__("threading").Event())
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "numba" else real(name, *a))
-    assert engine_of(refshade.scene_from_dict({})) == "numpy"
+    big = refshade.scene_from_dict({"image": {"width": 2048, "height": 2048}})
+    assert choose_engine(big).NAME == "numpy"
     with pytest.raises(refshade.SceneError, match=r"shading\.engine: the numba engine needs numba"):
-        engine_of(refshade.scene_from_dict({"shading": {"engine": "numba"}}))
+        choose_engine(refshade.scene_from_dict({"shading": {"engine": "numba"}}))
+    assert refshade._pipeline.start_compiled_engine() is False
 
 
 def test_the_command_line_takes_engine(tmp_path, capsys):
@@ -286,8 +299,6 @@ def test_float32_shading_computes_in_single_precision_and_stays_within_a_level()
 
 @pytest.mark.parametrize("cull", ["none", "back", "front"])
 def test_the_triangle_set_up_is_identical_with_clipping_and_culling(cull):
-    from refshade._raster import setup_triangles
-
     g = np.random.default_rng(11)
     # triangles crossing the near plane (w small or negative), the guard band and the
     # frame's edges, degenerate ones (repeated vertices) and ordinary ones
@@ -295,8 +306,8 @@ def test_the_triangle_set_up_is_identical_with_clipping_and_culling(cull):
     clip[:50, 2] = clip[:50, 3] * g.uniform(-1.5, 1.5, 50)
     faces = g.integers(0, 300, (900, 3))
     faces[:20, 1] = faces[:20, 0]
-    a = setup_triangles(clip, faces, 97, 61, cull, engine="numpy")
-    b = setup_triangles(clip, faces, 97, 61, cull, engine="numba")
+    a = by_name("numpy").setup_triangles(clip, faces, 97, 61, cull)
+    b = by_name("numba").setup_triangles(clip, faces, 97, 61, cull)
     assert len(a.origin) > 300
     for name in ("x", "y", "z", "w", "weights", "origin", "front", "edges", "box"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
@@ -334,6 +345,62 @@ def test_the_compiled_box_filter_sums_as_numpy_does(ss):
     width, height = 7 * ss, 5 * ss
     image, coverage = g.random((width * height, 3)), g.random(width * height)
     oracle = _box_filter(image, coverage, None, ss, width, height)
-    compiled = _box_filter(image, coverage, None, ss, width, height, engine="numba")
+    compiled = _box_filter(image, coverage, None, ss, width, height, engine=by_name("numba"))
     np.testing.assert_array_equal(oracle.image, compiled.image)
     np.testing.assert_array_equal(oracle.coverage, compiled.coverage)
+
+
+def test_the_two_engines_have_one_interface():
+    """pytorch3d's naive reference beside its fast twin: the same functions, the same
+    parameters, in both engine modules."""
+    import inspect
+
+    from refshade.engines import numba_engine, numpy_engine
+
+    names = ("classify", "setup_triangles", "depth_planes", "owners", "weight_planes", "weights",
+             "shade_band", "shade_points", "box_mean", "intersect", "start_render")
+    for name in names:
+        ours, theirs = getattr(numpy_engine, name), getattr(numba_engine, name)
+        assert list(inspect.signature(ours).parameters) == list(inspect.signature(theirs).parameters), name
+
+
+def test_compile_engine_compiles_every_kernel():
+    """Every kernel that Python or another kernel calls has a compiled signature once
+    ``compile_engine`` has run (the first test that needs one then pays nothing)."""
+    from refshade._pipeline import compile_engine
+    from refshade.engines import numba_engine
+
+    compile_engine()
+    kernels = numba_engine.kernels()
+    short = {name.rsplit(".", 1)[1] for name in kernels}
+    assert {"_owners", "_setup", "_phong_pixels", "_gouraud_pixels", "_flat_pixels", "_points",
+            "_weights", "_box_mean", "_sphere", "_rounded_box"} <= short
+    uncompiled = sorted(name for name, kernel in kernels.items() if not kernel.signatures)
+    assert uncompiled == []
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_every_mistake_of_the_catalogue_is_the_same_in_both_engines(seed):
+    """The diagnosis's variants (inputs changed, methods, equation flaws, the terms alone)
+    shaded by both engines over their own samples: within the engines' contract."""
+    from refshade._pipeline import sample
+    from refshade.tools import mistakes
+
+    description = random_scene(np.random.default_rng(200 + seed))
+    for method in ("phong", "gouraud", "exact"):
+        if method == "exact":
+            description = {**description, "objects": description["objects"][:2]}
+        scene = refshade._pipeline.with_overrides(refshade.scene_from_dict(description), method=method)
+        images = []
+        for engine in ("numpy", "numba"):
+            picked = refshade._pipeline.with_overrides(scene, engine=engine)
+            sampled = sample(picked)
+            reference = sampled.shade().image
+            images.append({**mistakes.variants(picked, reference, sampled),
+                           **mistakes.term_images(picked, sampled)})
+        assert images[0].keys() == images[1].keys()
+        if method != "gouraud":
+            assert set(mistakes.FLAWS) <= images[0].keys()
+        for name in images[0]:
+            difference = np.abs(images[0][name] - images[1][name]).max()
+            assert difference <= FLOAT_BOUND, (method, name, difference)

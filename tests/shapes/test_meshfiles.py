@@ -556,15 +556,17 @@ def test_an_stl_s_facet_normals_are_one_warning(tmp_path):
 def test_the_terms_of_a_model_file_s_materials_add_up_to_its_render(model):
     import dataclasses
 
-    from refshade.tools.mistakes import materials_keeping
+    from refshade.tools.mistakes import term_images
 
     scene = refshade.load_scene(SCENES / "opengl" / f"{model}.toml")
     scene = dataclasses.replace(scene, image=dataclasses.replace(scene.image, background=(0, 0, 0)))
-    whole = refshade.render(scene, method="phong")
-    terms = {t: refshade.render(materials_keeping(scene, t), method="phong")
-             for t in ("emission", "ambient", "diffuse", "specular")}
-    assert terms["emission"].max() == 0.0               # the files give no emission
-    assert terms["specular"].max() > 0.0 and terms["specular"].mean() < terms["diffuse"].mean()
+    scene = refshade._pipeline.with_overrides(scene, method="phong")
+    whole = refshade.render(scene)
+    terms = term_images(scene)
+    assert "emission" not in terms                      # the files give no emission: no pixel lit
+    specular = sum(image for name, image in terms.items() if name.endswith("specular"))
+    diffuse = sum(image for name, image in terms.items() if name.endswith("diffuse"))
+    assert specular.max() > 0.0 and specular.mean() < diffuse.mean()
     # the terms are separate sums before the clamp: where nothing saturates, they add up
     total = sum(terms.values())
     unsaturated = (total < 1.0) & (whole < 1.0)

@@ -1,0 +1,112 @@
+"""The NumPy engine: the oracle. Every function here has the signature of its twin in
+:mod:`refshade.engines.numba_engine`; the arithmetic lives in the modules the lecture's
+steps are named after (:mod:`refshade._raster` for OpenGL 2.1 chapter 3's rasterisation,
+:mod:`refshade.shading` for the shading methods, :mod:`refshade.lighting` for section
+2.14.1's equation, the shapes' own ray intersections), which import no compiled code.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import _raster, shading
+from .records import Fragments, Setup
+
+if TYPE_CHECKING:
+    from ..shading import ShadingInput
+    from ..shapes import Shape
+
+NAME = "numpy"
+
+
+def classify(clip: np.ndarray, faces: np.ndarray, guard: float) -> np.ndarray:
+    """Per face: 0 inside every clip plane, 1 crossing one, 2 wholly outside one."""
+    return _raster.classify(clip, faces, guard)
+
+
+def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
+                    cull: str = "none") -> Setup:
+    """Clip, project to the window, cull, snap, set up edge functions
+    (:func:`refshade._raster.setup_triangles`)."""
+    return _raster.setup_triangles(clip, faces, width, height, cull)
+
+
+def depth_planes(setup: Setup) -> np.ndarray:
+    """Per triangle ``(z0, dz/dx, dz/dy)`` (:func:`refshade._raster.depth_planes`)."""
+    return _raster.depth_planes(setup)
+
+
+def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range) -> np.ndarray:
+    """The set-up triangle owning each pixel of ``rows`` (-1: none), flat from ``rows.start``
+    (:func:`refshade._raster.owners`: the nearest, the first drawn on a tie)."""
+    return _raster.owners(setup, planes, width, height, rows)
+
+
+def weight_planes(setup: Setup, triangles: np.ndarray) -> np.ndarray:
+    """Perspective-correct weight planes (:func:`refshade._raster.weight_planes`)."""
+    return _raster.weight_planes(setup, triangles)
+
+
+def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int) -> np.ndarray:
+    """The weights of the original vertices at each pixel's centre (:func:`refshade._raster.weights`)."""
+    return _raster.weights(pixel, planes, slot, width)
+
+
+def shade_fragments(data: ShadingInput, fragments: Fragments, rows: range, width: int,
+                    method: str, flat: str, clear: np.ndarray, flaws: int = 0) -> np.ndarray:
+    """The band's samples: the clear colour, and each fragment's colour by ``method``
+    (:func:`refshade.shading.flat_shading`, ``gouraud_shading``, ``phong_shading``)."""
+    image = np.empty((len(rows) * width, 3))
+    image[:] = clear
+    if len(fragments.pixel):
+        if method == "flat":
+            colour = shading.flat_shading(data, fragments, mode=flat)
+        elif method == "gouraud":
+            colour = shading.gouraud_shading(data, fragments)
+        else:
+            colour = shading.phong_shading(data, fragments, flaws=flaws)
+        image[fragments.pixel - rows.start * width] = colour
+    return image
+
+
+def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range, width: int,
+               method: str, flat: str, clear: np.ndarray, flaws: int = 0) -> np.ndarray:
+    """(len(rows) * width, 3): the band's samples shaded by ``method`` from each pixel's owner
+    (``owner``, :func:`owners`), ``flat`` the constant shading's mode, ``flaws`` the
+    equation's :class:`~refshade.engines.records.Flaw` switches (Phong only)."""
+    import sys
+
+    fragments = _raster.fragments_of(setup, owner, rows, width, sys.modules[__name__])
+    return shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
+
+
+def shade_points(data: ShadingInput, front_facing: np.ndarray, flaws: int = 0) -> np.ndarray:
+    """The equation at the exact method's surface hits (:func:`refshade.shading.exact_shading`)."""
+    return shading.exact_shading(data, front_facing, flaws=flaws)
+
+
+def box_mean(samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarray:
+    """Each pixel's ``ss`` x ``ss`` samples summed in row order, then divided: (h, w) or
+    (h, w, C) of (N,) or (N, C) samples, a whole image at a time (NumPy's mean over the
+    two strided axes walks them 3 values at a time: 84 ms for 640 x 480 at 2 x 2)."""
+    h, w = height // ss, width // ss
+    grid = samples.reshape(h, ss, w, ss, *samples.shape[1:])
+    total = grid[:, 0, :, 0].copy()
+    for i in range(ss):
+        for j in range(ss):
+            if i or j:
+                total += grid[:, i, :, j]
+    total /= ss * ss
+    return total
+
+
+def intersect(shape: Shape, params: dict[str, Any], o: np.ndarray,
+              d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Entry and exit ``t`` of object-space rays: the shape's own NumPy intersection."""
+    return shape.intersect(params, o, d)
+
+
+def start_render() -> None:
+    """Nothing to prepare: NumPy's own threads are its BLAS's (refshade calls none per pixel)."""
