@@ -163,47 +163,86 @@ def _color_slots(mesh: Mesh, face: str) -> np.ndarray | None:
     return np.broadcast_to(slots, (len(mesh.positions), 4))
 
 
-def compile_engine() -> float:
-    """Compile every kernel of the compiled engine (into numba's on-disk cache) by rendering a
-    tiny scene with each method, with margins and AOVs, with and without supersampling, and
-    with an equation flaw of the diagnosis; the seconds it took (a few when the cache is
-    warm, about a minute when not)."""
+WARM_SCENE = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"engine": "numba"},
+              "objects": [{"shape": "sphere", "segments": 6, "rings": 3},
+                          {"shape": "cube"}, {"shape": "cylinder", "segments": 3},
+                          {"shape": "die", "subdivisions": 1},
+                          {"shape": "die", "subdivisions": 1, "bevel": 0.0}]}
+"""A tiny scene with every shape, rendered to compile (or load) the compiled engine's kernels."""
+
+
+def compile_engine(methods: tuple[str, ...] = ("exact", "flat", "gouraud", "phong"), *,
+                   outputs: bool = True) -> float:
+    """Compile the compiled engine's kernels for ``methods`` (into numba's on-disk cache, or
+    loaded from it) by rendering a tiny scene with each, with and without supersampling, with
+    an equation flaw of the diagnosis, and with ``outputs`` also with margins and AOVs: every
+    kernel with the defaults. The seconds it took (a few when the cache is warm, about a
+    minute when not)."""
     import time
 
     from .engines.records import Flaw
 
     start = time.perf_counter()
-    scene = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"engine": "numba"},
-             "objects": [{"shape": "sphere", "segments": 6, "rings": 3},
-                         {"shape": "cube"}, {"shape": "cylinder", "segments": 3},
-                         {"shape": "die", "subdivisions": 1},
-                         {"shape": "die", "subdivisions": 1, "bevel": 0.0}]}
-    for method in ("exact", "flat", "gouraud", "phong"):
+    for method in methods:
         for supersample in (1, 2):
-            render_detailed(scene, method=method, supersample=supersample, aovs=True)
+            render_detailed(WARM_SCENE, method=method, supersample=supersample, aovs=outputs,
+                            margins=outputs)
         if method in ("exact", "phong"):
-            sample(scene, method=method).shade(flaws=Flaw.SPECULAR_NOT_GATED)
+            sample(WARM_SCENE, method=method).shade(flaws=Flaw.SPECULAR_NOT_GATED)
     return time.perf_counter() - start
 
 
 _starting: threading.Thread | None = None
-_start_lock = threading.Lock()
+_start_lock = threading.Lock()              # one compile at a time
+_thread_lock = threading.Lock()             # one background thread
 _background = True
 
 
-def start_compiled_engine() -> bool:
+def start_compiled_engine(*, warm: bool = True) -> bool:
     """Start the compiled engine now (where numba is installed), so that every later
     ``engine = "auto"`` render in this process uses it: for tools that render many times
-    (checks, sweeps, reports, batch checks). Its kernels are loaded from the cache here,
-    once per process (:func:`compile_engine`, about 1 s), so that the first render a tool
-    times is not charged for them. Returns whether it started."""
+    (checks, sweeps, reports, batch checks). With ``warm``, its kernels are loaded from the
+    cache here, once per process (:func:`compile_engine`, about 1 s), so that the first
+    render a tool times is not charged for them; without, each kernel loads when first
+    called (a process that renders one scene loads only its kernels). Returns whether it
+    started."""
     if not engines.numba_installed():
         return False
     with _start_lock:
         if not engines.started():
-            compile_engine()
+            from .engines import numba_engine
+
+            if _own_process:
+                numba_engine.without_blas_probe()
+            if warm:
+                compile_engine()
             engines.mark_started()
     return True
+
+
+_own_process = False
+
+
+def own_process() -> None:
+    """Say that this process is refshade's own (the command line): the compiled engine may
+    then skip numba's BLAS probe (:func:`refshade.engines.numba_engine.without_blas_probe`)."""
+    global _own_process
+    _own_process = True
+
+
+def start_in_background() -> threading.Thread | None:
+    """:func:`start_compiled_engine` in a daemon thread (started once per process; None where
+    numba is not installed or the engine is already started): renders in the meantime use
+    NumPy, and :func:`await_compiled_engine` waits for it."""
+    global _starting
+    if engines.started() or not engines.numba_installed():
+        return None
+    with _thread_lock:
+        if _starting is None:
+            _starting = threading.Thread(target=start_compiled_engine, name="refshade-numba",
+                                         daemon=True)
+            _starting.start()
+    return _starting
 
 
 def background_start(enabled: bool) -> None:
@@ -219,14 +258,8 @@ def _start_in_background() -> None:
     """A library user's first small ``auto`` render runs in NumPy and starts the compiled
     engine in a daemon thread, so that repeated renders get it as soon as it is ready
     (about a second later) without waiting for it."""
-    global _starting
-    if not _background or _starting is not None or not engines.numba_installed():
-        return
-    with _start_lock:
-        if _starting is None:
-            _starting = threading.Thread(target=start_compiled_engine, name="refshade-numba",
-                                         daemon=True)
-            _starting.start()
+    if _background:
+        start_in_background()
 
 
 def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
@@ -474,6 +507,8 @@ class Sampled:
         self.bands = [range(start, min(start + band, self.height))
                       for start in range(0, self.height, band)]
         self._kept: dict[int, Any] = {}
+        self._sample_coverage: dict[int, np.ndarray] = {}
+        self._pixel_coverage: dict[int, np.ndarray] = {}
 
     def _samples_of(self, rows: range) -> Any:
         """A band's owners (rasterised) or ray hits (exact), kept with ``keep``."""
@@ -486,6 +521,15 @@ class Sampled:
                 found = self.frame.owners(rows)
             if self.keep:
                 self._kept[rows.start] = found
+        return found
+
+    def _coverage_of(self, rows: range, owner: np.ndarray) -> np.ndarray:
+        """Per sample of a band, 1 where an object covers it (kept with ``keep``)."""
+        found = self._sample_coverage.get(rows.start)
+        if found is None:
+            found = (owner >= 0).astype(np.float64)
+            if self.keep:
+                self._sample_coverage[rows.start] = found
         return found
 
     @property
@@ -513,7 +557,7 @@ class Sampled:
         for rows in self.bands:
             with part(rows.start / self.height, rows.stop / self.height):
                 owner = self._samples_of(rows)
-                coverage = (owner >= 0).astype(np.float64)
+                coverage = self._coverage_of(rows, owner)
                 samples = coverage[:, None] if only_coverage else self.engine.shade_band(
                     data, self.frame.setup, owner, rows, width, method, flat, self.clear, flaws)
                 margin = geometry = None
@@ -526,7 +570,9 @@ class Sampled:
                         geometry = _fragment_geometry(self.scene, method, data, fragments,
                                                       len(owner), rows.start * width)
                 piece = _box_filter(samples, coverage, margin, ss, width, len(rows), geometry,
-                                    self.engine)
+                                    self.engine, self._pixel_coverage.get(rows.start))
+                if self.keep:
+                    self._pixel_coverage[rows.start] = piece.coverage
             report(rows.stop / self.height)                # progress on long renders: a band done
             if len(self.bands) == 1:
                 return piece
@@ -649,11 +695,13 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | None, ss: int, width: int,
                 height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
-                engine: ModuleType = numpy_engine) -> Rendered:
+                engine: ModuleType = numpy_engine,
+                pixel_coverage: np.ndarray | None = None) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter, ``engine.box_mean``); margins
     take the minimum; every sample is already in [0, 1] (lit colours are clamped when lit,
     the clear colour by :func:`empty_value`), and so is their mean. Both engines' sums are
-    the same, in the same order."""
+    the same, in the same order. ``pixel_coverage``: the coverage's mean, when already at
+    hand (a kept band shaded again)."""
     h, w = height // ss, width // ss
 
     def mean(samples: np.ndarray) -> np.ndarray:
@@ -664,4 +712,5 @@ def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | No
     depth, normal = (None, None) if geometry is None else (mean(geometry[0]), mean(geometry[1]))
     edge = (np.broadcast_to(np.inf, (h, w)) if margin is None
             else margin.reshape(h, ss, w, ss).min(axis=(1, 3)))
-    return Rendered(mean(image), mean(coverage), edge, depth, normal)
+    return Rendered(mean(image), mean(coverage) if pixel_coverage is None else pixel_coverage,
+                    edge, depth, normal)

@@ -198,7 +198,16 @@ def neighbours(image: np.ndarray) -> Iterator[np.ndarray]:
 
 def level_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Per pixel, the largest channel difference of two 8-bit images (H, W, C), in levels."""
-    return np.abs(np.asarray(a).astype(np.int16) - np.asarray(b).astype(np.int16)).max(axis=-1)
+    return channel_max(np.abs(np.asarray(a).astype(np.int16) - np.asarray(b).astype(np.int16)))
+
+
+def channel_max(values: np.ndarray) -> np.ndarray:
+    """The largest of the last axis's values: (H, W, C) -> (H, W), a channel at a time (a
+    reduction over an axis of 3 walks the image 3 values at a time, several times slower)."""
+    out = values[..., 0].copy()
+    for c in range(1, values.shape[-1]):
+        np.maximum(out, values[..., c], out=out)
+    return out
 
 
 def load_image(path: str | os.PathLike[str]) -> np.ndarray:

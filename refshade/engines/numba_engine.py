@@ -830,6 +830,23 @@ def start_render() -> None:
     numba.set_num_threads(min(kernel_threads(), int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
 
 
+def without_blas_probe() -> None:
+    """Import numba's array-math registry with SciPy's linear algebra hidden: its import-time
+    BLAS probe (``numba.np.linalg.ensure_blas``) would import ``scipy.linalg`` (0.4 s of a
+    cold start) for ``np.dot`` and kin, which refshade's kernels do not call. Only for
+    processes that are refshade's own (the command line): numba code of others in the same
+    process could not then call BLAS. Nothing where SciPy is already imported."""
+    import sys
+
+    if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules:
+        return
+    sys.modules["scipy.linalg"] = None  # type: ignore[assignment]   # import raises ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        del sys.modules["scipy.linalg"]
+
+
 def kernels() -> dict[str, Any]:
     """Every kernel of the engine that Python calls or that a kernel calls, by name (the
     ``inline="always"`` ones are compiled into their callers); ``compile_engine`` is tested

@@ -33,13 +33,15 @@ from typing import Any
 
 import numpy as np
 
-from .._pipeline import Rendered, Sampled, sample, with_overrides
+from .._pipeline import Rendered, Sampled, sample, start_compiled_engine, with_overrides
 from .._progress import part
 from ..encoding import decode, encode
 from ..image import (
+    channel_max,
     connected_regions,
     dilate_square,
     erode_square,
+    level_difference,
     quantise,
     read_image,
     silhouette_band,
@@ -264,7 +266,7 @@ def jumps(levels: np.ndarray) -> np.ndarray:
         h, w = levels.shape[0] - dy, levels.shape[1] - abs(dx)
         a = levels[:h, max(0, -dx):max(0, -dx) + w]
         b = levels[dy:dy + h, max(0, dx):max(0, dx) + w]
-        step = np.abs(a - b).max(axis=-1) > JUMP_LEVELS
+        step = level_difference(a, b) > JUMP_LEVELS
         steep[:h, max(0, -dx):max(0, -dx) + w] |= step
         steep[dy:dy + h, max(0, dx):max(0, dx) + w] |= step
     return dilate_square(steep)
@@ -304,6 +306,11 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         raise CheckError(f"{theirs.name}: {theirs.size[0]}x{theirs.size[1]} pixels, the scene is "
                          f"{expected[0]}x{expected[1]} (render at the image's size with "
                          "--size image)")
+    # checks come many to a process, and a failing one's diagnosis is 15 to 20 shading
+    # passes: the compiled engine, started without warming (each kernel loads when first
+    # called, so a single check loads only its scene's)
+    if scene.shading.engine == "auto":
+        start_compiled_engine(warm=False)
     sampled: Sampled | None = None
     if reference is None:
         with part(0.0, 0.1):
@@ -315,7 +322,7 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     ours = quantise(encode(reference.image, encoding), theirs.bits)
     display = to_8bit(ours)
     difference = in_levels(theirs.values, ours, theirs.bits)
-    levels = np.abs(difference).max(axis=-1)
+    levels = channel_max(np.abs(difference))
     band = silhouette_band(reference.coverage)
     obj = (reference.coverage > 0) & ~band
     background = (reference.coverage == 0) & ~band
@@ -358,15 +365,15 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0, smooth_pixels=counted,
         bits=theirs.bits, encoding=encoding, size=expected)
     if diagnose and verdict.object_failed:
+        from .mistakes import Passes, term_split
         from .mistakes import diagnose as rank
-        from .mistakes import term_split
 
         theirs_linear = decode(theirs.values, encoding)
-        sampled = sample(scene) if sampled is None else sampled
+        passes = Passes(scene, sampled)
         with part(0.1, 0.8):
-            verdict.diagnosis = rank(scene, reference.image, theirs_linear, sampled)
+            verdict.diagnosis = rank(scene, reference.image, theirs_linear, passes)
         with part(0.8, 1.0):
-            verdict.terms = term_split(scene, reference.image, theirs_linear, obj, sampled)
+            verdict.terms = term_split(scene, reference.image, theirs_linear, obj, passes)
     return verdict
 
 

@@ -156,12 +156,44 @@ def _image_variant(scene: Scene, reference: Image, mistake: str) -> Image:
     raise KeyError(mistake)
 
 
-def variants(scene: Scene, reference: Image, sampled: Sampled | None = None) -> dict[str, Image]:
-    """Each mistake's image of ``scene`` (linear, [0, 1]), shaded over ``sampled`` (the
-    reference's samples; found here when not given). Mistakes that cannot show in the
-    scene are left out, and so are the equation mistakes of a per-vertex or flat scene
-    (they are made per pixel) and the method mistakes that are the scene's own method."""
-    sampled = sample(scene) if sampled is None else sampled
+class Passes:
+    """The diagnosis's shading passes over the reference's samples (``sampled``, found here
+    when not given): every variant and term image is a shading of the same rasterisation
+    (or the same ray hits), at every sample of the scene.
+
+    (Shading the variants of a supersampled scene at one sample per pixel and adding their
+    differences to the reference was tried: 4x cheaper on the die at 2 x 2, but the
+    discontinuous variants lose their antialiasing, and ``flat-normals`` fell from 81 % to
+    under the 50 % bar.)
+    """
+
+    def __init__(self, scene: Scene, sampled: Sampled | None = None):
+        self.scene = scene
+        self.sampled = sample(scene) if sampled is None else sampled
+        self._rasterised: Sampled | None = None if scene.shading.method == "exact" else self.sampled
+
+    def variant(self, change: Change | None = None, *, flaws: int = 0) -> Image:
+        """A mistake's image: the inputs changed or the equation flawed."""
+        return self.sampled.shade(change, flaws=flaws).image
+
+    def by_method(self, method: str, flat: str | None) -> Image:
+        """The image shaded by another rasterising method over the same rasterisation (the
+        exact method's samples are ray hits: its scene is rasterised once for these)."""
+        if self._rasterised is None:
+            self._rasterised = sample(with_overrides(self.scene, method="gouraud"))
+        return self._rasterised.shade(method=method, flat=flat).image
+
+    def term(self, change: Change) -> Image:
+        """A term alone."""
+        return self.sampled.shade(change).image
+
+
+def variants(scene: Scene, reference: Image, passes: Passes | None = None) -> dict[str, Image]:
+    """Each mistake's image of ``scene`` (linear, [0, 1]), shaded by ``passes`` (over the
+    reference's samples; made here when not given). Mistakes that cannot show in the scene
+    are left out, and so are the equation mistakes of a per-vertex or flat scene (they are
+    made per pixel) and the method mistakes that are the scene's own method."""
+    passes = Passes(scene) if passes is None else passes
     method = scene.shading.method
     out: dict[str, Image] = {}
     slices = shares(4)
@@ -169,20 +201,17 @@ def variants(scene: Scene, reference: Image, sampled: Sampled | None = None) -> 
         for mistake in INPUT_MISTAKES:
             change = input_change(scene, mistake)
             if change is not None:
-                out[mistake] = sampled.shade(change).image
+                out[mistake] = passes.variant(change)
     with next(slices):
-        rasterised = sampled if method != "exact" else None
         for mistake, (instead, flat) in METHOD_MISTAKES.items():
             if instead == method or (mistake == "per-vertex-lighting" and method != "phong"
                                      and method != "exact"):
                 continue
-            if rasterised is None:      # the exact method's samples are ray hits: rasterise once
-                rasterised = sample(with_overrides(scene, method="gouraud"))
-            out[mistake] = rasterised.shade(method=instead, flat=flat).image
+            out[mistake] = passes.by_method(instead, flat)
     with next(slices):
         if method in ("phong", "exact"):      # the equation is evaluated per pixel
             for mistake, flaw in FLAWS.items():
-                out[mistake] = sampled.shade(flaws=flaw).image
+                out[mistake] = passes.variant(flaws=flaw)
     with next(slices):
         for mistake in IMAGE_MISTAKES:
             out[mistake] = _image_variant(scene, reference, mistake)
@@ -243,11 +272,11 @@ def term_changes(scene: Scene) -> dict[str, Change]:
     return changes
 
 
-def term_images(scene: Scene, sampled: Sampled | None = None) -> dict[str, Image]:
-    """Each term alone (:func:`term_changes`) shaded over ``sampled``; terms that light no
-    pixel are left out."""
-    sampled = sample(scene) if sampled is None else sampled
-    images = {name: sampled.shade(change).image for name, change in term_changes(scene).items()}
+def term_images(scene: Scene, passes: Passes | None = None) -> dict[str, Image]:
+    """Each term alone (:func:`term_changes`) shaded by ``passes`` (at the scene's samples
+    when not given); terms that light no pixel are left out."""
+    passes = Passes(scene) if passes is None else passes
+    images = {name: passes.term(change) for name, change in term_changes(scene).items()}
     return {name: image for name, image in images.items() if image.any()}
 
 
@@ -269,12 +298,12 @@ class TermSplit:
 
 
 def term_split(scene: Scene, ours: Image, theirs: Image, mask: np.ndarray,
-               sampled: Sampled | None = None) -> TermSplit | None:
+               passes: Passes | None = None) -> TermSplit | None:
     """Least-squares factors of the term images over ``mask``'s unsaturated pixels."""
     usable = mask & (ours < 1.0).all(axis=-1) & (theirs < 1.0).all(axis=-1) & (ours > 0.0).any(-1)
     if usable.sum() < 8:
         return None
-    terms = term_images(scene, sampled)
+    terms = term_images(scene, passes)
     if not terms:
         return None
     names = list(terms)
@@ -301,7 +330,7 @@ EXPLAINS = 0.5
 
 
 def diagnose(scene: Scene, ours: Image, theirs: Image,
-             sampled: Sampled | None = None) -> list[Explanation]:
+             passes: Passes | None = None) -> list[Explanation]:
     """The catalogue's mistakes ranked by the share of ``sum((theirs - ours)^2)`` that each
     removes: ``1 - sum((theirs - variant)^2) / sum((theirs - ours)^2)`` over the image,
     in levels of 255 (each variant rounded as an 8-bit image would be)."""
@@ -312,7 +341,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image,
     if total == 0.0:
         return []
     found = []
-    for mistake, image in variants(scene, ours, sampled).items():
+    for mistake, image in variants(scene, ours, passes).items():
         left = float(np.sum((theirs_levels - to_8bit(image).astype(np.float64)) ** 2))
         found.append(Explanation(mistake, 1.0 - left / total, DESCRIPTIONS[mistake]))
     found.sort(key=lambda e: -e.explained)
