@@ -243,7 +243,7 @@ def main() -> int:
                      " (target <= 0.25x)")
     if (die, "gouraud", "mesa") in results:
         lines.append(f"  Phong die 512^2 / Mesa Gouraud: {ratio((die, 'phong'), (die, 'gouraud', 'mesa'))}"
-                     " (target <= 1.5x)")
+                     " (target <= 1.5x; issue 24: <= 2.0x)")
         lines.append(f"  Gouraud die 512^2 / Mesa Gouraud: "
                      f"{ratio((die, 'gouraud'), (die, 'gouraud', 'mesa'))} (target <= 1.0x)")
     for method in ("gouraud", "phong"):
@@ -252,6 +252,9 @@ def main() -> int:
                      f"{ratio((die, method, 'numpy'), (die, method, 'numba'))}")
     scaling_and_big(lines)
     exact_against_mitsuba(lines)
+    from check_speed import check_section
+
+    check_section(lines)
     lines += tail
     text = "\n".join(lines) + "\n"
     print(text)

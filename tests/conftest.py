@@ -7,8 +7,9 @@ pytest_plugins = ["pytester"]
 
 
 @pytest.fixture
-def quad_scene():
-    """A factory for one-object scenes: an inline mesh, directional light, 64x64."""
+def quad_scene(engine):
+    """A factory for one-object scenes: an inline mesh, directional light, 64x64, rendered by
+    each engine in turn (the ``engine`` fixture: every analytic test runs on both)."""
 
     def make(positions, faces, *, lights=None, material=None, shading=None, light_model=None,
              camera=None, size=(64, 64), extra=None, **obj):
@@ -19,8 +20,7 @@ def quad_scene():
             "objects": [{"shape": "mesh", "positions": positions, "faces": faces,
                          "material": material or {}, **obj}],
         }
-        if shading:
-            scene["shading"] = shading
+        scene["shading"] = {"engine": engine, **(shading or {})}
         if light_model:
             scene["light_model"] = light_model
         scene.update(extra or {})

@@ -1,6 +1,7 @@
 """How many threads the compiled engine's kernels run on, chosen per render.
 
-In order: ``REFSHADE_THREADS`` (a positive integer); a count fixed by the process's role
+In order: ``REFSHADE_THREADS`` (a positive integer, at most numba's thread count
+``NUMBA_NUM_THREADS``; anything else is an error naming it); a count fixed by the process's role
 (:func:`share_cores`: a Dask worker runs its kernels on its own threads); one thread in a
 pytest-xdist worker (``PYTEST_XDIST_WORKER``: the workers are the parallelism); otherwise
 the usable cores (the affinity mask) less the other threads runnable right now (the
@@ -40,12 +41,11 @@ def kernel_threads() -> int:
     """The thread count for this render's kernels (see the module docstring)."""
     given = os.environ.get(VARIABLE, "").strip()
     if given:
-        try:
-            value = int(given)
-        except ValueError:
-            value = 0
-        if value >= 1:
-            return value
+        from .._checks import SceneError
+
+        if not (given.isdigit() and int(given) >= 1):
+            raise SceneError(VARIABLE, "", f"must be a positive whole number of threads, got {given!r}")
+        return int(given)
     if _fixed is not None:
         return _fixed
     if os.environ.get("PYTEST_XDIST_WORKER"):

@@ -172,9 +172,10 @@ class Passes:
         self.sampled = sample(scene) if sampled is None else sampled
         self._rasterised: Sampled | None = None if scene.shading.method == "exact" else self.sampled
 
-    def variant(self, change: Change | None = None, *, flaws: int = 0) -> Image:
-        """A mistake's image: the inputs changed or the equation flawed."""
-        return self.sampled.shade(change, flaws=flaws).image
+    def variants(self, requests: dict[str, tuple[Change | None, int]]) -> dict[str, Image]:
+        """Mistakes' or terms' images, each the inputs changed and the equation flawed."""
+        return {name: self.sampled.shade(change, flaws=flaws).image
+                for name, (change, flaws) in requests.items()}
 
     def by_method(self, method: str, flat: str | None) -> Image:
         """The image shaded by another rasterising method over the same rasterisation (the
@@ -183,9 +184,6 @@ class Passes:
             self._rasterised = sample(with_overrides(self.scene, method="gouraud"))
         return self._rasterised.shade(method=method, flat=flat).image
 
-    def term(self, change: Change) -> Image:
-        """A term alone."""
-        return self.sampled.shade(change).image
 
 
 def variants(scene: Scene, reference: Image, passes: Passes | None = None) -> dict[str, Image]:
@@ -196,22 +194,22 @@ def variants(scene: Scene, reference: Image, passes: Passes | None = None) -> di
     passes = Passes(scene) if passes is None else passes
     method = scene.shading.method
     out: dict[str, Image] = {}
-    slices = shares(4)
+    slices = shares(3)
     with next(slices):
+        requests: dict[str, tuple[Change | None, int]] = {}
         for mistake in INPUT_MISTAKES:
             change = input_change(scene, mistake)
             if change is not None:
-                out[mistake] = passes.variant(change)
+                requests[mistake] = (change, 0)
+        if method in ("phong", "exact"):      # the equation is evaluated per pixel
+            requests |= {mistake: (None, int(flaw)) for mistake, flaw in FLAWS.items()}
+        out |= passes.variants(requests)
     with next(slices):
         for mistake, (instead, flat) in METHOD_MISTAKES.items():
             if instead == method or (mistake == "per-vertex-lighting" and method != "phong"
                                      and method != "exact"):
                 continue
             out[mistake] = passes.by_method(instead, flat)
-    with next(slices):
-        if method in ("phong", "exact"):      # the equation is evaluated per pixel
-            for mistake, flaw in FLAWS.items():
-                out[mistake] = passes.variant(flaws=flaw)
     with next(slices):
         for mistake in IMAGE_MISTAKES:
             out[mistake] = _image_variant(scene, reference, mistake)
@@ -276,7 +274,7 @@ def term_images(scene: Scene, passes: Passes | None = None) -> dict[str, Image]:
     """Each term alone (:func:`term_changes`) shaded by ``passes`` (at the scene's samples
     when not given); terms that light no pixel are left out."""
     passes = Passes(scene) if passes is None else passes
-    images = {name: passes.term(change) for name, change in term_changes(scene).items()}
+    images = passes.variants({name: (change, 0) for name, change in term_changes(scene).items()})
     return {name: image for name, image in images.items() if image.any()}
 
 

@@ -394,13 +394,80 @@ def test_every_mistake_of_the_catalogue_is_the_same_in_both_engines(seed):
         images = []
         for engine in ("numpy", "numba"):
             picked = refshade._pipeline.with_overrides(scene, engine=engine)
-            sampled = sample(picked)
-            reference = sampled.shade().image
-            images.append({**mistakes.variants(picked, reference, sampled),
-                           **mistakes.term_images(picked, sampled)})
+            passes = mistakes.Passes(picked, sample(picked))
+            reference = passes.sampled.shade().image
+            images.append({**mistakes.variants(picked, reference, passes),
+                           **mistakes.term_images(picked, passes)})
         assert images[0].keys() == images[1].keys()
         if method != "gouraud":
             assert set(mistakes.FLAWS) <= images[0].keys()
         for name in images[0]:
             difference = np.abs(images[0][name] - images[1][name]).max()
             assert difference <= FLOAT_BOUND, (method, name, difference)
+
+
+def test_the_kernel_threads_follow_the_variable_the_role_and_the_free_cores(monkeypatch):
+    from refshade.engines import threads
+
+    monkeypatch.setattr(threads, "_fixed", None)
+    monkeypatch.delenv("PYTEST_XDIST_WORKER", raising=False)
+    monkeypatch.setattr(threads, "usable_cores", lambda: 8)
+    monkeypatch.setattr(threads, "_runnable_elsewhere", lambda: 0)
+    assert threads.kernel_threads() == 8                        # an idle machine: every core
+    monkeypatch.setattr(threads, "_runnable_elsewhere", lambda: 3)
+    assert threads.kernel_threads() == 5                        # three busy neighbours
+    monkeypatch.setattr(threads, "_runnable_elsewhere", lambda: 40)
+    assert threads.kernel_threads() == 1                        # never none
+    monkeypatch.setenv("PYTEST_XDIST_WORKER", "gw1")
+    assert threads.kernel_threads() == 1                        # the workers are the parallelism
+    threads.share_cores(2)
+    assert threads.kernel_threads() == 2                        # a Dask worker's own threads
+    monkeypatch.setenv("REFSHADE_THREADS", "3")
+    assert threads.kernel_threads() == 3                        # the user's word first
+    for bad in ("0", "two", "-1", "1.5"):
+        monkeypatch.setenv("REFSHADE_THREADS", bad)
+        with pytest.raises(refshade.SceneError, match="REFSHADE_THREADS: must be a positive whole"):
+            threads.kernel_threads()
+
+
+def test_the_compiled_engine_runs_on_the_threads_chosen_for_the_render(monkeypatch):
+    import numba
+
+    monkeypatch.setenv("REFSHADE_THREADS", "1")
+    refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
+                     "objects": [{"shape": "sphere"}]}, engine="numba")
+    assert numba.get_num_threads() == 1
+    monkeypatch.setenv("REFSHADE_THREADS", str(numba.config.NUMBA_NUM_THREADS))
+    refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
+                     "objects": [{"shape": "sphere"}]}, engine="numba")
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
+
+
+def test_a_library_user_s_renders_get_the_compiled_engine_once_it_has_started():
+    """A fresh process: the first small ``auto`` render runs in NumPy and starts the compiled
+    engine in a background thread; once it is up, ``auto`` renders are compiled."""
+    import subprocess
+    import sys
+
+    code = ("import refshade\n"
+            "from refshade import _pipeline, engines\n"
+            "scene = refshade.scene_from_dict({'image': {'width': 32, 'height': 24}, 'lights': [{}],"
+            " 'objects': [{'shape': 'sphere'}]})\n"
+            "first = engines.choose_engine(scene).NAME\n"
+            "refshade.render(scene)\n"
+            "_pipeline._starting.join()\n"
+            "print(first, engines.choose_engine(scene).NAME, _pipeline.Sampled(scene).engine.NAME)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["numpy", "numba", "numba"]
+
+
+def test_refshade_render_starts_no_compiled_engine_for_its_one_render(tmp_path, capsys, monkeypatch):
+    from helpers import small_scene
+
+    from refshade import _pipeline
+
+    monkeypatch.setattr(_pipeline, "_background", True)
+    monkeypatch.setattr(_pipeline, "_starting", None)
+    status, _, err = run(capsys, "render", str(small_scene(tmp_path)), "-o", str(tmp_path / "x.png"))
+    assert status == 0, err
+    assert _pipeline._starting is None and _pipeline._background is False

@@ -66,13 +66,13 @@ def exact_sphere_specular(s, model):
 
 @pytest.mark.parametrize("model", ["blinn", "phong"])
 @pytest.mark.parametrize("n", [1.0, 20.0, 128.0, 1000.0, 5000.0])
-def test_phong_shading_peak_matches_the_analytic_peak(model, n):
+def test_phong_shading_peak_matches_the_analytic_peak(model, n, engine):
     """Interpolated normals of a 256 x 128 sphere are within eps ~ 1e-4 rad of the true ones
     (the sagitta of a 1.4 degree chord). At the peak pixel, at angle theta off the mirror
     direction with value v = cos(theta)^n, d v / v = n tan(theta) eps, and n theta is at
     most sqrt(2 n ln(1/v)): the tolerance is that times eps."""
     s = replace_material(scene("highlight"), shininess=n)
-    image = refshade.render(s, method="phong", specular=model)
+    image = refshade.render(s, engine=engine, method="phong", specular=model)
     exact = exact_sphere_specular(s, model)
     v = exact.max()
     tolerance = 1e-4 * v * (np.sqrt(2 * n * np.log(1 / v)) + 1)
@@ -80,19 +80,20 @@ def test_phong_shading_peak_matches_the_analytic_peak(model, n):
     assert v > 0.8      # a pixel centre falls near the mirror direction (n = 5000: 0.84)
 
 
-def test_shininess_zero_gives_the_full_specular_where_lit():
+def test_shininess_zero_gives_the_full_specular_where_lit(engine):
     s = replace_material(scene("highlight"), shininess=0.0)
-    image, coverage = (lambda r: (r.image, r.coverage))(render_detailed(s, method="phong"))
+    image, coverage = (lambda r: (r.image, r.coverage))(render_detailed(s, engine=engine,
+                                                                       method="phong"))
     n_dot_l_positive = exact_sphere_specular(s, "blinn")[..., 0] > 0   # 0^0 = 1 where lit
     lit = coverage.astype(bool) & n_dot_l_positive
     assert np.all(image[lit] == 1.0)
 
 
-def test_gouraud_cannot_exceed_its_brightest_vertex():
+def test_gouraud_cannot_exceed_its_brightest_vertex(engine):
     """The documented limit: with n = 1000 the highlight is narrower than a polygon of
     this sphere, so Gouraud shows only what its vertices caught."""
     s = replace_material(scene("highlight"), shininess=1000.0)
-    image = refshade.render(s, method="gouraud")
+    image = refshade.render(s, engine=engine, method="gouraud")
     mesh = refshade.tessellate(s)[0]
     l = L.normalize(np.array(s.lights[0].position[:3]))
     vertex = L.blinn_specular(mesh.normals, l, np.array([0, 0, 1.0]), np.ones(3), np.ones(3), 1000.0)
@@ -100,15 +101,15 @@ def test_gouraud_cannot_exceed_its_brightest_vertex():
 
 
 @pytest.mark.parametrize("method", ["flat", "gouraud", "phong"])
-def test_grazing_light_is_continuous_except_for_blinns_gate(method):
+def test_grazing_light_is_continuous_except_for_blinns_gate(method, engine):
     """N.L = +-1e-8: Lambert and the lecture's Phong term are continuous through N.L = 0.
     OpenGL's Blinn term is not: f_i cuts (n.h)^s from its value to 0 at the terminator,
     and the jump is exactly that value (here h is 45 degrees off n: 0.707^5 = 0.177)."""
     above = scene("grazing")
     below = replace_light(above, position=(1.0, 0.0, -1e-8, 0.0))
     for model in ("blinn", "phong"):
-        a = render_detailed(above, method=method, specular=model)
-        b = render_detailed(below, method=method, specular=model)
+        a = render_detailed(above, engine=engine, method=method, specular=model)
+        b = render_detailed(below, engine=engine, method=method, specular=model)
         covered = a.coverage == 1
         jump = a.image[covered] - b.image[covered]
         if model == "phong":
@@ -118,10 +119,10 @@ def test_grazing_light_is_continuous_except_for_blinns_gate(method):
             np.testing.assert_allclose(jump, h[2] ** 5, rtol=1e-6)
 
 
-def test_light_on_the_surface_clamps_at_the_light_and_falls_off():
+def test_light_on_the_surface_clamps_at_the_light_and_falls_off(engine):
     """k = (0, 0, 1) and d -> 0: the light's ambient (0.5 * 0.2 / d^2) saturates near it."""
     s = scene("light-on-surface")
-    image = refshade.render(s, method="phong")
+    image = refshade.render(s, engine=engine, method="phong")
     ndc = 0.25 / (3 * np.tan(np.radians(30)))
     col, row = int((ndc + 1) * 32), int((1 - ndc) * 32)
     assert image[row, col].min() == 1.0
@@ -130,10 +131,10 @@ def test_light_on_the_surface_clamps_at_the_light_and_falls_off():
     assert image[far].max() < 0.04 + 0.1 / 0.5**2 and np.all(np.isfinite(image))
 
 
-def test_light_inside_the_sphere_gives_attenuated_ambient_only():
+def test_light_inside_the_sphere_gives_attenuated_ambient_only(engine):
     s = scene("light-inside")
     for method in ("flat", "gouraud", "phong"):
-        r = render_detailed(s, method=method)
+        r = render_detailed(s, engine=engine, method=method)
         covered = r.coverage == 1
         # n.l < 0 everywhere outside: emission 0 + global 0.2*0.2 + att (1/r^2 = 1) * 0.3*0.2;
         # exact at the vertices (Gouraud). Flat and Phong light points on the chords, which lie
@@ -143,24 +144,26 @@ def test_light_inside_the_sphere_gives_attenuated_ambient_only():
 
 
 @pytest.mark.parametrize("exponent", [0.0, 128.0])
-def test_spot_cutoff_180_ignores_the_exponent(exponent):
+def test_spot_cutoff_180_ignores_the_exponent(exponent, engine):
     s = replace_light(scene("spot-cone"), spot_cutoff=180.0, spot_exponent=exponent)
     no_spot = replace_light(scene("spot-cone"), spot_cutoff=180.0, spot_exponent=0.0)
-    np.testing.assert_array_equal(refshade.render(s), refshade.render(no_spot))
+    np.testing.assert_array_equal(refshade.render(s, engine=engine),
+                                  refshade.render(no_spot, engine=engine))
 
 
 @pytest.mark.parametrize("exponent", [0.0, 128.0])
-def test_spot_cutoff_0_lights_nothing_off_axis(exponent):
+def test_spot_cutoff_0_lights_nothing_off_axis(exponent, engine):
     s = replace_light(scene("spot-cone"), spot_cutoff=0.0, spot_exponent=exponent)
     dark = replace_light(scene("spot-cone"), diffuse=(0, 0, 0, 1), specular=(0, 0, 0, 1))
-    diff = np.abs(refshade.render(s, method="phong") - refshade.render(dark, method="phong"))
+    diff = np.abs(refshade.render(s, engine=engine, method="phong")
+                  - refshade.render(dark, engine=engine, method="phong"))
     assert (diff.max(axis=2) > 0).sum() <= 1     # at most the pixel on the axis itself
 
 
 @pytest.mark.parametrize("exponent", [0.0, 128.0])
-def test_spot_cutoff_90_lights_the_half_space(exponent):
+def test_spot_cutoff_90_lights_the_half_space(exponent, engine):
     s = replace_light(scene("spot-cone"), spot_cutoff=90.0, spot_exponent=exponent)
-    r = render_detailed(s, method="phong")
+    r = render_detailed(s, engine=engine, method="phong")
     lit = r.image.max(axis=2) > 0.04 + 1e-9
     if exponent == 0.0:
         assert np.all(lit[r.coverage == 1])                 # the whole floor is below the light

@@ -1,0 +1,172 @@
+"""`refshade check` against its targets (issue 24), in one run: ratios and times.
+
+    .venv/bin/python bench/check_speed.py         # prints the section; bench/run.py includes it
+
+Warm checks of the 640x480 die (passing, and failing with the full diagnosis and term split),
+the same from the command line (cold processes), a manifest of 100 cases (the catalogue at
+320x240, a third failing), a fresh process's repeated ``render(scene)`` (the compiled engine
+started in the background by the first), and the compiled engine beside a CPU-bound process
+on every core. Not a unit test: the numbers are the machine's.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import refshade  # noqa: E402
+from refshade._pipeline import start_compiled_engine, with_overrides  # noqa: E402
+from refshade.tools.check import check_image  # noqa: E402
+
+CLI = [str(ROOT / ".venv" / "bin" / "refshade")]
+if not Path(CLI[0]).exists():
+    CLI = [sys.executable, "-m", "refshade"]
+
+
+def median_of(fn, repeats=5) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def cold(args, repeats=3) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run(CLI + args, capture_output=True)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def wrong(image: np.ndarray) -> np.ndarray:
+    """A renderer's mistake: every colour 10 % too bright (the diagnosis runs in full)."""
+    return np.clip(image * 1.1, 0.0, 1.0)
+
+
+def warm_checks(lines, die, tmp):
+    start_compiled_engine()
+    ours = refshade.render(die)
+    passing = median_of(lambda: check_image(die, ours))
+    failing = median_of(lambda: check_image(die, wrong(ours)))
+    lines.append(f"  check of the 640x480 die, warm: passing {passing:.3f} s (target <= 0.15 s), "
+                 f"failing with the diagnosis and the term split {failing:.3f} s (target <= 0.5 s)")
+    refshade.save_image(ours, tmp / "die.png")
+    refshade.save_image(wrong(ours), tmp / "wrong.png")
+    scene = str(ROOT / "scenes" / "die.toml")
+    ok = cold(["check", scene, str(tmp / "die.png")])
+    bad = cold(["check", scene, str(tmp / "wrong.png"), "--no-diff"])
+    sheet = cold(["check", scene, str(tmp / "wrong.png"), "--diff", str(tmp / "sheet.png")])
+    lines.append(f"  the same from the command line, cold: passing {ok:.2f} s (target <= 1.2 s), "
+                 f"failing {bad:.2f} s (target <= 2.0 s; {sheet:.2f} s writing the difference sheet)")
+
+
+def manifest(lines, tmp):
+    """The catalogue at 320x240, cycled to 100 cases; every third image 10 % too bright."""
+    scenes = sorted(p for p in (ROOT / "scenes").rglob("*.toml") if "models" not in p.parts)
+    cases = []
+    for i in range(100):
+        path = scenes[i % len(scenes)]
+        scene = with_overrides(refshade.load_scene(path), width=320, height=240)
+        image = refshade.render(scene)
+        name = f"case-{i:03d}"
+        refshade.save_image(wrong(image) if i % 3 == 2 else image, tmp / f"{name}.png")
+        cases.append(f'[[case]]\nname = "{name}"\nscene = "{path}"\nimage = "{name}.png"\n'
+                     f"size = [320, 240]\n")
+    (tmp / "cases.toml").write_text("".join(cases))
+    seconds = cold(["check", "--manifest", str(tmp / "cases.toml")], repeats=1)
+    lines.append(f"  check --manifest of 100 cases (the catalogue at 320x240, 33 failing): "
+                 f"{seconds:.1f} s (target <= 30 s)")
+
+
+REPEATED = """
+import time, refshade, dataclasses
+from refshade import engines
+s = refshade.builtin_scene("die")
+s = dataclasses.replace(s, image=dataclasses.replace(s.image, width=512, height=512),
+                        shading=dataclasses.replace(s.shading, supersample=1, method="phong"))
+times, served = [], None
+start = time.perf_counter()
+while time.perf_counter() - start < 8.0 or len(times) < 12:
+    t = time.perf_counter(); refshade.render(s); times.append(time.perf_counter() - t)
+    if served is None and engines.started():
+        served = len(times) + 1
+    if served is not None and len(times) >= served + 10:
+        break
+print(served, " ".join(f"{x:.4f}" for x in times))
+"""
+
+
+def repeated_renders(lines):
+    """A library user's loop over ``render(scene)`` in a fresh process."""
+    out = subprocess.run([sys.executable, "-c", REPEATED], capture_output=True, text=True,
+                         check=True).stdout.split()
+    served, times = int(out[0]), [float(x) for x in out[1:]]
+    numpy_alone = statistics.median(times[1:served - 1]) if served > 2 else times[0]
+    compiled = statistics.median(times[served - 1:])
+    lines.append(f"  a fresh process's repeated render(scene), Phong die 512^2: the first "
+                 f"{times[0]:.3f} s (NumPy, starting the compiled engine beside it), NumPy until "
+                 f"call {served} ({numpy_alone:.3f} s each), then {compiled:.4f} s: "
+                 f"{times[0] / compiled:.1f}x the first call (target >= 5x from the second call)")
+
+
+@contextlib.contextmanager
+def busy_neighbour():
+    """A CPU-bound process on every core, spinning, for the duration of the block."""
+    spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+                for _ in range(os.cpu_count() or 1)]
+    time.sleep(0.5)
+    try:
+        yield
+    finally:
+        for p in spinners:
+            p.kill()
+            p.wait()
+
+
+def contention(lines):
+    s = refshade.builtin_scene("die")
+    s = with_overrides(s, width=512, height=512, supersample=1, method="phong")
+    quiet = {e: median_of(lambda e=e: refshade.render(s, engine=e)) for e in ("numpy", "numba")}
+    with busy_neighbour():
+        busy = {e: median_of(lambda e=e: refshade.render(s, engine=e)) for e in ("numpy", "numba")}
+    lines.append(f"  Phong die 512^2 with a CPU-bound process on every core: numba {busy['numba']:.4f} s, "
+                 f"numpy {busy['numpy']:.4f} s: {busy['numpy'] / busy['numba']:.1f}x (target >= 2x; "
+                 f"quiet: numba {quiet['numba']:.4f} s, numpy {quiet['numpy']:.4f} s)")
+
+
+def check_section(lines):
+    lines.append("")
+    lines.append("targets of issue 24 (check in a fraction of a second), measured in this run:")
+    die = refshade.builtin_scene("die")
+    with tempfile.TemporaryDirectory(prefix="refshade-bench-") as folder:
+        tmp = Path(folder)
+        warm_checks(lines, die, tmp)
+        manifest(lines, tmp)
+    repeated_renders(lines)
+    contention(lines)
+
+
+def main() -> int:
+    lines: list[str] = []
+    check_section(lines)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
