@@ -5,7 +5,7 @@
 Warm checks of the 640x480 die (passing, and failing with the full diagnosis and term split),
 the same from the command line (cold processes), a manifest of 100 cases (the catalogue at
 320x240, a third failing), a fresh process's repeated ``render(scene)`` (the compiled engine
-started in the background by the first), and the compiled engine beside a CPU-bound process
+started by the second), and the compiled engine beside a CPU-bound process
 on every core. Not a unit test: the numbers are the machine's.
 """
 
@@ -95,33 +95,30 @@ def manifest(lines, tmp):
 
 REPEATED = """
 import time, refshade, dataclasses
-from refshade import engines
 s = refshade.builtin_scene("die")
 s = dataclasses.replace(s, image=dataclasses.replace(s.image, width=512, height=512),
                         shading=dataclasses.replace(s.shading, supersample=1, method="phong"))
-times, served = [], None
-start = time.perf_counter()
-while time.perf_counter() - start < 8.0 or len(times) < 12:
+times = []
+for _ in range(12):
     t = time.perf_counter(); refshade.render(s); times.append(time.perf_counter() - t)
-    if served is None and engines.started():
-        served = len(times) + 1
-    if served is not None and len(times) >= served + 10:
-        break
-print(served, " ".join(f"{x:.4f}" for x in times))
+numpy = [time.perf_counter()]
+refshade.render(s, engine="numpy")
+numpy.append(time.perf_counter())
+print(numpy[1] - numpy[0], " ".join(f"{x:.4f}" for x in times))
 """
 
 
 def repeated_renders(lines):
-    """A library user's loop over ``render(scene)`` in a fresh process."""
+    """A library user's loop over ``render(scene)`` in a fresh process: the first in NumPy,
+    the second starting the compiled engine, the rest compiled."""
     out = subprocess.run([sys.executable, "-c", REPEATED], capture_output=True, text=True,
                          check=True).stdout.split()
-    served, times = int(out[0]), [float(x) for x in out[1:]]
-    numpy_alone = statistics.median(times[1:served - 1]) if served > 2 else times[0]
-    compiled = statistics.median(times[served - 1:])
+    numpy_alone, times = float(out[0]), [float(x) for x in out[1:]]
+    compiled = statistics.median(times[2:])
     lines.append(f"  a fresh process's repeated render(scene), Phong die 512^2: the first "
-                 f"{times[0]:.3f} s (NumPy, starting the compiled engine beside it), NumPy until "
-                 f"call {served} ({numpy_alone:.3f} s each), then {compiled:.4f} s: "
-                 f"{times[0] / compiled:.1f}x the first call (target >= 5x from the second call)")
+                 f"{times[0]:.3f} s (NumPy), the second {times[1]:.3f} s (starting the compiled "
+                 f"engine), then {compiled:.4f} s: {numpy_alone / compiled:.1f}x the NumPy engine "
+                 f"({numpy_alone:.3f} s) from the third call (target >= 5x from the second)")
 
 
 @contextlib.contextmanager

@@ -192,10 +192,7 @@ def compile_engine(methods: tuple[str, ...] = ("exact", "flat", "gouraud", "phon
     return time.perf_counter() - start
 
 
-_starting: threading.Thread | None = None
-_start_lock = threading.Lock()              # one compile at a time
-_thread_lock = threading.Lock()             # one background thread
-_background = True
+_start_lock = threading.Lock()              # one start at a time (tools' threads)
 
 
 def start_compiled_engine(*, warm: bool = True) -> bool:
@@ -230,36 +227,30 @@ def own_process() -> None:
     _own_process = True
 
 
-def start_in_background() -> threading.Thread | None:
-    """:func:`start_compiled_engine` in a daemon thread (started once per process; None where
-    numba is not installed or the engine is already started): renders in the meantime use
-    NumPy, and :func:`await_compiled_engine` waits for it."""
-    global _starting
-    if engines.started() or not engines.numba_installed():
-        return None
-    with _thread_lock:
-        if _starting is None:
-            _starting = threading.Thread(target=start_compiled_engine, name="refshade-numba",
-                                         daemon=True)
-            _starting.start()
-    return _starting
+def auto_start(enabled: bool) -> None:
+    """Whether a process's second ``auto`` render starts the compiled engine
+    (:func:`_count_render`): off where a process renders once (``refshade render``) and in
+    the test suite (a test's engine is its scene's or its fixture's)."""
+    global _auto_start
+    _auto_start = enabled
 
 
-def background_start(enabled: bool) -> None:
-    """Whether a small ``auto`` render may start the compiled engine in the background
-    (:func:`_start_in_background`): off where a process renders once (``refshade render``:
-    nothing later would use it, and its loading would compete with the render) and in the
-    test suite (a test's engine is its scene's or its fixture's)."""
-    global _background
-    _background = enabled
+_auto_start = True
+_auto_renders = 0
 
 
-def _start_in_background() -> None:
-    """A library user's first small ``auto`` render runs in NumPy and starts the compiled
-    engine in a daemon thread, so that repeated renders get it as soon as it is ready
-    (about a second later) without waiting for it."""
-    if _background:
-        start_in_background()
+def _count_render(scene: Scene) -> None:
+    """A library user's first small ``auto`` render runs in NumPy (starting numba would
+    cost more than it); the second starts the compiled engine (about a second, each kernel
+    loaded when first called), and every later one is compiled. Starting it in a thread
+    beside the renders was measured slower: on two cores its imports held the GIL and the
+    NumPy renders meanwhile ran 5x slower (``bench/check_speed.py``)."""
+    global _auto_renders
+    if not _auto_start or engines.started() or not _left_to_refshade(scene):
+        return
+    _auto_renders += 1
+    if _auto_renders >= 2:
+        start_compiled_engine(warm=False)
 
 
 def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
@@ -482,9 +473,8 @@ class Sampled:
 
     def __init__(self, scene: Scene, *, keep: bool = True):
         self.scene, self.keep = scene, keep
+        _count_render(scene)
         self.engine = choose_engine(scene)
-        if self.engine is numpy_engine and _left_to_refshade(scene):
-            _start_in_background()
         sh = scene.shading
         self.exact = sh.method == "exact"
         self.ss = ss = sh.supersample

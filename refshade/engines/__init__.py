@@ -61,8 +61,8 @@ def by_name(name: str) -> ModuleType:
 def choose_engine(scene: Scene) -> ModuleType:
     """The engine that renders ``scene``: ``shading.engine``, where ``"auto"`` is numba when
     the compiled engine is started in this process
-    (:func:`refshade._pipeline.start_compiled_engine`, by a tool or in the background after
-    a library's first render) or the render is worth starting it for
+    (:func:`refshade._pipeline.start_compiled_engine`: by a tool, or by a process's second
+    render) or the render is worth starting it for
     (:data:`AUTO_SAMPLES`, :data:`AUTO_TRIANGLES`), and NumPy otherwise (also where numba is
     not installed). float32 shading is NumPy's. Both engines give the same image."""
     from .._checks import SceneError

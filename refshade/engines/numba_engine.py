@@ -628,7 +628,7 @@ def _weight_planes(x: np.ndarray, y: np.ndarray, w: np.ndarray, weights: np.ndar
 
 # -- the engine interface (the signatures of refshade.engines.numpy_engine) ---------------
 
-def _contiguous(*arrays: np.ndarray, dtype: Any = None) -> list[np.ndarray]:
+def _contiguous(*arrays: np.ndarray, dtype: Any = None) -> list[Any]:
     return [np.ascontiguousarray(a, dtype=dtype) for a in arrays]
 
 
@@ -653,9 +653,9 @@ def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int
     else:
         points, corners, weights = kept.reshape(-1, 4), np.arange(3 * len(kept)).reshape(-1, 3), given
     x, y, z, w, weights_out, origin_out, front, edges, box = _setup(
-        *_contiguous(points, dtype=np.float64), *_contiguous(corners, dtype=np.int64),
+        np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(corners, dtype=np.int64),
         np.ascontiguousarray(weights), given is None,
-        *_contiguous(origin, dtype=np.int64), width, height,
+        np.ascontiguousarray(origin, dtype=np.int64), width, height,
         {"none": 0, "back": 1, "front": 2}[cull], SUBPIXEL)
     return Setup(x=x, y=y, z=z, w=w, weights=weights_out, origin=origin_out, front=front,
                  edges=edges, box=box)
@@ -687,7 +687,8 @@ def weight_planes(setup: Setup, triangles: np.ndarray) -> np.ndarray:
 
 def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int) -> np.ndarray:
     """The weights of the original vertices at each pixel's centre (:func:`_weights`)."""
-    return _weights(*_contiguous(pixel, planes, slot), width)
+    pixel, planes, slot = _contiguous(pixel, planes, slot)
+    return _weights(pixel, planes, slot, width)
 
 
 def owned(owner: np.ndarray, triangles: int) -> np.ndarray:
@@ -772,7 +773,8 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
             colour = np.zeros((len(data.faces), 3))
             colour[faces] = face_colors(data, faces, bool(back), flat) if len(faces) else 0.0
             colours.append(colour)
-        _flat_pixels(owner, s.origin, use_back, *_contiguous(*colours, dtype=np.float64), clear, image)
+        front_colour, back_colour = _contiguous(*colours, dtype=np.float64)
+        _flat_pixels(owner, s.origin, use_back, front_colour, back_colour, clear, image)
         return image
     slot = np.empty(len(s.origin), dtype=np.int64)
     slot[kept] = np.arange(len(kept))
@@ -780,17 +782,18 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     faces = np.ascontiguousarray(data.faces)
     if method == "gouraud":
         lit = [lit_vertices(data, data.faces[f], bool(back)) for back, f in enumerate(faces_of_side)]
+        lit_front, lit_back = _contiguous(*lit, dtype=np.float64)
         _gouraud_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
-                        *_contiguous(*lit, dtype=np.float64), True, clear, image)
+                        lit_front, lit_back, True, clear, image)
         return image
     tracked = data.colors is not None
+    front, back, lights, a_cs, local_viewer, phong_model = _lighting(data)
     _phong_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
                   np.ascontiguousarray(data.material_ids), clear, image,
-                  np.ascontiguousarray(data.vertex_attributes),
-                  *_lighting(data)[:2],
+                  np.ascontiguousarray(data.vertex_attributes), front, back,
                   np.ascontiguousarray(data.colors) if tracked else np.zeros((0, 3)),
                   slot_bits(data.color_front), slot_bits(data.color_back),
-                  *_lighting(data)[2:], int(flaws))
+                  lights, a_cs, local_viewer, phong_model, int(flaws))
     return image
 
 
@@ -798,8 +801,11 @@ def shade_points(data: ShadingInput, front_facing: np.ndarray, flaws: int = 0) -
     """:func:`refshade.engines.numpy_engine.shade_points`, compiled (colour index in NumPy)."""
     if data.color_index:
         return numpy_engine.shade_points(data, front_facing, flaws)
-    return _points(*_contiguous(data.positions, data.normals), np.ascontiguousarray(data.material_ids),
-                   np.ascontiguousarray(data.sides(front_facing)), *_lighting(data), int(flaws))
+    p, n = _contiguous(data.positions, data.normals)
+    front, back, lights, a_cs, local_viewer, phong_model = _lighting(data)
+    return _points(p, n, np.ascontiguousarray(data.material_ids),
+                   np.ascontiguousarray(data.sides(front_facing)), front, back, lights, a_cs,
+                   local_viewer, phong_model, int(flaws))
 
 
 def box_mean(samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarray:

@@ -424,7 +424,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     from .. import load_scene, save_image
-    from .._pipeline import background_start, render_detailed, with_overrides
+    from .._pipeline import auto_start, render_detailed, with_overrides
 
     path = _scene_path(args)
     out = Path(args.output) if args.output else Path(f"{path.stem}.png")
@@ -440,7 +440,7 @@ def _render(args: argparse.Namespace) -> int:
     for target in outputs.values():
         check_output_file(target, "-o" if args.output else "")
     scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
-    background_start(False)        # one render: nothing later would use a compiled engine
+    auto_start(False)              # one render: nothing later would use a compiled engine
     width, height = args.size if args.size else (None, None)
     scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
                            supersample=args.supersample, width=width, height=height,

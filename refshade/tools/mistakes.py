@@ -30,6 +30,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ IMAGE_MISTAKES = ("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vert
 BLACK = np.zeros(3)
 
 
-def _lights_changed(data: ShadingInput, **fields: object) -> ShadingInput:
+def _lights_changed(data: ShadingInput, **fields: Any) -> ShadingInput:
     return dataclasses.replace(data, lights=[dataclasses.replace(light, **fields)
                                              for light in data.lights])
 
@@ -241,8 +242,9 @@ def keeping(*, emission: bool = False, global_ambient: bool = False,
     ambient, and of the lights ``lights`` (None: all) their ``light_terms`` (ambient,
     diffuse, specular)."""
     def change(data: ShadingInput) -> ShadingInput:
-        kept = [dataclasses.replace(light, **{name: BLACK for name in ("ambient", "diffuse", "specular")
-                                              if name not in light_terms})
+        dark: dict[str, Any] = {name: BLACK for name in ("ambient", "diffuse", "specular")
+                                if name not in light_terms}
+        kept = [dataclasses.replace(light, **dark)
                 for i, light in enumerate(data.lights) if lights is None or i in lights]
         changed = data if emission else _without_emission(data)
         return dataclasses.replace(changed, lights=kept,

@@ -443,9 +443,9 @@ def test_the_compiled_engine_runs_on_the_threads_chosen_for_the_render(monkeypat
     assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
 
 
-def test_a_library_user_s_renders_get_the_compiled_engine_once_it_has_started():
-    """A fresh process: the first small ``auto`` render runs in NumPy and starts the compiled
-    engine in a background thread; once it is up, ``auto`` renders are compiled."""
+def test_a_library_user_s_second_render_starts_the_compiled_engine():
+    """A fresh process: the first small ``auto`` render runs in NumPy, the second starts the
+    compiled engine and runs in it, as every later one does."""
     import subprocess
     import sys
 
@@ -453,21 +453,20 @@ def test_a_library_user_s_renders_get_the_compiled_engine_once_it_has_started():
             "from refshade import _pipeline, engines\n"
             "scene = refshade.scene_from_dict({'image': {'width': 32, 'height': 24}, 'lights': [{}],"
             " 'objects': [{'shape': 'sphere'}]})\n"
-            "first = engines.choose_engine(scene).NAME\n"
-            "refshade.render(scene)\n"
-            "_pipeline._starting.join()\n"
-            "print(first, engines.choose_engine(scene).NAME, _pipeline.Sampled(scene).engine.NAME)\n")
+            "names = [_pipeline.Sampled(scene).engine.NAME for _ in range(3)]\n"
+            "print(*names)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["numpy", "numba", "numba"]
 
 
 def test_refshade_render_starts_no_compiled_engine_for_its_one_render(tmp_path, capsys, monkeypatch):
+    from refshade import _pipeline, engines
+
     from helpers import small_scene
 
-    from refshade import _pipeline
-
-    monkeypatch.setattr(_pipeline, "_background", True)
-    monkeypatch.setattr(_pipeline, "_starting", None)
+    monkeypatch.setattr(_pipeline, "_auto_start", True)
+    monkeypatch.setattr(_pipeline, "_auto_renders", 5)          # as if it had rendered before
+    monkeypatch.setattr(engines, "_started", __import__("threading").Event())
     status, _, err = run(capsys, "render", str(small_scene(tmp_path)), "-o", str(tmp_path / "x.png"))
     assert status == 0, err
-    assert _pipeline._starting is None and _pipeline._background is False
+    assert not engines.started() and _pipeline._auto_start is False
