@@ -36,6 +36,7 @@ import numpy as np
 
 from .._pipeline import Sampled, render, sample, with_overrides
 from .._progress import shares
+from ..encoding import srgb_encode
 from ..engines.records import Flaw
 from ..scene import Scene
 from ..shading import MaterialTable, ShadingInput
@@ -119,13 +120,6 @@ def input_change(scene: Scene, mistake: str) -> Change | None:
 
 # -- image mistakes ------------------------------------------------------------------------
 
-def srgb_encode(linear: Image) -> Image:
-    """The sRGB transfer function of IEC 61966-2-1:1999 (section 5.2): 12.92 c below
-    0.0031308, else 1.055 c^(1/2.4) - 0.055."""
-    c = np.clip(linear, 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
-
-
 def corner_sampled(scene: Scene) -> Image:
     """The image sampled at each pixel's top-left corner instead of its centre.
 
@@ -145,7 +139,7 @@ def corner_sampled(scene: Scene) -> Image:
 
 def _image_variant(scene: Scene, reference: Image, mistake: str) -> Image:
     if mistake == "srgb-encoded":
-        return srgb_encode(reference)
+        return srgb_encode(reference)             # IEC 61966-2-1 (refshade.encoding)
     if mistake == "gamma-2.2":
         return np.power(np.clip(reference, 0.0, 1.0), 1.0 / 2.2)
     if mistake == "channels-swapped":
