@@ -379,31 +379,47 @@ def test_compile_engine_compiles_every_kernel():
     assert uncompiled == []
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_every_mistake_of_the_catalogue_is_the_same_in_both_engines(seed):
+def mistakes_in_both_engines(scene):
     """The diagnosis's variants (inputs changed, methods, equation flaws, the terms alone)
     shaded by both engines over their own samples: within the engines' contract."""
     from refshade._pipeline import sample
     from refshade.tools import mistakes
 
+    method = scene.shading.method
+    images = []
+    for engine in ("numpy", "numba"):
+        picked = refshade._pipeline.with_overrides(scene, engine=engine)
+        passes = mistakes.Passes(picked, sample(picked))
+        reference = passes.sampled.shade().image
+        images.append({**mistakes.variants(picked, reference, passes),
+                       **mistakes.term_images(picked, passes)})
+    assert images[0].keys() == images[1].keys()
+    if method in ("phong", "exact"):
+        assert set(mistakes.FLAWS) <= images[0].keys()
+    for name in images[0]:
+        difference = np.abs(images[0][name] - images[1][name]).max()
+        assert difference <= FLOAT_BOUND, (method, name, difference)
+        np.testing.assert_array_equal(refshade.to_8bit(images[0][name]),
+                                      refshade.to_8bit(images[1][name]), err_msg=name)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_every_mistake_of_the_catalogue_is_the_same_in_both_engines(seed):
     description = random_scene(np.random.default_rng(200 + seed))
     for method in ("phong", "gouraud", "exact"):
         if method == "exact":
             description = {**description, "objects": description["objects"][:2]}
-        scene = refshade._pipeline.with_overrides(refshade.scene_from_dict(description), method=method)
-        images = []
-        for engine in ("numpy", "numba"):
-            picked = refshade._pipeline.with_overrides(scene, engine=engine)
-            passes = mistakes.Passes(picked, sample(picked))
-            reference = passes.sampled.shade().image
-            images.append({**mistakes.variants(picked, reference, passes),
-                           **mistakes.term_images(picked, passes)})
-        assert images[0].keys() == images[1].keys()
-        if method != "gouraud":
-            assert set(mistakes.FLAWS) <= images[0].keys()
-        for name in images[0]:
-            difference = np.abs(images[0][name] - images[1][name]).max()
-            assert difference <= FLOAT_BOUND, (method, name, difference)
+        mistakes_in_both_engines(refshade._pipeline.with_overrides(
+            refshade.scene_from_dict(description), method=method))
+
+
+CHECK_SCENES = sorted((SCENES / "check").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", CHECK_SCENES, ids=[p.stem for p in CHECK_SCENES])
+def test_every_mistake_is_the_same_in_both_engines_on_the_check_scenes(path):
+    scene = refshade.load_scene(path)
+    mistakes_in_both_engines(refshade._pipeline.with_overrides(scene, width=160, height=120))
 
 
 def test_the_kernel_threads_follow_the_variable_the_role_and_the_free_cores(monkeypatch):

@@ -20,8 +20,6 @@ from refshade.tools.check import check_image
 from refshade.tools.mistakes import MISTAKES
 from refshade.transforms import look_at
 
-pytest.importorskip("scipy")
-
 SCENES = Path(__file__).resolve().parents[2] / "scenes" / "check"
 NAMES = ["die", "sphere-two-lights", "spot-card", "backlit"]
 
