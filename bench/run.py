@@ -195,9 +195,9 @@ def scaling_and_big(lines):
     scene = die(2, 1024)
     times = {}
     for threads in (1, numba.config.NUMBA_NUM_THREADS):
-        numba.set_num_threads(threads)
+        os.environ["REFSHADE_THREADS"] = str(threads)        # each render sets its threads
         times[threads] = median_seconds(lambda: refshade.render(scene, method="phong", engine="numba"))
-    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    del os.environ["REFSHADE_THREADS"]
     lines.append(f"  Phong die 1024^2, {numba.config.NUMBA_NUM_THREADS} threads against 1: "
                  f"{times[1] / times[numba.config.NUMBA_NUM_THREADS]:.2f}x (target >= 1.6x)")
     ball = sphere(1000, 500, 1024)
