@@ -522,20 +522,15 @@ class Sampled:
                 self._sample_coverage[rows.start] = found
         return found
 
-    @property
-    def coverage(self) -> np.ndarray:
-        """(H, W) share of each pixel's samples that an object covers."""
-        return self.shade(only_coverage=True).coverage
-
     def shade(self, change: Change | None = None, *, method: str | None = None,
               flat: str | None = None, flaws: int = 0, margins: bool = False,
-              aovs: bool = False, only_coverage: bool = False) -> Rendered:
+              aovs: bool = False) -> Rendered:
         """The render of the samples: shaded by the scene's method (or ``method``, a
         rasterising one, with the constant shading's ``flat`` mode), with the inputs the
         scene gives (changed by ``change``) and the equation's
         :class:`~refshade.engines.records.Flaw` switches ``flaws``."""
         if self.exact:
-            return self._shade_exact(change, flaws, aovs, only_coverage)
+            return self._shade_exact(change, flaws, aovs)
         assert self.data is not None and self.frame is not None
         sh = self.scene.shading
         method = method or sh.method
@@ -548,8 +543,8 @@ class Sampled:
             with part(rows.start / self.height, rows.stop / self.height):
                 owner = self._samples_of(rows)
                 coverage = self._coverage_of(rows, owner)
-                samples = coverage[:, None] if only_coverage else self.engine.shade_band(
-                    data, self.frame.setup, owner, rows, width, method, flat, self.clear, flaws)
+                samples = self.engine.shade_band(data, self.frame.setup, owner, rows, width,
+                                                 method, flat, self.clear, flaws)
                 margin = geometry = None
                 if margins or aovs:
                     fragments = self.frame.fragments(rows, margins=margins, owner=owner)
@@ -579,11 +574,10 @@ class Sampled:
         assert whole is not None
         return whole
 
-    def _shade_exact(self, change: Change | None, flaws: int, aovs: bool,
-                     only_coverage: bool) -> Rendered:
+    def _shade_exact(self, change: Change | None, flaws: int, aovs: bool) -> Rendered:
         image, coverage, margin, geometry = render_exact(
             self.scene, self.width, self.height, aovs=aovs, engine=self.engine, change=change,
-            flaws=flaws, traced=self._samples_of, lights=self.lights, shade=not only_coverage)
+            flaws=flaws, traced=self._samples_of, lights=self.lights)
         return _box_filter(image, coverage, margin, self.ss, self.width, self.height, geometry,
                            self.engine)
 
@@ -638,7 +632,7 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
                  rows: range | None = None, engine: ModuleType | None = None,
                  change: Change | None = None, flaws: int = 0,
                  traced: Callable[[range], Any] | None = None,
-                 lights: list[EyeLight] | None = None, shade: bool = True) -> tuple[
+                 lights: list[EyeLight] | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage,
     margin) and, with ``aovs``, (depth, normal) as :func:`render_detailed` describes;
@@ -664,17 +658,16 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
             traced(rays) if traced is not None else trace(scene, width, height, rays, engine))
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
-        if shade:
-            data = ShadingInput(
-                positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
-                vertex_material=material, front=front_table, back=back_table, lights=lights,
-                global_ambient=np.asarray(scene.light_model.ambient[:3]),
-                local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
-                specular_model=scene.shading.specular,
-                color_index=scene.shading.color_mode == "index").in_precision(precision)
-            if change is not None:
-                data = change(data)
-            image[samples] = engine.shade_points(data, front, flaws)
+        data = ShadingInput(
+            positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
+            vertex_material=material, front=front_table, back=back_table, lights=lights,
+            global_ambient=np.asarray(scene.light_model.ambient[:3]),
+            local_viewer=local_viewer(scene), two_side=scene.light_model.two_side,
+            specular_model=scene.shading.specular,
+            color_index=scene.shading.color_mode == "index").in_precision(precision)
+        if change is not None:
+            data = change(data)
+        image[samples] = engine.shade_points(data, front, flaws)
         coverage[samples] = 1.0
         if geometry is not None:
             geometry[0][samples] = window_depth(p[:, 2], projection_of(scene))
