@@ -323,20 +323,28 @@ EXPLAINS = 0.5
 """An explanation is offered when it accounts for at least half of the squared difference."""
 
 
+def _squared_levels(theirs_levels: Image, image: Image) -> float:
+    """``sum((theirs - q)^2)`` with ``q`` the image's 8-bit levels (``round(255 clip(c))``,
+    as :func:`refshade.image.to_8bit` rounds), in one buffer."""
+    d = np.clip(image, 0.0, 1.0) * 255.0
+    np.rint(d, out=d)
+    np.subtract(theirs_levels, d, out=d)
+    np.multiply(d, d, out=d)
+    return float(d.sum())
+
+
 def diagnose(scene: Scene, ours: Image, theirs: Image,
              passes: Passes | None = None) -> list[Explanation]:
     """The catalogue's mistakes ranked by the share of ``sum((theirs - ours)^2)`` that each
     removes: ``1 - sum((theirs - variant)^2) / sum((theirs - ours)^2)`` over the image,
     in levels of 255 (each variant rounded as an 8-bit image would be)."""
-    from ..image import to_8bit
-
     theirs_levels = theirs * 255.0
-    total = float(np.sum((theirs_levels - to_8bit(ours).astype(np.float64)) ** 2))
+    total = _squared_levels(theirs_levels, ours)
     if total == 0.0:
         return []
     found = []
     for mistake, image in variants(scene, ours, passes).items():
-        left = float(np.sum((theirs_levels - to_8bit(image).astype(np.float64)) ** 2))
+        left = _squared_levels(theirs_levels, image)
         found.append(Explanation(mistake, 1.0 - left / total, DESCRIPTIONS[mistake]))
     found.sort(key=lambda e: -e.explained)
     return [e for e in found if e.explained >= EXPLAINS]
