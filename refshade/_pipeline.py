@@ -454,6 +454,11 @@ about 200 MB of fragments and temporaries, whatever the image size."""
 RAYS_PER_BAND = 1 << 18
 """The exact method traces this many samples at a time: bounded memory, and progress."""
 
+KEEP_SAMPLES = 1 << 24
+""":class:`Sampled` keeps the samples of frames up to this many (256 MB of owners and
+coverage; the exact method's hits, about 60 bytes a sample, up to 1 GB); larger frames are
+sampled again for each shading pass."""
+
 Change = Callable[[ShadingInput], ShadingInput]
 """A substitution of the shading's inputs (lights, materials, light model): the diagnosis
 shades its mistakes as changes of the reference's inputs over the same samples."""
@@ -472,13 +477,16 @@ class Sampled:
     """
 
     def __init__(self, scene: Scene, *, keep: bool = True):
-        self.scene, self.keep = scene, keep
+        self.scene = scene
         _count_render(scene)
         self.engine = choose_engine(scene)
         sh = scene.shading
         self.exact = sh.method == "exact"
         self.ss = ss = sh.supersample
         self.width, self.height = scene.image.width * ss, scene.image.height * ss
+        # kept samples cost 16 bytes each (owner and coverage) beyond the render's bands:
+        # past KEEP_SAMPLES every shading pass finds them again instead (bounded memory)
+        self.keep = keep and self.width * self.height <= KEEP_SAMPLES
         compiled = self.engine is not numpy_engine
         check_memory(scene, samples_at_once=SAMPLES_PER_BAND if compiled and not self.exact
                      else None)

@@ -486,3 +486,18 @@ def test_refshade_render_starts_no_compiled_engine_for_its_one_render(tmp_path, 
     status, _, err = run(capsys, "render", str(small_scene(tmp_path)), "-o", str(tmp_path / "x.png"))
     assert status == 0, err
     assert not engines.started() and _pipeline._auto_start is False
+
+
+def test_a_frame_too_large_to_keep_is_sampled_again_for_each_pass(monkeypatch):
+    """Past KEEP_SAMPLES the samples are found again for each shading pass (bounded memory),
+    and every pass gives what a kept frame gives."""
+    from refshade import _pipeline
+
+    scene = refshade.scene_from_dict(random_scene(np.random.default_rng(9)))
+    kept = _pipeline.sample(scene, engine="numba")
+    monkeypatch.setattr(_pipeline, "KEEP_SAMPLES", 100)
+    again = _pipeline.sample(scene, engine="numba")
+    assert kept.keep and not again.keep
+    for flaws in (0, 1):
+        np.testing.assert_array_equal(kept.shade(flaws=flaws).image, again.shade(flaws=flaws).image)
+    assert again._kept == {}
