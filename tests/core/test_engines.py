@@ -501,3 +501,23 @@ def test_a_frame_too_large_to_keep_is_sampled_again_for_each_pass(monkeypatch):
     for flaws in (0, 1):
         np.testing.assert_array_equal(kept.shade(flaws=flaws).image, again.shade(flaws=flaws).image)
     assert again._kept == {}
+
+
+def test_the_command_line_skips_numbas_blas_probe_and_leaves_scipy_importable():
+    """In refshade's own process the compiled engine starts without numba importing SciPy's
+    linear algebra (0.4 s), and SciPy stays importable afterwards."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("scipy")
+    code = ("import sys, refshade\n"
+            "from refshade import _pipeline\n"
+            "_pipeline.own_process()\n"
+            "_pipeline.start_compiled_engine(warm=False)\n"
+            "refshade.render({'image': {'width': 16, 'height': 12}, 'lights': [{}],"
+            " 'objects': [{'shape': 'sphere'}]}, engine='numba')\n"
+            "skipped = 'scipy.linalg' not in sys.modules\n"
+            "import scipy.linalg\n"
+            "print(skipped, scipy.linalg.det([[2.0]]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "2.0"]
