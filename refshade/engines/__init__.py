@@ -38,7 +38,7 @@ AUTO_TRIANGLES = 100_000
 not started the compiled engine: below them, the NumPy render takes less time than starting
 numba (about 0.95 s: its import and its cached kernels' loading, 2-core machine)."""
 
-_started = threading.Event()        # the compiled engine is loaded and its kernels are warm
+_started = threading.Event()        # the compiled engine is loaded (warmed, or loading kernels as called)
 
 
 def numba_installed() -> bool:
