@@ -12,8 +12,9 @@ legitimately sample silhouettes differently). The object passes when all three h
 2. no two-dimensional region fails: what fails, eroded by a 3 x 3 square, is empty
    (correct rasterisers differ along polygon edges in lines one or two pixels wide; a
    blob of wrong pixels is a bug however small);
-3. the signed mean difference of every channel is within :data:`BIAS_LEVELS` of a level
-   (a uniform shift below the per-pixel tolerance is still a bug).
+3. the signed mean difference of every channel over the object's pixels away from the
+   jumps (as the share is counted) is within :data:`BIAS_LEVELS` of a level (a uniform
+   shift below the per-pixel tolerance is still a bug; a shift along edges is sampling).
 
 Each bound is measured (``tests/tools/test_verdict.py``): renders sampled differently
 (one sample against 2 x 2 or 4 x 4 supersampling, float32 arithmetic, truncation instead
@@ -98,7 +99,8 @@ class Verdict:
     object_pixels: int
     share_within: float                       # over the object's pixels away from jumps
     max_levels: float
-    bias: tuple[float, ...]                   # signed mean (theirs - ours) per channel, levels
+    bias: tuple[float, ...]                   # signed mean (theirs - ours) per channel, levels,
+                                              # over the object's pixels away from jumps
     regions: list[Region]                     # failing regions, largest first
     background_pixels: int
     background_share_within: float
@@ -155,8 +157,9 @@ class Verdict:
         lines += [f"fails: {reason}" for reason in self.reasons]
         if not self.passed:
             if self.diagnosis:
-                lines += [f"explanation {i + 1}: {e.id} explains {100 * e.explained:.0f} % "
-                          f"({e.description})" for i, e in enumerate(self.diagnosis[:3])]
+                lines += [f"explanation {i + 1}: {e.id} ({e.kind}) explains "
+                          f"{100 * e.explained:.0f} % ({e.description})"
+                          for i, e in enumerate(self.diagnosis[:3])]
             elif self.object_failed:
                 lines.append("no known mistake explains it")
             if self.terms is not None and self.terms.words():
@@ -186,7 +189,7 @@ class Verdict:
                            "theirs": list(self.background_theirs),
                            "scene": list(self.background_scene)},
             "regions": [vars(r) for r in self.regions],
-            "diagnosis": [{"id": e.id, "explained": round(e.explained, 4),
+            "diagnosis": [{"id": e.id, "kind": e.kind, "explained": round(e.explained, 4),
                            "description": e.description} for e in self.diagnosis],
             "terms": None if self.terms is None else {
                 "factors": {k: round(v, 4) for k, v in self.terms.factors.items()},
@@ -331,7 +334,9 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     smooth = obj & ~jumps(display)
     counted = int(smooth.sum())
     within = 1.0 - float((failing & smooth).sum()) / counted if counted else 1.0
-    bias = tuple(float(b) for b in difference[obj].mean(axis=0)) if n else (0.0, 0.0, 0.0)
+    # the bias, as the share, away from the jumps: a shift along edges is sampling, not a bug
+    biased = smooth if counted else obj
+    bias = tuple(float(b) for b in difference[biased].mean(axis=0)) if n else (0.0, 0.0, 0.0)
     regions = failing_regions(failing)
     reasons = []
     if within < share:

@@ -69,6 +69,20 @@ DESCRIPTIONS = {
     "half-pixel-shift": "pixels sampled at their corners instead of their centres",
 }
 
+KINDS = {
+    **dict.fromkeys(("specular-not-gated", "light-vector-not-normalised", "viewer-swapped",
+                     "ambient-missing", "lambert-not-clamped", "specular-times-diffuse",
+                     "phong-blinn-swapped", "attenuation-ignored", "spot-ignored",
+                     "two-side-ignored"), "lighting"),
+    **dict.fromkeys(("normal-not-renormalised", "per-vertex-lighting", "flat-normals"), "shading"),
+    "half-pixel-shift": "rasterisation",
+    **dict.fromkeys(("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically"),
+                    "encoding"),
+}
+"""Each mistake's kind: ``lighting`` (the equation or its inputs), ``shading``
+(interpolation and normals), ``rasterisation`` (where samples are taken), ``encoding``
+(how the right colours are written)."""
+
 Image = np.ndarray
 Change = Callable[[ShadingInput], ShadingInput]
 
@@ -317,6 +331,11 @@ class Explanation:
     id: str
     explained: float
     description: str
+
+    @property
+    def kind(self) -> str:
+        """``lighting``, ``shading``, ``rasterisation`` or ``encoding`` (:data:`KINDS`)."""
+        return KINDS[self.id]
 
 
 EXPLAINS = 0.5

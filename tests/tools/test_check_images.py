@@ -113,3 +113,48 @@ def test_terms_sum_to_the_image(tmp_path, scene, capsys):
                 for t in ("emission", "ambient", "diffuse", "specular"))
     covered = np.any(image != background, axis=-1)
     assert np.abs(terms + background - image)[covered].max() < 1e-9
+
+
+def test_a_shift_along_the_edges_alone_is_no_bias():
+    """The die at 48 x 36 is mostly edges (pip outlines, creases): an image two levels
+    brighter on every pixel near a jump, and exact elsewhere, is within the tolerance
+    everywhere and has no failing region; its mean over the whole object is shifted by
+    more than the bound, over the pixels away from the jumps not at all (issue 25, item 2)."""
+    from pathlib import Path
+
+    from refshade.image import silhouette_band
+    from refshade.tools.check import BIAS_LEVELS, jumps
+
+    path = Path(__file__).resolve().parents[2] / "scenes" / "check" / "die.toml"
+    scene = refshade._pipeline.with_overrides(refshade.load_scene(path), width=48, height=36)
+    rendered = refshade.render_detailed(scene, margins=False)
+    ours = refshade.to_8bit(rendered.image)
+    near_jumps = jumps(ours)
+    theirs = np.clip(ours.astype(int) + 2 * near_jumps[..., None], 0, 255).astype(np.uint8)
+    obj = (rendered.coverage > 0) & ~silhouette_band(rendered.coverage)
+    whole_object = (theirs.astype(float) - ours)[obj].mean(axis=0)
+    assert whole_object.min() > BIAS_LEVELS            # what the bound would have read before
+    verdict = check_image(scene, theirs)
+    assert verdict.passed, verdict.reasons
+    assert verdict.bias == (0.0, 0.0, 0.0)
+    # the same shift away from the edges fails, as before
+    shifted = np.clip(ours.astype(int) + 1 * ~near_jumps[..., None], 0, 255).astype(np.uint8)
+    assert not check_image(scene, shifted, diagnose=False).passed
+
+
+def test_every_mistake_has_a_kind_and_the_json_and_the_docs_say_it(tmp_path):
+    """Issue 25, item 4: each catalogue entry is lighting, shading, rasterisation or encoding."""
+    from pathlib import Path
+
+    from refshade.tools.mistakes import KINDS, MISTAKES
+
+    assert set(KINDS) == set(MISTAKES)
+    assert set(KINDS.values()) == {"lighting", "shading", "rasterisation", "encoding"}
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "check.md").read_text()
+    for mistake in MISTAKES:
+        assert f"| `{mistake}` | {KINDS[mistake]} |" in docs, mistake
+    scene = refshade.load_scene(small_scene(tmp_path))
+    verdict = check_image(scene, srgb_encode(refshade.render(scene)))
+    first = verdict.as_json()["diagnosis"][0]
+    assert (first["id"], first["kind"]) == ("srgb-encoded", "encoding")
+    assert "srgb-encoded (encoding) explains" in verdict.report()
