@@ -268,7 +268,11 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
     margins : also compute :attr:`Fragments.edge_margin` (for cross-checks)
     """
-    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height, _Steps)
+    import sys
+
+    # this module's steps have the engine interface's names and signatures
+    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height,
+                  sys.modules[__name__])
     return frame.fragments(range(height), margins=margins)
 
 
@@ -364,7 +368,7 @@ def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int)
     return original
 
 
-def weight_planes(s: Setup, triangles: np.ndarray) -> np.ndarray:
+def weight_planes(setup: Setup, triangles: np.ndarray) -> np.ndarray:
     """Per triangle, three planes r_j = a + b px + c py whose ratios r_j / sum(r) are the
     perspective-correct weights of the ORIGINAL vertices (OpenGL 2.1, 3.5.1, eq. 3.8).
 
@@ -373,6 +377,7 @@ def weight_planes(s: Setup, triangles: np.ndarray) -> np.ndarray:
     vertices (which also undoes the orientation swap); sum_j r_j = sum_i l_i / w_i since
     each row of W sums to 1. (len(triangles), 3, 3): [triangle, original vertex, (a, b, c)].
     """
+    s = setup
     x, y, w, weights = s.x[triangles], s.y[triangles], s.w[triangles], s.weights[triangles]
     area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0])
     area = np.where(area == 0, 1.0, area)
@@ -395,12 +400,3 @@ def _edge_margin(s: Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.n
     sy = (pixel // width) * SUBPIXEL + SUBPIXEL // 2
     distance = (a * sx[:, None] + b * sy[:, None] + c) / np.hypot(a, b)
     return distance.min(axis=1) / SUBPIXEL
-
-
-class _Steps:
-    """This module's steps under the engine interface's names (:func:`rasterize`'s frame)."""
-
-    depth_planes = staticmethod(depth_planes)
-    owners = staticmethod(owners)
-    weight_planes = staticmethod(weight_planes)
-    weights = staticmethod(weights)

@@ -28,6 +28,7 @@ their number is chosen per render (:func:`refshade.engines.threads.kernel_thread
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")     # before numba loads its OpenMP pool
 
@@ -758,7 +759,7 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     if data.color_index:
         from .._raster import fragments_of
 
-        fragments = fragments_of(setup, owner, rows, width, _this_engine())
+        fragments = fragments_of(setup, owner, rows, width, sys.modules[__name__])
         return numpy_engine.shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
     s = setup
     image = np.empty((len(owner), 3))
@@ -842,8 +843,6 @@ def without_blas_probe() -> None:
     cold start) for ``np.dot`` and kin, which refshade's kernels do not call. Only for
     processes that are refshade's own (the command line): numba code of others in the same
     process could not then call BLAS. Nothing where SciPy is already imported."""
-    import sys
-
     if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules:
         return
     sys.modules["scipy.linalg"] = None  # type: ignore[assignment]   # import raises ImportError
@@ -866,9 +865,3 @@ def kernels() -> dict[str, Any]:
                     and value.targetoptions.get("inline") != "always"):  # inlined into others
                 found[f"{module['__name__']}.{name}"] = value
     return found
-
-
-def _this_engine() -> Any:
-    import sys
-
-    return sys.modules[__name__]

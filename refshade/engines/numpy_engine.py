@@ -1,57 +1,31 @@
 """The NumPy engine: the oracle. Every function here has the signature of its twin in
-:mod:`refshade.engines.numba_engine`; the arithmetic lives in the modules the lecture's
-steps are named after (:mod:`refshade._raster` for OpenGL 2.1 chapter 3's rasterisation,
-:mod:`refshade.shading` for the shading methods, :mod:`refshade.lighting` for section
-2.14.1's equation, the shapes' own ray intersections), which import no compiled code.
+:mod:`refshade.engines.numba_engine` (the rasterisation's steps are :mod:`refshade._raster`'s
+own functions); the arithmetic lives in the modules the lecture's steps are named after
+(:mod:`refshade._raster` for OpenGL 2.1 chapter 3's rasterisation, :mod:`refshade.shading`
+for the shading methods, :mod:`refshade.lighting` for section 2.14.1's equation, the
+shapes' own ray intersections), which import no compiled code.
 """
 
 from __future__ import annotations
 
+import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .. import _raster, shading
+from .._raster import classify, depth_planes, owners, setup_triangles, weight_planes, weights
 from .records import Fragments, Setup
+
+__all__ = ["NAME", "classify", "setup_triangles", "depth_planes", "owners", "weight_planes",
+           "weights", "shade_fragments", "shade_band", "shade_points", "box_mean", "intersect",
+           "start_render"]
 
 if TYPE_CHECKING:
     from ..shading import ShadingInput
     from ..shapes import Shape
 
 NAME = "numpy"
-
-
-def classify(clip: np.ndarray, faces: np.ndarray, guard: float) -> np.ndarray:
-    """Per face: 0 inside every clip plane, 1 crossing one, 2 wholly outside one."""
-    return _raster.classify(clip, faces, guard)
-
-
-def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
-                    cull: str = "none") -> Setup:
-    """Clip, project to the window, cull, snap, set up edge functions
-    (:func:`refshade._raster.setup_triangles`)."""
-    return _raster.setup_triangles(clip, faces, width, height, cull)
-
-
-def depth_planes(setup: Setup) -> np.ndarray:
-    """Per triangle ``(z0, dz/dx, dz/dy)`` (:func:`refshade._raster.depth_planes`)."""
-    return _raster.depth_planes(setup)
-
-
-def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range) -> np.ndarray:
-    """The set-up triangle owning each pixel of ``rows`` (-1: none), flat from ``rows.start``
-    (:func:`refshade._raster.owners`: the nearest, the first drawn on a tie)."""
-    return _raster.owners(setup, planes, width, height, rows)
-
-
-def weight_planes(setup: Setup, triangles: np.ndarray) -> np.ndarray:
-    """Perspective-correct weight planes (:func:`refshade._raster.weight_planes`)."""
-    return _raster.weight_planes(setup, triangles)
-
-
-def weights(pixel: np.ndarray, planes: np.ndarray, slot: np.ndarray, width: int) -> np.ndarray:
-    """The weights of the original vertices at each pixel's centre (:func:`refshade._raster.weights`)."""
-    return _raster.weights(pixel, planes, slot, width)
 
 
 def shade_fragments(data: ShadingInput, fragments: Fragments, rows: range, width: int,
@@ -76,8 +50,6 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     """(len(rows) * width, 3): the band's samples shaded by ``method`` from each pixel's owner
     (``owner``, :func:`owners`), ``flat`` the constant shading's mode, ``flaws`` the
     equation's :class:`~refshade.engines.records.Flaw` switches (Phong only)."""
-    import sys
-
     fragments = _raster.fragments_of(setup, owner, rows, width, sys.modules[__name__])
     return shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
 

@@ -265,17 +265,10 @@ BYTES_PER_WORKER = 256 << 20
 (about 180 MB resident here), rounded up."""
 
 
-def usable_cores() -> int:
-    """The cores this process may run on (its CPU affinity), at least 1."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:
-        return max(1, os.cpu_count() or 1)
-
-
 def check_workers(workers: int) -> None:
     """Refuse more local workers than cores, or than the memory limit holds."""
     from .._memory import LIMIT_VARIABLE, human_bytes, memory_limit_bytes
+    from ..engines.threads import usable_cores
 
     cores = usable_cores()
     if workers > cores:
