@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -152,7 +153,8 @@ def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
     elif illum == 1:
         ignored(("Ks", "Ns"))
         rgb["specular"] = black
-    return Material(**{k: (*v, 1.0) for k, v in rgb.items()}, shininess=shininess)
+    rgba: dict[str, Any] = {k: (*v, 1.0) for k, v in rgb.items()}
+    return Material(**rgba, shininess=shininess)
 
 
 def mtl_libraries(path: Path, root: Path | None) -> list[Path]:
