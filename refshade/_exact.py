@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .engines.records import Rules
 from .lighting import normalize
 from .scene import Scene, SceneError
 from .shading import MaterialTable
@@ -29,10 +30,12 @@ from .shapes import SHAPES
 from .transforms import apply_linear, apply_point, look_at, model_matrix, normal_matrix
 
 
-def sample_rays(scene: Scene, width: int, height: int,
-                rows: range | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sample_rays(scene: Scene, width: int, height: int, rows: range | None = None,
+                rules: Rules | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eye-space origins and directions (N, 3), z = -1, of the rays through the sample
-    centres of ``rows`` (all by default), row by row, and the view matrix.
+    centres of ``rows`` (all by default), row by row, and the view matrix. ``rules``: the
+    samples moved by its ``offset`` and seen through its ``scale`` (a ray through the
+    point of the window that the scaled viewport maps onto the sample).
 
     Perspective: every ray starts at the eye, through NDC (x, y) at
     ``(x tan(fovy/2) aspect, y tan(fovy/2), -1)``. Orthographic (glOrtho's volume): rays
@@ -40,8 +43,16 @@ def sample_rays(scene: Scene, width: int, height: int,
     cam = scene.camera
     aspect = scene.image.width / scene.image.height
     half = cam.height / 2.0 if cam.orthographic else np.tan(np.radians(cam.fovy) / 2.0)
-    x = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * half * aspect
-    y = (1.0 - 2.0 * (np.asarray(rows if rows is not None else range(height)) + 0.5) / height) * half
+    columns = np.arange(width) + 0.5
+    lines = np.asarray(rows if rows is not None else range(height)) + 0.5
+    if rules is None or not rules.moves_geometry:
+        x = (2.0 * columns / width - 1.0) * half * aspect
+        y = (1.0 - 2.0 * lines / height) * half
+    else:       # GL's window coordinates (y up) of each sample, before the viewport's scale
+        x_w = (columns + rules.offset[0]) / rules.scale[0]
+        y_w = (height - (lines + rules.offset[1])) / rules.scale[1]
+        x = (2.0 * x_w / width - 1.0) * half * aspect
+        y = (2.0 * y_w / height - 1.0) * half
     grid = np.empty((len(y), len(x), 3))
     grid[..., 0], grid[..., 1] = x, y[:, None]
     grid[..., 2] = 0.0 if cam.orthographic else -1.0
@@ -63,7 +74,7 @@ def check_analytic(scene: Scene) -> None:
 
 
 def trace(scene: Scene, width: int, height: int, rows: range | None = None,
-          engine: Any = None) -> tuple[
+          engine: Any = None, rules: Rules | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
     """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
 
@@ -75,7 +86,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
     if engine is None:
         from .engines import numpy_engine as engine
     check_analytic(scene)
-    o_eye, d_eye, view = sample_rays(scene, width, height, rows)
+    o_eye, d_eye, view = sample_rays(scene, width, height, rows, rules)
     rotation = view[:3, :3]
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     d_world = apply_linear(rotation.T, d_eye)

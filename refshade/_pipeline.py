@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import os
@@ -25,7 +26,7 @@ from ._checks import SceneError, checking
 from ._exact import trace
 from ._limits import check_memory
 from ._progress import part, report
-from ._raster import Fragments, Frame
+from ._raster import Fragments, Frame, Rules, moved_clip, under_rules
 from .colorindex import palette_colors
 from .engines import choose_engine, numpy_engine
 from .lighting import EyeLight, normalize
@@ -327,6 +328,7 @@ def with_overrides(scene: Scene, **overrides: Any) -> Scene:
 
 
 SceneLike = Scene | str | os.PathLike[str] | dict[str, Any]
+DEFAULT_RULES = Rules()
 
 
 def as_scene(scene: SceneLike) -> Scene:
@@ -476,9 +478,11 @@ class Sampled:
     bounded memory.
     """
 
-    def __init__(self, scene: Scene, *, keep: bool = True):
-        self.scene = scene
-        _count_render(scene)
+    def __init__(self, scene: Scene, *, keep: bool = True, rules: Rules = DEFAULT_RULES,
+                 _like: Sampled | None = None):
+        self.scene, self.rules = scene, rules
+        if _like is None:
+            _count_render(scene)
         self.engine = choose_engine(scene)
         sh = scene.shading
         self.exact = sh.method == "exact"
@@ -499,7 +503,8 @@ class Sampled:
             self.lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target,
                                                     scene.camera.up))
         else:
-            self.data, self.frame = frame_of(scene, self.width, self.height, self.engine)
+            self.data, self.frame = frame_of(scene, self.width, self.height, self.engine, rules,
+                                             None if _like is None else _like.data)
             # the compiled engine in bands of whole pixel rows: memory bounded by a band
             band = max(ss, (SAMPLES_PER_BAND // self.width) // ss * ss) if compiled else self.height
         self.bands = [range(start, min(start + band, self.height))
@@ -508,12 +513,38 @@ class Sampled:
         self._sample_coverage: dict[int, np.ndarray] = {}
         self._pixel_coverage: dict[int, np.ndarray] = {}
 
+    def under(self, rules: Rules) -> Sampled:
+        """The same scene sampled under other rasterisation ``rules`` (the conformance
+        envelope's renders, the rasterisation mistakes): the eye-space inputs are shared, and
+        so are the kept owners when only the interpolation differs."""
+        if rules == self.rules:
+            return self
+        if self.exact:
+            if rules.snap is not None or rules.mirrored_ties or rules.screen_linear:
+                raise ValueError("a ray-cast scene has no vertices to snap or interpolate")
+        elif rules.same_coverage_as == self.rules.same_coverage_as and self.keep:
+            assert self.frame is not None
+            twin = copy.copy(self)
+            twin.rules = rules
+            twin.frame = Frame(under_rules(self.frame.setup, rules), self.width, self.height,
+                               self.engine)
+            twin._pixel_coverage = self._pixel_coverage
+            self._fill()
+            return twin
+        return Sampled(self.scene, keep=self.keep, rules=rules, _like=self)
+
+    def _fill(self) -> None:
+        """Find and keep every band's owners now (twins share them)."""
+        for rows in self.bands:
+            self._coverage_of(rows, self._samples_of(rows))
+
     def _samples_of(self, rows: range) -> Any:
         """A band's owners (rasterised) or ray hits (exact), kept with ``keep``."""
         found = self._kept.get(rows.start)
         if found is None:
             if self.exact:
-                found = trace(self.scene, self.width, self.height, rows, self.engine)
+                found = trace(self.scene, self.width, self.height, rows, self.engine,
+                              self.rules)
             else:
                 assert self.frame is not None
                 found = self.frame.owners(rows)
@@ -615,18 +646,22 @@ def _fragment_geometry(scene: Scene, method: str, data: ShadingInput, fragments:
     return depth, normal
 
 
-def frame_of(scene: Scene, width: int, height: int,
-             engine: ModuleType | None = None) -> tuple[ShadingInput, Frame]:
+def frame_of(scene: Scene, width: int, height: int, engine: ModuleType | None = None,
+             rules: Rules = DEFAULT_RULES,
+             data: ShadingInput | None = None) -> tuple[ShadingInput, Frame]:
     """Tessellate, move to eye space, clip and set up the triangles of a ``width`` x
     ``height``-sample frame (rasterised a band at a time by :meth:`Frame.owners`), with
-    ``engine`` (the scene's, :func:`refshade.engines.choose_engine`, by default)."""
+    ``engine`` (the scene's, :func:`refshade.engines.choose_engine`, by default) under the
+    rasterisation ``rules`` (:class:`~refshade.engines.records.Rules`); ``data``: the
+    scene's eye-space inputs, when already at hand."""
     engine = choose_engine(scene) if engine is None else engine
-    cam = scene.camera
-    view = look_at(cam.eye, cam.target, cam.up)
-    data = prepare(scene, tessellate(scene), view, scene.shading.specular)
-    clip = homogeneous(projection_of(scene), data.positions)
+    if data is None:
+        cam = scene.camera
+        view = look_at(cam.eye, cam.target, cam.up)
+        data = prepare(scene, tessellate(scene), view, scene.shading.specular)
+    clip = moved_clip(homogeneous(projection_of(scene), data.positions), width, height, rules)
     setup = engine.setup_triangles(clip, data.faces, width, height, scene.shading.cull)
-    return data, Frame(setup, width, height, engine)
+    return data, Frame(under_rules(setup, rules), width, height, engine)
 
 
 def rasterize_scene(scene: Scene, width: int, height: int,

@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 
 from ._progress import report
-from .engines.records import Fragments, Setup
+from .engines.records import Fragments, Rules, Setup
 from .transforms import apply_linear
 
-__all__ = ["Fragments", "Setup", "rasterize", "Frame", "fragments_of", "setup_triangles"]
+__all__ = ["Fragments", "Setup", "Rules", "rasterize", "Frame", "fragments_of", "setup_triangles",
+           "moved_clip", "under_rules"]
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS
@@ -133,6 +134,55 @@ def clip_to_window(clip: np.ndarray, faces: np.ndarray, code: np.ndarray | None 
     origin = np.concatenate([kept, c_origin])
     order = np.argsort(origin, kind="stable")
     return tri[order], weights[order], origin[order]
+
+
+def moved_clip(clip: np.ndarray, width: int, height: int, rules: Rules) -> np.ndarray:
+    """Clip coordinates whose window coordinates are those of ``clip`` under ``rules``
+    (:class:`~refshade.engines.records.Rules`): scaled, snapped, and moved against the
+    samples' offset, so that every engine's own set-up rasterises them unchanged.
+
+    In GL's window coordinates (y up, OpenGL 2.1 section 2.11.1) ``x_w = (x/w + 1) W / 2``;
+    a vertex is moved there and mapped back by ``x = (2 x_w / W - 1) w``. Vertices with
+    ``w <= 0`` (behind the eye, clipped away) are left as they are.
+    """
+    if not rules.moves_geometry:
+        return clip
+    clip = np.array(clip, dtype=np.float64)
+    w = clip[:, 3]
+    ahead = w > 0
+    wa = w[ahead]
+    for axis, size in ((0, width), (1, height)):
+        window = (clip[ahead, axis] / wa + 1.0) * (0.5 * size) * rules.scale[axis]
+        if rules.snap is not None:
+            window = np.rint(window / rules.snap) * rules.snap
+        # a sample moved right (down in the image: -y in GL's window) sees the geometry
+        # moved the other way
+        window += -rules.offset[0] if axis == 0 else rules.offset[1]
+        clip[ahead, axis] = (2.0 * window / size - 1.0) * wa
+    return clip
+
+
+def under_rules(setup: Setup, rules: Rules) -> Setup:
+    """``setup`` (from :func:`moved_clip`'s coordinates) with the tie rule and the
+    interpolation of ``rules``.
+
+    Mirrored ties: an edge function counts ``E = 0`` on the edges that are neither bottom
+    nor left instead (its constant moves by one unit: ``E >= 0`` holds at ``E = 0`` exactly
+    when ``c`` carries no ``-1``). Screen-linear interpolation: clip w taken as 1 for every
+    vertex, so that :func:`weight_planes`'s ``l_i / w_i`` are the window barycentrics
+    themselves (OpenGL 2.1, eq. 3.9 in place of eq. 3.8); depth is interpolated so either way.
+    """
+    edges, w = setup.edges, setup.w
+    if rules.mirrored_ties:
+        a, b, c = setup.edges
+        bottom_left = (a > 0) | ((a == 0) & (b < 0))       # a = -dy, b = dx
+        edges = np.stack([a, b, c + np.where(bottom_left, -1, 1)])
+    if rules.screen_linear:
+        w = np.ones_like(setup.w)
+    if edges is setup.edges and w is setup.w:
+        return setup
+    return Setup(x=setup.x, y=setup.y, z=setup.z, w=w, weights=setup.weights,
+                 origin=setup.origin, front=setup.front, edges=edges, box=setup.box)
 
 
 def setup_triangles(clip: np.ndarray, faces: np.ndarray, width: int, height: int,

@@ -296,6 +296,8 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
     has = {k: bool(np.any(getattr(material, k))) for k in ("ambient", "diffuse")}
     has["specular"] = bool(np.any(s_cm))
     v = normalize(-p) if local_viewer else np.array([0.0, 0.0, 1.0], dtype=p.dtype)
+    if flaws & Flaw.VIEWER_REVERSED:
+        v = -v
     for light in lights:
         use_ambient = has["ambient"] and np.any(light.ambient)
         use_diffuse = has["diffuse"] and np.any(light.diffuse)
@@ -306,13 +308,16 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
         lit_by = (towards_light(light, p, normalised=False)[0]
                   if flaws & Flaw.LIGHT_VECTOR_NOT_NORMALISED and light.is_positional else l)
         term = np.zeros_like(c)
+        n_lit = n
+        if flaws & Flaw.TWO_SIDE_ABS:         # the normal turned towards the light: |n . l|
+            n_lit = n * np.where(dot(n, lit_by) < 0.0, -1.0, 1.0)[..., None]
         if use_ambient:
             term += light_ambient(material.ambient, light.ambient)
         if use_diffuse:
-            term += lambert(n, lit_by, material.diffuse, light.diffuse,
+            term += lambert(n_lit, lit_by, material.diffuse, light.diffuse,
                             clamped=not flaws & Flaw.LAMBERT_NOT_CLAMPED)
         if use_specular:
-            term += specular_term(n, lit_by, v, s_cm, light.specular, material.shininess,
+            term += specular_term(n_lit, lit_by, v, s_cm, light.specular, material.shininess,
                                   gated=not flaws & Flaw.SPECULAR_NOT_GATED)
         factor = attenuation_and_spot(light, l, d)
         c += term if factor is None else factor[..., None] * term

@@ -152,19 +152,37 @@ class ShadingInput:
         return ~front_facing if self.two_side else np.zeros_like(front_facing)
 
 
-Evaluate = Callable[[Select, "MaterialTable", "np.ndarray | None", float], np.ndarray]
-"""``evaluate(select, table, color_slots, normal_sign)``: colours of the selected fragments."""
+Evaluate = Callable[[Select, "MaterialTable", "np.ndarray | None", float, int], np.ndarray]
+"""``evaluate(select, table, color_slots, normal_sign, flaws)``: colours of the selected
+fragments."""
 
 
-def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate: Evaluate) -> np.ndarray:
-    """Run ``evaluate(select, table, slots, sign)`` for the front and back subsets, merge."""
+def side_flaws(flaws: int, back: bool) -> int:
+    """The :class:`~refshade.engines.records.Flaw` switches of one side: ``TWO_SIDE_ABS`` is a
+    mistake of two-sided back faces only."""
+    return flaws if back else flaws & ~Flaw.TWO_SIDE_ABS
+
+
+def _side_table(data: ShadingInput, back: bool,
+                flaws: int) -> tuple[MaterialTable, np.ndarray | None]:
+    """The material table and colour slots of a side (the front one for a back face lit
+    under ``TWO_SIDE_ABS``, which ignores the back material)."""
+    if back and not flaws & Flaw.TWO_SIDE_ABS:
+        return data.back, data.color_back
+    return data.front, data.color_front
+
+
+def _two_sided(data: ShadingInput, use_back: np.ndarray, evaluate: Evaluate,
+               flaws: int = 0) -> np.ndarray:
+    """Run ``evaluate(select, table, slots, sign, flaws)`` for the front and back subsets,
+    merge."""
     if not np.any(use_back):
-        return evaluate(slice(None), data.front, data.color_front, 1.0)
+        return evaluate(slice(None), data.front, data.color_front, 1.0, side_flaws(flaws, False))
     out = np.empty(use_back.shape + (3,))
     front = ~use_back
     if np.any(front):
-        out[front] = evaluate(front, data.front, data.color_front, 1.0)
-    out[use_back] = evaluate(use_back, data.back, data.color_back, -1.0)
+        out[front] = evaluate(front, data.front, data.color_front, 1.0, side_flaws(flaws, False))
+    out[use_back] = evaluate(use_back, *_side_table(data, True, flaws), -1.0, flaws)
     return out
 
 
@@ -191,42 +209,48 @@ def distinct(indices: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     return used, position[indices]
 
 
-def vertex_colors(data: ShadingInput, vertices: np.ndarray, back: bool) -> np.ndarray:
-    """Lit, clamped colours of ``vertices`` with the front (or back, normal reversed) material."""
-    table, slots = (data.back, data.color_back) if back else (data.front, data.color_front)
+def vertex_colors(data: ShadingInput, vertices: np.ndarray, back: bool,
+                  flaws: int = 0) -> np.ndarray:
+    """Lit, clamped colours of ``vertices`` with the front (or back, normal reversed) material;
+    ``flaws`` as :func:`refshade.lighting.shade`'s."""
+    flaws = side_flaws(flaws, back)
+    table, slots = _side_table(data, back, flaws)
     colors = None if data.colors is None else data.colors[vertices]
     material = table.at(data.vertex_material[vertices], colors,
                         None if slots is None else slots[vertices])
     n = -data.normals[vertices] if back else data.normals[vertices]
-    return data.light(data.positions[vertices], n, material)
+    return data.light(data.positions[vertices], n, material, flaws)
 
 
-def lit_vertices(data: ShadingInput, corners: np.ndarray, back: bool) -> np.ndarray:
+def lit_vertices(data: ShadingInput, corners: np.ndarray, back: bool,
+                 flaws: int = 0) -> np.ndarray:
     """(V, 3): the lit, clamped colour of every vertex among ``corners`` (zero elsewhere),
     with the front or the back material (:func:`vertex_colors`)."""
     used, _ = distinct(corners, len(data.positions))
     lit = np.zeros((len(data.positions), 3), dtype=data.positions.dtype)
-    lit[used] = vertex_colors(data, used, back=back)
+    lit[used] = vertex_colors(data, used, back=back, flaws=flaws)
     return lit
 
 
-def face_colors(data: ShadingInput, faces: np.ndarray, back: bool, mode: str) -> np.ndarray:
+def face_colors(data: ShadingInput, faces: np.ndarray, back: bool, mode: str,
+                flaws: int = 0) -> np.ndarray:
     """Constant shading's colour of each of the (distinct) ``faces``: lit at the centroid
     with the polygon's normal (``"polygon"``) or at the last vertex (``"provoking"``); see
     :func:`flat_shading`."""
-    table, slots = (data.back, data.color_back) if back else (data.front, data.color_front)
     corners = data.faces[faces]
     if mode == "provoking":
-        return vertex_colors(data, corners[:, 2], back=back)
+        return vertex_colors(data, corners[:, 2], back=back, flaws=flaws)
+    flaws = side_flaws(flaws, back)
+    table, slots = _side_table(data, back, flaws)
     p = data.positions[corners]
     n = (-1.0 if back else 1.0) * normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
     colors = None if data.colors is None else data.colors[corners].mean(axis=1)
     face_slots = None if slots is None else slots[corners[:, 0]]
     material = table.at(data.material_ids[faces], colors, face_slots)
-    return data.light(p.mean(axis=1), n, material)
+    return data.light(p.mean(axis=1), n, material, flaws)
 
 
-def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
+def gouraud_shading(data: ShadingInput, fragments: Fragments, flaws: int = 0) -> np.ndarray:
     """Method 2: light the vertices, clamp, interpolate the colours perspective-correctly.
 
     The lecture's Gouraud steps 1-4; OpenGL 2.1 section 2.14.1 (lighting per
@@ -238,17 +262,18 @@ def gouraud_shading(data: ShadingInput, fragments: Fragments) -> np.ndarray:
     corners = data.faces[fragments.face]
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
-                 sign: float) -> np.ndarray:
-        lit = lit_vertices(data, corners[select], back=sign < 0)
+                 sign: float, flaws: int) -> np.ndarray:
+        lit = lit_vertices(data, corners[select], back=sign < 0, flaws=flaws)
         # weights sum to 1 up to rounding: clamp again so that the image stays in [0, 1]
         clamp = not data.color_index
         blended = weighted_sum(fragments.weights[select], lit, corners[select])
         return np.clip(blended, 0.0, 1.0) if clamp else blended
 
-    return _two_sided(data, use_back, evaluate)
+    return _two_sided(data, use_back, evaluate, flaws)
 
 
-def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon") -> np.ndarray:
+def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon",
+                 flaws: int = 0) -> np.ndarray:
     """Method 1, constant shading: one colour per triangle.
 
     ``mode = "polygon"``: the lecture's constant shading, the equation at the
@@ -260,11 +285,11 @@ def flat_shading(data: ShadingInput, fragments: Fragments, mode: str = "polygon"
     use_back = data.sides(fragments.front)
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
-                 sign: float) -> np.ndarray:
+                 sign: float, flaws: int) -> np.ndarray:
         faces, inverse = distinct(fragments.face[select], len(data.faces))
-        return face_colors(data, faces, sign < 0, mode)[inverse.ravel()]
+        return face_colors(data, faces, sign < 0, mode, flaws)[inverse.ravel()]
 
-    return _two_sided(data, use_back, evaluate)
+    return _two_sided(data, use_back, evaluate, flaws)
 
 
 def interpolate(data: ShadingInput, fragments: Fragments, select: Select = slice(None),
@@ -292,7 +317,7 @@ def phong_shading(data: ShadingInput, fragments: Fragments, flaws: int = 0) -> n
     corners = data.faces[fragments.face]
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
-                 sign: float) -> np.ndarray:
+                 sign: float, flaws: int) -> np.ndarray:
         p, n = interpolate(data, fragments, select, renormalise)
         n = sign * n
         c = corners[select]
@@ -302,7 +327,7 @@ def phong_shading(data: ShadingInput, fragments: Fragments, flaws: int = 0) -> n
         material = table.at(data.material_ids[fragments.face[select]], colors, fragment_slots)
         return data.light(p, n, material, flaws)
 
-    return _two_sided(data, use_back, evaluate)
+    return _two_sided(data, use_back, evaluate, flaws)
 
 
 def exact_shading(data: ShadingInput, front_facing: np.ndarray, flaws: int = 0) -> np.ndarray:
@@ -315,8 +340,8 @@ def exact_shading(data: ShadingInput, front_facing: np.ndarray, flaws: int = 0) 
     use_back = data.sides(front_facing)
 
     def evaluate(select: Select, table: MaterialTable, slots: np.ndarray | None,
-                 sign: float) -> np.ndarray:
+                 sign: float, flaws: int) -> np.ndarray:
         material = table.at(data.material_ids[select])
         return data.light(data.positions[select], sign * data.normals[select], material, flaws)
 
-    return _two_sided(data, use_back, evaluate)
+    return _two_sided(data, use_back, evaluate, flaws)

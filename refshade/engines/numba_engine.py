@@ -59,6 +59,8 @@ _NORMAL_NOT_RENORMALISED = int(Flaw.NORMAL_NOT_RENORMALISED)
 _LIGHT_VECTOR_NOT_NORMALISED = int(Flaw.LIGHT_VECTOR_NOT_NORMALISED)
 _LAMBERT_NOT_CLAMPED = int(Flaw.LAMBERT_NOT_CLAMPED)
 _SPECULAR_TIMES_DIFFUSE = int(Flaw.SPECULAR_TIMES_DIFFUSE)
+_VIEWER_REVERSED = int(Flaw.VIEWER_REVERSED)
+_TWO_SIDE_ABS = int(Flaw.TWO_SIDE_ABS)
 _AMBIENT, _DIFFUSE = SLOT_BITS["ambient"], SLOT_BITS["diffuse"]
 _SPECULAR, _EMISSION = SLOT_BITS["specular"], SLOT_BITS["emission"]
 
@@ -161,19 +163,24 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
         v0, v1, v2 = -p0 / length, -p1 / length, -p2 / length
     else:
         v0, v1, v2 = 0.0, 0.0, 1.0
+    if flaws & _VIEWER_REVERSED:
+        v0, v1, v2 = -v0, -v1, -v2
     l_specular = lights.specular
     for i in range(lights.point.shape[0]):
         u0, u1, u2, l0, l1, l2, distance, positional = _towards_light(lights, i, p0, p1, p2, flaws)
         n_dot_l = n0 * l0 + n1 * l1 + n2 * l2
+        m0, m1, m2 = n0, n1, n2
+        if flaws & _TWO_SIDE_ABS and n_dot_l < 0.0:      # the normal turned towards the light
+            m0, m1, m2, n_dot_l = -n0, -n1, -n2, -n_dot_l
         cos_theta = _lambert(n_dot_l, flaws)
         power = 0.0
         # (x + 0 s) is x: a term that cannot light is not computed (no power, no half vector)
         if ((n_dot_l > 0.0 or flaws & _SPECULAR_NOT_GATED) and specular_lit
                 and (l_specular[i, 0] != 0.0 or l_specular[i, 1] != 0.0 or l_specular[i, 2] != 0.0)):
             if phong_model:
-                cosine = _phong_specular(n0, n1, n2, l0, l1, l2, n_dot_l, v0, v1, v2)
+                cosine = _phong_specular(m0, m1, m2, l0, l1, l2, n_dot_l, v0, v1, v2)
             else:
-                cosine = _blinn_specular(n0, n1, n2, l0, l1, l2, v0, v1, v2)
+                cosine = _blinn_specular(m0, m1, m2, l0, l1, l2, v0, v1, v2)
             power = max(cosine, 0.0) ** shininess
         factor = 1.0
         attenuated = False
@@ -222,10 +229,12 @@ def _phong_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, row: i
         r = w0 * colors[i0, 0] + w1 * colors[i1, 0] + w2 * colors[i2, 0]
         g = w0 * colors[i0, 1] + w1 * colors[i1, 1] + w2 * colors[i2, 1]
         b = w0 * colors[i0, 2] + w1 * colors[i1, 2] + w2 * colors[i2, 2]
-        tracked = slots_back[i0] if back_face else slots_front[i0]
+        tracked = (slots_back[i0] if back_face and not flaws & _TWO_SIDE_ABS
+                   else slots_front[i0])
+    side = flaws if back_face else flaws & ~_TWO_SIDE_ABS
     return _shade(q0, q1, q2, sign * (q3 / length), sign * (q4 / length), sign * (q5 / length),
-                  back if back_face else front, row, tracked, r, g, b, lights, a_cs,
-                  local_viewer, phong_model, flaws)
+                  back if back_face and not side & _TWO_SIDE_ABS else front, row, tracked,
+                  r, g, b, lights, a_cs, local_viewer, phong_model, side)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
@@ -263,9 +272,10 @@ def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.nda
     for f in prange(count):
         back_face = use_back[f]
         sign = -1.0 if back_face else 1.0
+        side = flaws if back_face else flaws & ~_TWO_SIDE_ABS
         c = _shade(p[f, 0], p[f, 1], p[f, 2], sign * n[f, 0], sign * n[f, 1], sign * n[f, 2],
-                   back if back_face else front, material[f], 0, 0.0, 0.0, 0.0,
-                   lights, a_cs, local_viewer, phong_model, flaws)
+                   back if back_face and not side & _TWO_SIDE_ABS else front, material[f], 0,
+                   0.0, 0.0, 0.0, lights, a_cs, local_viewer, phong_model, side)
         out[f, 0], out[f, 1], out[f, 2] = c
     return out
 
@@ -772,7 +782,7 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
         colours = []
         for back, faces in enumerate(faces_of_side):
             colour = np.zeros((len(data.faces), 3))
-            colour[faces] = face_colors(data, faces, bool(back), flat) if len(faces) else 0.0
+            colour[faces] = face_colors(data, faces, bool(back), flat, flaws) if len(faces) else 0.0
             colours.append(colour)
         front_colour, back_colour = _contiguous(*colours, dtype=np.float64)
         _flat_pixels(owner, s.origin, use_back, front_colour, back_colour, clear, image)
@@ -782,7 +792,8 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     planes = weight_planes(s, kept)
     faces = np.ascontiguousarray(data.faces)
     if method == "gouraud":
-        lit = [lit_vertices(data, data.faces[f], bool(back)) for back, f in enumerate(faces_of_side)]
+        lit = [lit_vertices(data, data.faces[f], bool(back), flaws)
+               for back, f in enumerate(faces_of_side)]
         lit_front, lit_back = _contiguous(*lit, dtype=np.float64)
         _gouraud_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
                         lit_front, lit_back, True, clear, image)

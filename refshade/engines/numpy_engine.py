@@ -36,9 +36,9 @@ def shade_fragments(data: ShadingInput, fragments: Fragments, rows: range, width
     image[:] = clear
     if len(fragments.pixel):
         if method == "flat":
-            colour = shading.flat_shading(data, fragments, mode=flat)
+            colour = shading.flat_shading(data, fragments, mode=flat, flaws=flaws)
         elif method == "gouraud":
-            colour = shading.gouraud_shading(data, fragments)
+            colour = shading.gouraud_shading(data, fragments, flaws=flaws)
         else:
             colour = shading.phong_shading(data, fragments, flaws=flaws)
         image[fragments.pixel - rows.start * width] = colour
@@ -49,7 +49,7 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
                method: str, flat: str, clear: np.ndarray, flaws: int = 0) -> np.ndarray:
     """(len(rows) * width, 3): the band's samples shaded by ``method`` from each pixel's owner
     (``owner``, :func:`owners`), ``flat`` the constant shading's mode, ``flaws`` the
-    equation's :class:`~refshade.engines.records.Flaw` switches (Phong only)."""
+    equation's :class:`~refshade.engines.records.Flaw` switches."""
     fragments = _raster.fragments_of(setup, owner, rows, width, sys.modules[__name__])
     return shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
 

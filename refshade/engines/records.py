@@ -6,6 +6,8 @@ compiled one (:mod:`refshade.engines.numba_engine`) read the same names.
 * :class:`Fragments`: the visible fragment of every covered sample.
 * :class:`LightArrays` and :class:`MaterialArrays`: a light set and a material table as
   arrays, as the compiled kernels take them (numba passes named tuples of arrays).
+* :class:`Rules`: the rasterisation's choices (where samples are taken, the sub-pixel grid,
+  the tie rule, the interpolation): OpenGL 2.1's freedoms and the rasterisation mistakes.
 * :class:`Flaw`: the equation mistakes of the diagnosis catalogue, each a switch of one
   step of OpenGL 2.1's equation (section 2.14.1), taken by both engines.
 """
@@ -18,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Setup", "Fragments", "LightArrays", "MaterialArrays", "Flaw", "SLOT_BITS"]
+__all__ = ["Setup", "Fragments", "LightArrays", "MaterialArrays", "Flaw", "Rules", "SLOT_BITS"]
 
 
 @dataclass
@@ -95,6 +97,44 @@ SLOT_BITS = {"ambient": 1, "diffuse": 2, "specular": 4, "emission": 8}
 """GL_COLOR_MATERIAL per vertex as a bit mask: which material slots take the colour."""
 
 
+@dataclass(frozen=True)
+class Rules:
+    """How a frame is rasterised; the default is refshade's own render.
+
+    Each field is a choice OpenGL 2.1 leaves to the implementation, or a mistake:
+
+    * ``offset``: every sample moved by (dx, dy) samples (image axes: right, down); GL
+      samples at pixel centres (section 3.3), so an offset stands for the vertices' snapping
+      (section 3.5: at least 4 sub-pixel bits) or for a multisample pattern (3.2.1); half a
+      pixel is the corner-sampling mistake;
+    * ``scale``: window coordinates (GL's, origin at the bottom left) multiplied by (sx, sy)
+      after the viewport transform: ``(W - 1/2) / W`` is the viewport-off-by-half mistake;
+    * ``snap``: window x and y rounded to multiples of ``snap`` samples before refshade's
+      own grid of 1/256 (None: not); 1/16 of a pixel is GL's coarsest allowed grid, a
+      whole pixel the snapped-to-pixels mistake;
+    * ``mirrored_ties``: a sample exactly on a shared edge goes to the triangle on its top
+      or right instead of its bottom or left (3.5.1 asks only for a consistent rule);
+    * ``screen_linear``: attributes interpolated linearly in window coordinates, as eq. 3.9
+      approximates eq. 3.8 (allowed under GL_PERSPECTIVE_CORRECTION_HINT, section 5.6).
+    """
+
+    offset: tuple[float, float] = (0.0, 0.0)
+    scale: tuple[float, float] = (1.0, 1.0)
+    snap: float | None = None
+    mirrored_ties: bool = False
+    screen_linear: bool = False
+
+    @property
+    def moves_geometry(self) -> bool:
+        """Whether the window coordinates of the vertices change."""
+        return self.offset != (0.0, 0.0) or self.scale != (1.0, 1.0) or self.snap is not None
+
+    @property
+    def same_coverage_as(self) -> Rules:
+        """The rules with the same samples and owners (interpolation aside)."""
+        return Rules(self.offset, self.scale, self.snap, self.mirrored_ties, False)
+
+
 class Flaw(enum.IntFlag):
     """One step of the equation done wrong (the diagnosis catalogue's equation mistakes).
 
@@ -108,3 +148,5 @@ class Flaw(enum.IntFlag):
     LIGHT_VECTOR_NOT_NORMALISED = 4  # VP_pli used unnormalised (positional lights)
     LAMBERT_NOT_CLAMPED = 8         # n . l instead of n (.) l in the diffuse term
     SPECULAR_TIMES_DIFFUSE = 16     # s_cm d_cm instead of s_cm
+    VIEWER_REVERSED = 32            # v = (0, 0, -1), or p - eye normalised: the viewer behind
+    TWO_SIDE_ABS = 64               # two-sided back faces: |n . l|, the front material

@@ -10,7 +10,7 @@ image::
     scene = "scenes/die.toml"     # paths relative to the manifest's folder
     image = "out/die.png"
     name = "die"                  # optional: the image's file stem
-    tolerance = 3                 # optional: share, encoding, size, ignore_background too
+    tolerance = 3                 # optional: share, encoding, size, ignore_background, strict too
 
 A case's own key wins over the manifest's default, which wins over the command line's
 flag. The whole manifest (every key, every scene, every image's existence) is checked
@@ -38,7 +38,7 @@ from .execution import Execution, Files
 from .outputs import XML_MARK, json_text, publish_files
 
 OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
-           "ignore_background": boolean}
+           "ignore_background": boolean, "strict": boolean}
 CASE_KEYS = {"scene", "image", "name", "size", *OPTIONS}
 
 
@@ -191,8 +191,10 @@ def case_line(case: Case, width: int = 24) -> str:
     if v.passed:
         return f"PASS  {name:<{width}} {numbers}"
     why = v.reasons[0] if v.reasons else ""
-    if v.diagnosis:
-        why += f"; likely {v.diagnosis[0].id} ({100 * v.diagnosis[0].explained:.0f} %)"
+    if v.causes:
+        why += f"; caused by {v.causes[0].id} ({100 * v.causes[0].explained:.0f} %)"
+    elif v.diagnosed and v.object_failed:
+        why += "; no known mistake explains it"
     return f"FAIL  {name:<{width}} {numbers}: {why}"
 
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,12 +44,12 @@ from ..image import (
     dilate_square,
     erode_square,
     level_difference,
-    quantise,
     read_image,
     silhouette_band,
     to_8bit,
 )
 from ..scene import Scene
+from .conformance import Envelope, envelope, stored
 
 DEFAULT_TOLERANCE = 2
 DEFAULT_SHARE = 0.999
@@ -113,7 +114,8 @@ class Verdict:
     reference: np.ndarray = field(repr=False)     # (H, W, 3) uint8, refshade's image, encoded
     actual: np.ndarray = field(repr=False)        # (H, W, 3) uint8, theirs, as stored
     failing: np.ndarray = field(repr=False)       # (H, W) bool
-    diagnosis: list[Any] = field(default_factory=list)
+    diagnosis: list[Any] = field(default_factory=list)   # mistakes.Explanation, causes first
+    diagnosed: bool = False                   # whether the diagnosis ran
     terms: Any = None
     rmse: float = 0.0
     mean_abs: float = 0.0
@@ -121,6 +123,9 @@ class Verdict:
     bits: int | None = 8                      # the image's precision (None: floats)
     encoding: str = "linear"
     size: tuple[int, int] = (0, 0)            # (width, height) compared
+    renders: int = 1                          # renders in the envelope
+    strict: bool = False                      # compared with refshade's one render
+    freedoms: list[str] = field(default_factory=list)   # the envelope's freedoms
 
     @property
     def precision(self) -> str:
@@ -154,19 +159,43 @@ class Verdict:
         if self.regions:
             lines.append(f"largest failing region: {self.regions[0].words()}"
                          + (f" ({len(self.regions)} regions)" if len(self.regions) > 1 else ""))
+        lines.append("compared with refshade's one render (strict)" if self.strict else
+                     f"compared with the conformance envelope: {self.renders} renders"
+                     + (f" ({', '.join(self.freedoms)})" if self.freedoms else
+                        " (no rasterisation freedom applies)"))
         lines += [f"fails: {reason}" for reason in self.reasons]
         if not self.passed:
-            if self.diagnosis:
-                lines += [f"explanation {i + 1}: {e.id} ({e.kind}) explains "
-                          f"{100 * e.explained:.0f} % ({e.description})"
-                          for i, e in enumerate(self.diagnosis[:3])]
-            elif self.object_failed:
-                lines.append("no known mistake explains it")
+            lines += self.diagnosis_lines()
             if self.terms is not None and self.terms.words():
                 lines.append(f"by terms: {', '.join(self.terms.words())} (explains "
                              f"{100 * self.terms.explained:.0f} % of the object's difference)")
         lines.append("PASS" if self.passed else "FAIL")
         return "\n".join(lines)
+
+    @property
+    def causes(self) -> list[Any]:
+        """The diagnosis's entries that explain the image (``cause`` true)."""
+        return [e for e in self.diagnosis if e.cause]
+
+    def diagnosis_lines(self) -> list[str]:
+        """The diagnosis in words, grouped by kind: the causes, or "no known mistake
+        explains it" and the nearest entries."""
+        from .mistakes import KIND_ORDER
+
+        if not self.object_failed:
+            return []
+        if not self.diagnosed:
+            return ["diagnosis skipped"]
+        causes = self.causes
+        lines = [] if causes else ["no known mistake explains it"]
+        shown = causes[:3] if causes else self.diagnosis
+        for kind in KIND_ORDER:
+            for e in (e for e in shown if e.kind == kind):
+                role = ("hint" if kind == "hint" else "cause") if e.cause else "nearest"
+                what = " + ".join(e.kinds) if e.parts else kind
+                lines.append(f"{role} ({what}): {e.id} explains {100 * e.explained:.0f} % "
+                             f"({e.description})")
+        return lines
 
     @property
     def object_failed(self) -> bool:
@@ -189,8 +218,10 @@ class Verdict:
                            "theirs": list(self.background_theirs),
                            "scene": list(self.background_scene)},
             "regions": [vars(r) for r in self.regions],
-            "diagnosis": [{"id": e.id, "kind": e.kind, "explained": round(e.explained, 4),
-                           "description": e.description} for e in self.diagnosis],
+            "envelope": {"strict": self.strict,
+                         "renders": self.renders, "freedoms": list(self.freedoms)},
+            "diagnosis": [e.as_json() for e in self.diagnosis],
+            "explained_by": None if not self.causes else self.causes[0].id,
             "terms": None if self.terms is None else {
                 "factors": {k: round(v, 4) for k, v in self.terms.factors.items()},
                 "explained": round(self.terms.explained, 4), "words": self.terms.words()},
@@ -282,11 +313,57 @@ def _most_common(pixels: np.ndarray) -> tuple[int, ...]:
     return (value >> 16, (value >> 8) & 255, value & 255)
 
 
+@dataclass
+class Judgement:
+    """An image judged against an envelope (:func:`judge`): what the object's rules say."""
+
+    difference: np.ndarray        # (H, W, 3) levels of 255 outside the envelope, signed
+    levels: np.ndarray            # (H, W) the largest channel's |difference|
+    failing: np.ndarray           # (H, W) object pixels off by more than the tolerance
+    within: float                 # share of the pixels away from jumps within the tolerance
+    bias: tuple[float, ...]
+    regions: list[Region]
+    reasons: list[str]
+
+    @property
+    def passed(self) -> bool:
+        return not self.reasons
+
+
+def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarray,
+          smooth: np.ndarray, tolerance: float, share: float) -> Judgement:
+    """The object's verdict for stored ``values`` against the envelope ``bounds``: the
+    share away from jumps (``smooth``), the regions that survive erosion, the bias."""
+    difference = in_levels(values, bounds.nearest(values), bits)
+    levels = channel_max(np.abs(difference))
+    failing = obj & (levels > tolerance)
+    counted = int(smooth.sum())
+    within = 1.0 - float((failing & smooth).sum()) / counted if counted else 1.0
+    # the bias, as the share, away from the jumps: a shift along edges is sampling, not a bug
+    biased = smooth if counted else obj
+    bias = (tuple(float(b) for b in difference[biased].mean(axis=0)) if biased.any()
+            else (0.0, 0.0, 0.0))
+    regions = failing_regions(failing)
+    reasons = []
+    if within < share:
+        reasons.append(f"{100 * (1 - within):.2f} % of the object's pixels away from edges are "
+                       f"off by more than {tolerance:g} levels (at most {100 * (1 - share):g} % "
+                       "may be)")
+    if regions and regions[0].eroded:
+        reasons.append(f"a region of wrong pixels, not a line along an edge: "
+                       f"{regions[0].words()}")
+    if any(abs(b) > BIAS_LEVELS for b in bias):
+        reasons.append(f"the object is shifted on average by "
+                       f"{' '.join(f'{b:+.2f}' for b in bias)} levels (R G B; at most "
+                       f"{BIAS_LEVELS:g} may be)")
+    return Judgement(difference, levels, failing, within, bias, regions, reasons)
+
+
 def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                 share: float = DEFAULT_SHARE, *, diagnose: bool = True,
                 ignore_background: bool = False, encoding: str = "linear",
                 size: tuple[int, int] | str | None = None,
-                reference: Rendered | None = None) -> Verdict:
+                reference: Rendered | None = None, strict: bool = False) -> Verdict:
     """Compare ``image`` with refshade's render of ``scene`` (see the module docstring).
 
     Parameters
@@ -296,7 +373,10 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         is encoded the same way and kept in the image's precision (8 or 16 bits, or
         floats), so that the comparison is in the image's own levels
     size : render the scene at (width, height), or at the image's size (``"image"``)
-    reference : refshade's render, when it is already at hand (a stored reference)
+    reference : refshade's render, when it is already at hand (a stored reference; the
+        envelope's spread is still rendered, around it)
+    strict : compare with refshade's one render instead of the conformance envelope
+        (:mod:`refshade.tools.conformance`)
     """
     theirs = read_other_image(image)
     if isinstance(size, str) and size != "image":
@@ -315,41 +395,32 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     if scene.shading.engine == "auto":
         start_compiled_engine(warm=False)
     sampled: Sampled | None = None
-    if reference is None:
+    stored_reference = reference
+    if reference is None or not strict:
         with part(0.0, 0.1):
             sampled = sample(scene)           # found once: the diagnosis shades the same samples
-            reference = sampled.shade()
-    elif reference.image.shape[:2] != theirs.values.shape[:2]:
+            own = sampled.shade()
+        reference = own if reference is None else reference
+    if reference.image.shape[:2] != theirs.values.shape[:2]:
         raise CheckError(f"{theirs.name}: the stored reference is {reference.image.shape[1]}x"
                          f"{reference.image.shape[0]} pixels")
-    ours = quantise(encode(reference.image, encoding), theirs.bits)
+    ours = stored(reference.image, encoding, theirs.bits)
+    with part(0.1, 0.2):
+        if sampled is None:
+            bounds = Envelope(ours, ours, 1, [])
+        else:
+            bounds = envelope(sampled, own.image, encoding, theirs.bits, strict=strict)
+            if stored_reference is not None:
+                bounds = bounds.around(ours, stored(own.image, encoding, theirs.bits))
     display = to_8bit(ours)
-    difference = in_levels(theirs.values, ours, theirs.bits)
-    levels = channel_max(np.abs(difference))
     band = silhouette_band(reference.coverage)
     obj = (reference.coverage > 0) & ~band
     background = (reference.coverage == 0) & ~band
-    failing = obj & (levels > tolerance)
     n = int(obj.sum())
     smooth = obj & ~jumps(display)
-    counted = int(smooth.sum())
-    within = 1.0 - float((failing & smooth).sum()) / counted if counted else 1.0
-    # the bias, as the share, away from the jumps: a shift along edges is sampling, not a bug
-    biased = smooth if counted else obj
-    bias = tuple(float(b) for b in difference[biased].mean(axis=0)) if n else (0.0, 0.0, 0.0)
-    regions = failing_regions(failing)
-    reasons = []
-    if within < share:
-        reasons.append(f"{100 * (1 - within):.2f} % of the object's pixels away from edges are "
-                       f"off by more than {tolerance:g} levels (at most {100 * (1 - share):g} % "
-                       "may be)")
-    if regions and regions[0].eroded:
-        reasons.append(f"a region of wrong pixels, not a line along an edge: "
-                       f"{regions[0].words()}")
-    if any(abs(b) > BIAS_LEVELS for b in bias):
-        reasons.append(f"the object is shifted on average by "
-                       f"{' '.join(f'{b:+.2f}' for b in bias)} levels (R G B; at most "
-                       f"{BIAS_LEVELS:g} may be)")
+    judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
+    difference, levels = judged.difference, judged.levels
+    reasons = list(judged.reasons)
     nb = int(background.sum())
     background_within = float(np.mean(levels[background] <= tolerance)) if nb else 1.0
     scene_background = tuple(int(v) for v in to_8bit(encode(scene.image.background, encoding)))
@@ -359,27 +430,55 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         reasons.append("background differs from the scene's")
     linear_difference = difference[obj] / 255.0
     verdict = Verdict(
-        passed=not reasons, object_pixels=n, share_within=within,
-        max_levels=float(levels[obj].max()) if n else 0.0, bias=bias,
-        regions=regions, background_pixels=nb, background_share_within=background_within,
+        passed=not reasons, object_pixels=n, share_within=judged.within,
+        max_levels=float(levels[obj].max()) if n else 0.0, bias=judged.bias,
+        regions=judged.regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
         background_scene=scene_background,
         tolerance=tolerance, share=share, reasons=reasons, difference=difference,
-        reference=display, actual=actual, failing=failing,
+        reference=display, actual=actual, failing=judged.failing,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
-        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0, smooth_pixels=counted,
-        bits=theirs.bits, encoding=encoding, size=expected)
+        mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0,
+        smooth_pixels=int(smooth.sum()), bits=theirs.bits, encoding=encoding, size=expected,
+        renders=bounds.renders, freedoms=bounds.freedoms, strict=strict)
     if diagnose and verdict.object_failed:
         from .mistakes import Passes, term_split
         from .mistakes import diagnose as rank
 
         theirs_linear = decode(theirs.values, encoding)
         passes = Passes(scene, sampled)
-        with part(0.1, 0.8):
-            verdict.diagnosis = rank(scene, reference.image, theirs_linear, passes)
-        with part(0.8, 1.0):
+        with part(0.2, 0.85):
+            verdict.diagnosis = rank(scene, reference.image, theirs_linear, passes,
+                                     Suspect(theirs.values, bounds, ours, encoding, theirs.bits,
+                                             obj, smooth, tolerance, share))
+            verdict.diagnosed = True
+        with part(0.85, 1.0):
             verdict.terms = term_split(scene, reference.image, theirs_linear, obj, passes)
     return verdict
+
+
+@dataclass
+class Suspect:
+    """The image under test as the diagnosis judges a mistake: does the render with the
+    mistake, under the envelope's spread, pass where refshade's did not?"""
+
+    values: np.ndarray
+    bounds: Envelope
+    ours: np.ndarray              # refshade's render, stored as the image is
+    encoding: str
+    bits: int | None
+    obj: np.ndarray
+    smooth: np.ndarray
+    tolerance: float
+    share: float
+
+    def against(self, image: np.ndarray,
+                permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> Judgement:
+        """The verdict on the image against ``image`` (linear) in place of refshade's render;
+        ``permuted``: how the mistake moved pixels or channels (the spread moves too)."""
+        bounds = self.bounds.around(stored(image, self.encoding, self.bits), self.ours, permuted)
+        return judge(self.values, bounds, self.bits, self.obj, self.smooth, self.tolerance,
+                     self.share)
 
 
 def save_difference(verdict: Verdict, path: Path) -> Path:
@@ -417,7 +516,7 @@ def save_difference(verdict: Verdict, path: Path) -> Path:
         ax.set_title(f"{name}: theirs - refshade (levels)", fontsize=9)
         ax.axis("off")
     fig.colorbar(shown, ax=axes[1].tolist(), fraction=0.02, pad=0.02, label="levels of 255")
-    first = verdict.diagnosis[0].id if verdict.diagnosis else "no known mistake"
+    first = verdict.causes[0].id if verdict.causes else "no known mistake explains it"
     fig.suptitle(("PASS" if verdict.passed else f"FAIL: {first}") + "; failing regions outlined",
                  fontsize=10)
     path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=90, metadata={

@@ -183,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "reference.png, actual.png, difference.png and verdict.json")
     k.add_argument("--no-diagnosis", action="store_true",
                    help="skip explaining failures (faster for large batches)")
+    k.add_argument("--strict", action="store_true",
+                   help="compare with refshade's one render, not with the envelope of every "
+                        "image OpenGL 2.1 allows (sub-pixel precision, tie rule, interpolation, "
+                        "sample pattern: docs/check.md)")
     k.add_argument("--ignore-background", action="store_true",
                    help="judge the object's pixels only (the background is still reported)")
     m = sub.add_parser("matrices", parents=[common, reads],
@@ -249,7 +253,8 @@ def _check(args: argparse.Namespace) -> int:
     with Progress("check", enabled=False if args.quiet else None):
         verdict = check_image(scene, args.image, args.tolerance, args.share,
                               ignore_background=args.ignore_background, encoding=args.encoding,
-                              size=args.size, diagnose=not args.no_diagnosis)
+                              size=args.size, diagnose=not args.no_diagnosis,
+                              strict=args.strict)
     if args.json == "-":
         write_json(verdict, None)
     else:
@@ -288,7 +293,7 @@ def _check_manifest(args: argparse.Namespace) -> int:
     if results is not None:
         OutputFolder(results).check()
     defaults = {"tolerance": args.tolerance, "share": args.share, "encoding": args.encoding,
-                "ignore_background": args.ignore_background}
+                "ignore_background": args.ignore_background, "strict": args.strict}
     if args.size is not None:
         defaults["size"] = args.size
     batch = batches.read_manifest(Path(args.manifest), defaults,

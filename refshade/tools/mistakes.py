@@ -1,33 +1,42 @@
-"""The classic shading mistakes as substitutions, and the split onto the terms.
+"""The classic shading mistakes as recipes, the honest ranking, and the split onto the terms.
 
-The catalogue (:data:`MISTAKES`, :data:`DESCRIPTIONS`) says what each mistake changes;
-this module holds no lighting arithmetic. Every variant is a shading pass over the
-reference's own samples (:class:`refshade._pipeline.Sampled`: rasterised, or ray cast,
-once), by whichever engine renders the scene. Four kinds:
+The catalogue (:data:`MISTAKES`, :data:`DESCRIPTIONS`, :data:`KINDS`) says what each
+mistake changes; this module holds no lighting arithmetic. Every mistaken image is a
+:class:`Recipe` over the reference's own samples (:class:`refshade._pipeline.Sampled`:
+rasterised, or ray cast, once), by whichever engine renders the scene:
 
-* input mistakes, the shading's inputs changed (:data:`INPUT_MISTAKES`: the viewer, the
-  specular model, no ambient, attenuation or spot ignored, one-sided lighting);
-* method mistakes, another shading method over the same rasterisation (per-vertex
-  lighting, face normals);
-* equation mistakes, one step of OpenGL 2.1's equation switched
+* ``change``: the shading's inputs changed (the viewer, the specular model, no ambient,
+  attenuation or spot ignored, one-sided lighting, lights in world space, the spot
+  direction untransformed, colours clamped on input);
+* ``method``: another shading method over the same rasterisation (per-vertex lighting,
+  face normals);
+* ``flaws``: one step of OpenGL 2.1's equation switched
   (:class:`refshade.engines.records.Flaw`: no ``n . l > 0`` gate on the highlight, the
-  interpolated normal or the light vector not normalised, Lambert not clamped, the
-  highlight tinted by the diffuse colour), made per pixel, so only in Phong and exact
-  scenes;
-* image mistakes, the right image written wrongly (sRGB or gamma 2.2 encoded, R and B
-  swapped, upside down, sampled at pixel corners instead of centres: the one variant
-  rendered anew, since its samples are others).
+  normal or the light vector not normalised, Lambert not clamped, the highlight tinted by
+  the diffuse colour, the viewer reversed, ``|n . l|`` on two-sided back faces);
+* ``rules``: the samples taken under other rasterisation rules
+  (:class:`refshade.engines.records.Rules`: at pixel corners, without sub-pixel bits, the
+  viewport off by half a pixel);
+* ``image``: the right image written wrongly (sRGB or gamma 2.2 encoded, gamma 2.2 where
+  sRGB is declared, R and B swapped, upside down);
+* ``scene``: the hint ``analytic-vs-tessellated``, the scene drawn by the other method.
+
+A pair of recipes composes (the changes one after the other, the flaws together, at most
+one method, one set of rules and one image step): :func:`diagnose` tries pairs when no
+single mistake explains the image. A mistake is reported as the *cause* only when the
+image rendered with it explains the image under test (:class:`Explanation`); the others
+are *nearest*.
 
 :func:`term_split` fits the difference, by least squares, as a combination of the
 images of each term alone (emission, global ambient, and each light's ambient, diffuse
-and specular), each also an input substitution, so that a difference reads
-"light 1 specular x 0.80".
+and specular), each also an input substitution; terms whose images are nearly collinear
+over the object are reported as one group, every factor with its standard error.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -36,16 +45,22 @@ import numpy as np
 
 from .._pipeline import Sampled, render, sample, with_overrides
 from .._progress import shares
-from ..encoding import srgb_encode
-from ..engines.records import Flaw
+from ..encoding import srgb_decode, srgb_encode
+from ..engines.records import Flaw, Rules
+from ..lighting import dot, normalize
 from ..scene import Scene
 from ..shading import MaterialTable, ShadingInput
+from ..shapes import SHAPES
+from ..transforms import look_at
 
 MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-normalised",
             "viewer-swapped", "srgb-encoded", "gamma-2.2", "ambient-missing",
             "lambert-not-clamped", "specular-times-diffuse", "phong-blinn-swapped",
             "attenuation-ignored", "spot-ignored", "per-vertex-lighting", "flat-normals",
-            "two-side-ignored", "channels-swapped", "flipped-vertically", "half-pixel-shift")
+            "two-side-ignored", "channels-swapped", "flipped-vertically", "half-pixel-shift",
+            "viewer-reversed", "spot-direction-not-transformed", "lights-in-world-space",
+            "light-colours-clamped", "two-side-abs", "snapped-to-pixels",
+            "viewport-off-by-half", "gamma-2.2-as-srgb", "analytic-vs-tessellated")
 """The ids of the catalogue (tools rely on them)."""
 
 DESCRIPTIONS = {
@@ -67,36 +82,67 @@ DESCRIPTIONS = {
     "channels-swapped": "red and blue swapped (BGR)",
     "flipped-vertically": "rows written bottom to top",
     "half-pixel-shift": "pixels sampled at their corners instead of their centres",
+    "viewer-reversed": "the direction to the viewer taken the wrong way round "
+                       "((0, 0, -1), or p - eye for a local viewer)",
+    "spot-direction-not-transformed": "the spot direction used as given, not transformed by "
+                                      "the modelview (the viewing transform) at glLight",
+    "lights-in-world-space": "light positions and spot directions not transformed by the "
+                             "viewing transform (set before gluLookAt, or world coordinates)",
+    "light-colours-clamped": "light and material colours clamped to [0, 1] on input "
+                             "(OpenGL does not clamp them)",
+    "two-side-abs": "two-sided back faces lit with |n.l| and the front material instead of "
+                    "the reversed normal and the back material",
+    "snapped-to-pixels": "window coordinates rounded to whole pixels (no sub-pixel bits)",
+    "viewport-off-by-half": "normalised device coordinates mapped to [0, W - 1/2] instead "
+                            "of [0, W]",
+    "gamma-2.2-as-srgb": "c^(1/2.2) written where sRGB (IEC 61966-2-1) is declared",
+    "analytic-vs-tessellated": "the image is the scene drawn by the other method "
+                               "(analytic surfaces against tessellated ones)",
 }
 
 KINDS = {
     **dict.fromkeys(("specular-not-gated", "light-vector-not-normalised", "viewer-swapped",
                      "ambient-missing", "lambert-not-clamped", "specular-times-diffuse",
                      "phong-blinn-swapped", "attenuation-ignored", "spot-ignored",
-                     "two-side-ignored"), "lighting"),
+                     "two-side-ignored", "viewer-reversed", "spot-direction-not-transformed",
+                     "lights-in-world-space", "light-colours-clamped", "two-side-abs"),
+                    "lighting"),
     **dict.fromkeys(("normal-not-renormalised", "per-vertex-lighting", "flat-normals"), "shading"),
-    "half-pixel-shift": "rasterisation",
-    **dict.fromkeys(("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically"),
-                    "encoding"),
+    **dict.fromkeys(("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half"),
+                    "rasterisation"),
+    **dict.fromkeys(("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically",
+                     "gamma-2.2-as-srgb"), "encoding"),
+    "analytic-vs-tessellated": "hint",
 }
-"""Each mistake's kind: ``lighting`` (the equation or its inputs), ``shading``
+"""Each entry's kind: ``lighting`` (the equation or its inputs), ``shading``
 (interpolation and normals), ``rasterisation`` (where samples are taken), ``encoding``
-(how the right colours are written)."""
+(how the right colours are written), and ``hint`` (not a mistake: a setting of the scene)."""
+
+KIND_ORDER = ("lighting", "shading", "rasterisation", "encoding", "hint", "pair")
 
 Image = np.ndarray
 Change = Callable[[ShadingInput], ShadingInput]
 
 INPUT_MISTAKES = ("viewer-swapped", "ambient-missing", "phong-blinn-swapped", "attenuation-ignored",
-                  "spot-ignored", "two-side-ignored")
+                  "spot-ignored", "two-side-ignored", "spot-direction-not-transformed",
+                  "lights-in-world-space", "light-colours-clamped")
 METHOD_MISTAKES = {"per-vertex-lighting": ("gouraud", None), "flat-normals": ("flat", "polygon")}
-"""Mistake -> (shading method, constant shading's mode) it shades with instead."""
+"""Mistake -> (shading method, constant shading's mode) it shades with instead (the face
+normals of a Phong or Gouraud scene are an input change instead: :func:`face_normals`)."""
 FLAWS = {"specular-not-gated": Flaw.SPECULAR_NOT_GATED,
          "normal-not-renormalised": Flaw.NORMAL_NOT_RENORMALISED,
          "light-vector-not-normalised": Flaw.LIGHT_VECTOR_NOT_NORMALISED,
          "lambert-not-clamped": Flaw.LAMBERT_NOT_CLAMPED,
          "specular-times-diffuse": Flaw.SPECULAR_TIMES_DIFFUSE}
-IMAGE_MISTAKES = ("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically",
-                  "half-pixel-shift")
+"""The equation mistakes made per pixel (Phong and exact scenes)."""
+ANY_METHOD_FLAWS = {"viewer-reversed": Flaw.VIEWER_REVERSED, "two-side-abs": Flaw.TWO_SIDE_ABS}
+"""The equation mistakes a per-vertex or per-face lighting makes as well."""
+RASTER_MISTAKES = ("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half")
+IMAGE_MISTAKES = ("srgb-encoded", "gamma-2.2", "gamma-2.2-as-srgb", "channels-swapped",
+                  "flipped-vertically")
+PERMUTING = ("channels-swapped", "flipped-vertically")
+"""Image mistakes that move values between pixels or channels (the envelope's spread moves
+with them)."""
 BLACK = np.zeros(3)
 
 
@@ -105,13 +151,66 @@ def _lights_changed(data: ShadingInput, **fields: Any) -> ShadingInput:
                                              for light in data.lights])
 
 
+def _unit(v: Any) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _outside_unit(scene: Scene) -> bool:
+    """Whether any light, light-model or material colour of the scene lies outside [0, 1]."""
+    colours: list[Any] = [scene.light_model.ambient]
+    for light in scene.lights:
+        colours += [light.ambient, light.diffuse, light.specular]
+    for obj in scene.objects:
+        for m in (obj.material, obj.back_material):
+            colours += [m.ambient, m.diffuse, m.specular, m.emission]
+    return any(c is not None and (min(c[:3]) < 0.0 or max(c[:3]) > 1.0) for c in colours)
+
+
+def _clamped(data: ShadingInput) -> ShadingInput:
+    """The inputs with every light and material colour clamped to [0, 1]."""
+    def clip(a: Any) -> Any:
+        return None if a is None else np.clip(a, 0.0, 1.0)
+
+    def table(t: MaterialTable) -> MaterialTable:
+        return dataclasses.replace(t, **{k: clip(getattr(t, k)) for k in
+                                         ("ambient", "diffuse", "specular", "emission")})
+
+    lights = [dataclasses.replace(light, ambient=clip(light.ambient), diffuse=clip(light.diffuse),
+                                  specular=clip(light.specular)) for light in data.lights]
+    return dataclasses.replace(data, lights=lights, global_ambient=clip(data.global_ambient),
+                               front=table(data.front), back=table(data.back),
+                               colors=clip(data.colors))
+
+
+def face_normals(data: ShadingInput) -> ShadingInput:
+    """The inputs with every triangle's own vertices, each carrying the triangle's normal (on
+    the side its vertex normals face): a per-pixel or per-vertex shader fed face normals.
+    The triangles keep their order and positions, so the rasterisation is the same."""
+    corners = data.faces.reshape(-1)
+    p = data.positions[data.faces]
+    n = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    n = np.where(dot(n, data.normals[data.faces[:, 0]])[:, None] < 0.0, -n, n)
+
+    def gathered(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else a[corners]
+
+    return dataclasses.replace(
+        data, positions=p.reshape(-1, 3), normals=np.repeat(n, 3, axis=0),
+        faces=np.arange(len(corners)).reshape(-1, 3), vertex_material=data.vertex_material[corners],
+        colors=gathered(data.colors), color_front=gathered(data.color_front),
+        color_back=gathered(data.color_back))
+
+
 def input_change(scene: Scene, mistake: str) -> Change | None:
     """How ``mistake`` changes the shading's inputs, or None when it cannot show in the scene
     (no attenuated light for ``attenuation-ignored``, an orthographic viewer that is at
     infinity either way for ``viewer-swapped``...)."""
     lights, lm = scene.lights, scene.light_model
+    cam = scene.camera
+    view = look_at(cam.eye, cam.target, cam.up)
     if mistake == "viewer-swapped":
-        if scene.camera.orthographic:
+        if cam.orthographic:
             return None
         return lambda d: dataclasses.replace(d, local_viewer=not d.local_viewer)
     if mistake == "ambient-missing":
@@ -129,46 +228,127 @@ def input_change(scene: Scene, mistake: str) -> Change | None:
         return lambda d: _lights_changed(d, spot_cutoff=180.0)
     if mistake == "two-side-ignored":
         return (lambda d: dataclasses.replace(d, two_side=False)) if lm.two_side else None
+    if mistake == "spot-direction-not-transformed":
+        given = [_unit(light.spot_direction) for light in lights]
+        if not any(light.is_spot and not np.allclose(view[:3, :3] @ s, s)
+                   for light, s in zip(lights, given)):
+            return None
+        return lambda d: dataclasses.replace(d, lights=[
+            dataclasses.replace(e, spot_direction=s) for e, s in zip(d.lights, given)])
+    if mistake == "lights-in-world-space":
+        world = [(np.asarray(light.position, dtype=np.float64), _unit(light.spot_direction))
+                 for light in lights]
+        if all(np.allclose(view @ p, p) and (not light.is_spot or np.allclose(view[:3, :3] @ s, s))
+               for light, (p, s) in zip(lights, world)):
+            return None
+        return lambda d: dataclasses.replace(d, lights=[
+            dataclasses.replace(e, position=p, spot_direction=s)
+            for e, (p, s) in zip(d.lights, world)])
+    if mistake == "light-colours-clamped":
+        return _clamped if _outside_unit(scene) else None
     raise KeyError(mistake)
 
 
-# -- image mistakes ------------------------------------------------------------------------
+# -- recipes --------------------------------------------------------------------------------
 
-def corner_sampled(scene: Scene) -> Image:
-    """The image sampled at each pixel's top-left corner instead of its centre.
+@dataclass(frozen=True)
+class Recipe:
+    """How a mistaken image is made from the reference's samples (see the module docstring)."""
 
-    A frustum one pixel wider and taller, with the same focal length, puts its pixel
-    centres exactly on the corners of the original's pixels (gluPerspective is
-    symmetric, so it grows by half a pixel on every side; an orthographic volume grows its
-    height the same way)."""
-    w, h = scene.image.width, scene.image.height
-    fovy = math.degrees(2.0 * math.atan(math.tan(math.radians(scene.camera.fovy) / 2.0)
-                                        * (h + 1) / h))
-    camera = dataclasses.replace(scene.camera, fovy=fovy,
-                                 height=scene.camera.height * (h + 1) / h)
-    wider = dataclasses.replace(scene, camera=camera,
-                                image=dataclasses.replace(scene.image, width=w + 1, height=h + 1))
-    return render(wider)[:h, :w]
+    change: Change | None = None
+    flaws: int = 0
+    method: tuple[str, str | None] | None = None
+    rules: Rules | None = None
+    image: Callable[[Image], Image] | None = None
+    permutes: bool = False            # ``image`` moves values between pixels or channels
+    scene: Scene | None = None        # drawn anew (the hint), with nothing else
+
+    def then(self, other: Recipe) -> Recipe | None:
+        """Both mistakes made, or None where they cannot be combined (two methods, two sets
+        of rules, two image steps, a hint)."""
+        if (self.scene is not None or other.scene is not None
+                or (self.method and other.method) or (self.rules and other.rules)
+                or (self.image and other.image)):
+            return None
+        first, second = self.change, other.change
+        change = first or second
+        if first and second:
+            def change(d: ShadingInput) -> ShadingInput:
+                return second(first(d))
+        return Recipe(change, self.flaws | other.flaws, self.method or other.method,
+                      self.rules or other.rules, self.image or other.image,
+                      self.permutes or other.permutes)
 
 
-def _image_variant(scene: Scene, reference: Image, mistake: str) -> Image:
+def _image_step(mistake: str) -> Callable[[Image], Image]:
     if mistake == "srgb-encoded":
-        return srgb_encode(reference)             # IEC 61966-2-1 (refshade.encoding)
+        return srgb_encode                       # IEC 61966-2-1 (refshade.encoding)
     if mistake == "gamma-2.2":
-        return np.power(np.clip(reference, 0.0, 1.0), 1.0 / 2.2)
+        return lambda c: np.power(np.clip(c, 0.0, 1.0), 1.0 / 2.2)
+    if mistake == "gamma-2.2-as-srgb":           # written c^(1/2.2), read back as sRGB
+        return lambda c: srgb_decode(np.power(np.clip(c, 0.0, 1.0), 1.0 / 2.2))
     if mistake == "channels-swapped":
-        return reference[..., ::-1]
+        return lambda c: c[..., ::-1]
     if mistake == "flipped-vertically":
-        return reference[::-1]
-    if mistake == "half-pixel-shift":
-        return corner_sampled(scene)
+        return lambda c: c[::-1]
     raise KeyError(mistake)
+
+
+def _raster_rules(scene: Scene, mistake: str) -> Rules | None:
+    ss = scene.shading.supersample
+    w, h = scene.image.width, scene.image.height
+    if mistake == "half-pixel-shift":          # the sample at the pixel's top-left corner
+        return Rules(offset=(-0.5 * ss, -0.5 * ss))
+    if mistake == "snapped-to-pixels":         # a ray-cast scene has no vertices to snap
+        return None if scene.shading.method == "exact" else Rules(snap=float(ss))
+    if mistake == "viewport-off-by-half":
+        return Rules(scale=((w - 0.5) / w, (h - 0.5) / h))
+    raise KeyError(mistake)
+
+
+def recipes(scene: Scene, encoding: str = "linear") -> dict[str, Recipe]:
+    """Each mistake of the catalogue that can show in ``scene`` (an image declared in
+    ``encoding``), as its recipe. The equation mistakes of :data:`FLAWS` are left out of a
+    per-vertex or flat scene (they are made per pixel), and so are the method mistakes that
+    are the scene's own method."""
+    method = scene.shading.method
+    out: dict[str, Recipe] = {}
+    for mistake in INPUT_MISTAKES:
+        change = input_change(scene, mistake)
+        if change is not None:
+            out[mistake] = Recipe(change=change)
+    if method in ("phong", "exact"):
+        out |= {mistake: Recipe(flaws=int(flaw)) for mistake, flaw in FLAWS.items()}
+    out["viewer-reversed"] = Recipe(flaws=int(Flaw.VIEWER_REVERSED))
+    if scene.light_model.two_side:
+        out["two-side-abs"] = Recipe(flaws=int(Flaw.TWO_SIDE_ABS))
+    for mistake, instead in METHOD_MISTAKES.items():
+        if instead[0] == method or (mistake == "per-vertex-lighting" and method not in ("phong", "exact")):
+            continue
+        out[mistake] = Recipe(method=instead)
+    if method in ("phong", "gouraud"):
+        out["flat-normals"] = Recipe(change=face_normals)
+    for mistake in RASTER_MISTAKES:
+        rules = _raster_rules(scene, mistake)
+        if rules is not None:
+            out[mistake] = Recipe(rules=rules)
+    # a linear image can be written encoded; one declared sRGB, encoded with the wrong curve
+    encodings = ("gamma-2.2-as-srgb",) if encoding == "srgb" else ("srgb-encoded", "gamma-2.2")
+    for mistake in IMAGE_MISTAKES:
+        if mistake in PERMUTING or mistake in encodings:
+            out[mistake] = Recipe(image=_image_step(mistake), permutes=mistake in PERMUTING)
+    analytic = all(SHAPES[obj.shape].analytic for obj in scene.objects) and scene.objects
+    if analytic:
+        other = "phong" if method == "exact" else "exact"
+        out["analytic-vs-tessellated"] = Recipe(scene=with_overrides(scene, method=other))
+    return {m: out[m] for m in MISTAKES if m in out}
 
 
 class Passes:
     """The diagnosis's shading passes over the reference's samples (``sampled``, found here
     when not given): every variant and term image is a shading of the same rasterisation
-    (or the same ray hits), at every sample of the scene.
+    (or the same ray hits), at every sample of the scene; a rasterisation mistake's samples
+    are found once per set of rules.
 
     (Shading the variants of a supersampled scene at one sample per pixel and adding their
     differences to the reference was tried: 4x cheaper on the die at 2 x 2, but the
@@ -180,49 +360,53 @@ class Passes:
         self.scene = scene
         self.sampled = sample(scene) if sampled is None else sampled
         self._rasterised: Sampled | None = None if scene.shading.method == "exact" else self.sampled
+        self._under: dict[tuple[bool, Rules], Sampled] = {}
 
     def variants(self, requests: dict[str, tuple[Change | None, int]]) -> dict[str, Image]:
-        """Mistakes' or terms' images, each the inputs changed and the equation flawed."""
+        """Terms' images, each the inputs changed and the equation flawed."""
         return {name: self.sampled.shade(change, flaws=flaws).image
                 for name, (change, flaws) in requests.items()}
 
-    def by_method(self, method: str, flat: str | None) -> Image:
-        """The image shaded by another rasterising method over the same rasterisation (the
-        exact method's samples are ray hits: its scene is rasterised once for these)."""
-        if self._rasterised is None:
+    def _base(self, rasterised: bool, rules: Rules | None) -> Sampled:
+        if rasterised and self._rasterised is None:
+            # the exact method's samples are ray hits: its scene is rasterised once for these
             self._rasterised = sample(with_overrides(self.scene, method="gouraud"))
-        return self._rasterised.shade(method=method, flat=flat).image
+        base = self._rasterised if rasterised else self.sampled
+        assert base is not None
+        if rules is None:
+            return base
+        key = (rasterised, rules)
+        if key not in self._under:
+            self._under[key] = base.under(rules)
+        return self._under[key]
+
+    def image(self, recipe: Recipe, reference: Image) -> Image:
+        """The image ``recipe`` makes (``reference``: the scene's own render, for a recipe
+        that only writes it wrongly)."""
+        if recipe.scene is not None:
+            return render(recipe.scene)
+        if recipe.change is None and not recipe.flaws and recipe.method is None \
+                and recipe.rules is None:
+            shaded = reference
+        else:
+            base = self._base(recipe.method is not None and self.sampled.exact, recipe.rules)
+            method, flat = recipe.method or (None, None)
+            shaded = base.shade(recipe.change, method=method, flat=flat, flaws=recipe.flaws).image
+        return shaded if recipe.image is None else recipe.image(shaded)
 
 
-
-def variants(scene: Scene, reference: Image, passes: Passes | None = None) -> dict[str, Image]:
-    """Each mistake's image of ``scene`` (linear, [0, 1]), shaded by ``passes`` (over the
-    reference's samples; made here when not given). Mistakes that cannot show in the scene
-    are left out, and so are the equation mistakes of a per-vertex or flat scene (they are
-    made per pixel) and the method mistakes that are the scene's own method."""
+def variants(scene: Scene, reference: Image, passes: Passes | None = None,
+             encoding: str = "linear") -> dict[str, Image]:
+    """Each mistake's image of ``scene`` (linear, [0, 1]; :func:`recipes`), shaded by
+    ``passes`` (over the reference's samples; made here when not given)."""
     passes = Passes(scene) if passes is None else passes
-    method = scene.shading.method
-    out: dict[str, Image] = {}
-    slices = shares(3)
-    with next(slices):
-        requests: dict[str, tuple[Change | None, int]] = {}
-        for mistake in INPUT_MISTAKES:
-            change = input_change(scene, mistake)
-            if change is not None:
-                requests[mistake] = (change, 0)
-        if method in ("phong", "exact"):      # the equation is evaluated per pixel
-            requests |= {mistake: (None, int(flaw)) for mistake, flaw in FLAWS.items()}
-        out |= passes.variants(requests)
-    with next(slices):
-        for mistake, (instead, flat) in METHOD_MISTAKES.items():
-            if instead == method or (mistake == "per-vertex-lighting" and method != "phong"
-                                     and method != "exact"):
-                continue
-            out[mistake] = passes.by_method(instead, flat)
-    with next(slices):
-        for mistake in IMAGE_MISTAKES:
-            out[mistake] = _image_variant(scene, reference, mistake)
-    return {m: out[m] for m in MISTAKES if m in out}
+    found = recipes(scene, encoding)
+    slices = shares(max(len(found), 1))
+    out = {}
+    for mistake, recipe in found.items():
+        with next(slices):
+            out[mistake] = passes.image(recipe, reference)
+    return out
 
 
 # -- the least-squares split onto the terms -------------------------------------------------
@@ -328,18 +512,42 @@ def term_split(scene: Scene, ours: Image, theirs: Image, mask: np.ndarray,
 
 @dataclass
 class Explanation:
+    """A catalogue entry (or a pair, ``parts``) against the image under test: the share of
+    the squared difference its image removes, and whether it is the cause (its image
+    explains the image: see :func:`diagnose`) or only the nearest."""
+
     id: str
     explained: float
     description: str
+    cause: bool = False
+    parts: tuple[str, ...] = ()
 
     @property
     def kind(self) -> str:
-        """``lighting``, ``shading``, ``rasterisation`` or ``encoding`` (:data:`KINDS`)."""
-        return KINDS[self.id]
+        """``lighting``, ``shading``, ``rasterisation``, ``encoding``, ``hint``
+        (:data:`KINDS`), or ``pair`` for two mistakes together."""
+        return "pair" if self.parts else KINDS[self.id]
+
+    @property
+    def kinds(self) -> list[str]:
+        """The kinds of the mistakes it is made of."""
+        return [KINDS[p] for p in self.parts] if self.parts else [self.kind]
+
+    def as_json(self) -> dict[str, Any]:
+        out = {"id": self.id, "kind": self.kind, "explained": round(self.explained, 4),
+               "cause": self.cause, "description": self.description}
+        if self.parts:
+            out["parts"] = [{"id": p, "kind": KINDS[p]} for p in self.parts]
+        return out
 
 
-EXPLAINS = 0.5
-"""An explanation is offered when it accounts for at least half of the squared difference."""
+CAUSE_SHARE = 0.95
+"""A mistake that removes this share of the squared difference, leaving no failing region,
+explains the image (issue 25)."""
+NEAREST = 3
+"""How many nearest entries are listed when no mistake explains the image."""
+PAIR_POOL = 5
+"""The best single entries tried two at a time (with every rasterisation mistake)."""
 
 
 def _squared_levels(theirs_levels: Image, image: Image) -> float:
@@ -352,18 +560,68 @@ def _squared_levels(theirs_levels: Image, image: Image) -> float:
     return float(d.sum())
 
 
-def diagnose(scene: Scene, ours: Image, theirs: Image,
-             passes: Passes | None = None) -> list[Explanation]:
-    """The catalogue's mistakes ranked by the share of ``sum((theirs - ours)^2)`` that each
-    removes: ``1 - sum((theirs - variant)^2) / sum((theirs - ours)^2)`` over the image,
-    in levels of 255 (each variant rounded as an 8-bit image would be)."""
+def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = None,
+             suspect: Any = None, encoding: str = "linear") -> list[Explanation]:
+    """The causes of ``theirs`` differing from ``ours`` (both linear), then the nearest
+    entries.
+
+    Each entry's share is ``1 - sum((theirs - variant)^2) / sum((theirs - ours)^2)`` over
+    the image, in levels of 255 (each variant rounded as an 8-bit image would be). An entry
+    is a cause when the image passes the verdict against its variant
+    (``suspect.against(variant)``, :class:`refshade.tools.check.Suspect`: the same share,
+    regions and bias, under the conformance envelope's spread), or when it removes
+    :data:`CAUSE_SHARE` of the squared difference and leaves no failing region; without a
+    ``suspect``, by the share alone. When no single entry passes, pairs are tried
+    (:data:`PAIR_POOL`). Returns the causes, those the image passes against first, then by
+    share, or else the :data:`NEAREST` entries that remove anything, with ``cause`` false."""
     theirs_levels = theirs * 255.0
     total = _squared_levels(theirs_levels, ours)
     if total == 0.0:
         return []
-    found = []
-    for mistake, image in variants(scene, ours, passes).items():
-        left = _squared_levels(theirs_levels, image)
-        found.append(Explanation(mistake, 1.0 - left / total, DESCRIPTIONS[mistake]))
-    found.sort(key=lambda e: -e.explained)
-    return [e for e in found if e.explained >= EXPLAINS]
+    passes = Passes(scene) if passes is None else passes
+    if suspect is not None:
+        encoding = suspect.encoding
+    found = recipes(scene, encoding)
+
+    passing: set[str] = set()          # the causes whose image the image passes against
+
+    def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
+        image = passes.image(recipe, ours)
+        explained = 1.0 - _squared_levels(theirs_levels, image) / total
+        cause = explained >= CAUSE_SHARE
+        if suspect is not None and explained > 0.0:
+            verdict = suspect.against(image, permuted=recipe.image if recipe.permutes else None)
+            if verdict.passed:
+                passing.add(name)
+            cause = verdict.passed or (cause and not (verdict.regions and verdict.regions[0].eroded))
+        description = (" and ".join(DESCRIPTIONS[p] for p in parts) if parts
+                       else DESCRIPTIONS[name])
+        return Explanation(name, explained, description, cause, parts)
+
+    def by_strength(e: Explanation) -> tuple[bool, float]:
+        return (e.id not in passing, -e.explained)
+
+    singles = []
+    slices = shares(2)
+    with next(slices):
+        for part, (mistake, recipe) in zip(shares(max(len(found), 1)), found.items()):
+            with part:
+                singles.append(judged(mistake, recipe))
+    ranked = sorted(singles, key=by_strength)
+    causes = [e for e in ranked if e.cause]
+    # a single entry that only comes near (95 % of the energy) leaves room for a pair that
+    # explains the image outright
+    if not passing:
+        with next(slices):
+            pool = [e.id for e in ranked if e.kind != "hint" and e.explained > 0.0][:PAIR_POOL]
+            pool += [m for m in RASTER_MISTAKES if m in found and m not in pool]
+            pairs = []
+            for a, b in itertools.combinations(pool, 2):
+                both = found[a].then(found[b])
+                if both is not None and {KINDS[a], KINDS[b]} & {"lighting", "shading"}:
+                    pairs.append(judged(f"{a}+{b}", both, (a, b)))
+            ranked = sorted(singles + pairs, key=by_strength)
+            causes = [e for e in ranked if e.cause]
+    if causes:
+        return causes
+    return [e for e in ranked if e.explained > 0.0][:NEAREST]

@@ -118,8 +118,7 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
                f"(>= {100 * verdict.share:g} %), max {verdict.max_text} "
                f"levels, bias {' '.join(f'{b:+.2f}' for b in verdict.bias)} (|bias| <= "
                f"{BIAS_LEVELS:g}), failing regions {sum(r.eroded > 0 for r in verdict.regions)} (0)")
-    explanation = "; ".join(f"{e.id} explains {100 * e.explained:.0f} % ({e.description})"
-                            for e in verdict.diagnosis[:2])
+    explanation = "; ".join(verdict.diagnosis_lines())
     if verdict.terms is not None and verdict.terms.words():
         explanation += ("; " if explanation else "") + "by terms: " + ", ".join(verdict.terms.words())
     return {"scene": name, "page": page, "image": image.name,

@@ -45,7 +45,7 @@ from .outputs import OutputError, OutputFolder, add_file, building, safe_name
 __all__ = ["assert_matches_reference", "result_folder", "scene_digest", "store_reference",
            "stored_reference"]
 
-OPTIONS = ("tolerance", "share", "encoding", "size", "ignore_background")
+OPTIONS = ("tolerance", "share", "encoding", "size", "ignore_background", "strict")
 
 
 def result_folder(result_dir: str | Path, scene: Scene) -> Path:
@@ -60,8 +60,8 @@ def result_folder(result_dir: str | Path, scene: Scene) -> Path:
 
 def _failure(verdict: Verdict, folder: Path | None) -> str:
     where = f"; see {folder} (reference.png, actual.png, difference.png, verdict.json)" if folder else ""
-    explanation = (f"; likely {verdict.diagnosis[0].id}: {verdict.diagnosis[0].description}"
-                   if verdict.diagnosis else "")
+    explanation = (f"; caused by {verdict.causes[0].id}: {verdict.causes[0].description}"
+                   if verdict.causes else "")
     return (f"image does not match the refshade reference: {verdict.report().splitlines()[0]}; "
             f"{'; '.join(verdict.reasons)}{explanation}{where}")
 
@@ -237,8 +237,8 @@ class Session:
         ordered = sorted(self.records, key=lambda r: (r.passed, r.test))
         rows = [{"test": r.test, "scene": r.scene, "folder": r.folder, "passed": r.passed,
                  "verdict": r.verdict,
-                 "explanation": (f"{r.verdict.diagnosis[0].id}: {r.verdict.diagnosis[0].description}"
-                                 if r.verdict and r.verdict.diagnosis else ""),
+                 "explanation": (f"{r.verdict.causes[0].id}: {r.verdict.causes[0].description}"
+                                 if r.verdict and r.verdict.causes else ""),
                  "reasons": r.verdict.reasons if r.verdict else [r.error]} for r in ordered]
         failed = sum(not r.passed for r in self.records)
         with building(self.results, "pytest") as tmp:

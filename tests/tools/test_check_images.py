@@ -34,7 +34,7 @@ def test_a_perfect_16_bit_render_is_compared_in_16_bits(tmp_path, scene):
 def test_a_16_bit_image_one_8_bit_level_off_reads_as_one_level(tmp_path, scene):
     rendered = refshade.render(scene)
     image = save_image(np.clip(rendered + 1 / 255, 0, 1), tmp_path / "x.png", bits=16)
-    verdict = check_image(refshade.load_scene(scene), image, diagnose=False)
+    verdict = check_image(refshade.load_scene(scene), image, diagnose=False, strict=True)
     assert 0.99 < verdict.max_levels < 1.01        # 1/255 = 257 16-bit steps, to one step
 
 
@@ -48,7 +48,8 @@ def test_float_images_are_compared_unrounded(tmp_path, scene, suffix):
 
 def test_a_float_array_is_not_rounded_to_8_bits(scene):
     rendered = refshade.render(scene)
-    verdict = check_image(refshade.load_scene(scene), rendered + 0.4 / 255, diagnose=False)
+    verdict = check_image(refshade.load_scene(scene), rendered + 0.4 / 255, diagnose=False,
+                          strict=True)
     # rounded to 8 bits, 0.4 of a level would vanish on some pixels and become 1 on others
     assert verdict.passed and abs(verdict.bias[0] - 0.4) < 1e-9
 
@@ -143,18 +144,20 @@ def test_a_shift_along_the_edges_alone_is_no_bias():
 
 
 def test_every_mistake_has_a_kind_and_the_json_and_the_docs_say_it(tmp_path):
-    """Issue 25, item 4: each catalogue entry is lighting, shading, rasterisation or encoding."""
+    """Issue 25, item 4: each catalogue entry is lighting, shading, rasterisation or encoding
+    (or the one hint, which is a setting, not a mistake)."""
     from pathlib import Path
 
     from refshade.tools.mistakes import KINDS, MISTAKES
 
     assert set(KINDS) == set(MISTAKES)
-    assert set(KINDS.values()) == {"lighting", "shading", "rasterisation", "encoding"}
+    assert set(KINDS.values()) == {"lighting", "shading", "rasterisation", "encoding", "hint"}
     docs = (Path(__file__).resolve().parents[2] / "docs" / "check.md").read_text()
     for mistake in MISTAKES:
         assert f"| `{mistake}` | {KINDS[mistake]} |" in docs, mistake
     scene = refshade.load_scene(small_scene(tmp_path))
     verdict = check_image(scene, srgb_encode(refshade.render(scene)))
     first = verdict.as_json()["diagnosis"][0]
-    assert (first["id"], first["kind"]) == ("srgb-encoded", "encoding")
-    assert "srgb-encoded (encoding) explains" in verdict.report()
+    assert (first["id"], first["kind"], first["cause"]) == ("srgb-encoded", "encoding", True)
+    assert set(first) == {"id", "kind", "explained", "cause", "description"}
+    assert "cause (encoding): srgb-encoded explains" in verdict.report()

@@ -1,0 +1,273 @@
+"""Issue 25: the conformance envelope, and the honest diagnosis on mistakes made elsewhere.
+
+The renders judged here come from an independent model rasteriser (``model_raster``: its own
+edge functions, tie rules, sub-pixel snapping and interpolation) and from the hand-written
+shader of ``test_verdict``, never from refshade's rasteriser under the rules being tested.
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from model_raster import ROTATED, model_render
+from user_shader import shade_like_a_user, to_levels
+
+import refshade
+from refshade._pipeline import sample, with_overrides
+from refshade.engines.records import Rules
+from refshade.tools.check import check_image
+from refshade.tools.conformance import envelope_rules
+
+ROOT = Path(__file__).resolve().parents[2] / "scenes"
+SCENES = ["check/die", "check/sphere-two-lights", "check/spot-card", "check/backlit",
+          "opengl/two-side", "opengl/color-material", "opengl/face-materials",
+          "opengl/orthographic", "opengl/cylinder"]
+
+
+def load(name, **overrides):
+    scene = refshade.load_scene(ROOT / f"{name}.toml")
+    return with_overrides(scene, **overrides) if overrides else scene
+
+
+FREEDOMS = {
+    "exact": {},
+    "4-bit-nearest": {"bits": 4},
+    "4-bit-truncated": {"bits": 4, "rounding": "floor"},
+    "mirrored-ties": {"tie": "left-up"},
+    "screen-linear": {"linear": True},
+    "all-together": {"bits": 4, "rounding": "floor", "tie": "left-up", "linear": True},
+}
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return {name: load(name) for name in SCENES}
+
+
+@pytest.mark.parametrize("freedom", FREEDOMS)
+@pytest.mark.parametrize("name", SCENES)
+def test_every_image_opengl_allows_passes(scenes, name, freedom):
+    scene = scenes[name]
+    verdict = check_image(scene, refshade.to_8bit(model_render(scene, **FREEDOMS[freedom])))
+    assert verdict.passed, f"{freedom}: {verdict.report()}"
+    assert not verdict.diagnosis                    # a conformant image gets no entry at all
+
+
+@pytest.mark.parametrize("name", ["check/die", "opengl/color-material", "opengl/face-materials"])
+def test_gl_flat_images_pass_under_every_freedom(name):
+    scene = load(name, method="flat", flat="provoking")
+    for freedom, options in FREEDOMS.items():
+        verdict = check_image(scene, refshade.to_8bit(model_render(scene, **options)))
+        assert verdict.passed, f"{freedom}: {verdict.report()}"
+
+
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights"])
+def test_a_supersampled_scene_passes_on_a_rotated_sample_pattern(name):
+    scene = load(name, supersample=2)
+    image = model_render(scene, pattern=ROTATED, bits=4, tie="left-up", linear=True)
+    verdict = check_image(scene, refshade.to_8bit(image))
+    assert verdict.passed, verdict.report()
+    assert "sample-pattern" in verdict.freedoms
+
+
+def test_strict_judges_against_the_one_render_and_the_envelope_says_what_it_covers(scenes):
+    """The two-sided sphere interpolated linearly in the window: allowed by GL, off by up to
+    13 levels from the perspective-correct render."""
+    scene = scenes["opengl/two-side"]
+    image = refshade.to_8bit(model_render(scene, linear=True))
+    assert not check_image(scene, image, strict=True).passed
+    verdict = check_image(scene, image)
+    assert verdict.passed, verdict.report()
+    described = verdict.as_json()["envelope"]
+    assert described["strict"] is False and described["renders"] == 14
+    assert set(described["freedoms"]) == {"subpixel-4-bit", "tie-rule", "screen-linear"}
+    assert "conformance envelope: 14 renders" in verdict.report()
+    assert check_image(scene, image, strict=True).as_json()["envelope"]["strict"] is True
+
+
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights", "opengl/two-side"])
+def test_one_blob_just_outside_the_envelope_fails(scenes, name):
+    scene = scenes[name]
+    image = refshade.to_8bit(model_render(scene, **FREEDOMS["all-together"])).astype(int)
+    inside = refshade.render_detailed(scene, margins=False).coverage >= 1.0
+    rows, cols = np.nonzero(inside)
+    y, x = int(np.median(rows)), int(np.median(cols))
+    # 5 levels over a 7 x 7 blob: over the tolerance of 2 wherever the envelope is under
+    # 3 levels wide, which it is away from edges
+    image[y - 3:y + 4, x - 3:x + 4] += 5
+    verdict = check_image(scene, np.clip(image, 0, 255).astype(np.uint8), diagnose=False)
+    assert not verdict.passed
+    assert any("region" in reason for reason in verdict.reasons), verdict.report()
+
+
+def test_envelope_rules_cover_each_freedom_and_an_orthographic_scene_needs_no_linear_twin():
+    perspective = sample(load("check/die"))
+    rules, freedoms = envelope_rules(perspective)
+    assert rules[0] == Rules() and len(rules) == 14
+    assert any(r.mirrored_ties for r in rules) and any(r.snap == 1 / 16 for r in rules)
+    assert sum(r.screen_linear for r in rules) == 7
+    ortho, _ = envelope_rules(sample(load("opengl/orthographic")))
+    assert len(ortho) == 7 and not any(r.screen_linear for r in ortho)
+    exact, exact_freedoms = envelope_rules(sample(load("check/sphere-two-lights", method="exact")))
+    assert exact == [Rules()] and exact_freedoms == []
+
+
+def test_a_twin_under_other_interpolation_shares_the_rasterisation():
+    sampled = sample(load("check/die"))
+    linear = sampled.under(Rules(screen_linear=True))
+    assert linear.rules.screen_linear and linear._kept is sampled._kept
+    moved = sampled.under(Rules(offset=(0.25, 0.25)))
+    assert moved._kept is not sampled._kept
+    # the same rules give the same samples back
+    assert sampled.under(Rules()) is sampled
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_mirrored_ties_move_exactly_the_samples_on_a_shared_edge(engine):
+    """A square of two triangles seen head on, 8 x 8 pixels: the shared diagonal passes
+    through 8 pixel centres; the mirrored rule gives those, and only those, to the other
+    triangle, on both engines."""
+    scene = refshade.scene_from_dict({
+        "format": 1, "image": {"width": 8, "height": 8},
+        "camera": {"projection": "orthographic", "height": 2.0},
+        "shading": {"method": "flat", "engine": engine},
+        "objects": [{"shape": "mesh", "positions": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
+                     "faces": [[0, 1, 2], [0, 2, 3]], "normals": [[0, 0, 1]] * 4}]})
+    sampled = sample(scene)
+    own = np.asarray(sampled.frame.owners(range(8))).reshape(8, 8)
+    other = np.asarray(sampled.under(Rules(mirrored_ties=True)).frame.owners(range(8))).reshape(8, 8)
+    assert (own >= 0).all() and (other >= 0).all()
+    # GL's centre (i + 1/2, i + 1/2), y up, is image row 7 - i, column i
+    assert np.array_equal(own != other, np.fliplr(np.eye(8, dtype=bool)))
+
+
+# -- the honest diagnosis on mistakes made elsewhere ----------------------------------------
+
+def moved_eye(scene, eye):
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=eye))
+
+
+def brighter(scene, k):
+    lights = tuple(dataclasses.replace(light, diffuse=tuple(c * k for c in light.diffuse[:3]) + (1.0,))
+                   for light in scene.lights)
+    return dataclasses.replace(scene, lights=lights)
+
+
+def user(mistake, encoding="linear"):
+    return lambda scene: (to_levels(shade_like_a_user(scene, mistake)), encoding)
+
+
+def model(**options):
+    return lambda scene: (refshade.to_8bit(model_render(scene, **options)), "linear")
+
+
+def off_by_half(scene):
+    w, h = scene.image.width, scene.image.height
+    return model(viewport=((w - 0.5) / w, (h - 0.5) / h))(scene)
+
+
+def coarse(scene):
+    """Spheres of 12 x 6 facets: drawn analytically, visibly not the tessellated scene."""
+    objects = tuple(dataclasses.replace(o, params={**o.params, "segments": 12, "rings": 6})
+                    if o.shape == "sphere" else o for o in scene.objects)
+    return dataclasses.replace(scene, objects=objects)
+
+
+def exact_render(scene):
+    """An analytic renderer's image: refshade's exact method (the hint is about a setting)."""
+    return refshade.to_8bit(refshade.render(with_overrides(scene, method="exact"))), "linear"
+
+
+TURNED = (1.2, 0.8, 2.6)
+CASES = {
+    "spot-direction-not-transformed": (user("spot-direction-not-transformed"), [
+        lambda: moved_eye(load("check/spot-card"), TURNED), lambda: load("opengl/spot"),
+        lambda: load("povray/cylinder-spot"), lambda: load("stiff/spot-cone")]),
+    "lights-in-world-space": (user("lights-in-world-space"), [
+        lambda: load("check/die"), lambda: load("check/sphere-two-lights"),
+        lambda: load("check/spot-card")]),
+    "light-colours-clamped": (user("light-colours-clamped"), [
+        lambda: load("stiff/overbright"), lambda: brighter(load("check/die"), 2.5),
+        lambda: brighter(load("check/sphere-two-lights"), 3.0)]),
+    "two-side-abs": (user("two-side-abs"), [
+        lambda: load("check/spot-card"), lambda: load("opengl/two-side"),
+        lambda: load("stiff/camera-inside")]),
+    "viewer-reversed": (user("viewer-reversed"), [
+        lambda: load("check/die"), lambda: load("check/sphere-two-lights"),
+        lambda: load("check/spot-card")]),
+    "gamma-2.2-as-srgb": (user("gamma-2.2-as-srgb", "srgb"), [
+        lambda: load("check/die"), lambda: load("check/sphere-two-lights"),
+        lambda: load("check/spot-card")]),
+    "snapped-to-pixels": (model(bits=0), [
+        lambda: load("check/die"), lambda: load("opengl/color-material"),
+        lambda: load("opengl/face-materials")]),
+    "viewport-off-by-half": (off_by_half, [
+        lambda: load("check/die"), lambda: load("opengl/cylinder"),
+        lambda: load("opengl/color-material")]),
+    "analytic-vs-tessellated": (exact_render, [
+        lambda: coarse(load("check/sphere-two-lights")),
+        lambda: coarse(load("opengl/directional-sphere")),
+        lambda: coarse(load("diffuse/sphere-point"))]),
+}
+
+
+@pytest.mark.parametrize("index", range(3))
+@pytest.mark.parametrize("mistake", CASES)
+def test_each_new_mistake_is_named_as_the_cause(mistake, index):
+    make, scenes = CASES[mistake]
+    scene = scenes[index]()
+    image, encoding = make(scene)
+    verdict = check_image(scene, image, encoding=encoding)
+    assert not verdict.passed, verdict.report()
+    assert verdict.causes and verdict.causes[0].id == mistake, verdict.report()
+    entry = verdict.as_json()["diagnosis"][0]
+    assert entry["cause"] is True and entry["kind"] == verdict.causes[0].kind
+    if entry["kind"] != "lighting":               # the lighting is right: no lighting entry
+        assert all(e.kind != "lighting" for e in verdict.diagnosis), verdict.report()
+
+
+@pytest.mark.parametrize("pair, name", [
+    (("viewer-reversed", "ambient-missing"), "check/die"),
+    (("spot-ignored", "viewer-reversed"), "check/spot-card"),
+    (("attenuation-ignored", "phong-blinn-swapped"), "check/sphere-two-lights"),
+])
+def test_two_lighting_mistakes_together_are_named_as_a_pair(pair, name):
+    scene = load(name)
+    verdict = check_image(scene, to_levels(shade_like_a_user(scene, pair)))
+    assert not verdict.passed
+    assert verdict.causes, verdict.report()
+    first = verdict.causes[0]
+    assert first.kind == "pair" and set(first.parts) == set(pair), verdict.report()
+
+
+def test_a_rasterisation_mistake_with_a_lighting_one_is_named_as_a_pair():
+    """Snapped to whole pixels by the model rasteriser, the ambient left out by the inputs
+    it is given (a change written here)."""
+    scene = load("check/die")
+
+    def without_ambient(data):
+        lights = [dataclasses.replace(light, ambient=np.zeros(3)) for light in data.lights]
+        return dataclasses.replace(data, global_ambient=np.zeros(3), lights=lights)
+
+    image = refshade.to_8bit(model_render(scene, bits=0, change=without_ambient))
+    verdict = check_image(scene, image)
+    first = verdict.causes[0] if verdict.causes else None
+    assert first is not None and set(first.parts) == {"snapped-to-pixels", "ambient-missing"}, \
+        verdict.report()
+    assert first.kinds == ["lighting", "rasterisation"] or first.kinds == ["rasterisation", "lighting"]
+
+
+def test_an_unknown_mistake_is_not_given_a_cause():
+    """A difference no catalogue entry makes (the diffuse colour's green doubled) gets "no
+    known mistake explains it", with the nearest entries marked as not causes."""
+    scene = load("check/sphere-two-lights")
+
+    def greener(data):
+        front = dataclasses.replace(data.front, diffuse=data.front.diffuse * [1.0, 1.6, 1.0])
+        return dataclasses.replace(data, front=front)
+
+    verdict = check_image(scene, refshade.to_8bit(model_render(scene, change=greener)))
+    assert not verdict.passed and not verdict.causes
+    assert "no known mistake explains it" in verdict.report()
+    assert all(entry["cause"] is False for entry in verdict.as_json()["diagnosis"])
