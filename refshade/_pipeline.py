@@ -520,7 +520,7 @@ class Sampled:
         if rules == self.rules:
             return self
         if self.exact:
-            if rules.snap is not None or rules.mirrored_ties or rules.screen_linear:
+            if rules.snap is not None or rules.ties != DEFAULT_RULES.ties or rules.screen_linear:
                 raise ValueError("a ray-cast scene has no vertices to snap or interpolate")
         elif rules.same_coverage_as == self.rules.same_coverage_as and self.keep:
             assert self.frame is not None

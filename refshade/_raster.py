@@ -162,21 +162,26 @@ def moved_clip(clip: np.ndarray, width: int, height: int, rules: Rules) -> np.nd
     return clip
 
 
+DEFAULT_TIES = Rules().ties
+
+
 def under_rules(setup: Setup, rules: Rules) -> Setup:
     """``setup`` (from :func:`moved_clip`'s coordinates) with the tie rule and the
     interpolation of ``rules``.
 
-    Mirrored ties: an edge function counts ``E = 0`` on the edges that are neither bottom
-    nor left instead (its constant moves by one unit: ``E >= 0`` holds at ``E = 0`` exactly
-    when ``c`` carries no ``-1``). Screen-linear interpolation: clip w taken as 1 for every
+    Ties: an edge function counts ``E = 0`` where the rule ``(s_a, s_b)`` gives the edge its
+    samples instead of where refshade's ``(1, -1)`` does (its constant moves by one unit:
+    ``E >= 0`` holds at ``E = 0`` exactly when ``c`` carries no ``-1``). Screen-linear interpolation: clip w taken as 1 for every
     vertex, so that :func:`weight_planes`'s ``l_i / w_i`` are the window barycentrics
     themselves (OpenGL 2.1, eq. 3.9 in place of eq. 3.8); depth is interpolated so either way.
     """
     edges, w = setup.edges, setup.w
-    if rules.mirrored_ties:
+    if rules.ties != DEFAULT_TIES:
         a, b, c = setup.edges
-        bottom_left = (a > 0) | ((a == 0) & (b < 0))       # a = -dy, b = dx
-        edges = np.stack([a, b, c + np.where(bottom_left, -1, 1)])
+        s_a, s_b = rules.ties
+        own = (a > 0) | ((a == 0) & (b < 0))               # a = -dy, b = dx
+        owns = (s_a * a > 0) | ((a == 0) & (s_b * b > 0))
+        edges = np.stack([a, b, c + np.where(own & ~owns, -1, 0) + np.where(owns & ~own, 1, 0)])
     if rules.screen_linear:
         w = np.ones_like(setup.w)
     if edges is setup.edges and w is setup.w:

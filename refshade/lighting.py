@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engines.records import Flaw
+from .engines.records import Flaw, specular_gate
 
 __all__ = [
     "normalize", "dot", "emission", "global_ambient", "light_ambient", "lambert",
@@ -161,17 +161,19 @@ def reflect(l: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def _gated_power(cosine: np.ndarray, n_dot_l: np.ndarray, exponent: np.ndarray | float,
-                 s_cm: np.ndarray, s_cli: np.ndarray, gated: bool = True) -> np.ndarray:
-    """``f (cosine (.) 1)^exponent s_cm s_cli`` with ``f = (n . l > 0)`` (1 everywhere unless
-    ``gated``), exponent broadcast."""
+                 s_cm: np.ndarray, s_cli: np.ndarray, gated: bool = True,
+                 gate: float = 0.0) -> np.ndarray:
+    """``f (cosine (.) 1)^exponent s_cm s_cli`` with ``f = (n . l > gate)`` (1 everywhere
+    unless ``gated``), exponent broadcast."""
     power = np.power(np.maximum(cosine, 0.0), exponent)
     if gated:
-        power = np.where(n_dot_l > 0.0, power, 0.0)
+        power = np.where(n_dot_l > gate, power, 0.0)
     return power[..., None] * np.multiply(s_cm, s_cli)
 
 
 def blinn_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray,
-                   s_cli: np.ndarray, s_rm: np.ndarray | float, *, gated: bool = True) -> np.ndarray:
+                   s_cli: np.ndarray, s_rm: np.ndarray | float, *, gated: bool = True,
+                   gate: float = 0.0) -> np.ndarray:
     """OpenGL's specular term ``f_i (n (.) h_i)^s_rm s_cm s_cli`` [GL21 2.14.1].
 
     ``f_i = 1`` where ``n . l > 0`` and 0 elsewhere, so that a light behind the
@@ -185,19 +187,22 @@ def blinn_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray
     s_cm, s_cli : (..., C) material and light specular colour
     s_rm : (...) or scalar shininess
     gated : False for the diagnosis's ``SPECULAR_NOT_GATED`` (``f_i = 1`` everywhere)
+    gate : ``f_i = (n . l > gate)``: 0 as specified, or the conformance envelope's
+        ``+-GATE_PRECISION`` (:data:`refshade.engines.records.GATE_PRECISION`)
     """
-    return _gated_power(dot(n, half_vector(l, v)), dot(n, l), s_rm, s_cm, s_cli, gated)
+    return _gated_power(dot(n, half_vector(l, v)), dot(n, l), s_rm, s_cm, s_cli, gated, gate)
 
 
 def phong_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray,
-                   s_cli: np.ndarray, s_rm: np.ndarray | float, *, gated: bool = True) -> np.ndarray:
+                   s_cli: np.ndarray, s_rm: np.ndarray | float, *, gated: bool = True,
+                   gate: float = 0.0) -> np.ndarray:
     """The lecture's Phong specular term ``k_s (R . V)^n I_p`` [LEC, "Phong's model"].
 
     ``W(theta) = k_s`` (optionally coloured, ``s_cm``); ``R`` is ``l`` mirrored
     about ``n`` (:func:`reflect`). Gated by ``n . l > 0`` like :func:`blinn_specular`,
-    so that both models light the same set of points.
+    so that both models light the same set of points (``gate`` as there).
     """
-    return _gated_power(dot(reflect(l, n), v), dot(n, l), s_rm, s_cm, s_cli, gated)
+    return _gated_power(dot(reflect(l, n), v), dot(n, l), s_rm, s_cm, s_cli, gated, gate)
 
 
 @dataclass(frozen=True)
@@ -318,7 +323,8 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
                             clamped=not flaws & Flaw.LAMBERT_NOT_CLAMPED)
         if use_specular:
             term += specular_term(n_lit, lit_by, v, s_cm, light.specular, material.shininess,
-                                  gated=not flaws & Flaw.SPECULAR_NOT_GATED)
+                                  gated=not flaws & Flaw.SPECULAR_NOT_GATED,
+                                  gate=specular_gate(flaws))
         factor = attenuation_and_spot(light, l, d)
         c += term if factor is None else factor[..., None] * term
     return np.clip(c, 0.0, 1.0) if clamp else c

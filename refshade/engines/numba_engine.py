@@ -41,7 +41,7 @@ from numba import prange  # noqa: E402
 from .._heap import keep_freed_memory  # noqa: E402
 from ..lighting import ATTENUATION_FLOOR, normalize, spot_cos_cutoff  # noqa: E402
 from . import numpy_engine  # noqa: E402
-from .records import SLOT_BITS, Flaw, LightArrays, MaterialArrays, Setup  # noqa: E402
+from .records import GATE_PRECISION, SLOT_BITS, Flaw, LightArrays, MaterialArrays, Setup  # noqa: E402
 
 if TYPE_CHECKING:
     from ..lighting import EyeLight
@@ -61,6 +61,9 @@ _LAMBERT_NOT_CLAMPED = int(Flaw.LAMBERT_NOT_CLAMPED)
 _SPECULAR_TIMES_DIFFUSE = int(Flaw.SPECULAR_TIMES_DIFFUSE)
 _VIEWER_REVERSED = int(Flaw.VIEWER_REVERSED)
 _TWO_SIDE_ABS = int(Flaw.TWO_SIDE_ABS)
+_GATE_OPEN = int(Flaw.GATE_OPEN)
+_GATE_CLOSED = int(Flaw.GATE_CLOSED)
+_GATE_PRECISION = GATE_PRECISION
 _AMBIENT, _DIFFUSE = SLOT_BITS["ambient"], SLOT_BITS["diffuse"]
 _SPECULAR, _EMISSION = SLOT_BITS["specular"], SLOT_BITS["emission"]
 
@@ -165,6 +168,11 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
         v0, v1, v2 = 0.0, 0.0, 1.0
     if flaws & _VIEWER_REVERSED:
         v0, v1, v2 = -v0, -v1, -v2
+    gate = 0.0              # refshade.engines.records.specular_gate
+    if flaws & _GATE_OPEN:
+        gate = -_GATE_PRECISION
+    elif flaws & _GATE_CLOSED:
+        gate = _GATE_PRECISION
     l_specular = lights.specular
     for i in range(lights.point.shape[0]):
         u0, u1, u2, l0, l1, l2, distance, positional = _towards_light(lights, i, p0, p1, p2, flaws)
@@ -175,7 +183,7 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
         cos_theta = _lambert(n_dot_l, flaws)
         power = 0.0
         # (x + 0 s) is x: a term that cannot light is not computed (no power, no half vector)
-        if ((n_dot_l > 0.0 or flaws & _SPECULAR_NOT_GATED) and specular_lit
+        if ((n_dot_l > gate or flaws & _SPECULAR_NOT_GATED) and specular_lit
                 and (l_specular[i, 0] != 0.0 or l_specular[i, 1] != 0.0 or l_specular[i, 2] != 0.0)):
             if phong_model:
                 cosine = _phong_specular(m0, m1, m2, l0, l1, l2, n_dot_l, v0, v1, v2)

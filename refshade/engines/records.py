@@ -20,7 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Setup", "Fragments", "LightArrays", "MaterialArrays", "Flaw", "Rules", "SLOT_BITS"]
+__all__ = ["Setup", "Fragments", "LightArrays", "MaterialArrays", "Flaw", "Rules", "SLOT_BITS",
+           "GATE_PRECISION", "specular_gate"]
 
 
 @dataclass
@@ -112,8 +113,11 @@ class Rules:
     * ``snap``: window x and y rounded to multiples of ``snap`` samples before refshade's
       own grid of 1/256 (None: not); 1/16 of a pixel is GL's coarsest allowed grid, a
       whole pixel the snapped-to-pixels mistake;
-    * ``mirrored_ties``: a sample exactly on a shared edge goes to the triangle on its top
-      or right instead of its bottom or left (3.5.1 asks only for a consistent rule);
+    * ``ties``: which triangle takes a sample exactly on a shared edge (3.5.1 asks only for a
+      consistent rule): ``(s_a, s_b)``, an edge ``E = a x + b y + c`` (``a = -dy``,
+      ``b = dx`` in the image's axes) owns its samples where ``s_a a > 0``, or ``a = 0``
+      and ``s_b b > 0``. refshade's own is ``(1, -1)``; the other three are the rule
+      mirrored (``(-1, 1)``) and the two mixed ones, as other rasterisers choose;
     * ``screen_linear``: attributes interpolated linearly in window coordinates, as eq. 3.9
       approximates eq. 3.8 (allowed under GL_PERSPECTIVE_CORRECTION_HINT, section 5.6).
     """
@@ -121,7 +125,7 @@ class Rules:
     offset: tuple[float, float] = (0.0, 0.0)
     scale: tuple[float, float] = (1.0, 1.0)
     snap: float | None = None
-    mirrored_ties: bool = False
+    ties: tuple[int, int] = (1, -1)
     screen_linear: bool = False
 
     @property
@@ -132,7 +136,7 @@ class Rules:
     @property
     def same_coverage_as(self) -> Rules:
         """The rules with the same samples and owners (interpolation aside)."""
-        return Rules(self.offset, self.scale, self.snap, self.mirrored_ties, False)
+        return Rules(self.offset, self.scale, self.snap, self.ties, False)
 
 
 class Flaw(enum.IntFlag):
@@ -150,3 +154,19 @@ class Flaw(enum.IntFlag):
     SPECULAR_TIMES_DIFFUSE = 16     # s_cm d_cm instead of s_cm
     VIEWER_REVERSED = 32            # v = (0, 0, -1), or p - eye normalised: the viewer behind
     TWO_SIDE_ABS = 64               # two-sided back faces: |n . l|, the front material
+    # not mistakes: the conformance envelope's two ends of deciding f_i = (n . l > 0) to
+    # OpenGL's precision (section 2.1.1: about 1 part in 10^5), see GATE_PRECISION
+    GATE_OPEN = 128                 # f_i = (n . l > -GATE_PRECISION)
+    GATE_CLOSED = 256               # f_i = (n . l > GATE_PRECISION)
+
+
+GATE_PRECISION = 1e-5
+"""How far from 0 ``n . l`` may be misjudged: OpenGL 2.1 section 2.1.1 asks floating-point
+results to be accurate to about 1 part in 10^5, and ``n . l`` of unit vectors is at most 1."""
+
+
+def specular_gate(flaws: int) -> float:
+    """The threshold of the highlight's gate ``n . l > gate`` under ``flaws``."""
+    if flaws & Flaw.GATE_OPEN:
+        return -GATE_PRECISION
+    return GATE_PRECISION if flaws & Flaw.GATE_CLOSED else 0.0

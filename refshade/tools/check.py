@@ -222,9 +222,7 @@ class Verdict:
                          "renders": self.renders, "freedoms": list(self.freedoms)},
             "diagnosis": [e.as_json() for e in self.diagnosis],
             "explained_by": None if not self.causes else self.causes[0].id,
-            "terms": None if self.terms is None else {
-                "factors": {k: round(v, 4) for k, v in self.terms.factors.items()},
-                "explained": round(self.terms.explained, 4), "words": self.terms.words()},
+            "terms": None if self.terms is None else self.terms.as_json(),
         }
 
 
@@ -476,8 +474,11 @@ class Suspect:
                 permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> Judgement:
         """The verdict on the image against ``image`` (linear) in place of refshade's render;
         ``permuted``: how the mistake moved pixels or channels (the spread moves too)."""
-        bounds = self.bounds.around(stored(image, self.encoding, self.bits), self.ours, permuted)
-        return judge(self.values, bounds, self.bits, self.obj, self.smooth, self.tolerance,
+        mistaken = stored(image, self.encoding, self.bits)
+        bounds = self.bounds.around(mistaken, self.ours, permuted)
+        # away from the edges of both images: a mistake may move the edges
+        smooth = self.smooth & ~jumps(to_8bit(mistaken))
+        return judge(self.values, bounds, self.bits, self.obj, smooth, self.tolerance,
                      self.share)
 
 

@@ -14,13 +14,20 @@ bias) as against one render. The freedoms covered, each a
   ``(|n_x| + |n_y|) / 16`` along its normal; one of the four diagonal moves goes at least
   that far towards either side. refshade's own grid of 1/256 stands for exact coordinates.
 * **the tie rule** for samples exactly on a shared edge (3.5.1 asks only for a consistent
-  rule): refshade's bottom-left rule and its mirror image.
+  rule): each of the four rules that give an edge its samples by the signs of its
+  coefficients (refshade's, its mirror image and the two mixed ones,
+  :class:`~refshade.engines.records.Rules` ``ties``).
 * **colour interpolation** (3.5.1: eq. 3.9 may approximate the perspective-correct eq. 3.8;
   GL_PERSPECTIVE_CORRECTION_HINT, section 5.6): each render also with its attributes
   linear in window coordinates (a perspective camera only: under glOrtho they agree).
 * **the sample pattern** of a supersampled scene (multisampling, 3.2.1, leaves the sample
   locations to the implementation): the regular grid moved by half a sample along both
   diagonals both ways, on top of the 1/16.
+* **the highlight's gate** ``f_i = (n . l > 0)`` (2.14.1) decided to OpenGL's precision
+  (2.1.1: about 1 part in 10^5): two more shadings, with the gate at ``n . l > -10^-5`` and
+  ``n . l > 10^-5``. Where ``n . l`` is zero but for rounding (a light in the plane of the
+  surface) the highlight is on or off by the last bits of each implementation's
+  arithmetic; elsewhere the two are the same image. Only where the scene has a highlight.
 
 Not rendered, because the tolerance covers them: the conversion to fixed point (2.14.9:
 each component is rounded to nearest to at least as many bits as the framebuffer has, so
@@ -42,19 +49,22 @@ import numpy as np
 
 from .._pipeline import Sampled
 from ..encoding import encode
-from ..engines.records import Rules
+from ..engines.records import Flaw, Rules
 from ..image import quantise
 
 __all__ = ["FREEDOMS", "Envelope", "envelope", "envelope_rules"]
 
+TIES = ((-1, 1), (1, 1), (-1, -1))
+"""The tie rules other than refshade's ``(1, -1)``: all four consistent ones are rendered."""
 SNAP = 1.0 / 16.0
 """OpenGL's coarsest sub-pixel grid (4 bits), in pixels."""
 
 FREEDOMS = {
     "subpixel-4-bit": "vertices snapped to 1/16 pixel, samples moved by 1/16 pixel (3.5, appendix A)",
-    "tie-rule": "either consistent rule for samples on shared edges (3.5.1)",
+    "tie-rule": "each consistent rule for samples on shared edges (3.5.1)",
     "screen-linear": "attributes interpolated linearly in window coordinates (3.5.1 eq. 3.9, 5.6)",
     "sample-pattern": "a supersampled scene's samples moved by half a sample (3.2.1)",
+    "specular-gate": "the highlight's gate n.l > 0 decided to 1 part in 10^5 (2.1.1, 2.14.1)",
 }
 """The freedoms of the envelope, by id, with OpenGL 2.1's sections."""
 
@@ -70,11 +80,11 @@ def envelope_rules(sampled: Sampled) -> tuple[list[Rules], list[str]]:
         return [Rules()] + [Rules(offset=(sx * pattern, sy * pattern))
                             for sx in (-1, 1) for sy in (-1, 1)], ["sample-pattern"]
     move = SNAP * ss + pattern
-    rules = [Rules(), Rules(mirrored_ties=True), Rules(snap=SNAP * ss)]
+    rules = [Rules(), *(Rules(ties=t) for t in TIES), Rules(snap=SNAP * ss)]
     rules += [Rules(offset=(sx * move, sy * move)) for sx in (-1, 1) for sy in (-1, 1)]
     freedoms = ["subpixel-4-bit", "tie-rule"] + (["sample-pattern"] if pattern else [])
     if not scene.camera.orthographic:
-        rules += [Rules(r.offset, r.scale, r.snap, r.mirrored_ties, True) for r in rules]
+        rules += [Rules(r.offset, r.scale, r.snap, r.ties, True) for r in rules]
         freedoms.append("screen-linear")
     return rules, freedoms
 
@@ -120,12 +130,38 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str, bits: int |
         return Envelope(first, first, 1, [])
     rules, freedoms = envelope_rules(sampled)
     low, high = first.copy(), first.copy()
+
+    def widen(image: np.ndarray) -> None:
+        image = stored(image, encoding, bits)
+        np.minimum(low, image, out=low)
+        np.maximum(high, image, out=high)
+
     rasterised = {sampled.rules: sampled}        # a rasterisation per coverage, shaded twice
     for rule in rules[1:]:
         coverage = rule.same_coverage_as
         if coverage not in rasterised:
             rasterised[coverage] = sampled.under(coverage)
-        image = stored(rasterised[coverage].under(rule).shade().image, encoding, bits)
-        np.minimum(low, image, out=low)
-        np.maximum(high, image, out=high)
-    return Envelope(low, high, len(rules), freedoms)
+        widen(rasterised[coverage].under(rule).shade().image)
+    renders = len(rules)
+    if has_highlights(sampled):
+        for gate in (Flaw.GATE_OPEN, Flaw.GATE_CLOSED):
+            widen(sampled.shade(flaws=int(gate)).image)
+        renders += 2
+        freedoms = freedoms + ["specular-gate"]
+    return Envelope(low, high, renders, freedoms)
+
+
+def has_highlights(sampled: Sampled) -> bool:
+    """Whether a light and a material of ``sampled``'s scene both have a specular colour (a
+    matte scene's gate decides nothing)."""
+    scene = sampled.scene
+    if scene.shading.color_mode != "rgba" or not any(
+            light.specular is not None and any(light.specular[:3]) for light in scene.lights):
+        return False
+    data = sampled.data
+    if data is None:                  # ray cast: the materials of the scene's objects
+        return any(any(m.specular[:3]) for obj in scene.objects
+                   for m in (obj.material, obj.back_material))
+    tracked = data.colors is not None and any(
+        slots is not None and slots[..., 2].any() for slots in (data.color_front, data.color_back))
+    return bool(tracked or data.front.specular.any() or data.back.specular.any())

@@ -52,6 +52,7 @@ from ..scene import Scene
 from ..shading import MaterialTable, ShadingInput
 from ..shapes import SHAPES
 from ..transforms import look_at
+from .conformance import TIES
 
 MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-normalised",
             "viewer-swapped", "srgb-encoded", "gamma-2.2", "ambient-missing",
@@ -473,39 +474,110 @@ def term_images(scene: Scene, passes: Passes | None = None) -> dict[str, Image]:
 
 
 @dataclass
-class TermSplit:
-    """``theirs - ours`` as a sum of ``factor - 1`` times each term's image."""
+class TermGroup:
+    """Terms whose images are too alike over the object to be told apart: one factor for
+    them together, with its standard error."""
 
-    factors: dict[str, float]      # term -> how many times refshade's term theirs holds
+    terms: list[str]
+    factor: float                  # how many times refshade's terms theirs holds
+    uncertainty: float             # the factor's standard error (least squares)
+
+    @property
+    def separable(self) -> bool:
+        return len(self.terms) == 1
+
+    @property
+    def changed(self) -> bool:
+        """Whether the factor differs from 1 by more than 5 % and twice its error."""
+        return abs(self.factor - 1.0) > max(0.05, 2.0 * self.uncertainty)
+
+    def words(self) -> str:
+        name = " + ".join(self.terms)
+        if abs(self.factor) <= max(0.05, 2.0 * self.uncertainty):
+            said = f"{name} missing"
+        else:
+            said = f"{name} x {self.factor:.2f} +- {self.uncertainty:.2f}"
+        return said if self.separable else f"{said} together (not separable in this scene)"
+
+
+@dataclass
+class TermSplit:
+    """``theirs - ours`` as a sum of ``factor - 1`` times each group of terms' image."""
+
+    groups: list[TermGroup]
     explained: float               # share of the squared difference the fit explains
 
+    @property
+    def factors(self) -> dict[str, float]:
+        """Each term's factor (a group's members share it)."""
+        return {term: g.factor for g in self.groups for term in g.terms}
+
     def words(self, limit: int = 3) -> list[str]:
-        """The terms that differ most, in words: "light 2 diffuse missing", "specular x 0.80"."""
-        changed = sorted(((abs(f - 1.0), name, f) for name, f in self.factors.items()
-                          if abs(f - 1.0) > 0.05), reverse=True)
-        out = []
-        for _, name, factor in changed[:limit]:
-            out.append(f"{name} missing" if abs(factor) < 0.05 else f"{name} x {factor:.2f}")
-        return out
+        """The groups that differ most, in words: "light 2 diffuse missing",
+        "light 1 specular x 0.80 +- 0.01", "... together (not separable in this scene)"."""
+        changed = sorted((g for g in self.groups if g.changed),
+                         key=lambda g: -abs(g.factor - 1.0))
+        return [g.words() for g in changed[:limit]]
+
+    def as_json(self) -> dict[str, Any]:
+        return {"factors": {k: round(v, 4) for k, v in self.factors.items()},
+                "groups": [{"terms": g.terms, "factor": round(g.factor, 4),
+                            "uncertainty": round(g.uncertainty, 4), "separable": g.separable}
+                           for g in self.groups],
+                "explained": round(self.explained, 4), "words": self.words()}
+
+
+ALIKE = 0.95
+"""Two term images (or groups) whose cosine over the object exceeds this are one group."""
+CONDITION = 30.0
+"""Groups are merged, the most alike first, until the fit's condition number is under this."""
+
+
+def _grouped(a: np.ndarray) -> list[list[int]]:
+    """Columns of ``a`` grouped until no two groups are more alike than :data:`ALIKE` and
+    the matrix of the groups' summed columns has a condition number under :data:`CONDITION`."""
+    groups = [[i] for i in range(a.shape[1])]
+    while len(groups) > 1:
+        g = np.stack([a[:, members].sum(axis=1) for members in groups], axis=1)
+        unit = g / np.maximum(np.linalg.norm(g, axis=0), 1e-300)
+        cosine = np.abs(unit.T @ unit)
+        np.fill_diagonal(cosine, -1.0)
+        i, j = np.unravel_index(int(np.argmax(cosine)), cosine.shape)
+        if cosine[i, j] <= ALIKE and np.linalg.cond(unit) < CONDITION:
+            break
+        groups[min(i, j)] += groups[max(i, j)]
+        del groups[max(i, j)]
+    return groups
 
 
 def term_split(scene: Scene, ours: Image, theirs: Image, mask: np.ndarray,
                passes: Passes | None = None) -> TermSplit | None:
-    """Least-squares factors of the term images over ``mask``'s unsaturated pixels."""
+    """Least-squares factors of the term images over ``mask``'s unsaturated pixels, terms
+    that cannot be told apart grouped (:func:`_grouped`), each factor with its standard
+    error ``sqrt(s^2 (G^T G)^-1)``, ``s^2`` the residual's variance."""
     usable = mask & (ours < 1.0).all(axis=-1) & (theirs < 1.0).all(axis=-1) & (ours > 0.0).any(-1)
     if usable.sum() < 8:
         return None
     terms = term_images(scene, passes)
     if not terms:
         return None
-    names = list(terms)
-    a = np.stack([terms[n][usable].ravel() for n in names], axis=1)
+    a = np.stack([terms[n][usable].ravel() for n in terms], axis=1)
+    norms = np.linalg.norm(a, axis=0)
+    seen = norms > 1e-6 * norms.max()          # a term that lights none of these pixels is left out
+    names = [n for n, keep in zip(terms, seen) if keep]
+    a = a[:, seen]
     b = (theirs - ours)[usable].ravel()
-    coefficients, *_ = np.linalg.lstsq(a, b, rcond=None)
-    residual = b - a @ coefficients
+    groups = _grouped(a)
+    g = np.stack([a[:, members].sum(axis=1) for members in groups], axis=1)
+    coefficients, *_ = np.linalg.lstsq(g, b, rcond=None)
+    residual = b - g @ coefficients
     total = float(b @ b)
     explained = 1.0 - float(residual @ residual) / total if total > 0 else 1.0
-    return TermSplit({n: 1.0 + float(c) for n, c in zip(names, coefficients)}, explained)
+    variance = float(residual @ residual) / max(len(b) - len(groups), 1)
+    covariance = variance * np.linalg.pinv(g.T @ g)
+    errors = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    return TermSplit([TermGroup([names[i] for i in members], 1.0 + float(c), float(e))
+                      for members, c, e in zip(groups, coefficients, errors)], explained)
 
 
 # -- ranking --------------------------------------------------------------------------------
@@ -544,18 +616,33 @@ class Explanation:
 CAUSE_SHARE = 0.95
 """A mistake that removes this share of the squared difference, leaving no failing region,
 explains the image (issue 25)."""
+PASSING_SHARE = 0.5
+"""A mistake the image passes against is a cause only if it also removes this share (a pair,
+:data:`CAUSE_SHARE`): a marginal failure may pass against an unrelated mistake's image too."""
+PAIR_GAIN = 0.5
+"""A pair is listed only if it removes this share of what the better of its mistakes alone
+leaves."""
 NEAREST = 3
 """How many nearest entries are listed when no mistake explains the image."""
 PAIR_POOL = 5
 """The best single entries tried two at a time (with every rasterisation mistake)."""
 
 
+ROUNDING_LEVELS = 1.0
+"""The part of a pixel's difference that two 8-bit roundings of one colour may make."""
+
+
 def _squared_levels(theirs_levels: Image, image: Image) -> float:
-    """``sum((theirs - q)^2)`` with ``q`` the image's 8-bit levels (``round(255 clip(c))``,
-    as :func:`refshade.image.to_8bit` rounds), in one buffer."""
+    """``sum(max(|theirs - q| - 1, 0)^2)`` with ``q`` the image's 8-bit levels
+    (``round(255 clip(c))``, as :func:`refshade.image.to_8bit` rounds), in one buffer: the
+    difference beyond what rounding both images makes (:data:`ROUNDING_LEVELS`), so that a
+    small mistake's share is not drowned in the rounding of every pixel."""
     d = np.clip(image, 0.0, 1.0) * 255.0
     np.rint(d, out=d)
     np.subtract(theirs_levels, d, out=d)
+    np.abs(d, out=d)
+    np.subtract(d, ROUNDING_LEVELS, out=d)
+    np.maximum(d, 0.0, out=d)
     np.multiply(d, d, out=d)
     return float(d.sum())
 
@@ -588,8 +675,18 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
         image = passes.image(recipe, ours)
         explained = 1.0 - _squared_levels(theirs_levels, image) / total
+        rasterised = not passes.sampled.exact or recipe.method is not None
+        if recipe.rules is not None and rasterised:
+            # a mistaken rasterisation has its own tie rule: the best of the four is judged
+            for ties in TIES:
+                tied = dataclasses.replace(recipe, rules=dataclasses.replace(recipe.rules, ties=ties))
+                twin = passes.image(tied, ours)
+                twin_explained = 1.0 - _squared_levels(theirs_levels, twin) / total
+                if twin_explained > explained:
+                    image, explained = twin, twin_explained
         cause = explained >= CAUSE_SHARE
-        if suspect is not None and explained > 0.0:
+        # two mistakes fit more images than one: a pair must also come within CAUSE_SHARE
+        if suspect is not None and explained >= (CAUSE_SHARE if parts else PASSING_SHARE):
             verdict = suspect.against(image, permuted=recipe.image if recipe.permutes else None)
             if verdict.passed:
                 passing.add(name)
@@ -601,7 +698,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     def by_strength(e: Explanation) -> tuple[bool, float]:
         return (e.id not in passing, -e.explained)
 
-    singles = []
+    singles: list[Explanation] = []
     slices = shares(2)
     with next(slices):
         for part, (mistake, recipe) in zip(shares(max(len(found), 1)), found.items()):
@@ -619,7 +716,10 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             for a, b in itertools.combinations(pool, 2):
                 both = found[a].then(found[b])
                 if both is not None and {KINDS[a], KINDS[b]} & {"lighting", "shading"}:
-                    pairs.append(judged(f"{a}+{b}", both, (a, b)))
+                    alone = max(e.explained for e in singles if e.id in (a, b))
+                    pair = judged(f"{a}+{b}", both, (a, b))
+                    if pair.explained - alone >= PAIR_GAIN * (1.0 - alone):   # both add to it
+                        pairs.append(pair)
             ranked = sorted(singles + pairs, key=by_strength)
             causes = [e for e in ranked if e.cause]
     if causes:

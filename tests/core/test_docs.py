@@ -93,3 +93,4 @@ def test_the_manifest_example_in_testing_md_is_read_as_documented(tmp_path):
     assert first.options["tolerance"] == 2 and first.options["share"] == 0.9   # file, then flags
     assert second.name == "die-gouraud" and second.options["tolerance"] == 3
     assert second.options["size"] == "image" and second.options["ignore_background"] is True
+    assert second.options["strict"] is True and "strict" not in first.options

@@ -80,9 +80,11 @@ def test_strict_judges_against_the_one_render_and_the_envelope_says_what_it_cove
     verdict = check_image(scene, image)
     assert verdict.passed, verdict.report()
     described = verdict.as_json()["envelope"]
-    assert described["strict"] is False and described["renders"] == 14
-    assert set(described["freedoms"]) == {"subpixel-4-bit", "tie-rule", "screen-linear"}
-    assert "conformance envelope: 14 renders" in verdict.report()
+    # 18 rasterisations and shadings, and the highlight's gate decided both ways
+    assert described["strict"] is False and described["renders"] == 20
+    assert set(described["freedoms"]) == {"subpixel-4-bit", "tie-rule", "screen-linear",
+                                          "specular-gate"}
+    assert "conformance envelope: 20 renders" in verdict.report()
     assert check_image(scene, image, strict=True).as_json()["envelope"]["strict"] is True
 
 
@@ -101,14 +103,29 @@ def test_one_blob_just_outside_the_envelope_fails(scenes, name):
     assert any("region" in reason for reason in verdict.reasons), verdict.report()
 
 
+def test_a_light_in_the_plane_of_the_surface_passes_whichever_way_rounding_gates_the_highlight():
+    """stiff/light-on-surface: n.l is 0 but for rounding over the whole plane; the model's
+    float arithmetic gates the highlight differently from refshade's on scattered pixels."""
+    scene = load("stiff/light-on-surface")
+    image = refshade.to_8bit(model_render(scene))
+    assert not check_image(scene, image, strict=True, diagnose=False).passed
+    verdict = check_image(scene, image)
+    assert verdict.passed and "specular-gate" in verdict.freedoms, verdict.report()
+    matte = load("check/die")
+    matte = dataclasses.replace(matte, lights=tuple(
+        dataclasses.replace(light, specular=(0.0, 0.0, 0.0, 1.0)) for light in matte.lights))
+    assert "specular-gate" not in check_image(matte, refshade.render(matte)).freedoms
+
+
 def test_envelope_rules_cover_each_freedom_and_an_orthographic_scene_needs_no_linear_twin():
     perspective = sample(load("check/die"))
     rules, freedoms = envelope_rules(perspective)
-    assert rules[0] == Rules() and len(rules) == 14
-    assert any(r.mirrored_ties for r in rules) and any(r.snap == 1 / 16 for r in rules)
-    assert sum(r.screen_linear for r in rules) == 7
+    assert rules[0] == Rules() and len(rules) == 18
+    assert {r.ties for r in rules} == {(1, -1), (-1, 1), (1, 1), (-1, -1)}
+    assert any(r.snap == 1 / 16 for r in rules)
+    assert sum(r.screen_linear for r in rules) == 9
     ortho, _ = envelope_rules(sample(load("opengl/orthographic")))
-    assert len(ortho) == 7 and not any(r.screen_linear for r in ortho)
+    assert len(ortho) == 9 and not any(r.screen_linear for r in ortho)
     exact, exact_freedoms = envelope_rules(sample(load("check/sphere-two-lights", method="exact")))
     assert exact == [Rules()] and exact_freedoms == []
 
@@ -123,11 +140,13 @@ def test_a_twin_under_other_interpolation_shares_the_rasterisation():
     assert sampled.under(Rules()) is sampled
 
 
+@pytest.mark.parametrize("ties, moved", [((-1, 1), True), ((-1, -1), True), ((1, 1), False)])
 @pytest.mark.parametrize("engine", ["numpy", "numba"])
-def test_mirrored_ties_move_exactly_the_samples_on_a_shared_edge(engine):
+def test_a_tie_rule_moves_exactly_the_samples_on_a_shared_edge(engine, ties, moved):
     """A square of two triangles seen head on, 8 x 8 pixels: the shared diagonal passes
-    through 8 pixel centres; the mirrored rule gives those, and only those, to the other
-    triangle, on both engines."""
+    through 8 pixel centres; a rule that gives a slanted edge's samples to the other side
+    moves those, and only those, to the other triangle, on both engines; one that differs
+    from refshade's only on horizontal edges moves none."""
     scene = refshade.scene_from_dict({
         "format": 1, "image": {"width": 8, "height": 8},
         "camera": {"projection": "orthographic", "height": 2.0},
@@ -136,10 +155,11 @@ def test_mirrored_ties_move_exactly_the_samples_on_a_shared_edge(engine):
                      "faces": [[0, 1, 2], [0, 2, 3]], "normals": [[0, 0, 1]] * 4}]})
     sampled = sample(scene)
     own = np.asarray(sampled.frame.owners(range(8))).reshape(8, 8)
-    other = np.asarray(sampled.under(Rules(mirrored_ties=True)).frame.owners(range(8))).reshape(8, 8)
+    other = np.asarray(sampled.under(Rules(ties=ties)).frame.owners(range(8))).reshape(8, 8)
     assert (own >= 0).all() and (other >= 0).all()
     # GL's centre (i + 1/2, i + 1/2), y up, is image row 7 - i, column i
-    assert np.array_equal(own != other, np.fliplr(np.eye(8, dtype=bool)))
+    diagonal = np.fliplr(np.eye(8, dtype=bool))
+    assert np.array_equal(own != other, diagonal if moved else np.zeros_like(diagonal))
 
 
 # -- the honest diagnosis on mistakes made elsewhere ----------------------------------------

@@ -1,0 +1,131 @@
+"""False fails and false passes of ``refshade check`` over the catalogue (issue 25).
+
+    .venv/bin/python bench/verdict_rates.py [--quick] [--csv reports/verdict-rates.csv]
+
+Conformant renders: every catalogue scene (check, opengl, stiff, diffuse, povray) that the
+test suite's independent model rasteriser (``tests/model_raster.py``) can draw, in its own
+method and as GL_FLAT, under each freedom OpenGL 2.1 leaves open (4 sub-pixel bits rounded
+or truncated, the mirrored tie rule, screen-linear interpolation, all together), and
+supersampled on a rotated pattern. Each is judged against the conformance envelope and,
+as the verdict did before issue 25, against refshade's one render (``--strict``).
+
+Mistaken renders: every mistake the tests' hand-written shader (``tests/user_shader.py``)
+makes, on the four check scenes, where it shows (0.5 % of the object's pixels off by 6
+levels or more). Counted: passes (false passes), a cause other than the mistake, no cause;
+"before" is the first entry by share alone (the rule before issue 25), "after" the cause.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+import refshade  # noqa: E402
+from refshade._pipeline import with_overrides  # noqa: E402
+from refshade.tools.check import check_image  # noqa: E402
+from refshade.tools.mistakes import MISTAKES  # noqa: E402
+
+from model_raster import ROTATED, model_render  # noqa: E402
+from user_shader import shade_like_a_user, to_levels  # noqa: E402
+
+FREEDOMS = {
+    "exact": {}, "4-bit-nearest": {"bits": 4}, "4-bit-truncated": {"bits": 4, "rounding": "floor"},
+    "mirrored-ties": {"tie": "left-up"}, "screen-linear": {"linear": True},
+    "all-together": {"bits": 4, "rounding": "floor", "tie": "left-up", "linear": True},
+}
+FOLDERS = ("check", "opengl", "stiff", "diffuse", "povray")
+CHECK_SCENES = ("die", "sphere-two-lights", "spot-card", "backlit")
+
+
+def conformant_cases(quick: bool):
+    for folder in FOLDERS:
+        for path in sorted((ROOT / "scenes" / folder).glob("*.toml")):
+            scene = refshade.load_scene(path)
+            if scene.shading.method == "exact" or scene.shading.color_mode != "rgba":
+                continue
+            variants = {"own": scene}
+            if scene.shading.method != "flat" and not quick:
+                variants["gl-flat"] = with_overrides(scene, method="flat", flat="provoking")
+            for label, variant in variants.items():
+                for freedom, options in FREEDOMS.items():
+                    yield f"{folder}/{path.stem}", label, freedom, variant, options
+            if not quick:
+                yield (f"{folder}/{path.stem}", "supersampled-2", "rotated-pattern",
+                       with_overrides(scene, supersample=2),
+                       {"pattern": ROTATED, "bits": 4, "tie": "left-up", "linear": True})
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="own method, no supersampling")
+    parser.add_argument("--csv", type=Path, help="write each case's row here")
+    args = parser.parse_args()
+    rows = []
+    start = time.perf_counter()
+    counts: Counter[str] = Counter()
+    for name, label, freedom, scene, options in conformant_cases(args.quick):
+        try:
+            image = refshade.to_8bit(model_render(scene, **options))
+        except AssertionError:            # a vertex behind the eye: the model draws none
+            continue
+        envelope = check_image(scene, image, diagnose=False)
+        strict = check_image(scene, image, diagnose=False, strict=True)
+        counts["conformant"] += 1
+        counts["false fail, envelope"] += not envelope.passed
+        counts["false fail, strict (before)"] += not strict.passed
+        rows.append({"set": "conformant", "scene": name, "variant": label, "case": freedom,
+                     "envelope": "PASS" if envelope.passed else "FAIL",
+                     "strict": "PASS" if strict.passed else "FAIL", "cause": "", "first": ""})
+    for name in CHECK_SCENES:
+        scene = refshade.load_scene(ROOT / "scenes" / "check" / f"{name}.toml")
+        correct = to_levels(shade_like_a_user(scene)).astype(int)
+        for mistake in MISTAKES:
+            srgb = mistake.endswith("as-srgb")
+            wrong = to_levels(shade_like_a_user(scene, mistake))
+            if srgb:
+                from refshade.encoding import srgb_encode
+                reference = to_levels(srgb_encode(shade_like_a_user(scene))).astype(int)
+            else:
+                reference = correct
+            covered = int((refshade.render_detailed(scene, margins=False).coverage > 0).sum())
+            visible = int((np.abs(wrong.astype(int) - reference).max(axis=-1) >= 6).sum())
+            if visible < 0.005 * covered:
+                continue
+            verdict = check_image(scene, wrong, encoding="srgb" if srgb else "linear")
+            first = max(verdict.diagnosis, key=lambda e: e.explained).id if verdict.diagnosis else "-"
+            cause = verdict.causes[0].id if verdict.causes else "-"
+            counts["mistaken"] += 1
+            counts["false pass"] += verdict.passed
+            counts["first entry wrong (before)"] += first != mistake
+            counts["cause wrong or missing (after)"] += cause != mistake
+            rows.append({"set": "mistaken", "scene": f"check/{name}", "variant": "user shader",
+                         "case": mistake, "envelope": "PASS" if verdict.passed else "FAIL",
+                         "strict": "", "cause": cause, "first": first})
+    print(f"{'count':<34} value")
+    for key in ("conformant", "false fail, envelope", "false fail, strict (before)", "mistaken",
+                "false pass", "first entry wrong (before)", "cause wrong or missing (after)"):
+        print(f"{key:<34} {counts[key]}")
+    print(f"({time.perf_counter() - start:.0f} s)")
+    for row in rows:
+        if (row["set"] == "conformant" and row["envelope"] == "FAIL") or (
+                row["set"] == "mistaken" and row["cause"] != row["case"]):
+            print("  ", row)
+    if args.csv:
+        with args.csv.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+
+
+if __name__ == "__main__":
+    main()
