@@ -30,13 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from model_raster import ROTATED, model_render  # noqa: E402
+from user_shader import shade_like_a_user, to_levels  # noqa: E402
+
 import refshade  # noqa: E402
 from refshade._pipeline import with_overrides  # noqa: E402
 from refshade.tools.check import check_image  # noqa: E402
 from refshade.tools.mistakes import MISTAKES  # noqa: E402
-
-from model_raster import ROTATED, model_render  # noqa: E402
-from user_shader import shade_like_a_user, to_levels  # noqa: E402
 
 FREEDOMS = {
     "exact": {}, "4-bit-nearest": {"bits": 4}, "4-bit-truncated": {"bits": 4, "rounding": "floor"},
