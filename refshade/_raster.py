@@ -172,8 +172,9 @@ def under_rules(setup: Setup, rules: Rules) -> Setup:
     Ties: an edge function counts ``E = 0`` where the rule ``(s_a, s_b)`` gives the edge its
     samples instead of where refshade's ``(1, -1)`` does (its constant moves by one unit:
     ``E >= 0`` holds at ``E = 0`` exactly when ``c`` carries no ``-1``). Screen-linear
-    interpolation: clip w taken as 1 for every vertex, so that :func:`weight_planes`'s ``l_i / w_i`` are the window barycentrics
-    themselves (OpenGL 2.1, eq. 3.9 in place of eq. 3.8); depth is interpolated so either way.
+    interpolation: clip w taken as 1 for every vertex, so that :func:`weight_planes`'s
+    ``l_i / w_i`` are the window barycentrics themselves (OpenGL 2.1, eq. 3.9 in place of
+    eq. 3.8); depth is interpolated so either way.
     """
     edges, w = setup.edges, setup.w
     if rules.ties != DEFAULT_TIES:
