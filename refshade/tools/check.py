@@ -124,7 +124,8 @@ class Verdict:
     encoding: str = "linear"
     size: tuple[int, int] = (0, 0)            # (width, height) compared
     renders: int = 1                          # renders in the envelope
-    strict: bool = False                      # compared with refshade's one render
+    strict: bool = False                      # compared with refshade's one render only
+    enveloped: bool = False                   # failed against it and compared with the envelope
     freedoms: list[str] = field(default_factory=list)   # the envelope's freedoms
 
     @property
@@ -159,10 +160,14 @@ class Verdict:
         if self.regions:
             lines.append(f"largest failing region: {self.regions[0].words()}"
                          + (f" ({len(self.regions)} regions)" if len(self.regions) > 1 else ""))
-        lines.append("compared with refshade's one render (strict)" if self.strict else
-                     f"compared with the conformance envelope: {self.renders} renders"
-                     + (f" ({', '.join(self.freedoms)})" if self.freedoms else
-                        " (no rasterisation freedom applies)"))
+        if self.strict:
+            lines.append("compared with refshade's one render (strict)")
+        elif not self.enveloped:
+            lines.append("within refshade's own render (the conformance envelope not needed)")
+        else:
+            lines.append(f"compared with the conformance envelope: {self.renders} renders"
+                         + (f" ({', '.join(self.freedoms)})" if self.freedoms else
+                            " (no freedom applies)"))
         lines += [f"fails: {reason}" for reason in self.reasons]
         if not self.passed:
             lines += self.diagnosis_lines()
@@ -218,7 +223,7 @@ class Verdict:
                            "theirs": list(self.background_theirs),
                            "scene": list(self.background_scene)},
             "regions": [vars(r) for r in self.regions],
-            "envelope": {"strict": self.strict,
+            "envelope": {"strict": self.strict, "needed": self.enveloped,
                          "renders": self.renders, "freedoms": list(self.freedoms)},
             "diagnosis": [e.as_json() for e in self.diagnosis],
             "explained_by": None if not self.causes else self.causes[0].id,
@@ -373,8 +378,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     size : render the scene at (width, height), or at the image's size (``"image"``)
     reference : refshade's render, when it is already at hand (a stored reference; the
         envelope's spread is still rendered, around it)
-    strict : compare with refshade's one render instead of the conformance envelope
-        (:mod:`refshade.tools.conformance`)
+    strict : compare with refshade's one render only; otherwise an image that fails against
+        it is compared with the conformance envelope (:mod:`refshade.tools.conformance`)
     """
     theirs = read_other_image(image)
     if isinstance(size, str) and size != "image":
@@ -394,29 +399,33 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         start_compiled_engine(warm=False)
     sampled: Sampled | None = None
     stored_reference = reference
-    if reference is None or not strict:
+    if reference is None:
         with part(0.0, 0.1):
             sampled = sample(scene)           # found once: the diagnosis shades the same samples
-            own = sampled.shade()
-        reference = own if reference is None else reference
+            reference = sampled.shade()
     if reference.image.shape[:2] != theirs.values.shape[:2]:
         raise CheckError(f"{theirs.name}: the stored reference is {reference.image.shape[1]}x"
                          f"{reference.image.shape[0]} pixels")
     ours = stored(reference.image, encoding, theirs.bits)
-    with part(0.1, 0.2):
-        if sampled is None:
-            bounds = Envelope(ours, ours, 1, [])
-        else:
-            bounds = envelope(sampled, own.image, encoding, theirs.bits, strict=strict)
-            if stored_reference is not None:
-                bounds = bounds.around(ours, stored(own.image, encoding, theirs.bits))
     display = to_8bit(ours)
     band = silhouette_band(reference.coverage)
     obj = (reference.coverage > 0) & ~band
     background = (reference.coverage == 0) & ~band
     n = int(obj.sum())
     smooth = obj & ~jumps(display)
+    # refshade's own render is one image OpenGL allows: an image within it needs no envelope
+    bounds = Envelope(ours, ours, 1, [])
     judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
+    enveloped = not strict and not judged.passed
+    if enveloped:
+        with part(0.1, 0.2):
+            if sampled is None:
+                sampled = sample(scene)
+            own = reference.image if stored_reference is None else sampled.shade().image
+            bounds = envelope(sampled, own, encoding, theirs.bits)
+            if stored_reference is not None:
+                bounds = bounds.around(ours, stored(own, encoding, theirs.bits))
+        judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
     difference, levels = judged.difference, judged.levels
     reasons = list(judged.reasons)
     nb = int(background.sum())
@@ -438,7 +447,7 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
         mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0,
         smooth_pixels=int(smooth.sum()), bits=theirs.bits, encoding=encoding, size=expected,
-        renders=bounds.renders, freedoms=bounds.freedoms, strict=strict)
+        renders=bounds.renders, freedoms=bounds.freedoms, strict=strict, enveloped=enveloped)
     if diagnose and verdict.object_failed:
         from .mistakes import Passes, term_split
         from .mistakes import diagnose as rank

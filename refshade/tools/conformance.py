@@ -120,14 +120,11 @@ def stored(image: np.ndarray, encoding: str, bits: int | None) -> np.ndarray:
     return quantise(encode(image, encoding), bits)
 
 
-def envelope(sampled: Sampled, reference: np.ndarray, encoding: str, bits: int | None, *,
-             strict: bool = False) -> Envelope:
+def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
+             bits: int | None) -> Envelope:
     """The envelope of ``sampled``'s scene (``reference``: its render under refshade's own
-    rules, at hand) as an image of ``encoding`` and ``bits`` stores it; ``strict``: the one
-    render alone."""
+    rules, at hand) as an image of ``encoding`` and ``bits`` stores it."""
     first = stored(reference, encoding, bits)
-    if strict:
-        return Envelope(first, first, 1, [])
     rules, freedoms = envelope_rules(sampled)
     low, high = first.copy(), first.copy()
 

@@ -17,7 +17,7 @@ import refshade
 from refshade._pipeline import sample, with_overrides
 from refshade.engines.records import Rules
 from refshade.tools.check import check_image
-from refshade.tools.conformance import envelope_rules
+from refshade.tools.conformance import envelope, envelope_rules
 
 ROOT = Path(__file__).resolve().parents[2] / "scenes"
 SCENES = ["check/die", "check/sphere-two-lights", "check/spot-card", "check/backlit",
@@ -68,7 +68,7 @@ def test_a_supersampled_scene_passes_on_a_rotated_sample_pattern(name):
     image = model_render(scene, pattern=ROTATED, bits=4, tie="left-up", linear=True)
     verdict = check_image(scene, refshade.to_8bit(image))
     assert verdict.passed, verdict.report()
-    assert "sample-pattern" in verdict.freedoms
+    assert "sample-pattern" in envelope_rules(sample(scene))[1]
 
 
 def test_strict_judges_against_the_one_render_and_the_envelope_says_what_it_covers(scenes):
@@ -81,11 +81,16 @@ def test_strict_judges_against_the_one_render_and_the_envelope_says_what_it_cove
     assert verdict.passed, verdict.report()
     described = verdict.as_json()["envelope"]
     # 18 rasterisations and shadings, and the highlight's gate decided both ways
-    assert described["strict"] is False and described["renders"] == 20
+    assert described["strict"] is False and described["needed"] is True
+    assert described["renders"] == 20
     assert set(described["freedoms"]) == {"subpixel-4-bit", "tie-rule", "screen-linear",
                                           "specular-gate"}
     assert "conformance envelope: 20 renders" in verdict.report()
     assert check_image(scene, image, strict=True).as_json()["envelope"]["strict"] is True
+    # an image within refshade's own render needs no envelope
+    own = check_image(scene, refshade.render(scene))
+    assert own.passed and not own.enveloped and own.renders == 1
+    assert "conformance envelope not needed" in own.report()
 
 
 @pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights", "opengl/two-side"])
@@ -114,7 +119,8 @@ def test_a_light_in_the_plane_of_the_surface_passes_whichever_way_rounding_gates
     matte = load("check/die")
     matte = dataclasses.replace(matte, lights=tuple(
         dataclasses.replace(light, specular=(0.0, 0.0, 0.0, 1.0)) for light in matte.lights))
-    assert "specular-gate" not in check_image(matte, refshade.render(matte)).freedoms
+    sampled = sample(matte)
+    assert "specular-gate" not in envelope(sampled, sampled.shade().image, "linear", 8).freedoms
 
 
 def test_envelope_rules_cover_each_freedom_and_an_orthographic_scene_needs_no_linear_twin():
