@@ -622,6 +622,11 @@ PASSING_SHARE = 0.5
 PAIR_GAIN = 0.5
 """A pair is listed only if it removes this share of what the better of its mistakes alone
 leaves."""
+PAIR_REACH = 0.5
+"""A pair is tried only if its two mistakes alone remove this much together: two mistakes
+rarely explain more together than the sum of what each explains."""
+TIES_SHARE = 0.3
+"""A rasterisation mistake is tried under the other tie rules only if it removes this much."""
 NEAREST = 3
 """How many nearest entries are listed when no mistake explains the image."""
 PAIR_POOL = 5
@@ -652,8 +657,10 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     """The causes of ``theirs`` differing from ``ours`` (both linear), then the nearest
     entries.
 
-    Each entry's share is ``1 - sum((theirs - variant)^2) / sum((theirs - ours)^2)`` over
-    the image, in levels of 255 (each variant rounded as an 8-bit image would be). An entry
+    Each entry's share is ``1 - sum(e(theirs - variant)) / sum(e(theirs - ours))`` over the
+    image, in levels of 255 (each variant rounded as an 8-bit image would be),
+    ``e(d) = max(|d| - 1, 0)^2`` (:func:`_squared_levels`); a rasterisation mistake is
+    judged under the best fitting of the four tie rules (its pairs under that one). An entry
     is a cause when the image passes the verdict against its variant
     (``suspect.against(variant)``, :class:`refshade.tools.check.Suspect`: the same share,
     regions and bias, under the conformance envelope's spread), or when it removes
@@ -676,14 +683,14 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
         image = passes.image(recipe, ours)
         explained = 1.0 - _squared_levels(theirs_levels, image) / total
         rasterised = not passes.sampled.exact or recipe.method is not None
-        if recipe.rules is not None and rasterised:
-            # a mistaken rasterisation has its own tie rule: the best of the four is judged
+        if recipe.rules is not None and rasterised and not parts and explained >= TIES_SHARE:
+            # a mistaken rasterisation has its own tie rule: the best of the four is kept
             for ties in TIES:
                 tied = dataclasses.replace(recipe, rules=dataclasses.replace(recipe.rules, ties=ties))
                 twin = passes.image(tied, ours)
                 twin_explained = 1.0 - _squared_levels(theirs_levels, twin) / total
                 if twin_explained > explained:
-                    image, explained = twin, twin_explained
+                    image, explained, found[name] = twin, twin_explained, tied
         cause = explained >= CAUSE_SHARE
         # two mistakes fit more images than one: a pair must also come within CAUSE_SHARE
         if suspect is not None and explained >= (CAUSE_SHARE if parts else PASSING_SHARE):
@@ -699,24 +706,33 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
         return (e.id not in passing, -e.explained)
 
     singles: list[Explanation] = []
-    slices = shares(2)
+    hints = {m: r for m, r in found.items() if KINDS[m] == "hint"}
+    slices = shares(3)
     with next(slices):
-        for part, (mistake, recipe) in zip(shares(max(len(found), 1)), found.items()):
+        mistakes = [(m, r) for m, r in found.items() if m not in hints]
+        for part, (mistake, recipe) in zip(shares(max(len(mistakes), 1)), mistakes):
             with part:
                 singles.append(judged(mistake, recipe))
+    # a hint draws the whole scene anew: only where no mistake explains the image
+    with next(slices):
+        if not any(e.cause for e in singles):
+            singles += [judged(m, r) for m, r in hints.items()]
     ranked = sorted(singles, key=by_strength)
     causes = [e for e in ranked if e.cause]
     # a single entry that only comes near (95 % of the energy) leaves room for a pair that
     # explains the image outright
     if not passing:
         with next(slices):
+            share = {e.id: e.explained for e in singles}
             pool = [e.id for e in ranked if e.kind != "hint" and e.explained > 0.0][:PAIR_POOL]
             pool += [m for m in RASTER_MISTAKES if m in found and m not in pool]
             pairs = []
             for a, b in itertools.combinations(pool, 2):
+                if share[a] + share[b] < PAIR_REACH:
+                    continue
                 both = found[a].then(found[b])
                 if both is not None and {KINDS[a], KINDS[b]} & {"lighting", "shading"}:
-                    alone = max(e.explained for e in singles if e.id in (a, b))
+                    alone = max(share[a], share[b])
                     pair = judged(f"{a}+{b}", both, (a, b))
                     if pair.explained - alone >= PAIR_GAIN * (1.0 - alone):   # both add to it
                         pairs.append(pair)
