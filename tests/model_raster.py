@@ -93,10 +93,16 @@ def _draw(scene: Scene, data, x, y, z, w, width, height, ox, oy, tie, linear, fl
         px, py = ix + ox, iy + oy
         lam = []
         inside = np.ones(len(px), dtype=bool)
+        corners = (a, b, c)
         for k in range(3):          # edge opposite vertex k, as a function positive inside
             i, j = (k + 1) % 3, (k + 2) % 3
+            # the shared edge of two triangles is evaluated from the same end in both (the
+            # lower vertex index), so that a sample exactly on it is a tie in both, not a
+            # hole left by rounding
+            s, t, sign = (i, j, 1.0) if corners[i] < corners[j] else (j, i, -1.0)
+            edge = sign * ((xs[t] - xs[s]) * (py - ys[s]) - (ys[t] - ys[s]) * (px - xs[s]))
             ex, ey = xs[j] - xs[i], ys[j] - ys[i]
-            e = (ex * (py - ys[i]) - ey * (px - xs[i])) / area      # barycentric of k
+            e = edge / area      # barycentric of k
             de_dx, de_dy = -ey / area, ex / area
             tie_in = (de_dx * nudge[0] + de_dy * nudge[1]) > 0
             inside &= (e > 0) | ((e == 0) & tie_in)

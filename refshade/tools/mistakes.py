@@ -514,7 +514,11 @@ class TermSplit:
 
     def words(self, limit: int = 3) -> list[str]:
         """The groups that differ most, in words: "light 2 diffuse missing",
-        "light 1 specular x 0.80 +- 0.01", "... together (not separable in this scene)"."""
+        "light 1 specular x 0.80 +- 0.01", "... together (not separable in this scene)";
+        none when the fit explains less than :data:`TERMS_FIT` (its factors then bend terms
+        to imitate a difference of another shape: a fit, not a finding)."""
+        if self.explained < TERMS_FIT:
+            return []
         changed = sorted((g for g in self.groups if g.changed),
                          key=lambda g: -abs(g.factor - 1.0))
         return [g.words() for g in changed[:limit]]
@@ -527,6 +531,8 @@ class TermSplit:
                 "explained": round(self.explained, 4), "words": self.words()}
 
 
+TERMS_FIT = 0.95
+"""The share of the difference a term split must explain for its factors to be said."""
 ALIKE = 0.95
 """Two term images (or groups) whose cosine over the object exceeds this are one group."""
 CONDITION = 30.0

@@ -76,3 +76,17 @@ def test_terms_that_look_alike_are_grouped_not_given_wild_factors():
     assert _group_of(split, "light 1 diffuse").separable
     assert abs(_group_of(split, "light 1 diffuse").factor - 1.0) < 1e-6
     assert split.words()[0].endswith("together (not separable in this scene)")
+
+
+def test_a_difference_of_another_shape_is_not_put_into_terms():
+    """A spot cone ignored is no combination of the terms: a fit exists, but its factors
+    are not findings and must not be printed."""
+    from user_shader import shade_like_a_user
+
+    scene = refshade.load_scene(SCENES / "spot-card.toml")
+    passes = Passes(scene)
+    ours = refshade.render(scene)
+    theirs = shade_like_a_user(scene, "spot-ignored")
+    split = term_split(scene, ours, theirs, ours.any(axis=-1), passes)
+    assert split.explained < 0.95
+    assert split.words() == []
