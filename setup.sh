@@ -10,7 +10,8 @@ PYTHON=${PYTHON:-python3}
 VENV=.venv
 # OSMesa (Mesa and pyrender cross-checks), LLVM >= 16 (Mitsuba's fast backend),
 # Chromium and its driver (the report's browser test), POV-Ray 3.7 (the exact-surface peer)
-SYSTEM_PACKAGES=(libosmesa6 libllvm19 chromium chromium-driver povray)
+# libosmesa6-dev and gcc (the fixed-function C example of docs/integrate.md, built by its tests)
+SYSTEM_PACKAGES=(libosmesa6 libosmesa6-dev gcc libllvm19 chromium chromium-driver povray)
 
 missing=()
 if [ -z "${REFSHADE_MINIMAL:-}" ]; then

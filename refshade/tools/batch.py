@@ -11,6 +11,7 @@ image::
     image = "out/die.png"
     name = "die"                  # optional: the image's file stem
     tolerance = 3                 # optional: share, encoding, size, ignore_background, strict too
+    method = "gouraud"            # optional render overrides: method, specular, flat, supersample
 
 A case's own key wins over the manifest's default, which wins over the command line's
 flag. The whole manifest (every key, every scene, every image's existence) is checked
@@ -29,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from .._checks import SceneError, boolean, choice, number, text, type_name, vector
+from .._pipeline import with_overrides
 from .._warnings import printable
 from ..encoding import ENCODINGS
 from ..scene import Scene
@@ -39,7 +41,10 @@ from .outputs import XML_MARK, json_text, publish_files
 
 OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
            "ignore_background": boolean, "strict": boolean}
-CASE_KEYS = {"scene", "image", "name", "size", *OPTIONS}
+RENDER_KEYS = ("method", "specular", "flat", "supersample")
+"""The render overrides a manifest (or the command line) may give: the scene drawn as
+``refshade render --method ...`` draws it, checked by the scene format's own rules."""
+CASE_KEYS = {"scene", "image", "name", "size", *OPTIONS, *RENDER_KEYS}
 
 
 @dataclass
@@ -87,12 +92,14 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
     """Every case of the manifest, checked (see the module docstring); SceneError names the key."""
     source = str(path)
     data = read_toml(path)
-    unknown = sorted(set(data) - {"case", "size", *OPTIONS})
+    unknown = sorted(set(data) - {"case", "size", *OPTIONS, *RENDER_KEYS})
     if unknown:
         raise SceneError(source, unknown[0], f"unknown key (allowed at the top: case, size, "
-                                             f"{', '.join(OPTIONS)})")
+                                             f"{', '.join((*OPTIONS, *RENDER_KEYS))})")
     shared = dict(defaults)
     shared |= {k: check(data[k], k, source) for k, check in OPTIONS.items() if k in data}
+    shared |= {k: data[k] for k in RENDER_KEYS if k in data}
+    where = {k: k for k in RENDER_KEYS if k in data}
     if "size" in data:
         shared["size"] = _size(data["size"], "size", source)
     tables = data.get("case")
@@ -120,6 +127,9 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
         options = dict(shared)
         options |= {k: check(table[k], f"{key}.{k}", source) for k, check in OPTIONS.items()
                     if k in table}
+        options |= {k: table[k] for k in RENDER_KEYS if k in table}
+        render = {k: options.pop(k) for k in RENDER_KEYS if k in options}
+        named = where | {k: f"{key}.{k}" for k in RENDER_KEYS if k in table}
         if "size" in table:
             options["size"] = _size(table["size"], f"{key}.size", source)
         name = text(table.get("name", image.stem), f"{key}.name", source)
@@ -130,6 +140,14 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
             scene = load_scene(scene_path, allow_outside_paths=allow_outside_paths)
         except SceneError as exc:
             raise SceneError(source, f"{key}.scene", str(exc)) from None
+        try:
+            scene = with_overrides(scene, **render)
+        except SceneError as exc:
+            if exc.source != "<override>":
+                raise
+            if exc.key in named:
+                raise SceneError(source, named[exc.key], exc.reason) from None
+            raise SceneError("<flag>", f"--{exc.key}", exc.reason) from None
         batch.cases.append(Case(name, scene, image, options, key))
     return batch
 

@@ -110,11 +110,16 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                        help="run the tasks on the Dask cluster whose scheduler is at ADDRESS "
                             "(tcp://host:8786; see README, 'Running on a cluster')")
+    overrides = Parser(add_help=False)
+    overrides.add_argument("--method", choices=METHODS, help="override shading.method")
+    overrides.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
+    overrides.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
+    overrides.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
     parser = Parser(prog="refshade", description="refshade: the classic lighting and shading "
                     "equations, a reference implementation")
     parser.add_argument("--version", action="version", version=f"refshade {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    r = sub.add_parser("render", parents=[common, reads, runs],
+    r = sub.add_parser("render", parents=[common, reads, runs, overrides],
                        help="render a scene file (default: the built-in die) to PNG")
     r.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     r.add_argument("-o", "--output", help="image to write: .png, .exr (float, linear) or .npy "
@@ -131,15 +136,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(emission, ambient, diffuse, specular each alone), index (under "
                         "colour-index lighting, the indices as float64 in OUTPUT_STEM.index.npy), "
                         "comma-separated; files OUTPUT_STEM.NAME.SUFFIX")
-    r.add_argument("--method", choices=METHODS, help="override shading.method")
-    r.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
-    r.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
     r.add_argument("--engine", choices=ENGINES,
                    help="override shading.engine: numba (compiled, parallel) or numpy (the oracle); "
                         "both give the same image")
     r.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
-    r.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
-    c = sub.add_parser("compare", parents=[common, reads],
+    c = sub.add_parser("compare", parents=[common, reads, overrides],
                        help="compare refshade with a peer renderer on a scene")
     c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     c.add_argument("--with", dest="peer", choices=(*PEERS, "all"),
@@ -153,13 +154,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="timed renders per point (median; fewer once a point's renders take 1 s in all)")
     w.add_argument("--quick", action="store_true", help="fewer levels and cases (a smoke run)")
     w.add_argument("--replot", action="store_true", help="redraw sweep.png from sweep.csv only")
-    k = sub.add_parser("check", parents=[common, reads, runs],
+    k = sub.add_parser("check", parents=[common, reads, runs, overrides],
                        help="is another renderer's image of a scene right?",
                        description="Compare IMAGE (another renderer's PNG, EXR or .npy of SCENE) "
                                    "with refshade's render, or every case of a --manifest. Exit 0 "
                                    "within tolerance, 1 not, 2 on bad input.")
     k.add_argument("scene", nargs="?", help="TOML scene file")
     k.add_argument("image", nargs="?", help="image to check: PNG (8 or 16 bits), EXR or .npy")
+    k.add_argument("--vertices", metavar="LIT",
+                   help="judge a renderer's lit vertex colours (before rasterisation) instead of "
+                        "an image: .npy, float32 .bin or CSV, V x 2 x 3 (front, back) or V x 3, in "
+                        "the vertex order of `refshade export` (docs/integrate.md)")
     k.add_argument("--manifest", metavar="CASES.toml",
                    help="check every [[case]] (scene, image, optional tolerance, share, encoding, "
                         "size, name) of a TOML manifest; paths relative to it")
@@ -195,7 +200,15 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
     m.add_argument("-o", "--output", metavar="OUT.json",
                    help="write the JSON here instead of standard output")
-    t = sub.add_parser("report", parents=[common, reads, folder, runs],
+    x = sub.add_parser("export", parents=[common, reads, folder, overrides],
+                       help="everything another renderer needs to draw the scene exactly as "
+                            "refshade does: GL state, meshes (raw and glTF), the reference image, "
+                            "the lit vertices (docs/integrate.md)")
+    x.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
+    x.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="the folder to write (new, empty, or one refshade wrote)")
+    x.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
+    t = sub.add_parser("report", parents=[common, reads, folder, runs, overrides],
                        help="the HTML comparison report (needs the validation stack)")
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
     t.add_argument("-o", "--output", default="reports/report",
@@ -231,6 +244,7 @@ def _json_file(args: argparse.Namespace) -> Path | None:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from .._pipeline import with_overrides
     from ..scenefile import load_scene
     from .batch import OPTIONS
     from .check import CheckError, check_image, save_difference, write_json
@@ -242,6 +256,8 @@ def _check(args: argparse.Namespace) -> int:
         if args.scene or args.image:
             raise CheckError("--manifest: give either a manifest or SCENE IMAGE, not both")
         return _check_manifest(args)
+    if args.vertices:
+        return _check_vertices(args)
     if not (args.scene and args.image):
         raise CheckError("check: give SCENE and IMAGE, or --manifest CASES.toml")
     for flag in ("junit", "results", "workers", "scheduler"):
@@ -249,7 +265,8 @@ def _check(args: argparse.Namespace) -> int:
             raise CheckError(f"--{flag}: only with --manifest")
     diff = check_output_file(Path(args.diff), "--diff") if args.diff and not args.no_diff else None
     json_out = _json_file(args)
-    scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
+    scene = with_overrides(load_scene(args.scene, allow_outside_paths=args.allow_outside_paths),
+                           **_overrides(args, size=False))
     with Progress("check", enabled=False if args.quiet else None):
         verdict = check_image(scene, args.image, args.tolerance, args.share,
                               ignore_background=args.ignore_background, encoding=args.encoding,
@@ -280,6 +297,33 @@ def _check(args: argparse.Namespace) -> int:
     return 0 if verdict.passed else 1
 
 
+def _check_vertices(args: argparse.Namespace) -> int:
+    from .._pipeline import with_overrides
+    from ..scenefile import load_scene
+    from .check import CheckError
+    from .outputs import json_text
+    from .vertices import check_vertices
+
+    if not args.scene or args.image:
+        raise CheckError("--vertices: give SCENE and --vertices LIT, no image")
+    for flag in ("manifest", "junit", "results", "workers", "scheduler", "diff"):
+        if getattr(args, flag):
+            raise CheckError(f"--{flag}: not with --vertices")
+    json_out = _json_file(args)
+    scene = with_overrides(load_scene(args.scene, allow_outside_paths=args.allow_outside_paths),
+                           **_overrides(args, size=False))
+    verdict = check_vertices(scene, Path(args.vertices), args.tolerance, args.share,
+                             diagnose=not args.no_diagnosis)
+    if args.json == "-":
+        print(json_text(verdict.as_json()), end="")
+    else:
+        print(verdict.report())
+        if json_out is not None:
+            write_text_file(json_out, json_text(verdict.as_json()), "--json")
+            _say(args, f"wrote {json_out}")
+    return 0 if verdict.passed else 1
+
+
 def _check_manifest(args: argparse.Namespace) -> int:
     from . import batch as batches
     from .check import CheckError, write_results
@@ -296,6 +340,7 @@ def _check_manifest(args: argparse.Namespace) -> int:
                 "ignore_background": args.ignore_background, "strict": args.strict}
     if args.size is not None:
         defaults["size"] = args.size
+    defaults.update(_overrides(args, size=False))
     batch = batches.read_manifest(Path(args.manifest), defaults,
                                   allow_outside_paths=args.allow_outside_paths)
     width = min(40, max(len(c.name) for c in batch.cases))
@@ -348,7 +393,8 @@ def _report(args: argparse.Namespace) -> int:
                              progress=not args.quiet, force=args.force,
                              allow_outside_paths=args.allow_outside_paths, images=images,
                              encoding=args.encoding, peers=not args.no_peers,
-                             max_width=args.max_width, execution=execution)
+                             max_width=args.max_width, execution=execution,
+                             overrides=_overrides(args, size=False))
     _say(args, f"wrote {index}")
     return 0
 
@@ -414,10 +460,12 @@ def _scene_path(args: argparse.Namespace) -> Path:
 def _compare(args: argparse.Namespace) -> int:
     """One table: a row per peer and comparison, "n/a" with the reason where it cannot apply."""
     from .. import load_scene
+    from .._pipeline import with_overrides
     from ..peers import PEERS
     from ..peers.compare import compare_all
 
-    scene = load_scene(_scene_path(args), allow_outside_paths=args.allow_outside_paths)
+    scene = with_overrides(load_scene(_scene_path(args), allow_outside_paths=args.allow_outside_paths),
+                           **_overrides(args))
     with Progress("compare", enabled=False if args.quiet else None):
         rows = compare_all(scene, list(PEERS) if args.peer == "all" else [args.peer])
     for row in rows:
@@ -514,6 +562,26 @@ def _matrices(args: argparse.Namespace) -> int:
     return 0
 
 
+def _overrides(args: argparse.Namespace, *, size: bool = True) -> dict[str, Any]:
+    """The render overrides given on the command line (``--method`` ... , and ``--size WxH``
+    unless ``size`` is false: ``check`` sizes its render by its own rule)."""
+    given = {k: getattr(args, k, None) for k in ("method", "specular", "flat", "supersample")}
+    if size and isinstance(getattr(args, "size", None), tuple):
+        given["width"], given["height"] = args.size
+    return {k: v for k, v in given.items() if v is not None}
+
+
+def _export(args: argparse.Namespace) -> int:
+    from .. import load_scene
+    from .export import export
+
+    path = _scene_path(args)
+    scene = load_scene(path, allow_outside_paths=args.allow_outside_paths)
+    export(scene, Path(args.output), force=args.force, source=str(path), **_overrides(args))
+    _say(args, f"wrote {args.output}")
+    return 0
+
+
 def _one_line(text: str) -> str:
     """Control characters (a key or value from the file may hold newlines) escaped."""
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
@@ -551,7 +619,7 @@ def _main(argv: list[str] | None) -> int:
 
     args = build_parser().parse_args(argv)
     commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures,
-                "check": _check, "report": _report, "matrices": _matrices}
+                "check": _check, "report": _report, "matrices": _matrices, "export": _export}
     try:
         return commands[args.command](args)
     except SceneError as exc:

@@ -33,6 +33,7 @@ from refshade.peers.base import Kept, PeerRow
 from refshade.peers.compare import compare_all
 
 from .._files import is_plain_file
+from .._pipeline import with_overrides
 from .check import BIAS_LEVELS, CheckError, Verdict, check_image, save_difference
 from .execution import Execution, Files, landing
 from .mistakes import MATERIAL_TERMS
@@ -208,12 +209,15 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
                  progress: bool = True, *, force: bool = False,
                  allow_outside_paths: bool = False, images: Path | None = None,
                  encoding: str = "linear", peers: bool = True,
-                 max_width: int | None = None, execution: Execution | None = None) -> Path:
+                 max_width: int | None = None, execution: Execution | None = None,
+                 overrides: dict[str, Any] | None = None) -> Path:
     """Write the report for ``scene_paths`` into the folder ``out``.
 
     ``images`` is a folder of the user's renderings, one per scene file (same stem, an
     image suffix), checked in ``encoding``; ``peers`` false leaves the peer renderers out;
-    ``max_width`` shrinks wider scenes; ``execution`` runs each scene's page as a task
+    ``max_width`` shrinks wider scenes; ``overrides`` are :func:`refshade.render`'s
+    (``method``, ``specular``, ``flat``, ``supersample``) for every scene; ``execution``
+    runs each scene's page as a task
     (:mod:`refshade.tools.execution`; default: in this process). The report is built in a
     private temporary folder and moved into ``out`` only when complete
     (:func:`refshade.tools.outputs.building`): an interrupted run leaves ``out`` as it was,
@@ -234,7 +238,8 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
                                                      enabled=None if progress else False):
         tasks, taken, missing = [], set[str](), []
         for path in scene_paths:
-            original = refshade.load_scene(path, allow_outside_paths=allow_outside_paths)
+            original = with_overrides(refshade.load_scene(path, allow_outside_paths=allow_outside_paths),
+                                      **(overrides or {}))
             name = original.name or Path(path).stem
             theirs = users_image(images, Path(path)) if images is not None else None
             if images is not None and theirs is None:

@@ -1,0 +1,370 @@
+"""Everything another renderer needs to draw exactly refshade's scene (``refshade export``).
+
+The folder holds, beside a ``README.txt`` that says what each file is:
+
+* ``gl.txt``: the fixed-function state as a GL program sets it, one call per line in the
+  order it makes them (:func:`gl_calls`), readable with ``sscanf``;
+* ``scene.json``: the same state as JSON, with the eye-space values GL stores, each
+  material's glMaterial parameters front and back, and what fixed function cannot express;
+* ``mesh.bin`` + ``mesh.json``: every triangle exactly as refshade draws it, raw little-endian
+  float32 / uint32 arrays (:data:`MESH_ARRAYS`), and ``scene.gltf`` + ``scene.glb.bin``: the
+  same as glTF 2.0 with refshade's state under ``extras``;
+* ``reference.png`` (16-bit), ``reference.exr``: refshade's image;
+* ``matrices.json`` (:func:`refshade.matrices`);
+* ``vertices.npy`` / ``vertices.bin``: the lit colour of every vertex, front and back,
+  as OpenGL 2.1's per-vertex lighting (section 2.14.1) computes it, clamped (2.14.8).
+
+Positions and normals are in world coordinates (each object's modelling transform
+applied, as refshade draws them), so every object's modelview matrix is the view matrix.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._pipeline import as_scene, matrices, prepare, tessellate, with_overrides
+from ..mesh import Mesh
+from ..scene import Scene
+from ..shading import vertex_colors
+from ..transforms import look_at
+
+FORMAT = "refshade-export 1"
+MESH_ARRAYS = (("positions", "float32", 3), ("normals", "float32", 3), ("colors", "float32", 4),
+               ("faces", "uint32", 3), ("materials", "uint32", 1))
+"""``mesh.bin``: these arrays one after the other, each ``count x width`` values (vertices
+for the first three, triangles for the last two), little-endian; ``colors`` only where
+``mesh.json`` says so."""
+FILES = ("README.txt", "gl.txt", "scene.json", "mesh.bin", "mesh.json", "scene.gltf",
+         "scene.glb.bin", "reference.png", "reference.exr", "matrices.json", "vertices.npy",
+         "vertices.bin")
+
+
+def _floats(values: Any) -> list[float]:
+    return [float(v) for v in values]
+
+
+def _frustum(scene: Scene) -> tuple[str, list[float]]:
+    """glFrustum's or glOrtho's arguments for the scene's camera (gluPerspective, GLU 1.3
+    section 4.1: top = near tan(fovy / 2), right = top * aspect)."""
+    cam, aspect = scene.camera, scene.image.width / scene.image.height
+    if cam.orthographic:
+        top = cam.height / 2.0
+        return "ortho", [-top * aspect, top * aspect, -top, top, cam.near, cam.far]
+    top = cam.near * math.tan(math.radians(cam.fovy) / 2.0)
+    return "frustum", [-top * aspect, top * aspect, -top, top, cam.near, cam.far]
+
+
+def _material(m: Any) -> dict[str, Any]:
+    return {"ambient": _floats(m.ambient), "diffuse": _floats(m.diffuse),
+            "specular": _floats(m.specular), "emission": _floats(m.emission),
+            "shininess": float(m.shininess)}
+
+
+def materials_of(meshes: list[Mesh]) -> list[dict[str, Any]]:
+    """Each material slot in drawing order (the ``materials`` index of ``mesh.bin``): its
+    glMaterialfv parameters front and back and its glColorMaterial (or null)."""
+    table = []
+    for mesh in meshes:
+        cm = mesh.color_material if mesh.colors is not None else None
+        for front, back in zip(mesh.materials, mesh.back_materials):
+            table.append({"front": _material(front), "back": _material(back),
+                          "color_material": None if cm is None else {"face": cm.face,
+                                                                      "mode": cm.mode}})
+    return table
+
+
+def not_expressible(scene: Scene) -> list[str]:
+    """What of the scene fixed-function OpenGL 2.1 cannot draw as refshade does."""
+    shading, reasons = scene.shading, []
+    if shading.method == "phong":
+        reasons.append("method phong: per-pixel lighting needs a shader (export with --method gouraud "
+                       "for fixed function)")
+    if shading.method == "exact":
+        reasons.append("method exact: rays against the analytic surfaces, not triangles")
+    if shading.method == "flat" and shading.flat == "polygon":
+        reasons.append("flat polygon: lit at the centroid with the face normal (GL_FLAT lights the "
+                       "last vertex: --flat provoking)")
+    if shading.specular == "phong":
+        reasons.append("specular phong: (r.v)^s, not GL's (n.h)^s (--specular blinn)")
+    if shading.color_mode == "index":
+        reasons.append("colour-index lighting")
+    return reasons
+
+
+def gl_state(scene: Scene, meshes: list[Mesh]) -> dict[str, Any]:
+    """The GL state that draws ``scene``, in the order a program sets it (``scene.json``)."""
+    view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
+    kind, args = _frustum(scene)
+    eye = matrices(scene)
+    shading, model = scene.shading, scene.light_model
+    ss = shading.supersample
+    lights = []
+    for i, (light, stored) in enumerate(zip(scene.lights, eye["lights"])):
+        gl = light.resolved(i)
+        lights.append({
+            "index": i, "enable": True,
+            "after_view": {"position": _floats(gl.position),
+                           "spot_direction": _floats(gl.spot_direction)},
+            "ambient": _floats(gl.ambient), "diffuse": _floats(gl.diffuse),
+            "specular": _floats(gl.specular),
+            "spot_exponent": float(gl.spot_exponent), "spot_cutoff": float(gl.spot_cutoff),
+            "constant_attenuation": float(gl.constant_attenuation),
+            "linear_attenuation": float(gl.linear_attenuation),
+            "quadratic_attenuation": float(gl.quadratic_attenuation),
+            "eye_space": {"position": stored["position"], "spot_direction": stored["spot_direction"]}})
+    return {
+        "viewport": [0, 0, scene.image.width * ss, scene.image.height * ss],
+        "supersample": ss,
+        "image": [scene.image.width, scene.image.height],
+        "projection": {kind: args, "matrix": eye["projection"]},
+        "view": {"look_at": {"eye": _floats(scene.camera.eye), "target": _floats(scene.camera.target),
+                             "up": _floats(scene.camera.up)},
+                 "matrix": [[float(v) for v in row] for row in view]},
+        "model": "identity: positions are in world coordinates (each object's transform applied)",
+        "lights": lights,
+        "light_model": {"ambient": _floats(model.ambient), "local_viewer": local(scene),
+                        "two_side": bool(model.two_side)},
+        "shade_model": "flat" if shading.method == "flat" else "smooth",
+        "refshade_method": shading.method, "specular_model": shading.specular,
+        "cull": shading.cull, "front_face": "ccw",
+        "clear_color": _floats(scene.image.background) + [1.0],
+        "depth": {"test": "less", "range": [0.0, 1.0], "clear": 1.0},
+        "materials": materials_of(meshes),
+        "not_expressible": not_expressible(scene),
+    }
+
+
+def local(scene: Scene) -> bool:
+    """GL_LIGHT_MODEL_LOCAL_VIEWER as refshade lights the scene (never under glOrtho)."""
+    from .._pipeline import local_viewer
+
+    return bool(local_viewer(scene))
+
+
+def gl_calls(state: dict[str, Any], mesh: dict[str, Any]) -> str:
+    """``gl.txt``: one GL call per line, ``name args...``, in the order a program makes them;
+    matrices column-major, as glLoadMatrixf takes them."""
+    def numbers(values: Any) -> str:
+        return " ".join(repr(float(v)) for v in values)
+
+    kind = "frustum" if "frustum" in state["projection"] else "ortho"
+    lines = [f"# {FORMAT}: GL calls in order (README.txt); matrices column-major",
+             f"viewport {' '.join(str(v) for v in state['viewport'])}",
+             f"supersample {state['supersample']}",
+             f"clear_color {numbers(state['clear_color'])}",
+             f"{kind} {numbers(state['projection'][kind])}",
+             f"view {numbers(np.asarray(state['view']['matrix']).T.ravel())}",
+             f"shade_model {state['shade_model']}", f"cull {state['cull']}",
+             f"front_face {state['front_face']}",
+             f"light_model_ambient {numbers(state['light_model']['ambient'])}",
+             f"light_model_local_viewer {int(state['light_model']['local_viewer'])}",
+             f"light_model_two_side {int(state['light_model']['two_side'])}"]
+    for light in state["lights"]:
+        i = light["index"]
+        lines += [f"light {i} position {numbers(light['after_view']['position'])}",
+                  f"light {i} spot_direction {numbers(light['after_view']['spot_direction'])}"]
+        lines += [f"light {i} {key} {numbers(light[key])}" for key in ("ambient", "diffuse", "specular")]
+        lines += [f"light {i} {key} {light[key]!r}" for key in (
+            "spot_exponent", "spot_cutoff", "constant_attenuation", "linear_attenuation",
+            "quadratic_attenuation")]
+    for m, material in enumerate(state["materials"]):
+        for side in ("front", "back"):
+            for key, value in material[side].items():
+                lines.append(f"material {m} {side} {key} "
+                             f"{numbers(value if isinstance(value, list) else [value])}")
+        cm = material["color_material"]
+        lines.append(f"color_material {m} " + ("none" if cm is None else f"{cm['face']} {cm['mode']}"))
+    lines.append(f"mesh mesh.bin {mesh['vertices']} {mesh['triangles']} {int(mesh['colors'])}")
+    return "\n".join(lines) + "\n"
+
+
+def mesh_arrays(meshes: list[Mesh]) -> dict[str, np.ndarray]:
+    """Every object's triangles as one mesh in drawing order (:data:`MESH_ARRAYS`)."""
+    positions, normals, colors, faces, materials = [], [], [], [], []
+    vertex = material = 0
+    any_colors = any(m.colors is not None for m in meshes)
+    for mesh in meshes:
+        positions.append(mesh.positions)
+        normals.append(mesh.normals)
+        if any_colors:
+            colors.append(mesh.colors if mesh.colors is not None
+                          else np.ones((len(mesh.positions), 4)))
+        faces.append(mesh.faces + vertex)
+        materials.append(mesh.material_ids + material)
+        vertex += len(mesh.positions)
+        material += len(mesh.materials)
+
+    def cat(parts: list[np.ndarray], width: int, dtype: str) -> np.ndarray:
+        stacked = np.concatenate(parts) if parts else np.zeros((0, width))
+        return np.ascontiguousarray(stacked.reshape(-1, width), dtype=dtype)
+
+    arrays = {"positions": cat(positions, 3, "<f4"), "normals": cat(normals, 3, "<f4"),
+              "faces": cat(faces, 3, "<u4"), "materials": cat(materials, 1, "<u4")}
+    if any_colors:
+        arrays["colors"] = cat(colors, 4, "<f4")
+    return arrays
+
+
+def mesh_header(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """``mesh.json``: each array's byte offset, dtype and shape in ``mesh.bin``."""
+    offset, layout = 0, []
+    for name, dtype, width in MESH_ARRAYS:
+        if name not in arrays:
+            continue
+        a = arrays[name]
+        layout.append({"name": name, "dtype": dtype, "shape": [len(a), width], "offset": offset,
+                       "bytes": a.nbytes})
+        offset += a.nbytes
+    return {"written_by": "refshade", "format": FORMAT, "byte_order": "little",
+            "vertices": len(arrays["positions"]), "triangles": len(arrays["faces"]),
+            "colors": "colors" in arrays, "arrays": layout}
+
+
+def lit_vertices(scene: Scene, change: Any = None, flaws: int = 0) -> np.ndarray:
+    """(V, 2, 3): every vertex of the scene's meshes (the export's order) lit with its front
+    material and normal, then with the back material and the reversed normal (OpenGL 2.1,
+    2.14.1), clamped to [0, 1] (2.14.8); ``change`` and ``flaws`` make a catalogue mistake."""
+    view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
+    data = prepare(scene, tessellate(scene), view, scene.shading.specular)
+    if change is not None:
+        data = change(data)
+    every = np.arange(len(data.positions))
+    if not len(every):
+        return np.zeros((0, 2, 3))
+    return np.stack([vertex_colors(data, every, back=False, flaws=flaws),
+                     vertex_colors(data, every, back=True, flaws=flaws)], axis=1).astype(np.float64)
+
+
+def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str
+         ) -> tuple[dict[str, Any], bytes]:
+    """glTF 2.0 (Khronos, sections 3.6-3.7): one primitive per material slot, its triangles
+    in drawing order, positions / normals / COLOR_0 shared; refshade's GL state under
+    ``extras``. Returns the document and its binary buffer."""
+    blobs: list[bytes] = []
+    views: list[dict[str, Any]] = []
+    accessors: list[dict[str, Any]] = []
+
+    def add(data: np.ndarray, component: int, kind: str, target: int, bounds: bool = False) -> int:
+        offset = sum(len(b) for b in blobs)
+        raw = data.tobytes()
+        blobs.append(raw + b"\0" * (-len(raw) % 4))
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(raw), "target": target})
+        accessor = {"bufferView": len(views) - 1, "componentType": component,
+                    "count": len(data), "type": kind}
+        if bounds:
+            accessor["min"] = _floats(data.min(axis=0)) if len(data) else [0.0] * 3
+            accessor["max"] = _floats(data.max(axis=0)) if len(data) else [0.0] * 3
+        accessors.append(accessor)
+        return len(accessors) - 1
+
+    attributes = {"POSITION": add(arrays["positions"], 5126, "VEC3", 34962, bounds=True),
+                  "NORMAL": add(arrays["normals"], 5126, "VEC3", 34962)}
+    if "colors" in arrays:
+        attributes["COLOR_0"] = add(arrays["colors"], 5126, "VEC4", 34962)
+    primitives = []
+    ids = arrays["materials"].ravel()
+    for slot in range(len(state["materials"])):
+        faces = arrays["faces"][ids == slot]
+        if len(faces):
+            primitives.append({"attributes": attributes, "mode": 4, "material": slot,
+                               "indices": add(faces.ravel(), 5125, "SCALAR", 34963)})
+    materials = [{"name": f"material {m}",
+                  "pbrMetallicRoughness": {"baseColorFactor": material["front"]["diffuse"],
+                                           "metallicFactor": 0.0, "roughnessFactor": 1.0},
+                  "doubleSided": bool(state["light_model"]["two_side"] or state["cull"] == "none"),
+                  "extras": {"refshade": material}} for m, material in enumerate(state["materials"])]
+    blob = b"".join(blobs)
+    document = {"asset": {"version": "2.0", "generator": "refshade"},
+                "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "name": "scene"}],
+                "meshes": [{"primitives": primitives, "name": "scene"}],
+                "materials": materials,
+                "buffers": [{"byteLength": len(blob), "uri": buffer_name}],
+                "bufferViews": views, "accessors": accessors,
+                "extras": {"refshade": {k: v for k, v in state.items() if k != "materials"}}}
+    if not primitives:
+        document["meshes"] = []
+        document["nodes"] = [{"name": "scene"}]
+    return document, blob
+
+
+README = """\
+refshade export ({format}): the scene {name!r}{overrides}, for your own renderer.
+
+  gl.txt            the fixed-function GL state, one call per line, in the order a GL
+                    program makes them (viewport, glFrustum/glOrtho, the view matrix
+                    column-major for glLoadMatrixf, glLightModel, each light's glLightfv
+                    values to pass after loading the view, each material's glMaterialfv
+                    front and back and its glColorMaterial, then the mesh)
+  scene.json        the same as JSON, with the eye-space values GL stores and what fixed
+                    function cannot express ("not_expressible")
+  mesh.bin          the triangles as refshade draws them, in world coordinates (modelview
+                    = view): float32 positions (V x 3), normals (V x 3), colors (V x 4, only
+                    if mesh.json says so), uint32 faces (F x 3, counter-clockwise front),
+                    uint32 material slot per face (F); little-endian, one after another
+  mesh.json         the byte offset and shape of each array in mesh.bin
+  scene.gltf        the same mesh as glTF 2.0 (scene.glb.bin), one primitive per material,
+                    refshade's GL state under "extras"
+  reference.png     refshade's image, 16-bit, linear values (as GL's framebuffer holds them)
+  reference.exr     the same, 32-bit float
+  matrices.json     view, projection, model and normal matrices, eye-space lights
+  vertices.npy      the lit colour of every vertex (V x 2 x 3: front, back), as GL's
+  vertices.bin      per-vertex lighting gives it before rasterisation (float32 in .bin)
+
+Check your render (row 0 at the top, linear 8-bit values unless you pass --encoding srgb):
+
+  refshade check {scene} YOUR.png{flags}
+  refshade check {scene} --vertices YOUR-VERTICES.bin{flags}
+"""
+
+
+def export(scene: Any, folder: str | Path, *, force: bool = False, source: str | None = None,
+           **overrides: Any) -> list[Path]:
+    """Write the export folder of ``scene`` (a Scene, a scene file's path or a dict) with the
+    render overrides of :func:`refshade.render` (``method``, ``specular``, ``flat``,
+    ``supersample``, ``width``, ``height``): the files of the module docstring, published
+    all or nothing into ``folder`` (new, empty, or one refshade wrote:
+    :mod:`refshade.tools.outputs`). Returns the paths written."""
+    from .. import render, save_image
+    from .outputs import building, json_text
+
+    given = {k: v for k, v in overrides.items() if v is not None}
+    scene = with_overrides(as_scene(scene), **given)
+    meshes = tessellate(scene)
+    state = gl_state(scene, meshes)
+    arrays = mesh_arrays(meshes)
+    header = mesh_header(arrays)
+    lit = lit_vertices(scene)
+    image = render(scene)
+    document, blob = gltf(state, arrays, "scene.glb.bin")
+    shown = source or scene.source
+    flags = "".join(f" --{'size' if k in ('width', 'height') else k} {v}" for k, v in given.items()
+                    if k not in ("width", "height"))
+    if "width" in given or "height" in given:
+        flags += f" --size {scene.image.width}x{scene.image.height}"
+    readme = README.format(format=FORMAT, name=scene.name or Path(shown).stem,
+                           overrides=f" (overrides:{flags})" if flags else "",
+                           scene=shown, flags=flags)
+    folder = Path(folder)
+    with building(folder, "export", force=force) as tmp:
+        (tmp / "README.txt").write_text(readme)
+        (tmp / "gl.txt").write_text(gl_calls(state, header))
+        (tmp / "scene.json").write_text(json_text({"written_by": "refshade", "format": FORMAT,
+                                                   "scene": shown, "overrides": given, **state}))
+        with open(tmp / "mesh.bin", "wb") as f:
+            for name, _, _ in MESH_ARRAYS:
+                if name in arrays:
+                    f.write(arrays[name].tobytes())
+        (tmp / "mesh.json").write_text(json_text(header))
+        (tmp / "scene.gltf").write_text(json.dumps(document, indent=1) + "\n")
+        (tmp / "scene.glb.bin").write_bytes(blob)
+        save_image(image, tmp / "reference.png", bits=16)
+        save_image(image, tmp / "reference.exr")
+        (tmp / "matrices.json").write_text(json_text({"written_by": "refshade", **matrices(scene)}))
+        np.save(tmp / "vertices.npy", lit)
+        (tmp / "vertices.bin").write_bytes(np.ascontiguousarray(lit, dtype="<f4").tobytes())
+    return [folder / name for name in FILES]

@@ -1,0 +1,213 @@
+"""A renderer's lit vertex colours judged apart from its rasterisation (``check --vertices``).
+
+Gouraud shading lights the vertices, then interpolates (OpenGL 2.1, sections 2.14.1 and
+3.5.1). A renderer's lighting can be checked before its rasteriser: the colour of every
+vertex, front (and, under two-sided lighting, back), against refshade's, on the rules the
+image verdict uses (the share of vertices within the tolerance, the bias bound), and when
+it fails, the catalogue's lighting mistakes evaluated per vertex, the same recipes that make
+the image diagnosis's variants (:func:`refshade.tools.mistakes.recipes`).
+
+The vertices are the export's (``refshade export``: ``mesh.bin`` order); the file holds V x 2
+x 3 values (front, back) or V x 3 (front only), as ``.npy``, raw little-endian float32
+``.bin`` or CSV (one vertex per row).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._pipeline import tessellate
+from ..scene import Scene
+from ..shading import distinct
+from .check import BIAS_LEVELS, DEFAULT_SHARE, DEFAULT_TOLERANCE, CheckError
+from .export import lit_vertices
+from .mistakes import (
+    ANY_METHOD_FLAWS,
+    CAUSE_SHARE,
+    DESCRIPTIONS,
+    FLAWS,
+    INPUT_MISTAKES,
+    KINDS,
+    MISTAKES,
+    NEAREST,
+    PASSING_SHARE,
+    Explanation,
+    Recipe,
+    input_change,
+)
+
+MAX_VERTEX_FILE = 1 << 31
+
+
+def used_vertices(scene: Scene) -> np.ndarray:
+    """Indices of the vertices some triangle uses (only those are lit in a render)."""
+    meshes = tessellate(scene)
+    offsets = np.cumsum([0] + [len(m.positions) for m in meshes])
+    faces = np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]) if meshes else \
+        np.zeros((0, 3), dtype=np.int64)
+    used, _ = distinct(faces.ravel(), int(offsets[-1]))
+    return used
+
+
+def read_vertices(path: Path, count: int) -> np.ndarray:
+    """The file's colours as (count, 2, 3) (front only: the back set to NaN); CheckError, in
+    one line naming the file, for anything else."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if not path.is_file():
+        raise CheckError(f"--vertices: {path}: no such file")
+    if path.stat().st_size > MAX_VERTEX_FILE:
+        raise CheckError(f"--vertices: {path}: over {MAX_VERTEX_FILE >> 20} MiB")
+    try:
+        if suffix == ".npy":
+            values = np.load(path, allow_pickle=False)
+        elif suffix == ".bin":
+            values = np.fromfile(path, dtype="<f4")
+        elif suffix == ".csv":
+            values = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
+        else:
+            raise CheckError(f"--vertices: {path}: expected .npy, .bin (float32) or .csv, "
+                             f"not {suffix or 'no extension'}")
+    except (ValueError, OSError) as exc:
+        if isinstance(exc, CheckError):
+            raise
+        raise CheckError(f"--vertices: {path}: cannot read ({exc})") from None
+    values = np.asarray(values)
+    if not np.issubdtype(values.dtype, np.number) or np.issubdtype(values.dtype, np.complexfloating):
+        raise CheckError(f"--vertices: {path}: holds {values.dtype}, not numbers")
+    flat = values.astype(np.float64).ravel()
+    if flat.size == count * 6:
+        colours = flat.reshape(count, 2, 3)
+    elif flat.size == count * 3:
+        colours = np.concatenate([flat.reshape(count, 1, 3), np.full((count, 1, 3), np.nan)], axis=1)
+    else:
+        raise CheckError(f"--vertices: {path}: {flat.size} values; the scene has {count} vertices: "
+                         f"expected {count} x 2 x 3 (front, back) or {count} x 3 (front)")
+    if not np.isfinite(colours[:, 0]).all() or np.isinf(colours).any():
+        raise CheckError(f"--vertices: {path}: holds values that are not finite numbers")
+    return colours
+
+
+@dataclass
+class VertexVerdict:
+    """The verdict on a renderer's lit vertices (levels of 255, as the image's)."""
+
+    passed: bool
+    vertices: int                   # judged colours (front, and back under two-sided lighting)
+    share_within: float
+    max_levels: float
+    worst: int                      # the vertex of the largest difference
+    bias: tuple[float, float, float]
+    tolerance: float
+    share: float
+    sides: tuple[str, ...]
+    reasons: list[str] = field(default_factory=list)
+    diagnosis: list[Explanation] = field(default_factory=list)
+    diagnosed: bool = False
+
+    @property
+    def causes(self) -> list[Explanation]:
+        return [e for e in self.diagnosis if e.cause]
+
+    def report(self) -> str:
+        lines = [f"vertices: {self.vertices} lit colours ({', '.join(self.sides)}), within "
+                 f"{self.tolerance:g} levels {100 * self.share_within:.3f} % (needed "
+                 f"{100 * self.share:.1f} %), max {self.max_levels:.3g} levels at vertex "
+                 f"{self.worst}, bias {' '.join(f'{b:+.2f}' for b in self.bias)} levels (R G B)"]
+        lines += [f"fails: {r}" for r in self.reasons]
+        if not self.passed and self.diagnosed:
+            if self.causes:
+                lines += [f"cause ({e.kind}): {e.id} explains {100 * e.explained:.0f} % "
+                          f"({e.description})" for e in self.causes]
+            else:
+                lines.append("no known mistake explains it")
+                lines += [f"nearest ({e.kind}): {e.id} explains {100 * e.explained:.0f} % "
+                          f"({e.description})" for e in self.diagnosis]
+        lines.append("PASS" if self.passed else "FAIL")
+        return "\n".join(lines)
+
+    def as_json(self) -> dict[str, Any]:
+        return {"written_by": "refshade", "kind": "vertices", "passed": self.passed,
+                "vertices": self.vertices, "sides": list(self.sides),
+                "share_within": round(self.share_within, 6), "max_levels": round(self.max_levels, 4),
+                "worst_vertex": self.worst, "bias": [round(b, 4) for b in self.bias],
+                "tolerance": self.tolerance, "share": self.share, "reasons": self.reasons,
+                "diagnosis": [e.as_json() for e in self.diagnosis],
+                "explained_by": [e.id for e in self.causes]}
+
+
+def _judge(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share: float
+           ) -> tuple[float, float, int, np.ndarray, list[str]]:
+    """(share within, max, worst row, bias, reasons) of (N, 3) colours in [0, 1]."""
+    levels = np.abs(theirs - ours).max(axis=-1) * 255.0
+    within = float((levels <= tolerance).mean()) if len(levels) else 1.0
+    bias = (theirs - ours).mean(axis=0) * 255.0 if len(levels) else np.zeros(3)
+    reasons = []
+    if within < share:
+        reasons.append(f"{100 * (1 - within):.2f} % of the lit colours are off by more than "
+                       f"{tolerance:g} levels (at most {100 * (1 - share):.1f} % may be)")
+    if np.abs(bias).max() > BIAS_LEVELS:
+        reasons.append(f"the colours are shifted on average by {' '.join(f'{b:+.2f}' for b in bias)} "
+                       f"levels (R G B; at most {BIAS_LEVELS:g} may be)")
+    worst = int(np.argmax(levels)) if len(levels) else 0
+    return within, float(levels.max()) if len(levels) else 0.0, worst, bias, reasons
+
+
+def vertex_recipes(scene: Scene) -> dict[str, Recipe]:
+    """The catalogue's lighting mistakes, made per vertex: changes of the inputs and the
+    equation's switches (those an image diagnosis makes only per pixel included, since here
+    the equation is evaluated at each vertex)."""
+    out: dict[str, Recipe] = {}
+    for mistake in INPUT_MISTAKES:
+        change = input_change(scene, mistake)
+        if change is not None:
+            out[mistake] = Recipe(change=change)
+    for mistake, flaw in (FLAWS | ANY_METHOD_FLAWS).items():
+        if mistake != "two-side-abs" or scene.light_model.two_side:
+            out[mistake] = Recipe(flaws=int(flaw))
+    return {m: out[m] for m in MISTAKES if m in out and KINDS[m] == "lighting"}
+
+
+def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANCE,
+                   share: float = DEFAULT_SHARE, *, diagnose: bool = True) -> VertexVerdict:
+    """Judge the lit vertex colours in ``path`` against refshade's (:func:`lit_vertices`).
+
+    Judged: every vertex a triangle uses, front colour, and back colour under two-sided
+    lighting (one-sided lighting draws back faces with the front colour, 2.14.1). A mistake
+    is a cause when refshade's colours with it pass against the file's and it removes
+    :data:`~refshade.tools.mistakes.PASSING_SHARE` of the squared difference, or when it
+    removes :data:`~refshade.tools.mistakes.CAUSE_SHARE`, as for images."""
+    ours_all = lit_vertices(scene)
+    theirs_all = read_vertices(path, len(ours_all))
+    used = used_vertices(scene)
+    sides = (0, 1) if scene.light_model.two_side else (0,)
+    if scene.light_model.two_side and np.isnan(theirs_all[used, 1]).any():
+        raise CheckError(f"--vertices: {path}: the scene lights both sides; give V x 2 x 3 "
+                         "values (front, back)")
+
+    def picked(colours: np.ndarray) -> np.ndarray:
+        return np.concatenate([colours[used, s] for s in sides]) if len(used) else np.zeros((0, 3))
+
+    ours, theirs = picked(ours_all), picked(theirs_all)
+    within, worst_levels, worst, bias, reasons = _judge(ours, theirs, tolerance, share)
+    verdict = VertexVerdict(not reasons, len(ours), within, worst_levels, int(used[worst % len(used)])
+                            if len(used) else 0, tuple(float(b) for b in bias), tolerance, share,
+                            tuple(("front", "back")[s] for s in sides), reasons)
+    if diagnose and reasons:
+        total = float(np.sum((theirs - ours) ** 2))
+        found = []
+        for mistake, recipe in vertex_recipes(scene).items():
+            variant = picked(lit_vertices(scene, recipe.change, recipe.flaws))
+            explained = 1.0 - float(np.sum((theirs - variant) ** 2)) / total if total else 0.0
+            passes = not _judge(variant, theirs, tolerance, share)[4]
+            cause = explained >= CAUSE_SHARE or (passes and explained >= PASSING_SHARE)
+            found.append(Explanation(mistake, explained, DESCRIPTIONS[mistake], cause))
+        found.sort(key=lambda e: (not e.cause, -e.explained))
+        causes = [e for e in found if e.cause]
+        verdict.diagnosis = causes or [e for e in found if e.explained > 0][:NEAREST]
+        verdict.diagnosed = True
+    return verdict
