@@ -19,29 +19,9 @@ def unit(v):
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
 
 
-def shade_like_a_user(scene, mistake=None, dtype=np.float64, reverse=False):
-    """The scene's image as a hand-written per-pixel shader would draw it (linear, [0, 1]),
-    with ``mistake`` made (an id, or a tuple of ids made together)."""
-    made = set(mistake) if isinstance(mistake, tuple) else {mistake}
-    if "viewer-swapped" in made:
-        scene = dataclasses.replace(scene, light_model=dataclasses.replace(
-            scene.light_model, local_viewer=not scene.light_model.local_viewer))
-    if "half-pixel-shift" in made:         # a frustum half a pixel wider on every side
-        w, h = scene.image.width, scene.image.height
-        fovy = math.degrees(2 * math.atan(math.tan(math.radians(scene.camera.fovy) / 2) * (h + 1) / h))
-        wider = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, fovy=fovy),
-                                    image=dataclasses.replace(scene.image, width=w + 1, height=h + 1))
-        return shade_like_a_user(wider, tuple(made - {"half-pixel-shift"}), dtype)[:h, :w]
-    w, h = scene.image.width, scene.image.height
-    data, frags = rasterize_scene(scene, w, h)
-    view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
-    tri = data.faces[frags.face]
-    bary = frags.weights.astype(dtype)
-    if reverse:                     # the same interpolation summed in the other order
-        tri, bary = tri[:, ::-1], bary[:, ::-1]
-    two_side = scene.light_model.two_side and "two-side-ignored" not in made
-    back = ~frags.front if two_side else np.zeros(len(frags.face), bool)
-    table_ids = data.material_ids[frags.face]
+def _user_lighting(scene, made, data, table_ids, back, view, dtype):
+    """``light_at(p, n)``: the colour at eye-space points with normals, each point of the
+    material ``table_ids`` (back material where ``back``), the mistakes ``made``."""
     # two-side-abs: the back faces keep the front material and take |n.l|, |n.h|
     back_material = back & ("two-side-abs" not in made)
     clamped = (lambda c: np.clip(c, 0, 1)) if "light-colours-clamped" in made else (lambda c: c)
@@ -56,7 +36,7 @@ def shade_like_a_user(scene, mistake=None, dtype=np.float64, reverse=False):
     if "specular-times-diffuse" in made:
         spe = spe * dif
 
-    def light_at(p, n, per_vertex=False):
+    def light_at(p, n):
         """The colour at eye-space points p with normals n (arrays of the same length)."""
         a_cs = clamped(np.asarray(scene.light_model.ambient[:3], dtype))
         if "ambient-missing" in made:
@@ -113,6 +93,33 @@ def shade_like_a_user(scene, mistake=None, dtype=np.float64, reverse=False):
                 + highlight[:, None] * spe * s_cl)
         return np.clip(colour, 0, 1)
 
+    return light_at
+
+
+def shade_like_a_user(scene, mistake=None, dtype=np.float64, reverse=False):
+    """The scene's image as a hand-written per-pixel shader would draw it (linear, [0, 1]),
+    with ``mistake`` made (an id, or a tuple of ids made together)."""
+    made = set(mistake) if isinstance(mistake, tuple) else {mistake}
+    if "viewer-swapped" in made:
+        scene = dataclasses.replace(scene, light_model=dataclasses.replace(
+            scene.light_model, local_viewer=not scene.light_model.local_viewer))
+    if "half-pixel-shift" in made:         # a frustum half a pixel wider on every side
+        w, h = scene.image.width, scene.image.height
+        fovy = math.degrees(2 * math.atan(math.tan(math.radians(scene.camera.fovy) / 2) * (h + 1) / h))
+        wider = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, fovy=fovy),
+                                    image=dataclasses.replace(scene.image, width=w + 1, height=h + 1))
+        return shade_like_a_user(wider, tuple(made - {"half-pixel-shift"}), dtype)[:h, :w]
+    w, h = scene.image.width, scene.image.height
+    data, frags = rasterize_scene(scene, w, h)
+    view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
+    tri = data.faces[frags.face]
+    bary = frags.weights.astype(dtype)
+    if reverse:                     # the same interpolation summed in the other order
+        tri, bary = tri[:, ::-1], bary[:, ::-1]
+    two_side = scene.light_model.two_side and "two-side-ignored" not in made
+    back = ~frags.front if two_side else np.zeros(len(frags.face), bool)
+    light_at = _user_lighting(scene, made, data, data.material_ids[frags.face], back, view, dtype)
+
     positions = data.positions.astype(dtype)
     normals = data.normals.astype(dtype)
     sign = np.where(back, -1.0, 1.0).astype(dtype)[:, None]
@@ -144,6 +151,27 @@ def shade_like_a_user(scene, mistake=None, dtype=np.float64, reverse=False):
     elif "flipped-vertically" in made:
         image = image[::-1]
     return image
+
+
+def lit_vertices_like_a_user(scene, mistake=None):
+    """(V, 2, 3): every vertex lit as a hand-written per-vertex lighting would light it,
+    front (its material, its normal) and back (under two-sided lighting the back material,
+    the normal reversed; else the front colour), in the export's vertex order, with
+    ``mistake`` made."""
+    made = set(mistake) if isinstance(mistake, tuple) else {mistake}
+    if "viewer-swapped" in made:
+        scene = dataclasses.replace(scene, light_model=dataclasses.replace(
+            scene.light_model, local_viewer=not scene.light_model.local_viewer))
+    data, _ = rasterize_scene(scene, 2, 2)
+    view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
+    count = len(data.positions)
+    sides = []
+    two_side = scene.light_model.two_side and "two-side-ignored" not in made
+    for back in (False, True) if two_side else (False,):
+        facing = np.full(count, back)
+        light_at = _user_lighting(scene, made, data, data.vertex_material, facing, view, np.float64)
+        sides.append(light_at(data.positions, -data.normals if back else data.normals))
+    return np.stack(sides * (3 - len(sides)), axis=1)      # one-sided: a back face shows the front
 
 
 def to_levels(image, rounding=np.rint):

@@ -185,11 +185,12 @@ static void apply_material(const Material *mt, int as_back_only) {
 }
 
 /* The lit colour of every vertex, front then back, through feedback: each vertex drawn as
- * a point (points are lit with the front material, 2.14.1), the back pass with the back
- * material as the front one and the normal reversed. The projection only decides clipping,
+ * a point (points are lit with the front material, 2.14.1), the back pass (two-sided
+ * lighting only; else a back face shows the front colour) with the back material as the
+ * front one and the normal reversed. The projection only decides clipping,
  * so a box around every eye-space position keeps every point. */
 static void lit_vertices(const MeshData *m, const Material *mats, int nmat, const char *out,
-                         const float *view) {
+                         const float *view, int two_side) {
     long v = m->vertices;
     float *lit = calloc((size_t)v * 6 + 1, sizeof(float));
     uint32_t *vmat = calloc((size_t)v + 1, sizeof(uint32_t));
@@ -209,7 +210,7 @@ static void lit_vertices(const MeshData *m, const Material *mats, int nmat, cons
     glMatrixMode(GL_MODELVIEW);
     const long batch = 4096;
     GLfloat *buffer = malloc(sizeof(GLfloat) * 8 * batch);
-    for (int side = 0; side < 2; side++)
+    for (int side = 0; side < (two_side ? 2 : 1); side++)
         for (long start = 0; start < v; start += batch) {
             long end = start + batch < v ? start + batch : v;
             glFeedbackBuffer((GLsizei)(8 * batch), GL_3D_COLOR, buffer);
@@ -234,6 +235,8 @@ static void lit_vertices(const MeshData *m, const Material *mats, int nmat, cons
                 for (int c = 0; c < 3; c++)
                     lit[6 * i + 3 * side + c] = buffer[8 * (i - start) + 4 + c];
         }
+    if (!two_side)               /* one-sided lighting: a back face shows the front colour */
+        for (long i = 0; i < v; i++) memcpy(lit + 6 * i + 3, lit + 6 * i, 3 * sizeof(float));
     glMatrixMode(GL_PROJECTION);
     glPopMatrix();
     glMatrixMode(GL_MODELVIEW);
@@ -250,7 +253,7 @@ int main(int argc, char **argv) {
     snprintf(path, sizeof path, "%s/gl.txt", argv[1]);
     FILE *f = fopen(path, "r");
     if (!f) fail("cannot read", path);
-    int vw = 0, vh = 0, ss = 1, nmat = 0;
+    int vw = 0, vh = 0, ss = 1, nmat = 0, two_side = 0;
     float view[16];
     Material *mats = NULL;
     MeshData mesh = {0};
@@ -307,8 +310,8 @@ int main(int argc, char **argv) {
             sscanf(rest, "%d", &i);
             glLightModeli(GL_LIGHT_MODEL_LOCAL_VIEWER, i);
         } else if (!strcmp(name, "light_model_two_side")) {
-            sscanf(rest, "%d", &i);
-            glLightModeli(GL_LIGHT_MODEL_TWO_SIDE, i);
+            sscanf(rest, "%d", &two_side);
+            glLightModeli(GL_LIGHT_MODEL_TWO_SIDE, two_side);
         } else if (!strcmp(name, "light")) {
             if (sscanf(rest, "%d %63s%n", &i, a, &used) != 2) fail("gl.txt: bad light line", line);
             GLenum p = light_param(a);
@@ -381,7 +384,7 @@ int main(int argc, char **argv) {
                 rgb[((size_t)y * w + x) * 3 + ch] = (unsigned char)lround(sum / (ss * ss));
             }
     write_png(argv[2], rgb, w, h);
-    if (argc > 3) lit_vertices(&mesh, mats, nmat, argv[3], view);
+    if (argc > 3) lit_vertices(&mesh, mats, nmat, argv[3], view, two_side);
     OSMesaDestroyContext(ctx);
     return 0;
 }

@@ -208,6 +208,17 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="the folder to write (new, empty, or one refshade wrote)")
     x.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
+    u = sub.add_parser("suite", help="a conformance suite for your renderer (docs/integrate.md)")
+    suite = u.add_subparsers(dest="suite_command", required=True, parser_class=Parser)
+    ue = suite.add_parser("export", parents=[common, reads, folder, overrides],
+                          help="export the catalogue's scenes (or the ones given) with a cases.toml "
+                               "manifest whose images are DIR/renders/NAME.png")
+    ue.add_argument("output", metavar="DIR", help="the suite's folder (new, empty, or refshade's)")
+    ue.add_argument("scenes", nargs="*", help="scene files (default: the catalogue: scenes/check, "
+                                              "scenes/opengl, scenes/stiff)")
+    ue.add_argument("--fixed-function", action="store_true",
+                    help="draw each scene as fixed-function OpenGL can (Gouraud for per-pixel "
+                         "methods, GL_FLAT, Blinn's highlight); the overrides go into cases.toml")
     t = sub.add_parser("report", parents=[common, reads, folder, runs, overrides],
                        help="the HTML comparison report (needs the validation stack)")
     t.add_argument("scenes", nargs="*", help="scene files (default: the built-in dies)")
@@ -582,6 +593,16 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _suite(args: argparse.Namespace) -> int:
+    from .export import export_suite
+
+    manifest = export_suite(Path(args.output), [Path(p) for p in args.scenes],
+                            fixed=args.fixed_function, force=args.force,
+                            allow_outside_paths=args.allow_outside_paths, **_overrides(args))
+    _say(args, f"wrote {manifest}; draw each case into {manifest.parent / 'renders'}")
+    return 0
+
+
 def _one_line(text: str) -> str:
     """Control characters (a key or value from the file may hold newlines) escaped."""
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
@@ -619,7 +640,8 @@ def _main(argv: list[str] | None) -> int:
 
     args = build_parser().parse_args(argv)
     commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures,
-                "check": _check, "report": _report, "matrices": _matrices, "export": _export}
+                "check": _check, "report": _report, "matrices": _matrices, "export": _export,
+                "suite": _suite}
     try:
         return commands[args.command](args)
     except SceneError as exc:

@@ -78,9 +78,21 @@ def materials_of(meshes: list[Mesh]) -> list[dict[str, Any]]:
     return table
 
 
-def not_expressible(scene: Scene) -> list[str]:
+GL_MAX_SHININESS = 128.0
+"""OpenGL 2.1, section 2.14.2 (table 2.11): GL_SHININESS outside [0, 128] is an error."""
+
+
+def _steepest(meshes: list[Mesh]) -> float:
+    return max((m.shininess for mesh in meshes for m in (*mesh.materials, *mesh.back_materials)),
+               default=0.0)
+
+
+def not_expressible(scene: Scene, meshes: list[Mesh] | None = None) -> list[str]:
     """What of the scene fixed-function OpenGL 2.1 cannot draw as refshade does."""
     shading, reasons = scene.shading, []
+    steepest = _steepest(tessellate(scene) if meshes is None else meshes)
+    if steepest > GL_MAX_SHININESS:
+        reasons.append(f"shininess {steepest:g}: GL_SHININESS is limited to [0, 128] (2.14.2)")
     if shading.method == "phong":
         reasons.append("method phong: per-pixel lighting needs a shader (export with --method gouraud "
                        "for fixed function)")
@@ -135,7 +147,7 @@ def gl_state(scene: Scene, meshes: list[Mesh]) -> dict[str, Any]:
         "clear_color": _floats(scene.image.background) + [1.0],
         "depth": {"test": "less", "range": [0.0, 1.0], "clear": 1.0},
         "materials": materials_of(meshes),
-        "not_expressible": not_expressible(scene),
+        "not_expressible": not_expressible(scene, meshes),
     }
 
 
@@ -226,9 +238,11 @@ def mesh_header(arrays: dict[str, np.ndarray]) -> dict[str, Any]:
 
 
 def lit_vertices(scene: Scene, change: Any = None, flaws: int = 0) -> np.ndarray:
-    """(V, 2, 3): every vertex of the scene's meshes (the export's order) lit with its front
-    material and normal, then with the back material and the reversed normal (OpenGL 2.1,
-    2.14.1), clamped to [0, 1] (2.14.8); ``change`` and ``flaws`` make a catalogue mistake."""
+    """(V, 2, 3): every vertex of the scene's meshes (the export's order) lit as a front face
+    draws it (its front material and normal) and as a back face draws it: under two-sided
+    lighting the back material with the normal reversed, else the front colour again (OpenGL
+    2.1, 2.14.1); clamped to [0, 1] (2.14.8). ``change`` and ``flaws`` make a catalogue
+    mistake."""
     view = look_at(scene.camera.eye, scene.camera.target, scene.camera.up)
     data = prepare(scene, tessellate(scene), view, scene.shading.specular)
     if change is not None:
@@ -236,8 +250,9 @@ def lit_vertices(scene: Scene, change: Any = None, flaws: int = 0) -> np.ndarray
     every = np.arange(len(data.positions))
     if not len(every):
         return np.zeros((0, 2, 3))
-    return np.stack([vertex_colors(data, every, back=False, flaws=flaws),
-                     vertex_colors(data, every, back=True, flaws=flaws)], axis=1).astype(np.float64)
+    front = vertex_colors(data, every, back=False, flaws=flaws)
+    back = vertex_colors(data, every, back=True, flaws=flaws) if data.two_side else front
+    return np.stack([front, back], axis=1).astype(np.float64)
 
 
 def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str
@@ -313,7 +328,9 @@ refshade export ({format}): the scene {name!r}{overrides}, for your own renderer
   reference.exr     the same, 32-bit float
   matrices.json     view, projection, model and normal matrices, eye-space lights
   vertices.npy      the lit colour of every vertex (V x 2 x 3: front, back), as GL's
-  vertices.bin      per-vertex lighting gives it before rasterisation (float32 in .bin)
+  vertices.bin      per-vertex lighting gives it before rasterisation (float32 in .bin); the
+                    back colour is the back material's with the normal reversed under
+                    two-sided lighting, else the front colour (what a back face shows)
 
 Check your render (row 0 at the top, linear 8-bit values unless you pass --encoding srgb):
 
@@ -368,3 +385,93 @@ def export(scene: Any, folder: str | Path, *, force: bool = False, source: str |
         np.save(tmp / "vertices.npy", lit)
         (tmp / "vertices.bin").write_bytes(np.ascontiguousarray(lit, dtype="<f4").tobytes())
     return [folder / name for name in FILES]
+
+
+SUITE_GROUPS = ("check", "opengl", "stiff")
+"""The catalogue's folders under the repository's ``scenes/`` that ``suite export`` takes."""
+
+
+def catalogue() -> list[Path]:
+    """The catalogue's scene files (:data:`SUITE_GROUPS`), or [] where refshade runs without
+    its repository's ``scenes/`` folder (an installed wheel)."""
+    root = Path(__file__).resolve().parents[2] / "scenes"
+    return [p for group in SUITE_GROUPS for p in sorted((root / group).glob("*.toml"))
+            if p.is_file()]
+
+
+def fixed_function(scene: Scene) -> dict[str, Any] | None:
+    """The overrides that make ``scene`` drawable by fixed-function OpenGL 2.1 as refshade
+    draws it: per-pixel and ray-traced methods lit per vertex (Gouraud), the lecture's
+    centroid flat shading as GL_FLAT's last vertex, Blinn's highlight (GL's n.h); None where
+    no override can (colour-index lighting, a shininess over GL's 128)."""
+    shading = scene.shading
+    if shading.color_mode == "index" or _steepest(tessellate(scene)) > GL_MAX_SHININESS:
+        return None
+    out: dict[str, Any] = {}
+    if shading.method in ("phong", "exact"):
+        out["method"] = "gouraud"
+    if shading.method == "flat" and shading.flat == "polygon":
+        out["flat"] = "provoking"
+    if shading.specular == "phong":
+        out["specular"] = "blinn"
+    return out
+
+
+SUITE_README = """\
+refshade conformance suite ({format}): {count} cases{mode}.
+
+Each folder NAME/ is a `refshade export` of one scene (NAME/README.txt says what each
+file is). Draw each into renders/NAME.png (8-bit, linear values, row 0 at the top), then:
+
+  refshade check --manifest {folder}/cases.toml --junit out.xml
+
+{left_out}"""
+
+
+def export_suite(folder: str | Path, scenes: list[Path] | None = None, *, fixed: bool = False,
+                 force: bool = False, allow_outside_paths: bool = False,
+                 **overrides: Any) -> Path:
+    """Export every scene (the catalogue when none is given) into ``folder/NAME/`` and write
+    ``folder/cases.toml``, a manifest whose images are ``renders/NAME.png``; ``fixed``
+    applies :func:`fixed_function` to each scene (scenes it cannot express are left out, and
+    said so in ``README.txt``). Returns the manifest's path."""
+    from ..scenefile import load_scene
+    from .outputs import OutputError, building, unique_names
+
+    paths = [Path(p) for p in scenes] if scenes else catalogue()
+    if not paths:
+        raise OutputError("suite export: the catalogue's scenes are not here (an installed "
+                          "refshade has no scenes/ folder); give scene files")
+    loaded = [load_scene(p, allow_outside_paths=allow_outside_paths) for p in paths]
+    given = {k: v for k, v in overrides.items() if v is not None}
+    cases, left_out = [], []
+    for path, scene in zip(paths, loaded):
+        extra = fixed_function(scene) if fixed else {}
+        if extra is None:
+            why = "; ".join(r for r in not_expressible(scene) if not r.startswith(
+                ("method", "flat", "specular")))
+            left_out.append(f"{path}: {why}")
+            continue
+        cases.append((path, scene, extra | given))
+    names = unique_names(f"{p.parent.name}-{p.stem}" for p, _, _ in cases)
+    folder = Path(folder)
+    with building(folder, "suite", force=force) as tmp:
+        lines = ["# written by refshade suite export: one case per exported scene;",
+                 "# draw each into renders/NAME.png, then refshade check --manifest cases.toml", ""]
+        for name, (path, scene, extra) in zip(names, cases):
+            export(scene, folder / name, force=force, source=str(path.resolve()), **extra)
+            lines += ["[[case]]", f"name = {json.dumps(name)}",
+                      f"scene = {json.dumps(str(path.resolve()))}",
+                      f"image = {json.dumps(f'renders/{name}.png')}"]
+            lines += [f"{k} = {json.dumps(v)}" for k, v in extra.items()
+                      if k in ("method", "specular", "flat", "supersample")]
+            lines.append("")
+        (tmp / "cases.toml").write_text("\n".join(lines))
+        (tmp / "README.txt").write_text(SUITE_README.format(
+            format=FORMAT, count=len(cases), folder=folder,
+            mode=" as fixed-function OpenGL draws them (--fixed-function)" if fixed else "",
+            left_out="".join(f"left out: {line}\n" for line in left_out)))
+    renders = folder / "renders"
+    if not renders.is_symlink():
+        renders.mkdir(exist_ok=True)
+    return folder / "cases.toml"

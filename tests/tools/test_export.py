@@ -1,0 +1,133 @@
+"""``refshade export``: the files another renderer reads, the glTF read back by trimesh, and
+the render overrides of ``check`` and manifests."""
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refshade
+from refshade.tools.check import check_image
+from refshade.tools.export import FILES, MESH_ARRAYS, export
+
+from helpers import needs, one_error_line, run
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+
+
+def _mesh(folder):
+    header = json.loads((folder / "mesh.json").read_text())
+    raw = (folder / "mesh.bin").read_bytes()
+    arrays = {}
+    for entry in header["arrays"]:
+        part = raw[entry["offset"]:entry["offset"] + entry["bytes"]]
+        arrays[entry["name"]] = np.frombuffer(part, dtype="<" + {"float32": "f4", "uint32": "u4"}
+                                              [entry["dtype"]]).reshape(entry["shape"])
+    return header, arrays, len(raw)
+
+
+def test_the_export_holds_every_file_and_the_mesh_as_its_header_says(tmp_path):
+    scene = refshade.load_scene(SCENES / "check" / "die.toml")
+    written = export(scene, tmp_path / "die", method="gouraud")
+    assert sorted(p.name for p in written) == sorted(FILES)
+    assert all(p.is_file() for p in written)
+    header, arrays, size = _mesh(tmp_path / "die")
+    assert size == sum(e["bytes"] for e in header["arrays"])          # nothing left over
+    meshes = refshade.tessellate(scene)
+    positions = np.concatenate([m.positions for m in meshes])
+    # float32 holds the world positions to its own rounding (2^-24 relative)
+    assert np.allclose(arrays["positions"], positions, rtol=1e-6, atol=1e-6)
+    assert header["vertices"] == len(positions)
+    assert [e["name"] for e in header["arrays"]] == [n for n, _, _ in MESH_ARRAYS if n in arrays]
+    lit = np.load(tmp_path / "die" / "vertices.npy")
+    assert lit.shape == (len(positions), 2, 3)
+    state = json.loads((tmp_path / "die" / "scene.json").read_text())
+    assert state["shade_model"] == "smooth" and state["not_expressible"] == []
+    calls = (tmp_path / "die" / "gl.txt").read_text().splitlines()
+    assert calls[1].startswith("viewport 0 0 ") and calls[-1].startswith("mesh mesh.bin ")
+    assert (tmp_path / "die" / "reference.png").read_bytes()[24] == 16       # IHDR bit depth
+
+
+def test_what_fixed_function_cannot_draw_is_said():
+    from refshade.tools.export import fixed_function, not_expressible
+
+    highlight = refshade.load_scene(SCENES / "stiff" / "highlight.toml")     # shininess 1000
+    assert any("128" in r for r in not_expressible(highlight))
+    assert fixed_function(highlight) is None
+    phong = refshade.load_scene(SCENES / "check" / "sphere-two-lights.toml")
+    assert fixed_function(phong) == {"method": "gouraud", "specular": "blinn"}
+
+
+def test_export_leaves_a_users_folder_alone(tmp_path, capsys):
+    theirs = tmp_path / "mine"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("mine")
+    rc, _, err = run(capsys, "export", SCENES / "check" / "die.toml", "-o", theirs)
+    assert rc == 2 and "notes.txt" in one_error_line(err)
+    assert sorted(p.name for p in theirs.iterdir()) == ["notes.txt"]
+
+
+@needs("trimesh")
+@pytest.mark.parametrize("name", ["check/die", "opengl/two-side", "opengl/face-materials"])
+def test_the_gltf_read_by_trimesh_renders_the_same_image(tmp_path, name):
+    import trimesh
+
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    export(scene, tmp_path / "x")
+    document = json.loads((tmp_path / "x" / "scene.gltf").read_text())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")             # read without a warning
+        loaded = trimesh.load(tmp_path / "x" / "scene.gltf", process=False, force="scene")
+    primitives = document["meshes"][0]["primitives"]
+    geometries = list(loaded.geometry.values())
+    assert len(geometries) == len(primitives)
+    objects = []
+    for primitive, geometry in zip(primitives, geometries):
+        material = document["materials"][primitive["material"]]["extras"]["refshade"]
+        obj = {"shape": "mesh", "positions": np.asarray(geometry.vertices).tolist(),
+               "faces": np.asarray(geometry.faces).tolist(),
+               "normals": np.asarray(geometry.vertex_normals).tolist(),
+               "material": material["front"], "back_material": material["back"]}
+        objects.append(obj)
+    tables = {"image": {"width": scene.image.width, "height": scene.image.height,
+                        "background": list(scene.image.background)},
+              "camera": {k: getattr(scene.camera, k) for k in ("eye", "target", "up", "fovy",
+                                                                "near", "far")},
+              "shading": {"method": scene.shading.method, "specular": scene.shading.specular,
+                          "supersample": scene.shading.supersample, "flat": scene.shading.flat,
+                          "cull": scene.shading.cull},
+              "light_model": {"ambient": list(scene.light_model.ambient),
+                              "local_viewer": scene.light_model.local_viewer,
+                              "two_side": scene.light_model.two_side},
+              "lights": [{k: list(v) if isinstance(v, tuple) else v for k, v in
+                          vars(light.resolved(i)).items()} for i, light in enumerate(scene.lights)],
+              "objects": objects}
+    again = refshade.scene_from_dict(tables)
+    verdict = check_image(scene, refshade.to_8bit(refshade.render(again)), strict=True,
+                          diagnose=False)
+    # float32 positions move an edge by ~1e-7 pixel: the same image to 8-bit rounding
+    assert verdict.passed and verdict.max_levels <= 1.0, verdict.report()
+
+
+def test_check_takes_the_render_overrides(tmp_path, capsys):
+    scene = SCENES / "check" / "sphere-two-lights.toml"
+    image = tmp_path / "gouraud.png"
+    refshade.save_image(refshade.render(scene, method="gouraud"), image)
+    rc, out, _ = run(capsys, "check", scene, image, "--method", "gouraud", "--no-diff")
+    assert rc == 0, out
+    rc, out, _ = run(capsys, "check", scene, image, "--no-diff")       # the scene's Phong
+    assert rc == 1 and "per-vertex-lighting" in out
+
+
+def test_a_manifest_takes_the_render_overrides_and_names_a_bad_one(tmp_path, capsys):
+    scene = SCENES / "check" / "sphere-two-lights.toml"
+    refshade.save_image(refshade.render(scene, method="gouraud"), tmp_path / "g.png")
+    manifest = tmp_path / "cases.toml"
+    manifest.write_text(f'[[case]]\nscene = "{scene}"\nimage = "g.png"\nmethod = "gouraud"\n')
+    rc, out, _ = run(capsys, "check", "--manifest", manifest, "-q")
+    assert rc == 0, out
+    manifest.write_text(f'[[case]]\nscene = "{scene}"\nimage = "g.png"\nmethod = "gooraud"\n')
+    rc, _, err = run(capsys, "check", "--manifest", manifest)
+    assert rc == 2 and "case[0].method" in one_error_line(err)
