@@ -22,11 +22,12 @@ from .mesh import Mesh, vertex_normals
 from .scene import Camera, ImageSpec, Light, LightModel, Scene, SceneObject, Shading
 from .scenefile import load_scene, scene_from_dict
 from .scenes import builtin_scene, builtin_scene_path
+from .tools.export import export
 
 __all__ = [
     "load_scene", "scene_from_dict", "render", "render_detailed", "render_color_index", "Rendered",
     "tessellate",
-    "matrices",
+    "matrices", "export",
     "save_image", "load_image", "RefshadeWarning",
     "to_8bit", "builtin_scene", "builtin_scene_path", "vertex_normals", "SceneError",
     "Scene", "Camera", "ImageSpec", "Shading", "LightModel", "Light", "Material",

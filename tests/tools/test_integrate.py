@@ -7,6 +7,7 @@ with each lighting mistake, made by an independent per-vertex lighting in the te
 
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -108,3 +109,48 @@ def test_a_vertex_file_of_the_wrong_length_is_one_line(tmp_path, capsys):
     rc, _, err = run(capsys, "check", ROOT / "scenes" / "check" / "die.toml", "--vertices",
                      tmp_path / "lit.bin")
     assert rc == 2 and err.strip().count("\n") == 0 and "lit.bin" in err and "vertices" in err
+
+
+GLSL = ROOT / "examples" / "glsl" / "draw_export.py"
+
+
+def _draw_glsl(folder, names, mistake=None):
+    """Every case drawn by the GLSL example in one process (it imports nothing of refshade's)."""
+    script = (f"import sys; sys.path.insert(0, {str(GLSL.parent)!r}); import draw_export\n"
+              f"for name in {names!r}:\n"
+              f"    draw_export.draw(__import__('pathlib').Path({str(folder)!r}) / name, "
+              f"__import__('pathlib').Path({str(folder)!r}) / 'renders' / (name + '.png'), "
+              f"{mistake!r})\n")
+    subprocess.run([sys.executable, "-c", script], check=True, capture_output=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def per_pixel_suite(tmp_path_factory):
+    from refshade.peers import opengl
+
+    if opengl.unavailable():
+        pytest.skip(opengl.unavailable())
+    folder = tmp_path_factory.mktemp("glsl") / "suite"
+    manifest = export_suite(folder, method="phong")
+    names = [p.name for p in folder.iterdir() if p.is_dir() and p.name != "renders"]
+    return folder, manifest, names
+
+
+def test_the_glsl_example_passes_the_whole_suite(per_pixel_suite, capsys):
+    folder, manifest, names = per_pixel_suite
+    assert "import refshade" not in GLSL.read_text() and "from refshade" not in GLSL.read_text()
+    _draw_glsl(folder, names)
+    assert len(names) >= 26              # every catalogue scene: a shader has no limit of 128
+    rc, out, _ = run(capsys, "check", "--manifest", manifest, "-q")
+    assert rc == 0, out
+
+
+def test_the_glsl_example_with_the_viewer_reversed_is_caught(per_pixel_suite):
+    folder, manifest, _ = per_pixel_suite
+    names = ["check-die", "check-sphere-two-lights", "opengl-local-viewer"]
+    _draw_glsl(folder, names, "viewer-reversed")
+    batch = run_batch(read_manifest(manifest, {}))
+    for case in batch.cases:
+        if case.name in names:
+            assert not case.verdict.passed
+            assert case.verdict.causes[0].id == "viewer-reversed", case.verdict.report()
