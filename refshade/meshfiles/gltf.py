@@ -267,6 +267,34 @@ def _triangles(mode: int, count: int, where: str) -> np.ndarray:
 RGB = tuple[float, float, float]
 
 
+GL_MATERIAL_KEYS = ("ambient", "diffuse", "specular", "emission", "shininess")
+
+
+def _refshade_material(entry: dict[str, Any], key: str) -> dict[str, Any] | None:
+    """The glMaterial parameters ``refshade export`` stores under a material's
+    ``extras.refshade.front`` (None where there are none): the exact front material, which
+    the metallic-roughness fields beside it only preview for other viewers."""
+    extras = entry.get("extras")
+    stored = extras.get("refshade") if isinstance(extras, dict) else None
+    front = stored.get("front") if isinstance(stored, dict) else None
+    if front is None:
+        return None
+    where = f"{key}.extras.refshade.front"
+    if not isinstance(front, dict) or set(front) != set(GL_MATERIAL_KEYS):
+        raise MeshFileError(f"{where}: expected the keys {', '.join(GL_MATERIAL_KEYS)}")
+    fields: dict[str, Any] = {}
+    for name in GL_MATERIAL_KEYS:
+        value = front[name]
+        numbers = [value] if name == "shininess" else value
+        if (not isinstance(numbers, list) or len(numbers) not in ((1,) if name == "shininess" else (3, 4))
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                           and abs(v) <= MAX_MAGNITUDE for v in numbers)):
+            raise MeshFileError(f"{where}.{name}: expected "
+                                f"{'a number' if name == 'shininess' else '3 or 4 numbers'}")
+        fields[name] = float(value) if name == "shininess" else tuple(float(v) for v in value)
+    return fields
+
+
 def _material(document: _Document, index: int, unused: Unused) -> tuple[dict[str, Any], RGB]:
     """The fields a glTF material sets over the scene object's material, and its base
     colour (RGB) for vertex colours to multiply."""
@@ -275,6 +303,9 @@ def _material(document: _Document, index: int, unused: Unused) -> tuple[dict[str
     pbr = entry.get("pbrMetallicRoughness", {})
     r, g, b = (float(v) for v in pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))[:3])
     base: RGB = (r, g, b)
+    exact = _refshade_material(entry, key)
+    if exact is not None:                 # the export's vertex colours are the colours themselves
+        return exact, (1.0, 1.0, 1.0)
     for name in ("metallicFactor", "roughnessFactor"):
         if name in pbr:
             unused.note(f"{name} (metallic-roughness has no counterpart in the classic model)",

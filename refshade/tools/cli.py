@@ -143,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", parents=[common, reads, overrides],
                        help="compare refshade with a peer renderer on a scene")
     c.add_argument("scene", nargs="?", help="TOML scene file (default: the built-in die scene)")
+    c.add_argument("--size", type=_size, metavar="WxH", help="override image width and height")
     c.add_argument("--with", dest="peer", choices=(*PEERS, "all"),
                    default="all", help="peer renderer: opengl (Mesa fixed function), pyrender "
                    "(OSMesa), mitsuba (diffuse scenes), povray (exact surfaces) or all")
@@ -231,6 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the --images store colour (default: %(default)s)")
     t.add_argument("--no-peers", action="store_true",
                    help="leave the peer renderers out (a report of your images only)")
+    t.add_argument("--size", type=_size, metavar="WxH",
+                   help="override every scene's image width and height")
     t.add_argument("--max-width", type=_positive, metavar="PIXELS",
                    help="shrink wider scenes to this width (default: every scene at its own size; "
                         "a scene with your image stays at your image's size)")
@@ -405,7 +408,7 @@ def _report(args: argparse.Namespace) -> int:
                              allow_outside_paths=args.allow_outside_paths, images=images,
                              encoding=args.encoding, peers=not args.no_peers,
                              max_width=args.max_width, execution=execution,
-                             overrides=_overrides(args, size=False))
+                             overrides=_overrides(args))
     _say(args, f"wrote {index}")
     return 0
 

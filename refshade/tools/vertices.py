@@ -194,8 +194,10 @@ def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANC
 
     ours, theirs = picked(ours_all), picked(theirs_all)
     within, worst_levels, worst, bias, reasons = _judge(ours, theirs, tolerance, share)
-    verdict = VertexVerdict(not reasons, len(ours), within, worst_levels, int(used[worst % len(used)])
-                            if len(used) else 0, tuple(float(b) for b in bias), tolerance, share,
+    # the worst row of the front-then-back list, as a vertex index
+    worst_vertex = int(used[worst % len(used)]) if len(used) else 0
+    verdict = VertexVerdict(not reasons, len(ours), within, worst_levels, worst_vertex,
+                            (float(bias[0]), float(bias[1]), float(bias[2])), tolerance, share,
                             tuple(("front", "back")[s] for s in sides), reasons)
     if diagnose and reasons:
         total = float(np.sum((theirs - ours) ** 2))

@@ -131,3 +131,32 @@ def test_a_manifest_takes_the_render_overrides_and_names_a_bad_one(tmp_path, cap
     manifest.write_text(f'[[case]]\nscene = "{scene}"\nimage = "g.png"\nmethod = "gooraud"\n')
     rc, _, err = run(capsys, "check", "--manifest", manifest)
     assert rc == 2 and "case[0].method" in one_error_line(err)
+
+
+@pytest.mark.parametrize("name", ["check/die", "opengl/face-materials", "check/sphere-two-lights"])
+def test_the_gltf_read_by_refshades_own_reader_renders_the_same_image(tmp_path, name):
+    """The front materials come back from ``extras`` exactly (a back material and a
+    colour-material mode are the scene object's, as for any mesh file)."""
+    import tomllib
+
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    export(scene, tmp_path / "x")
+    tables = tomllib.loads((SCENES / f"{name}.toml").read_text())
+    tables["objects"] = [{"shape": "mesh", "path": "scene.gltf"}]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")             # the export reads back without a warning
+        again = refshade.scene_from_dict(tables, source=str(tmp_path / "x" / "scene.toml"))
+        image = refshade.render(again)
+    verdict = check_image(scene, refshade.to_8bit(image), strict=True, diagnose=False)
+    assert verdict.passed and verdict.max_levels <= 1.0, verdict.report()
+
+
+def test_a_hostile_refshade_material_in_a_gltf_is_one_error(tmp_path):
+    from refshade.meshfiles.gltf import _refshade_material
+    from refshade.meshfiles import MeshFileError
+
+    bad = {"extras": {"refshade": {"front": {"ambient": [1, 2], "diffuse": [0, 0, 0],
+                                             "specular": [0, 0, 0], "emission": [0, 0, 0],
+                                             "shininess": 1}}}}
+    with pytest.raises(MeshFileError, match=r"materials\[0\]\.extras\.refshade\.front\.ambient"):
+        _refshade_material(bad, "materials[0]")
