@@ -152,8 +152,8 @@ def test_the_gltf_read_by_refshades_own_reader_renders_the_same_image(tmp_path, 
 
 
 def test_a_hostile_refshade_material_in_a_gltf_is_one_error(tmp_path):
-    from refshade.meshfiles.gltf import _refshade_material
     from refshade.meshfiles import MeshFileError
+    from refshade.meshfiles.gltf import _refshade_material
 
     bad = {"extras": {"refshade": {"front": {"ambient": [1, 2], "diffuse": [0, 0, 0],
                                              "specular": [0, 0, 0], "emission": [0, 0, 0],
