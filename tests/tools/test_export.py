@@ -160,3 +160,13 @@ def test_a_hostile_refshade_material_in_a_gltf_is_one_error(tmp_path):
                                              "shininess": 1}}}}
     with pytest.raises(MeshFileError, match=r"materials\[0\]\.extras\.refshade\.front\.ambient"):
         _refshade_material(bad, "materials[0]")
+
+
+@needs("jinja2")
+def test_the_report_takes_the_render_overrides(tmp_path, capsys):
+    rc, _, err = run(capsys, "report", SCENES / "check" / "spot-card.toml", "--no-peers",
+                     "--method", "gouraud", "--size", "80x60", "-o", tmp_path / "report", "-q")
+    assert rc == 0, err
+    page = (tmp_path / "report" / "check-spot-card.html").read_text()
+    assert "gouraud" in page
+    assert refshade.load_image(tmp_path / "report" / "check-spot-card.png").shape[:2] == (60, 80)
