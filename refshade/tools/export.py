@@ -346,7 +346,8 @@ def export(scene: Any, folder: str | Path, *, force: bool = False, source: str |
     ``supersample``, ``width``, ``height``): the files of the module docstring, published
     all or nothing into ``folder`` (new, empty, or one refshade wrote:
     :mod:`refshade.tools.outputs`). Returns the paths written."""
-    from .. import render, save_image
+    from .._pipeline import render
+    from ..image import save_image
     from .outputs import building, json_text
 
     given = {k: v for k, v in overrides.items() if v is not None}

@@ -90,9 +90,15 @@ def is_core(name: str) -> bool:
                 or name in ("refshade.testing", "refshade.__main__"))
 
 
+DOORS = {"refshade": {"refshade.tools.export"}}
+"""Deferred imports of the tools from the core, each a door users call: the package's
+``refshade.export`` loads the tools' export on its first call. ``import refshade`` itself
+loads no tool (tested below)."""
+
+
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if is_core(n)))
 def test_the_core_imports_neither_tools_nor_peers_nor_heavy_libraries(name):
-    imports = runtime_imports(MODULES[name])
+    imports = runtime_imports(MODULES[name]) - DOORS.get(name, set())
     assert not {i for i in imports if i.startswith("refshade.") and not is_core(i)}
     third_party = {i.split(".")[0] for i in imports if not i.startswith("refshade")} \
         - set(sys.stdlib_module_names) - {"__future__"}
@@ -108,3 +114,12 @@ def test_the_graph_sees_relative_and_deferred_imports():
     assert "refshade.scenefile" in GRAPH["refshade.scenes"]           # inside a function
     assert "refshade.shapes.die" in GRAPH["refshade.shapes"]           # from . import
     assert "refshade.scene" not in GRAPH["refshade.shapes.die"]        # TYPE_CHECKING only
+
+
+def test_importing_refshade_loads_no_tool():
+    import subprocess
+
+    code = ("import sys, refshade; loaded = sorted(m for m in sys.modules if m.startswith("
+            "('refshade.tools', 'refshade.peers'))); print(loaded); assert not loaded")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
