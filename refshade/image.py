@@ -257,6 +257,32 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int | None]:
     return values, bits
 
 
+def read_alpha(path: str | os.PathLike[str]) -> np.ndarray | None:
+    """A PNG's alpha (H, W) in [0, 1] (an alpha channel, or a palette's or colour key's
+    transparency), or None for an image without one (and for EXR and ``.npy``)."""
+    path = Path(path)
+    if path.suffix.lower() in (".npy", ".exr"):
+        return None
+    with open(path, "rb") as f:
+        head = f.read(26)
+    if head[:8] == PNG_SIGNATURE and head[24] == 16:
+        import png  # pypng
+
+        width, height, rows, info = png.Reader(filename=str(path)).asDirect()
+        if not info.get("alpha"):
+            return None
+        planes = info["planes"]
+        pixels = np.vstack([np.asarray(row, dtype=np.uint16) for row in rows]).reshape(
+            height, width, planes)
+        return pixels[..., -1].astype(np.float64) / 65535.0
+    from PIL import Image
+
+    with Image.open(path) as im:
+        if im.mode not in ("RGBA", "LA", "PA") and "transparency" not in im.info:
+            return None
+        return np.asarray(im.convert("RGBA"), dtype=np.float64)[..., 3] / 255.0
+
+
 BYTES_PER_DECODED_PIXEL = 64
 """Decoding an image holds its stored samples and the (H, W, 3) float64 values twice (the
 read, the conversion): 48 bytes a pixel, and the stored samples, rounded up."""

@@ -35,12 +35,13 @@ from .._warnings import printable
 from ..encoding import ENCODINGS
 from ..scene import Scene
 from ..scenefile import load_scene, read_toml
-from .check import CheckError, Verdict, check_image
+from .check import ALPHA_CHOICES, CheckError, Verdict, check_image
 from .execution import Execution, Files
 from .outputs import XML_MARK, json_text, publish_files
 
 OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
-           "ignore_background": boolean, "strict": boolean}
+           "ignore_background": boolean, "strict": boolean,
+           "alpha": choice(ALPHA_CHOICES)}
 RENDER_KEYS = ("method", "specular", "flat", "supersample")
 """The render overrides a manifest (or the command line) may give: the scene drawn as
 ``refshade render --method ...`` draws it, checked by the scene format's own rules."""

@@ -26,7 +26,6 @@ difference each explains, and the least-squares split onto the terms.
 
 from __future__ import annotations
 
-import contextlib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -44,6 +43,7 @@ from ..image import (
     dilate_square,
     erode_square,
     level_difference,
+    read_alpha,
     read_image,
     silhouette_band,
     to_8bit,
@@ -127,6 +127,9 @@ class Verdict:
     strict: bool = False                      # compared with refshade's one render only
     enveloped: bool = False                   # failed against it and compared with the envelope
     freedoms: list[str] = field(default_factory=list)   # the envelope's freedoms
+    notes: list[str] = field(default_factory=list)      # what was done to the image (alpha)
+    smooth: np.ndarray | None = field(default=None, repr=False)   # (H, W) the judged pixels
+    _flip: tuple[np.ndarray, float] | None = field(default=None, repr=False)
 
     @property
     def precision(self) -> str:
@@ -150,6 +153,7 @@ class Verdict:
                  f"{self.max_text} levels, bias "
                  f"{' '.join(f'{b:+.2f}' for b in self.bias)} "
                  f"levels (R G B), RMSE {self.rmse:.5f}"]
+        lines += [f"note: {note}" for note in self.notes]
         if self.background_pixels:
             if self.background_matches:
                 lines.append(f"background: {self.background_pixels} pixels, as the scene's")
@@ -171,11 +175,33 @@ class Verdict:
         lines += [f"fails: {reason}" for reason in self.reasons]
         if not self.passed:
             lines += self.diagnosis_lines()
-            if self.terms is not None and self.terms.words():
-                lines.append(f"by terms: {', '.join(self.terms.words())} (explains "
+            if self.term_words():
+                lines.append(f"by terms: {', '.join(self.term_words())} (explains "
                              f"{100 * self.terms.explained:.0f} % of the object's difference)")
         lines.append("PASS" if self.passed else "FAIL")
         return "\n".join(lines)
+
+    def term_words(self) -> list[str]:
+        """The term split in words, only where no single mistake explains the image (beside
+        a cause, the split's factors are noise: "global ambient x 3.38")."""
+        if self.terms is None or any(e.cause and not e.parts for e in self.diagnosis):
+            return []
+        return list(self.terms.words())
+
+    def flip(self) -> tuple[np.ndarray, float] | None:
+        """NVIDIA's FLIP (LDR) between refshade's image and the image as displayed: the
+        error map as magma colours (H, W, 3) uint8 and the mean error; None without the
+        ``flip-evaluator`` package. Computed once, on request: the verdict does not use it."""
+        if self._flip is None:
+            try:
+                import flip_evaluator
+            except ImportError:
+                return None
+            error, mean, _ = flip_evaluator.evaluate(
+                self.reference.astype(np.float32) / 255.0, self.actual.astype(np.float32) / 255.0,
+                "LDR", applyMagma=True)
+            self._flip = (np.rint(np.clip(error, 0.0, 1.0) * 255.0).astype(np.uint8), float(mean))
+        return self._flip
 
     @property
     def causes(self) -> list[Any]:
@@ -228,6 +254,8 @@ class Verdict:
             "diagnosis": [e.as_json() for e in self.diagnosis],
             "explained_by": None if not self.causes else self.causes[0].id,
             "terms": None if self.terms is None else self.terms.as_json(),
+            "notes": list(self.notes),
+            "flip": None if self._flip is None else round(self._flip[1], 6),
         }
 
 
@@ -238,17 +266,32 @@ class OtherImage:
     values: np.ndarray            # (H, W, 3) float64
     bits: int | None              # 8 or 16 for integer levels, None for floats
     name: str                     # the path, or "image" for an array
+    alpha: np.ndarray | None = None   # (H, W) in [0, 1] where the image has transparency
 
     @property
     def size(self) -> tuple[int, int]:
         return self.values.shape[1], self.values.shape[0]
 
 
+JPEG_SIGNATURE = b"\xff\xd8\xff"
+
+
 def read_other_image(image: Any) -> OtherImage:
-    """A path (PNG of 8 or 16 bits, EXR, ``.npy``), a uint8 array of levels or a float array."""
+    """A path (PNG of 8 or 16 bits, EXR, ``.npy``), a uint8 array of levels or a float array;
+    a JPEG is refused (lossy), an alpha channel kept apart (:func:`with_alpha`)."""
     if isinstance(image, (str, os.PathLike)):
         try:
+            with open(image, "rb") as f:
+                lossy = f.read(3) == JPEG_SIGNATURE
+        except OSError:
+            lossy = False
+        if lossy:
+            raise CheckError(f"{image}: a JPEG: its compression moves colours by several levels, "
+                             "so a verdict at a few levels cannot hold; write a PNG (8 or 16 "
+                             "bits), an EXR or a .npy")
+        try:
             values, bits = read_image(image)
+            alpha = read_alpha(image)
         except FileNotFoundError:
             raise CheckError(f"{image}: no such file") from None
         except ImportError as exc:
@@ -257,18 +300,48 @@ def read_other_image(image: Any) -> OtherImage:
         except Exception as exc:       # Pillow, pypng and OpenEXR raise several types
             detail = str(exc) if isinstance(exc, ValueError) and str(exc) else type(exc).__name__
             raise CheckError(f"{image}: not a readable image ({_one_line(detail)})") from None
-        return OtherImage(values, bits, str(image))
+        return OtherImage(values, bits, str(image), alpha)
     array = np.asarray(image)
     if array.ndim != 3 or array.shape[2] not in (3, 4):
         raise CheckError(f"image: expected an (H, W, 3) array, got shape {array.shape}")
     if array.dtype == np.uint8:
-        return OtherImage(array[..., :3] / 255.0, 8, "image")
+        alpha = array[..., 3] / 255.0 if array.shape[2] == 4 else None
+        return OtherImage(array[..., :3] / 255.0, 8, "image", alpha)
     if array.dtype.kind != "f":
         raise CheckError(f"image: an array of dtype {array.dtype.name}: give floats in [0, 1] "
                          "or uint8 levels")
     if not np.all(np.isfinite(array[..., :3])):
         raise CheckError("image: holds NaN or infinite values")
-    return OtherImage(np.asarray(array[..., :3], dtype=np.float64), None, "image")
+    alpha = np.clip(array[..., 3], 0.0, 1.0).astype(np.float64) if array.shape[2] == 4 else None
+    return OtherImage(np.asarray(array[..., :3], dtype=np.float64), None, "image", alpha)
+
+
+ALPHA_CHOICES = ("composite", "ignore", "refuse")
+
+
+def with_alpha(theirs: OtherImage, clear: np.ndarray, mode: str) -> tuple[OtherImage, str | None]:
+    """The image with its transparency resolved by ``mode`` (:data:`ALPHA_CHOICES`), and a
+    note saying what was done (None for an opaque image). ``composite``: over the scene's
+    clear colour ``clear`` (stored as the image stores colour), as GL's blending with
+    (SRC_ALPHA, ONE_MINUS_SRC_ALPHA) over a cleared framebuffer would (OpenGL 2.1, 4.1.8),
+    rounded to the image's precision."""
+    if theirs.alpha is None or (theirs.alpha >= 1.0).all():
+        return theirs, None
+    seen = 100.0 * float(np.mean(theirs.alpha < 1.0))
+    if mode == "refuse":
+        raise CheckError(f"{theirs.name}: {seen:.1f} % of its pixels are transparent; write it "
+                         "opaque, or pass --alpha composite (over the scene's clear colour) or "
+                         "--alpha ignore")
+    if mode == "ignore":
+        return theirs, f"alpha ignored ({seen:.1f} % of the pixels are not opaque)"
+    a = theirs.alpha[..., None]
+    values = a * theirs.values + (1.0 - a) * clear
+    if theirs.bits is not None:
+        top = float((1 << theirs.bits) - 1)
+        values = np.rint(values * top) / top
+    return (OtherImage(values, theirs.bits, theirs.name),
+            f"alpha composited over the scene's clear colour ({seen:.1f} % of the pixels are "
+            "not opaque; --alpha ignore or refuse to change this)")
 
 
 def _one_line(text: str) -> str:
@@ -366,7 +439,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                 share: float = DEFAULT_SHARE, *, diagnose: bool = True,
                 ignore_background: bool = False, encoding: str = "linear",
                 size: tuple[int, int] | str | None = None,
-                reference: Rendered | None = None, strict: bool = False) -> Verdict:
+                reference: Rendered | None = None, strict: bool = False,
+                alpha: str = "composite") -> Verdict:
     """Compare ``image`` with refshade's render of ``scene`` (see the module docstring).
 
     Parameters
@@ -380,8 +454,14 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         envelope's spread is still rendered, around it)
     strict : compare with refshade's one render only; otherwise an image that fails against
         it is compared with the conformance envelope (:mod:`refshade.tools.conformance`)
+    alpha : what to do with a transparent image (:func:`with_alpha`): ``"composite"`` over
+        the scene's clear colour (the default, said in a note), ``"ignore"``, ``"refuse"``
     """
+    if alpha not in ALPHA_CHOICES:
+        raise CheckError(f"alpha: one of {', '.join(ALPHA_CHOICES)}, not {alpha!r}")
     theirs = read_other_image(image)
+    theirs, alpha_note = with_alpha(theirs, encode(np.asarray(scene.image.background), encoding),
+                                    alpha)
     if isinstance(size, str) and size != "image":
         raise CheckError(f'size: "image" or (width, height), not {size!r}')
     if size is not None:
@@ -447,7 +527,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
         mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0,
         smooth_pixels=int(smooth.sum()), bits=theirs.bits, encoding=encoding, size=expected,
-        renders=bounds.renders, freedoms=bounds.freedoms, strict=strict, enveloped=enveloped)
+        renders=bounds.renders, freedoms=bounds.freedoms, strict=strict, enveloped=enveloped,
+        notes=[alpha_note] if alpha_note else [], smooth=smooth)
     if diagnose and verdict.object_failed:
         from .mistakes import Passes, term_split
         from .mistakes import diagnose as rank
@@ -491,54 +572,11 @@ class Suspect:
                      self.share)
 
 
-def save_difference(verdict: Verdict, path: Path) -> Path:
-    """A sheet: refshade's image, theirs, the failing pixels over theirs; below, the signed
-    difference (theirs - refshade) of each channel in levels, on one colour scale with a
-    colour bar, the failing regions outlined. The PNG's ``Software`` text says refshade,
-    so refshade may replace it later."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .. import __version__
-    from .._files import atomic_save
-
-    d = verdict.difference.astype(np.float64)
-    top = max(float(np.abs(d).max()), verdict.tolerance + 1.0)
-    h, w = verdict.failing.shape
-    fig, axes = plt.subplots(2, 3, figsize=(13, 2 * 13 * h / (3 * w) + 1.4), squeeze=False)
-    theirs = verdict.actual
-    marked = theirs.copy()
-    marked[verdict.failing] = (255, 0, 255)
-    for ax, image, title in zip(axes[0], (verdict.reference, theirs, marked),
-                                ("refshade", "theirs", "theirs, failing pixels in magenta")):
-        ax.imshow(image, interpolation="nearest")
-        ax.set_title(title, fontsize=9)
-        ax.axis("off")
-    shown: Any = None
-    for channel, (ax, name) in enumerate(zip(axes[1], ("red", "green", "blue"))):
-        shown = ax.imshow(d[..., channel], cmap="RdBu_r", vmin=-top, vmax=top,
-                          interpolation="nearest")
-        if verdict.failing.any():
-            ax.contour(verdict.failing.astype(float), levels=[0.5], colors="black",
-                       linewidths=0.6)
-        ax.set_title(f"{name}: theirs - refshade (levels)", fontsize=9)
-        ax.axis("off")
-    fig.colorbar(shown, ax=axes[1].tolist(), fraction=0.02, pad=0.02, label="levels of 255")
-    first = verdict.causes[0].id if verdict.causes else "no known mistake explains it"
-    fig.suptitle(("PASS" if verdict.passed else f"FAIL: {first}") + "; failing regions outlined",
-                 fontsize=10)
-    path = atomic_save(path, lambda f: fig.savefig(f, format="png", dpi=90, metadata={
-        "Software": f"refshade {__version__}"}))
-    plt.close(fig)
-    return path
-
-
 def write_json(verdict: Verdict, path: Path | None) -> None:
     """The verdict as JSON to ``path`` (atomically), or to standard output for None."""
     from .outputs import json_text
 
+    verdict.flip()                  # the FLIP number, where flip-evaluator is installed
     text = json_text({"written_by": "refshade", **verdict.as_json()})
     if path is None:
         print(text, end="")
@@ -554,17 +592,17 @@ RESULT_FILES = ("reference.png", "actual.png", "difference.png", "verdict.json")
 def write_results(verdict: Verdict, folder: Path, tool: str, *, force: bool = False) -> Path:
     """A folder for one comparison, as pytest-mpl leaves one per test: ``reference.png``
     (refshade's render, in the image's encoding), ``actual.png`` (the image checked),
-    ``difference.png`` (:func:`save_difference`; left out without matplotlib) and
+    ``difference.png`` (:func:`refshade.tools.sheet.save_difference`) and
     ``verdict.json``. The PNGs are 8-bit views; the numbers in the JSON are measured in the
     image's own precision. Written through :func:`refshade.tools.outputs.building`: a
     folder of the user's is never written into."""
     from ..image import save_image
     from .outputs import building
+    from .sheet import save_difference
 
     with building(folder, tool, force=force) as tmp:
         save_image(verdict.reference, tmp / RESULT_FILES[0])
         save_image(verdict.actual, tmp / RESULT_FILES[1])
-        with contextlib.suppress(ImportError):        # the sheet needs matplotlib
-            save_difference(verdict, tmp / RESULT_FILES[2])
+        save_difference(verdict, tmp / RESULT_FILES[2])
         write_json(verdict, tmp / RESULT_FILES[3])
     return folder

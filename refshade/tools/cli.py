@@ -90,7 +90,7 @@ WORKING_DIRECTORY = "relative to the working directory"
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     from ..peers import PEERS
-    from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
+    from .check import ALPHA_CHOICES, DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
 
     common = Parser(add_help=False)
     common.add_argument("-q", "--quiet", action="store_true",
@@ -189,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "reference.png, actual.png, difference.png and verdict.json")
     k.add_argument("--no-diagnosis", action="store_true",
                    help="skip explaining failures (faster for large batches)")
+    k.add_argument("--alpha", choices=ALPHA_CHOICES, default="composite",
+                   help="an image with transparency: composite it over the scene's clear colour "
+                        "(default, with a note), ignore its alpha, or refuse it")
     k.add_argument("--strict", action="store_true",
                    help="compare with refshade's one render, not with the envelope of every "
                         "image OpenGL 2.1 allows (sub-pixel precision, tie rule, interpolation, "
@@ -261,7 +264,8 @@ def _check(args: argparse.Namespace) -> int:
     from .._pipeline import with_overrides
     from ..scenefile import load_scene
     from .batch import OPTIONS
-    from .check import CheckError, check_image, save_difference, write_json
+    from .check import CheckError, check_image, write_json
+    from .sheet import save_difference
 
     # the manifest's checks: a finite number in range (nan and inf are refused)
     args.tolerance = OPTIONS["tolerance"](args.tolerance, "--tolerance", "<flag>")
@@ -285,7 +289,7 @@ def _check(args: argparse.Namespace) -> int:
         verdict = check_image(scene, args.image, args.tolerance, args.share,
                               ignore_background=args.ignore_background, encoding=args.encoding,
                               size=args.size, diagnose=not args.no_diagnosis,
-                              strict=args.strict)
+                              strict=args.strict, alpha=args.alpha)
     if args.json == "-":
         write_json(verdict, None)
     else:
@@ -300,14 +304,9 @@ def _check(args: argparse.Namespace) -> int:
         except OutputError as exc:
             print(f"refshade: note: no difference image: {exc}", file=sys.stderr)
     if diff is not None:
-        try:
-            [written] = publish_files({diff: lambda staged: save_difference(verdict, staged)},
-                                      flags={diff: "--diff"})
-        except ImportError:
-            print("refshade: note: the difference image needs matplotlib (the reports extra)",
-                  file=sys.stderr)
-        else:
-            _say(args, f"wrote {written}")
+        [written] = publish_files({diff: lambda staged: save_difference(verdict, staged)},
+                                  flags={diff: "--diff"})
+        _say(args, f"wrote {written}")
     return 0 if verdict.passed else 1
 
 
@@ -351,7 +350,8 @@ def _check_manifest(args: argparse.Namespace) -> int:
     if results is not None:
         OutputFolder(results).check()
     defaults = {"tolerance": args.tolerance, "share": args.share, "encoding": args.encoding,
-                "ignore_background": args.ignore_background, "strict": args.strict}
+                "ignore_background": args.ignore_background, "strict": args.strict,
+                "alpha": args.alpha}
     if args.size is not None:
         defaults["size"] = args.size
     defaults.update(_overrides(args, size=False))

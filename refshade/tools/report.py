@@ -34,11 +34,12 @@ from refshade.peers.compare import compare_all
 
 from .._files import is_plain_file
 from .._pipeline import with_overrides
-from .check import BIAS_LEVELS, CheckError, Verdict, check_image, save_difference
+from .check import BIAS_LEVELS, CheckError, Verdict, check_image
 from .execution import Execution, Files, landing
 from .mistakes import MATERIAL_TERMS
 from .outputs import building, safe_name
 from .progress import Progress
+from .sheet import save_difference
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("mach-bands.png", "Mach bands: a scan line across polygon edges"),
@@ -120,8 +121,8 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
                f"levels, bias {' '.join(f'{b:+.2f}' for b in verdict.bias)} (|bias| <= "
                f"{BIAS_LEVELS:g}), failing regions {sum(r.eroded > 0 for r in verdict.regions)} (0)")
     explanation = "; ".join(verdict.diagnosis_lines())
-    if verdict.terms is not None and verdict.terms.words():
-        explanation += ("; " if explanation else "") + "by terms: " + ", ".join(verdict.terms.words())
+    if verdict.term_words():
+        explanation += ("; " if explanation else "") + "by terms: " + ", ".join(verdict.term_words())
     return {"scene": name, "page": page, "image": image.name,
             "verdict": "pass" if verdict.passed else "FAIL",
             "css": "pass" if verdict.passed else "FAIL", "numbers": numbers,
