@@ -131,21 +131,42 @@ def _save_png(pixels: np.ndarray, path: Path) -> Path:
                                                                          pnginfo=info))
 
 
-def _save_png16(pixels: np.ndarray, path: Path) -> Path:
+def _save_png16(pixels: np.ndarray, path: Path, texts: dict[str, str] | None = None) -> Path:
+    """A 16-bit PNG of (H, W), (H, W, 3) or (H, W, 4) levels, with ``Software`` and the
+    ``texts`` as tEXt chunks."""
     import png  # pypng
 
     h, w = pixels.shape[:2]
-    planes = 3 if pixels.ndim == 3 else 1
-    writer = png.Writer(w, h, greyscale=planes == 1, bitdepth=16, compression=6)
+    planes = pixels.shape[2] if pixels.ndim == 3 else 1
+    writer = png.Writer(w, h, greyscale=planes == 1, alpha=planes == 4, bitdepth=16, compression=6)
     rows = pixels.reshape(h, w * planes)
+    entries = {"Software": _software(), **(texts or {})}
 
     def write(f: Any) -> None:
-        # pypng has no text-chunk option: the Software chunk goes in by hand after IHDR
+        # pypng has no text-chunk option: the text chunks go in by hand after IHDR
         chunks = list(png.Reader(bytes=_png_bytes(writer, rows)).chunks())
-        text = b"Software\0" + _software().encode("latin-1")
-        png.write_chunks(f, [chunks[0], (b"tEXt", text), *chunks[1:]])
+        text = [(b"tEXt", key.encode("latin-1") + b"\0" + value.encode("latin-1"))
+                for key, value in entries.items()]
+        png.write_chunks(f, [chunks[0], *text, *chunks[1:]])
 
     return atomic_save(path, write)
+
+
+def read_png16_texts(path: Path) -> tuple[np.ndarray, dict[str, str]]:
+    """A 16-bit PNG's levels (H, W, planes) as uint16 and its tEXt entries."""
+    import png  # pypng
+
+    texts = {}
+    for kind, data in png.Reader(filename=str(path)).chunks():
+        if kind == b"tEXt" and b"\0" in data:
+            key, value = data.split(b"\0", 1)
+            texts[key.decode("latin-1")] = value.decode("latin-1")
+    width, height, rows, info = png.Reader(filename=str(path)).asDirect()
+    if info["bitdepth"] != 16:
+        raise ValueError(f"{path}: a {info['bitdepth']}-bit PNG, not 16-bit")
+    pixels = np.vstack([np.asarray(row, dtype=np.uint16) for row in rows]).reshape(
+        height, width, info["planes"])
+    return pixels, texts
 
 
 def _png_bytes(writer: Any, rows: np.ndarray) -> bytes:

@@ -244,13 +244,41 @@ def as_junit(batch: Batch) -> ET.ElementTree:
         if case.error:
             ET.SubElement(element, "error", {"message": printable(case.error), "type": "CheckError"})
         elif case.verdict is not None:
+            # the report once: in the failure, or for a passing case as its output
             if not case.verdict.passed:
                 failure = ET.SubElement(element, "failure", {
                     "message": case_line(case, 0), "type": "refshade.check"})
                 failure.text = _lines(case.verdict.report())
-            ET.SubElement(element, "system-out").text = _lines(case.verdict.report())
+            else:
+                ET.SubElement(element, "system-out").text = _lines(case.verdict.report())
     ET.indent(root)
     return ET.ElementTree(root)
+
+
+def write_results_folder(batch: Batch, results: Path) -> Path | None:
+    """A folder per case in ``results`` (:func:`refshade.tools.check.write_results`; for a
+    case that could not be checked, its ``verdict.json`` with the error) and ``index.html``,
+    the same summary as the pytest plugin's (None without jinja2)."""
+    from .check import write_results
+    from .outputs import OutputFolder, building, unique_names
+    from .testing import Record, write_summary
+
+    folder = OutputFolder(results)
+    records = []
+    with folder.locked():
+        folder.check()
+        for case, name in zip(batch.cases, unique_names(c.name for c in batch.cases)):
+            if case.verdict is not None:
+                write_results(case.verdict, results / name, "check")
+            else:
+                with building(results / name, "check") as tmp:
+                    (tmp / "verdict.json").write_text(json_text(
+                        {"written_by": "refshade", "passed": False, "error": case.error}))
+            records.append(Record(case.name, case.scene.source, name, case.verdict, case.error))
+    try:
+        return write_summary(results, records, "check")
+    except ImportError:
+        return None
 
 
 def _lines(text: str) -> str:

@@ -586,23 +586,26 @@ def write_json(verdict: Verdict, path: Path | None) -> None:
     write_text_file(path, text, "--json")
 
 
-RESULT_FILES = ("reference.png", "actual.png", "difference.png", "verdict.json")
+RESULT_FILES = ("reference.png", "actual.png", "difference.png", "verdict.json",
+                "difference-map.png")
 
 
 def write_results(verdict: Verdict, folder: Path, tool: str, *, force: bool = False) -> Path:
     """A folder for one comparison, as pytest-mpl leaves one per test: ``reference.png``
     (refshade's render, in the image's encoding), ``actual.png`` (the image checked),
-    ``difference.png`` (:func:`refshade.tools.sheet.save_difference`) and
+    ``difference.png`` (:func:`refshade.tools.sheet.save_difference`), ``difference-map.png``
+    (the signed difference alone, for thumbnails) and
     ``verdict.json``. The PNGs are 8-bit views; the numbers in the JSON are measured in the
     image's own precision. Written through :func:`refshade.tools.outputs.building`: a
     folder of the user's is never written into."""
     from ..image import save_image
     from .outputs import building
-    from .sheet import save_difference
+    from .sheet import colour_scale, difference_map, save_difference
 
     with building(folder, tool, force=force) as tmp:
         save_image(verdict.reference, tmp / RESULT_FILES[0])
         save_image(verdict.actual, tmp / RESULT_FILES[1])
         save_difference(verdict, tmp / RESULT_FILES[2])
         write_json(verdict, tmp / RESULT_FILES[3])
+        save_image(difference_map(verdict, colour_scale(verdict)), tmp / RESULT_FILES[4])
     return folder

@@ -339,8 +339,8 @@ def _check_vertices(args: argparse.Namespace) -> int:
 
 def _check_manifest(args: argparse.Namespace) -> int:
     from . import batch as batches
-    from .check import CheckError, write_results
-    from .outputs import json_text, unique_names
+    from .check import CheckError
+    from .outputs import json_text
 
     if args.diff:
         raise CheckError("--diff: with --manifest, use --results DIR (a folder per case)")
@@ -375,13 +375,8 @@ def _check_manifest(args: argparse.Namespace) -> int:
     for path in batches.write_reports(batch, junit, json_out):
         _say(args, f"wrote {path}")
     if results is not None:
-        folder = OutputFolder(results)
-        with folder.locked():
-            folder.check()
-            for case, name in zip(batch.cases, unique_names(c.name for c in batch.cases)):
-                if case.verdict is not None:
-                    write_results(case.verdict, results / name, "check")
-        _say(args, f"wrote {results}/ (a folder per case)")
+        index = batches.write_results_folder(batch, results)
+        _say(args, f"wrote {results}/ (a folder per case" + (f", {index.name})" if index else ")"))
     if batch.count("ERROR"):
         return 2
     return 1 if batch.count("FAIL") else 0

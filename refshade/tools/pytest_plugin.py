@@ -18,11 +18,16 @@ _SESSION = pytest.StashKey[Any]()
 def pytest_addoption(parser: pytest.Parser) -> None:
     group = parser.getgroup("refshade", "refshade: images checked against the lecture's equations")
     group.addoption("--refshade-generate", metavar="DIR", default=None,
-                    help="store refshade's render of every checked scene in DIR (one .npz per "
-                         "check, named after the test) instead of checking")
+                    help="store refshade's render of every checked scene in DIR (a 16-bit PNG "
+                         "per scene, shared by its tests) instead of checking")
     group.addoption("--refshade-reference", metavar="DIR", default=None,
                     help="compare against the renders stored in DIR by --refshade-generate "
                          "instead of rendering")
+    group.addoption("--refshade-hash-library", metavar="FILE", default=None,
+                    help="pass a check whose 8-bit image has the SHA-256 FILE holds for it, "
+                         "without rendering; fail it otherwise")
+    group.addoption("--refshade-generate-hash-library", metavar="FILE", default=None,
+                    help="check as usual and write every image's SHA-256 into FILE")
     group.addoption("--refshade-results", metavar="DIR", default=None,
                     help="keep a folder per check (reference, actual, difference, verdict.json) "
                          "and DIR/index.html, a summary of the session")
@@ -31,10 +36,11 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         "markers", "refshade(scene, tolerance=2, share=0.999, encoding='linear', size=None, "
-                   "ignore_background=False): the test returns an image (array or path) that "
-                   "must match refshade's render of scene")
-    options = {name: config.getoption(f"--refshade-{name}") for name in
-               ("generate", "reference", "results")}
+                   "ignore_background=False, strict=False, alpha='composite'): the test returns "
+                   "an image (array or path) that must match refshade's render of scene (a path "
+                   "relative to the test file)")
+    options = {name.replace("-", "_"): config.getoption(f"--refshade-{name}") for name in
+               ("generate", "reference", "results", "hash-library", "generate-hash-library")}
     if not any(options.values()):
         config.stash[_SESSION] = None               # made at the first check
         return
@@ -43,12 +49,12 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def _make_session(**options: Any) -> Any:
     from .outputs import OutputError
-    from .testing import Session
+    from .testing import Session, in_pytest_terms
 
     try:
         return Session(**options)
     except OutputError as exc:
-        raise pytest.UsageError(str(exc)) from None
+        raise pytest.UsageError(in_pytest_terms(str(exc))) from None
 
 
 def _session(config: pytest.Config) -> Any:
@@ -66,9 +72,37 @@ def refshade_check(request: pytest.FixtureRequest) -> Any:
     session = _session(request.config)
 
     def check(scene: Any, image: Any, **options: Any) -> Any:
-        return session.check(request.node.nodeid, scene, image, **options)
+        __tracebackhide__ = True
+        return _checked(session, request.node.nodeid, _beside(scene, request.node.path),
+                        image, options)
 
     return check
+
+
+def _beside(scene: Any, test_file: Path) -> Any:
+    """A relative scene path, relative to the test file; one that exists only relative to
+    the working directory is found there (as before it was documented)."""
+    if not isinstance(scene, (str, Path)) or Path(scene).is_absolute():
+        return scene
+    here = Path(test_file).parent / scene
+    return Path(scene) if not here.exists() and Path(scene).exists() else here
+
+
+def _checked(session: Any, test: str, scene: Any, image: Any, options: dict[str, Any]) -> Any:
+    """The session's check, its failure or bad input as a short pytest failure (no traceback
+    through refshade's own frames)."""
+    __tracebackhide__ = True
+    from .._checks import SceneError
+    from .check import CheckError
+    from .testing import in_pytest_terms
+
+    try:
+        return session.check(test, scene, image, **options)
+    except AssertionError as exc:
+        message = str(exc)
+    except (CheckError, SceneError) as exc:
+        message = f"refshade: {in_pytest_terms(str(exc))}"
+    pytest.fail(message, pytrace=False)        # outside the handler: no chained traceback
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -87,7 +121,8 @@ def pytest_pyfunc_call(pyfuncitem: pytest.Function) -> bool | None:
     if image is None:
         pytest.fail("a test marked refshade must return its image (an array or an image path)",
                     pytrace=False)
-    _session(pyfuncitem.config).check(pyfuncitem.nodeid, scene, image, **options)
+    _checked(_session(pyfuncitem.config), pyfuncitem.nodeid, _beside(scene, pyfuncitem.path),
+             image, options)
     return True
 
 
@@ -98,6 +133,9 @@ def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pyte
     if session.generated:
         terminalreporter.write_line(f"refshade: stored {len(session.generated)} references in "
                                     f"{session.generate}")
+    library = session.write_hash_library()
+    if library is not None:
+        terminalreporter.write_line(f"refshade: wrote {len(session.hashes)} hashes to {library}")
     try:
         summary = session.write_summary()
     except ImportError:

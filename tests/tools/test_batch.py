@@ -126,3 +126,28 @@ def test_junit_never_replaces_a_file_refshade_did_not_write(tmp_path, capsys):
     rc, _, _ = run(capsys, "check", "--manifest", tmp_path / "m.toml", "--junit", tmp_path / "r.xml")
     rc, _, _ = run(capsys, "check", "--manifest", tmp_path / "m.toml", "--junit", tmp_path / "r.xml")
     assert rc == 0                                   # its own report it may replace
+
+
+def test_results_have_an_index_and_a_folder_for_every_case_error_included(tmp_path, capsys, batch):
+    manifest, failing = batch
+    (tmp_path / "images" / "broken.png").write_text("not a png")
+    manifest.write_text(manifest.read_text() + '\n[[case]]\nscene = "small.toml"\n'
+                                               'image = "images/broken.png"\nname = "broken"\n')
+    rc, _, _ = run(capsys, "check", "--manifest", manifest, "--results", tmp_path / "res",
+                   "--junit", tmp_path / "r.xml")
+    assert rc == 2                                   # one case could not be read
+    folders = {p.name for p in (tmp_path / "res").iterdir() if p.is_dir()}
+    assert folders == {f"case-{i:02d}" for i in range(20)} | {"broken"}
+    error = json.loads((tmp_path / "res" / "broken" / "verdict.json").read_text())
+    assert error["passed"] is False and "broken.png" in error["error"]
+    page = (tmp_path / "res" / "index.html").read_text()
+    assert "21 checks, 7 failed" in page
+    assert page.index("broken") < page.index("case-00")                # failures first
+    assert 'src="case-03/difference-map.png"' in page
+    # the JUnit file holds each report once: a failure's in <failure>, a pass's in <system-out>
+    suite = ET.parse(tmp_path / "r.xml").getroot().find("testsuite")
+    for case in suite.iter("testcase"):
+        texts = [e.text or "" for e in case if e.tag in ("failure", "system-out")]
+        assert len(texts) <= 1, case.get("name")
+        if case.get("name") in failing:
+            assert case.find("failure") is not None and case.find("system-out") is None
