@@ -372,11 +372,11 @@ def _check_manifest(args: argparse.Namespace) -> int:
         print(batch.total())
     else:
         print(json_text(batches.as_json(batch)), end="")
-    for path in batches.write_reports(batch, junit, json_out):
-        _say(args, f"wrote {path}")
-    if results is not None:
+    if results is not None:                 # first: its sheets compute FLIP for the JSON
         index = batches.write_results_folder(batch, results)
         _say(args, f"wrote {results}/ (a folder per case" + (f", {index.name})" if index else ")"))
+    for path in batches.write_reports(batch, junit, json_out):
+        _say(args, f"wrote {path}")
     if batch.count("ERROR"):
         return 2
     return 1 if batch.count("FAIL") else 0

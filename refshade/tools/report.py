@@ -119,8 +119,12 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
     numbers = (f"within {verdict.tolerance:g} levels {100 * verdict.share_within:.3f} % "
                f"(>= {100 * verdict.share:g} %), max {verdict.max_text} "
                f"levels, bias {' '.join(f'{b:+.2f}' for b in verdict.bias)} (|bias| <= "
-               f"{BIAS_LEVELS:g}), failing regions {sum(r.eroded > 0 for r in verdict.regions)} (0)")
-    explanation = "; ".join(verdict.diagnosis_lines())
+               f"{BIAS_LEVELS:g}), failing regions (not lines along edges) "
+               f"{sum(r.eroded > 0 for r in verdict.regions)} (none allowed)")
+    lines = verdict.diagnosis_lines()
+    if lines and lines[0] == "no known mistake explains it":
+        lines[0] = "unexplained: no known mistake explains it"
+    explanation = "; ".join(lines)
     if verdict.term_words():
         explanation += ("; " if explanation else "") + "by terms: " + ", ".join(verdict.term_words())
     return {"scene": name, "page": page, "image": image.name,

@@ -86,7 +86,7 @@ def test_pytest_helper_gives_the_same_verdict(small_scene, tmp_path):
     [folder] = (tmp_path / "out").iterdir()       # one folder, named after this test's node id
     assert "test_pytest_helper_gives_the_same_verdict" in folder.name
     assert sorted(p.name for p in folder.iterdir() if not p.name.startswith(".")) == [
-        "actual.png", "difference.png", "reference.png", "verdict.json"]
+        "actual.png", "difference-map.png", "difference.png", "reference.png", "verdict.json"]
     assert refshade.load_image(folder / "actual.png").max() == 0.0
 
 
