@@ -151,7 +151,7 @@ class Verdict:
                  f"{100 * self.share_within:.3f} % "
                  f"(needed {100 * self.share:g} %), max "
                  f"{self.max_text} levels, bias "
-                 f"{' '.join(f'{b:+.2f}' for b in self.bias)} "
+                 f"{' '.join(signed(b) for b in self.bias)} "
                  f"levels (R G B), RMSE {self.rmse:.5f}"]
         lines += [f"note: {note}" for note in self.notes]
         if self.background_pixels:
@@ -271,6 +271,11 @@ class OtherImage:
     @property
     def size(self) -> tuple[int, int]:
         return self.values.shape[1], self.values.shape[0]
+
+
+def signed(value: float) -> str:
+    """``+1.25``, ``-0.40``, and ``+0.00`` for a value that rounds to zero (never ``-0.00``)."""
+    return f"{round(value, 2) + 0.0:+.2f}"
 
 
 JPEG_SIGNATURE = b"\xff\xd8\xff"
@@ -430,7 +435,7 @@ def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarra
                        f"{regions[0].words()}")
     if any(abs(b) > BIAS_LEVELS for b in bias):
         reasons.append(f"the object is shifted on average by "
-                       f"{' '.join(f'{b:+.2f}' for b in bias)} levels (R G B; at most "
+                       f"{' '.join(signed(b) for b in bias)} levels (R G B; at most "
                        f"{BIAS_LEVELS:g} may be)")
     return Judgement(difference, levels, failing, within, bias, regions, reasons)
 

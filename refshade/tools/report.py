@@ -34,7 +34,7 @@ from refshade.peers.compare import compare_all
 
 from .._files import is_plain_file
 from .._pipeline import with_overrides
-from .check import BIAS_LEVELS, CheckError, Verdict, check_image
+from .check import BIAS_LEVELS, CheckError, Verdict, check_image, signed
 from .execution import Execution, Files, landing
 from .mistakes import MATERIAL_TERMS
 from .outputs import building, safe_name
@@ -118,7 +118,7 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
                 "numbers": error, "explanation": "", "seconds": ""}
     numbers = (f"within {verdict.tolerance:g} levels {100 * verdict.share_within:.3f} % "
                f"(>= {100 * verdict.share:g} %), max {verdict.max_text} "
-               f"levels, bias {' '.join(f'{b:+.2f}' for b in verdict.bias)} (|bias| <= "
+               f"levels, bias {' '.join(signed(b) for b in verdict.bias)} (|bias| <= "
                f"{BIAS_LEVELS:g}), failing regions (not lines along edges) "
                f"{sum(r.eroded > 0 for r in verdict.regions)} (none allowed)")
     lines = verdict.diagnosis_lines()

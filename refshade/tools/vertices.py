@@ -23,7 +23,7 @@ import numpy as np
 from .._pipeline import tessellate
 from ..scene import Scene
 from ..shading import distinct
-from .check import BIAS_LEVELS, DEFAULT_SHARE, DEFAULT_TOLERANCE, CheckError
+from .check import BIAS_LEVELS, DEFAULT_SHARE, DEFAULT_TOLERANCE, CheckError, signed
 from .export import lit_vertices
 from .mistakes import (
     ANY_METHOD_FLAWS,
@@ -117,7 +117,7 @@ class VertexVerdict:
         lines = [f"vertices: {self.vertices} lit colours ({', '.join(self.sides)}), within "
                  f"{self.tolerance:g} levels {100 * self.share_within:.3f} % (needed "
                  f"{100 * self.share:.1f} %), max {self.max_levels:.3g} levels at vertex "
-                 f"{self.worst}, bias {' '.join(f'{b:+.2f}' for b in self.bias)} levels (R G B)"]
+                 f"{self.worst}, bias {' '.join(signed(b) for b in self.bias)} levels (R G B)"]
         lines += [f"fails: {r}" for r in self.reasons]
         if not self.passed and self.diagnosed:
             if self.causes:
@@ -151,7 +151,7 @@ def _judge(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share: float
         reasons.append(f"{100 * (1 - within):.2f} % of the lit colours are off by more than "
                        f"{tolerance:g} levels (at most {100 * (1 - share):.1f} % may be)")
     if np.abs(bias).max() > BIAS_LEVELS:
-        reasons.append(f"the colours are shifted on average by {' '.join(f'{b:+.2f}' for b in bias)} "
+        reasons.append(f"the colours are shifted on average by {' '.join(signed(b) for b in bias)} "
                        f"levels (R G B; at most {BIAS_LEVELS:g} may be)")
     worst = int(np.argmax(levels)) if len(levels) else 0
     return within, float(levels.max()) if len(levels) else 0.0, worst, bias, reasons
