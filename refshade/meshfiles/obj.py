@@ -22,6 +22,7 @@ transparency, optical density, PBR extensions) is reported once per kind as unus
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,10 +57,9 @@ def read_text(path: Path) -> str:
         raise MeshFileError(f"{path}: cannot read: {exc}") from None
 
 
-def _lines(path: Path) -> list[tuple[int, list[str]]]:
+def _statements(text: str) -> list[tuple[int, list[str]]]:
     """(line number, words) of every statement, comments dropped, ``\\`` continuations
     joined."""
-    text = read_text(path)
     statements: list[tuple[int, list[str]]] = []
     pending: list[str] = []
     start = 0
@@ -161,7 +161,7 @@ def mtl_libraries(path: Path, root: Path | None) -> list[Path]:
     """The MTL files an OBJ's ``mtllib`` statements name that exist, each once, in order;
     :class:`MeshFileError` for a name outside ``root``."""
     found: list[Path] = []
-    for number, words in _lines(path):
+    for number, words in _statements(read_text(path)):
         if words[0] == "mtllib":
             for name in words[1:]:
                 mtl = _library(path, number, name, root)
@@ -183,7 +183,7 @@ def read_mtl(path: Path) -> dict[str, Material]:
     """The materials of an MTL file by name."""
     unused = Unused(str(path))
     entries: list[MtlEntry] = []
-    for number, words in _lines(path):
+    for number, words in _statements(read_text(path)):
         key, where = words[0], f"{path}:{number}"
         if key == "newmtl":
             entries.append(MtlEntry(" ".join(words[1:]), number))
@@ -252,12 +252,211 @@ def _corner(word: str, counts: tuple[int, int], where: str) -> tuple[int, int]:
     return resolved[0], resolved[1]
 
 
+CONTINUED = re.compile(r"\\[ \t]*$", re.MULTILINE)
+"""A line continued on the next (the line-by-line reader joins them)."""
+
+
+class _Statements:
+    """What an OBJ file's statements other than ``v``, ``vn`` and ``f`` set: the current
+    material and smoothing group, the libraries read, and what is unused."""
+
+    def __init__(self, path: Path, root: Path | None):
+        self.path, self.root = path, root
+        self.unused = Unused(str(path))
+        self.library: dict[str, Material] = {}
+        self.libraries_read: set[Path] = set()
+        self.used_names: dict[str, int] = {}
+        self.material, self.group = -1, 0
+
+    def take(self, number: int, words: list[str]) -> None:
+        key, where = words[0], f"{self.path}:{number}"
+        if key == "s":
+            value = words[1] if len(words) > 1 else "off"
+            if value == "off":
+                self.group = 0
+            elif value.isascii() and value.isdigit() and len(value) <= 9:
+                self.group = int(value)
+            else:
+                raise MeshFileError(f"{where}: 's' needs a group number (up to 9 digits) or 'off', "
+                                    f"got '{excerpt(value)}'")
+        elif key == "usemtl":
+            name = " ".join(words[1:])
+            if name in self.library:
+                self.material = self.used_names.setdefault(name, len(self.used_names))
+            else:
+                self.unused.note("usemtl of a material the library lacks (the object's material is "
+                                 "drawn)", str(number), example=name)
+                self.material = -1
+        elif key == "mtllib":
+            for name in words[1:]:
+                mtl = _library(self.path, number, name, self.root)
+                if mtl is None:
+                    self.unused.note("mtllib of a file that does not exist (the object's material "
+                                     "is drawn)", str(number), example=name)
+                elif mtl not in self.libraries_read:
+                    self.libraries_read.add(mtl)
+                    self.library.update(read_mtl(mtl))
+        elif key == "vt":
+            self.unused.note("vt (texture coordinates)", str(number))
+        elif key in ("l", "p"):
+            self.unused.note(f"'{key}' ({'lines' if key == 'l' else 'points'}, not drawn)", str(number))
+        elif key in ("usemap", "maplib"):
+            self.unused.note(f"{key} (texture maps)", str(number))
+        elif key in FREE_FORM:
+            self.unused.note("free-form curves and surfaces (not drawn)", str(number))
+        elif key in RENDER_ATTRIBUTES:
+            self.unused.note(f"'{key}' (a display attribute)", str(number))
+        elif key not in NAMES:
+            self.unused.note("unknown statements", str(number), example=key)
+
+
+@dataclass
+class _Parsed:
+    """An OBJ file's arrays, before the triangles are assembled."""
+
+    positions: np.ndarray          # (V, 3)
+    colors: np.ndarray | None      # (V, 3) where every 'v' line has a colour
+    some_colors: bool              # some 'v' lines have colours, others not
+    vns: np.ndarray                # (N, 3)
+    pos_index: np.ndarray          # per corner, zero-based
+    vn_index: np.ndarray           # per corner, -1: none
+    face_sizes: np.ndarray
+    face_lines: np.ndarray
+    face_material: np.ndarray
+    face_group: np.ndarray
+
+
 def read_obj(path: Path, root: Path | None = None) -> MeshFile:
     """The mesh of an OBJ file (see the module's description), warnings for what is unused.
 
     ``mtllib`` names resolve inside ``root`` (see :func:`refshade.meshfiles.read_mesh_file`);
-    each library is read once however often it is named."""
-    unused = Unused(str(path))
+    each library is read once however often it is named. The ``v``, ``vn`` and ``f`` lines
+    are parsed by NumPy, all at once (:func:`_parse_fast`); a file that holds anything that
+    path does not take (a line continuation, a comment after numbers, a malformed number or
+    corner) is read line by line (:func:`_parse_by_line`), which says where and why."""
+    text = read_text(path)
+    statements = _Statements(path, root)
+    parsed = _parse_fast(text, statements)
+    if parsed is None:
+        statements = _Statements(path, root)
+        parsed = _parse_by_line(path, text, statements)
+    return _finish(path, parsed, statements)
+
+
+def _parse_fast(text: str, statements: _Statements) -> _Parsed | None:
+    """The arrays of a well-formed file, or None for anything the line-by-line reader must
+    explain. Only the statements other than ``v``, ``vn`` and ``f`` are visited one by one."""
+    if CONTINUED.search(text):
+        return None
+    v_rows: list[str] = []
+    vn_rows: list[str] = []
+    f_rows: list[str] = []
+    f_state: list[tuple[int, int, int, int, int]] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        head = line[:3]
+        if head[:2] == "v ":
+            v_rows.append(line)
+        elif head == "vn ":
+            vn_rows.append(line)
+        elif head[:2] == "f ":
+            f_rows.append(line)
+            f_state.append((number, statements.material, statements.group, len(v_rows), len(vn_rows)))
+        else:
+            words = line.split("#", 1)[0].split()
+            if not words:
+                continue
+            if words[0] in ("v", "vn", "f"):       # tabs or leading blanks: the careful reader
+                return None
+            statements.take(number, words)
+    try:
+        positions, colors, some = _vertices(v_rows)
+        vns = _table(vn_rows, 3) if vn_rows else np.zeros((0, 3))
+        faces = _faces(f_rows, f_state)
+    except (ValueError, IndexError, OverflowError):
+        return None
+    if faces is None or positions is None or vns is None:
+        return None
+    return _Parsed(positions, colors, some, vns, *faces)
+
+
+CHUNK = 1 << 13
+"""Lines converted at a time: the strings of a chunk are freed before the next is split,
+so a large file costs its arrays, not all its words at once."""
+
+
+def _table(rows: list[str], width: int) -> np.ndarray | None:
+    """The numbers of lines that each hold a key and ``width`` finite numbers; None otherwise."""
+    if any("#" in row for row in rows):
+        return None
+    values = np.empty((len(rows), width))
+    for start in range(0, len(rows), CHUNK):
+        words = np.array([row.split() for row in rows[start:start + CHUNK]])   # ValueError if ragged
+        if words.ndim != 2 or words.shape[1] != width + 1:
+            return None
+        values[start:start + len(words)] = words[:, 1:].astype(np.float64)
+    if not (np.abs(values) <= MAX_MAGNITUDE).all():          # also nan and inf
+        return None
+    return values
+
+
+def _vertices(rows: list[str]) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+    """Positions (and colours) of the 'v' lines: 3, 4 (w, unused) or 6 numbers each."""
+    if not rows:
+        return np.zeros((0, 3)), None, False
+    widths = {len(rows[0].split()) - 1, len(rows[-1].split()) - 1}
+    for width in widths:
+        table = _table(rows, width) if width in (3, 4, 6) and len(widths) == 1 else None
+        if table is not None:
+            return table[:, :3], table[:, 3:] if width == 6 else None, False
+    return None, None, False
+
+
+def _corner_indices(rows: list[str], pattern: tuple[int, bool]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Each face's size and its corners' indices (a column per index) for ``rows`` whose
+    corners all have the ``pattern`` (slashes, whether ``//``); None for any other."""
+    split = [row.split() for row in rows]
+    sizes = np.fromiter((len(words) - 1 for words in split), dtype=np.int64, count=len(split))
+    corners = [corner for words in split for corner in words[1:]]
+    slashes, double = pattern
+    joined = " ".join(corners)
+    if joined.count("/") != slashes * len(corners) or joined.count("//") != double * len(corners):
+        return None
+    columns = 1 + slashes - double
+    numbers = np.array(joined.replace("//", " ").replace("/", " ").split())
+    if len(numbers) != columns * len(corners):
+        return None
+    return sizes, numbers.astype(np.int64).reshape(len(corners), columns)
+
+
+def _faces(rows: list[str], state: list[tuple[int, int, int, int, int]]) -> tuple[Any, ...] | None:
+    """Per corner the position and normal index, per face its size, line, material, group."""
+    if not rows or any("#" in row for row in rows):
+        return None
+    first = rows[0].split()[1]
+    pattern = (first.count("/"), "//" in first)
+    parts = [_corner_indices(rows[start:start + CHUNK], pattern) for start in range(0, len(rows), CHUNK)]
+    if any(part is None for part in parts):
+        return None
+    sizes = np.concatenate([part[0] for part in parts if part is not None])
+    index = np.concatenate([part[1] for part in parts if part is not None])
+    if (sizes < 3).any() or (index == 0).any() or (np.abs(index) >= 2**62).any():
+        return None
+    lines, material, group, v_count, vn_count = (np.asarray(c, dtype=np.int64) for c in zip(*state))
+    pos = index[:, 0]
+    pos = np.where(pos > 0, pos - 1, np.repeat(v_count, sizes) + pos)
+    slashes, double = pattern
+    if slashes == 0 or (slashes == 1 and not double):
+        vn = np.full(len(index), -1, dtype=np.int64)
+    else:
+        vn = index[:, -1]
+        vn = np.where(vn > 0, vn - 1, np.repeat(vn_count, sizes) + vn)
+    if (pos < 0).any() or (vn < -1).any() or ((index[:, -1] < 0) & (vn < 0)).any():
+        return None           # a relative index reaching before the first: said by line
+    return pos, vn, sizes, lines, material, group
+
+
+def _parse_by_line(path: Path, text: str, statements: _Statements) -> _Parsed:
+    """The arrays, statement by statement: every malformed line is an error naming it."""
     positions: list[list[float]] = []
     colors: list[list[float] | None] = []
     vns: list[list[float]] = []
@@ -267,11 +466,7 @@ def read_obj(path: Path, root: Path | None = None) -> MeshFile:
     face_lines: list[int] = []
     face_material: list[int] = []
     face_group: list[int] = []
-    library: dict[str, Material] = {}
-    libraries_read: set[Path] = set()
-    used_names: dict[str, int] = {}
-    material, group = -1, 0
-    for number, words in _lines(path):
+    for number, words in _statements(text):
         key, where = words[0], f"{path}:{number}"
         if key == "v":
             values = _numbers(words, where, (3, 4, 6))
@@ -288,72 +483,42 @@ def read_obj(path: Path, root: Path | None = None) -> MeshFile:
                 corner_vn.append(n)
             face_sizes.append(len(words) - 1)
             face_lines.append(number)
-            face_material.append(material)
-            face_group.append(group)
-        elif key == "s":
-            value = words[1] if len(words) > 1 else "off"
-            if value == "off":
-                group = 0
-            elif value.isascii() and value.isdigit() and len(value) <= 9:
-                group = int(value)
-            else:
-                raise MeshFileError(f"{where}: 's' needs a group number (up to 9 digits) or 'off', "
-                                    f"got '{excerpt(value)}'")
-        elif key == "usemtl":
-            name = " ".join(words[1:])
-            if name in library:
-                material = used_names.setdefault(name, len(used_names))
-            else:
-                unused.note("usemtl of a material the library lacks (the object's material is "
-                            "drawn)", str(number), example=name)
-                material = -1
-        elif key == "mtllib":
-            for name in words[1:]:
-                mtl = _library(path, number, name, root)
-                if mtl is None:
-                    unused.note("mtllib of a file that does not exist (the object's material is "
-                                "drawn)", str(number), example=name)
-                elif mtl not in libraries_read:
-                    libraries_read.add(mtl)
-                    library.update(read_mtl(mtl))
-        elif key == "vt":
-            unused.note("vt (texture coordinates)", str(number))
-        elif key in ("l", "p"):
-            unused.note(f"'{key}' ({'lines' if key == 'l' else 'points'}, not drawn)", str(number))
-        elif key in ("usemap", "maplib"):
-            unused.note(f"{key} (texture maps)", str(number))
-        elif key in FREE_FORM:
-            unused.note("free-form curves and surfaces (not drawn)", str(number))
-        elif key in RENDER_ATTRIBUTES:
-            unused.note(f"'{key}' (a display attribute)", str(number))
-        elif key not in NAMES:
-            unused.note("unknown statements", str(number), example=key)
+            face_material.append(statements.material)
+            face_group.append(statements.group)
+        else:
+            statements.take(number, words)
+    given = [c for c in colors if c is not None]
+    every = bool(given) and len(given) == len(colors)
+    return _Parsed(np.asarray(positions, dtype=np.float64).reshape(-1, 3),
+                   np.asarray(given, dtype=np.float64) if every else None,
+                   bool(given) and not every,
+                   np.asarray(vns, dtype=np.float64).reshape(-1, 3),
+                   np.asarray(corner_pos, dtype=np.int64), np.asarray(corner_vn, dtype=np.int64),
+                   np.asarray(face_sizes, dtype=np.int64), np.asarray(face_lines, dtype=np.int64),
+                   np.asarray(face_material, dtype=np.int64), np.asarray(face_group, dtype=np.int64))
 
-    if not face_sizes:
+
+def _finish(path: Path, parsed: _Parsed, statements: _Statements) -> MeshFile:
+    """Index checks, the warnings, and the triangles assembled."""
+    if not len(parsed.face_sizes):
         raise MeshFileError(f"{path}: no faces")
-    pos_index = np.asarray(corner_pos, dtype=np.int64)
-    vn_index = np.asarray(corner_vn, dtype=np.int64)
-    ends = np.cumsum(face_sizes)
-    bad = np.flatnonzero(pos_index >= len(positions))    # positive indices past the file's end
-    if len(bad):
-        line = face_lines[int(np.searchsorted(ends, bad[0], side="right"))]
-        raise MeshFileError(f"{path}:{line}: vertex index {pos_index[bad[0]] + 1} out of range "
-                            f"1..{len(positions)}")
-    bad = np.flatnonzero(vn_index >= len(vns))
-    if len(bad):
-        line = face_lines[int(np.searchsorted(ends, bad[0], side="right"))]
-        raise MeshFileError(f"{path}:{line}: normal index out of range 1..{len(vns)}")
-
-    given_colors = [c for c in colors if c is not None]
-    if given_colors and len(given_colors) < len(colors):
-        unused.note("vertex colours (given on only some 'v' lines)", "1")
-    rgba = (np.concatenate([np.asarray(colors, dtype=np.float64), np.ones((len(colors), 1))], axis=1)
-            if given_colors and len(given_colors) == len(colors) else None)
-    unused.warn()
-    return _assemble(np.asarray(positions, dtype=np.float64).reshape(-1, 3),
-                     np.asarray(vns, dtype=np.float64).reshape(-1, 3), pos_index, vn_index,
-                     np.asarray(face_sizes), np.asarray(face_material), np.asarray(face_group),
-                     rgba, [library[name] for name in used_names])
+    ends = np.cumsum(parsed.face_sizes)
+    for index, count, what in ((parsed.pos_index, len(parsed.positions), "vertex"),
+                               (parsed.vn_index, len(parsed.vns), "normal")):
+        bad = np.flatnonzero(index >= count)     # positive indices past the file's end
+        if len(bad):
+            line = parsed.face_lines[int(np.searchsorted(ends, bad[0], side="right"))]
+            shown = f"vertex index {index[bad[0]] + 1} out of range" if what == "vertex" else \
+                "normal index out of range"
+            raise MeshFileError(f"{path}:{line}: {shown} 1..{count}")
+    if parsed.some_colors:
+        statements.unused.note("vertex colours (given on only some 'v' lines)", "1")
+    rgba = None if parsed.colors is None else np.concatenate(
+        [parsed.colors, np.ones((len(parsed.colors), 1))], axis=1)
+    statements.unused.warn()
+    return _assemble(parsed.positions, parsed.vns, parsed.pos_index, parsed.vn_index,
+                     parsed.face_sizes, parsed.face_material, parsed.face_group, rgba,
+                     [statements.library[name] for name in statements.used_names])
 
 
 def _fans(face_sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -365,6 +530,21 @@ def _fans(face_sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                                                face_sizes - 2)
     first = starts[polygon]
     return np.stack([first, first + step + 1, first + step + 2], axis=1), polygon
+
+
+def _unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(key, axis=0, return_inverse=True)`` for rows of non-negative integers,
+    through one integer per row where the columns' ranges fit in 63 bits (a 1-D sort, many
+    times faster than sorting rows)."""
+    spans = key.max(axis=0).astype(object) + 1 if len(key) else np.ones(key.shape[1], dtype=object)
+    if (key < 0).any() or int(np.prod(spans)) >= 2**63:
+        unique, inverse = np.unique(key, axis=0, return_inverse=True)
+        return unique, inverse.ravel()
+    combined = np.zeros(len(key), dtype=np.int64)
+    for column, span in zip(key.T, spans):
+        combined = combined * int(span) + column
+    values, first, inverse = np.unique(combined, return_index=True, return_inverse=True)
+    return key[first], inverse.ravel()
 
 
 def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_index: np.ndarray,
@@ -386,7 +566,7 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
     smooth_normal = np.zeros((0, 3))
     group_vertex = np.zeros((0,), dtype=np.int64)
     if len(group_key):
-        unique, group_vertex = np.unique(group_key, axis=0, return_inverse=True)
+        unique, group_vertex = _unique_rows(group_key)
         smooth_normal = vertex_normals(positions[unique[:, 0]], group_vertex.reshape(-1, 3))
     corner_group_vertex = np.full((count, 3), -1, dtype=np.int64)
     corner_group_vertex[smooth] = group_vertex.reshape(-1, 3)
@@ -399,7 +579,7 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
         np.zeros(count, dtype=np.int64)
     key = np.stack([tri_pos.ravel(), kind.ravel(), value.ravel(),
                     np.repeat(material_ids, 3)], axis=1)
-    unique, inverse = np.unique(key, axis=0, return_inverse=True)
+    unique, inverse = _unique_rows(key)
     vertex_pos, vertex_kind, vertex_value = unique[:, 0], unique[:, 1], unique[:, 2]
     normals = np.zeros((len(unique), 3))
     for k, source in ((0, normalize(vns) if len(vns) else vns), (1, smooth_normal), (2, facet)):
