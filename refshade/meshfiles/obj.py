@@ -22,7 +22,9 @@ transparency, optical density, PBR extensions) is reported once per kind as unus
 
 from __future__ import annotations
 
+import functools
 import re
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,10 +59,9 @@ def read_text(path: Path) -> str:
         raise MeshFileError(f"{path}: cannot read: {exc}") from None
 
 
-def _statements(text: str) -> list[tuple[int, list[str]]]:
+def _statements(text: str) -> Iterator[tuple[int, list[str]]]:
     """(line number, words) of every statement, comments dropped, ``\\`` continuations
-    joined."""
-    statements: list[tuple[int, list[str]]] = []
+    joined; one at a time, so that a large file's words are never all held at once."""
     pending: list[str] = []
     start = 0
     for number, line in enumerate(text.splitlines(), start=1):
@@ -73,8 +74,7 @@ def _statements(text: str) -> list[tuple[int, list[str]]]:
         words = " ".join(pending + [line]).split()
         pending = []
         if words:
-            statements.append((start, words))
-    return statements
+            yield start, words
 
 
 def _numbers(words: list[str], where: str, counts: tuple[int, ...]) -> list[float]:
@@ -321,9 +321,9 @@ class _Parsed:
     pos_index: np.ndarray          # per corner, zero-based
     vn_index: np.ndarray           # per corner, -1: none
     face_sizes: np.ndarray
-    face_lines: np.ndarray
     face_material: np.ndarray
     face_group: np.ndarray
+    line_of: Callable[[int], int]  # the line of a face (for an error naming it)
 
 
 def read_obj(path: Path, root: Path | None = None) -> MeshFile:
@@ -343,59 +343,79 @@ def read_obj(path: Path, root: Path | None = None) -> MeshFile:
     return _finish(path, parsed, statements)
 
 
+V_LINES = re.compile(r"^v [^\n]*", re.MULTILINE)
+VN_LINES = re.compile(r"^vn [^\n]*", re.MULTILINE)
+F_LINES = re.compile(r"^f [^\n]*", re.MULTILINE)
+OTHER_LINES = re.compile(r"^(?!v |vn |f )[^\n]*\S[^\n]*", re.MULTILINE)
+"""The statement lines by kind, found in the whole text at once (a file's few other
+statements are then taken one by one, in order)."""
+
+
+def _offsets(pattern: re.Pattern[str], text: str) -> np.ndarray:
+    return np.fromiter((m.start() for m in pattern.finditer(text)), dtype=np.int64)
+
+
 def _parse_fast(text: str, statements: _Statements) -> _Parsed | None:
     """The arrays of a well-formed file, or None for anything the line-by-line reader must
-    explain. Only the statements other than ``v``, ``vn`` and ``f`` are visited one by one."""
-    if CONTINUED.search(text):
+    explain. Only the statements other than ``v``, ``vn`` and ``f`` are visited one by one;
+    a face takes the material and smoothing group of the last statement before it."""
+    if CONTINUED.search(text) or "\r" in text:
         return None
-    v_rows: list[str] = []
-    vn_rows: list[str] = []
-    f_rows: list[str] = []
-    f_state: list[tuple[int, int, int, int, int]] = []
-    for number, line in enumerate(text.splitlines(), start=1):
-        head = line[:3]
-        if head[:2] == "v ":
-            v_rows.append(line)
-        elif head == "vn ":
-            vn_rows.append(line)
-        elif head[:2] == "f ":
-            f_rows.append(line)
-            f_state.append((number, statements.material, statements.group, len(v_rows), len(vn_rows)))
-        else:
-            words = line.split("#", 1)[0].split()
-            if not words:
-                continue
-            if words[0] in ("v", "vn", "f"):       # tabs or leading blanks: the careful reader
-                return None
-            statements.take(number, words)
+
+    @functools.cache
+    def f_offsets() -> np.ndarray:             # where each face is: only when asked for
+        return _offsets(F_LINES, text)
+
+    changes: list[int] = []
+    materials, groups = [-1], [0]
+    line, seen = 1, 0
+    for match in OTHER_LINES.finditer(text):
+        words = match.group().split("#", 1)[0].split()
+        if not words:
+            continue
+        if words[0] in ("v", "vn", "f"):           # tabs or leading blanks: the careful reader
+            return None
+        line += text.count("\n", seen, match.start())
+        seen = match.start()
+        statements.take(line, words)
+        changes.append(match.start())
+        materials.append(statements.material)
+        groups.append(statements.group)
+    f_rows = F_LINES.findall(text)
+    state = (np.searchsorted(np.asarray(changes, dtype=np.int64), f_offsets()) if changes
+             else np.zeros(len(f_rows), dtype=np.int64))
+
+    def counts() -> tuple[np.ndarray, np.ndarray]:
+        """The 'v' and 'vn' lines before each face (for relative indices)."""
+        return (np.searchsorted(_offsets(V_LINES, text), f_offsets()),
+                np.searchsorted(_offsets(VN_LINES, text), f_offsets()))
+
     try:
-        positions, colors, some = _vertices(v_rows)
+        positions, colors, some = _vertices(V_LINES.findall(text))
+        vn_rows = VN_LINES.findall(text)
         vns = _table(vn_rows, 3) if vn_rows else np.zeros((0, 3))
-        faces = _faces(f_rows, f_state)
+        faces = _faces(f_rows, np.asarray(materials)[state], np.asarray(groups)[state], counts)
     except (ValueError, IndexError, OverflowError):
         return None
     if faces is None or positions is None or vns is None:
         return None
-    return _Parsed(positions, colors, some, vns, *faces)
+
+    def line_of(face: int) -> int:
+        return text.count("\n", 0, int(f_offsets()[face])) + 1
+
+    return _Parsed(positions, colors, some, vns, *faces, line_of)
 
 
-CHUNK = 1 << 13
-"""Lines converted at a time: the strings of a chunk are freed before the next is split,
-so a large file costs its arrays, not all its words at once."""
-
-
-def _table(rows: list[str], width: int) -> np.ndarray | None:
-    """The numbers of lines that each hold a key and ``width`` finite numbers; None otherwise."""
+def _table(rows: list[str], width: int, dtype: type = np.float64) -> np.ndarray | None:
+    """The numbers of lines that each hold a key and ``width`` numbers (NumPy's own parser,
+    which refuses a ragged or malformed line with ValueError); None for a comment, or
+    values that are not finite or too large."""
     if any("#" in row for row in rows):
         return None
-    values = np.empty((len(rows), width))
-    for start in range(0, len(rows), CHUNK):
-        words = np.array([row.split() for row in rows[start:start + CHUNK]])   # ValueError if ragged
-        if words.ndim != 2 or words.shape[1] != width + 1:
-            return None
-        values[start:start + len(words)] = words[:, 1:].astype(np.float64)
-    if not (np.abs(values) <= MAX_MAGNITUDE).all():          # also nan and inf
-        return None
+    values: np.ndarray = np.loadtxt(rows, usecols=range(1, width + 1), comments=None, dtype=dtype,
+                                    ndmin=2)
+    if values.shape != (len(rows), width) or not (np.abs(values) <= MAX_MAGNITUDE).all():
+        return None                                # also nan and inf
     return values
 
 
@@ -411,48 +431,59 @@ def _vertices(rows: list[str]) -> tuple[np.ndarray | None, np.ndarray | None, bo
     return None, None, False
 
 
-def _corner_indices(rows: list[str], pattern: tuple[int, bool]) -> tuple[np.ndarray, np.ndarray] | None:
-    """Each face's size and its corners' indices (a column per index) for ``rows`` whose
-    corners all have the ``pattern`` (slashes, whether ``//``); None for any other."""
-    split = [row.split() for row in rows]
-    sizes = np.fromiter((len(words) - 1 for words in split), dtype=np.int64, count=len(split))
-    corners = [corner for words in split for corner in words[1:]]
-    slashes, double = pattern
-    joined = " ".join(corners)
-    if joined.count("/") != slashes * len(corners) or joined.count("//") != double * len(corners):
+def _faces(rows: list[str], material: np.ndarray, group: np.ndarray,
+           counts: Callable[[], tuple[np.ndarray, np.ndarray]]
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Per corner the position and normal index, per face its size, material and group;
+    None where a corner differs from the first's form (``v``, ``v/vt``, ``v//vn``,
+    ``v/vt/vn``). ``counts()`` gives the vertices and normals before each face, for
+    relative (negative) indices."""
+    if not rows:
         return None
+    first = rows[0].split()
+    slashes, double = first[1].count("/"), "//" in first[1]
     columns = 1 + slashes - double
-    numbers = np.array(joined.replace("//", " ").replace("/", " ").split())
-    if len(numbers) != columns * len(corners):
+    joined = "\n".join(rows)
+    corners = len(joined.split()) - len(rows)
+    if joined.count("/") != slashes * corners or joined.count("//") != double * corners:
         return None
-    return sizes, numbers.astype(np.int64).reshape(len(corners), columns)
-
-
-def _faces(rows: list[str], state: list[tuple[int, int, int, int, int]]) -> tuple[Any, ...] | None:
-    """Per corner the position and normal index, per face its size, line, material, group."""
-    if not rows or any("#" in row for row in rows):
+    plain = joined.replace("//", " ").replace("/", " ").split("\n")
+    size = len(first) - 1
+    try:
+        index = _table(plain, size * columns, np.int64)
+        sizes = np.full(len(rows), size, dtype=np.int64)
+        if index is not None:
+            index = index.reshape(-1, columns)
+    except ValueError:                             # polygons of several sizes: one table each
+        sizes = np.fromiter((len(row.split()) - 1 for row in rows), dtype=np.int64, count=len(rows))
+        parts: list[np.ndarray] = [np.zeros((0, columns), dtype=np.int64)] * len(rows)
+        for k in np.unique(sizes):
+            chosen = np.flatnonzero(sizes == k)
+            table = _table([plain[i] for i in chosen], int(k) * columns, np.int64)
+            if table is None:
+                return None
+            for i, row in zip(chosen, table):
+                parts[i] = row.reshape(-1, columns)
+        index = np.concatenate(parts)
+    if index is None or (sizes < 3).any() or (index == 0).any() or (np.abs(index) >= 2**62).any():
         return None
-    first = rows[0].split()[1]
-    pattern = (first.count("/"), "//" in first)
-    parts = [_corner_indices(rows[start:start + CHUNK], pattern) for start in range(0, len(rows), CHUNK)]
-    if any(part is None for part in parts):
-        return None
-    sizes = np.concatenate([part[0] for part in parts if part is not None])
-    index = np.concatenate([part[1] for part in parts if part is not None])
-    if (sizes < 3).any() or (index == 0).any() or (np.abs(index) >= 2**62).any():
-        return None
-    lines, material, group, v_count, vn_count = (np.asarray(c, dtype=np.int64) for c in zip(*state))
-    pos = index[:, 0]
-    pos = np.where(pos > 0, pos - 1, np.repeat(v_count, sizes) + pos)
-    slashes, double = pattern
-    if slashes == 0 or (slashes == 1 and not double):
+    relative = bool((index < 0).any())
+    none = np.zeros(len(rows), dtype=np.int64)
+    v_count, vn_count = counts() if relative else (none, none)
+    pos = index[:, 0] - 1
+    if relative:
+        pos = np.where(pos >= 0, pos, np.repeat(v_count, sizes) + pos + 1)
+    if columns == 1 or not double and slashes == 1:
         vn = np.full(len(index), -1, dtype=np.int64)
     else:
-        vn = index[:, -1]
-        vn = np.where(vn > 0, vn - 1, np.repeat(vn_count, sizes) + vn)
-    if (pos < 0).any() or (vn < -1).any() or ((index[:, -1] < 0) & (vn < 0)).any():
-        return None           # a relative index reaching before the first: said by line
-    return pos, vn, sizes, lines, material, group
+        vn = index[:, -1] - 1
+        if relative:
+            vn = np.where(vn >= 0, vn, np.repeat(vn_count, sizes) + vn + 1)
+        if (vn < 0).any():
+            return None       # a relative index reaching before the first: said by line
+    if (pos < 0).any():
+        return None
+    return pos, vn, sizes, material.astype(np.int64), group.astype(np.int64)
 
 
 def _parse_by_line(path: Path, text: str, statements: _Statements) -> _Parsed:
@@ -494,8 +525,9 @@ def _parse_by_line(path: Path, text: str, statements: _Statements) -> _Parsed:
                    bool(given) and not every,
                    np.asarray(vns, dtype=np.float64).reshape(-1, 3),
                    np.asarray(corner_pos, dtype=np.int64), np.asarray(corner_vn, dtype=np.int64),
-                   np.asarray(face_sizes, dtype=np.int64), np.asarray(face_lines, dtype=np.int64),
-                   np.asarray(face_material, dtype=np.int64), np.asarray(face_group, dtype=np.int64))
+                   np.asarray(face_sizes, dtype=np.int64),
+                   np.asarray(face_material, dtype=np.int64), np.asarray(face_group, dtype=np.int64),
+                   face_lines.__getitem__)
 
 
 def _finish(path: Path, parsed: _Parsed, statements: _Statements) -> MeshFile:
@@ -507,7 +539,7 @@ def _finish(path: Path, parsed: _Parsed, statements: _Statements) -> MeshFile:
                                (parsed.vn_index, len(parsed.vns), "normal")):
         bad = np.flatnonzero(index >= count)     # positive indices past the file's end
         if len(bad):
-            line = parsed.face_lines[int(np.searchsorted(ends, bad[0], side="right"))]
+            line = parsed.line_of(int(np.searchsorted(ends, bad[0], side="right")))
             shown = f"vertex index {index[bad[0]] + 1} out of range" if what == "vertex" else \
                 "normal index out of range"
             raise MeshFileError(f"{path}:{line}: {shown} 1..{count}")
@@ -577,6 +609,14 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
                      np.where(kind == 1, corner_group_vertex, np.arange(count)[:, None]))
     material_ids = np.where(tri_material >= 0, tri_material + 1, 0) if materials else \
         np.zeros(count, dtype=np.int64)
+    if (kind == 2).all():                 # all facets (no vn, no smoothing): a vertex per corner
+        corner_pos = tri_pos.ravel()
+        return MeshFile(positions=positions[corner_pos],
+                        faces=np.arange(3 * count, dtype=np.int64).reshape(-1, 3),
+                        normals=np.repeat(facet, 3, axis=0),
+                        colors=None if colors is None else colors[corner_pos],
+                        material_ids=material_ids if materials else None,
+                        materials=[None, *materials] if materials else None)
     key = np.stack([tri_pos.ravel(), kind.ravel(), value.ravel(),
                     np.repeat(material_ids, 3)], axis=1)
     unique, inverse = _unique_rows(key)
