@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "render: the exact method in tiles of rows")
     where.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                        help="run the tasks on the Dask cluster whose scheduler is at ADDRESS "
-                            "(tcp://host:8786; see README, 'Running on a cluster')")
+                            "(tcp://host:8786; see docs/cluster.md)")
     overrides = Parser(add_help=False)
     overrides.add_argument("--method", choices=METHODS, help="override shading.method")
     overrides.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")

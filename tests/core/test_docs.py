@@ -94,3 +94,24 @@ def test_the_manifest_example_in_testing_md_is_read_as_documented(tmp_path):
     assert second.name == "die-gouraud" and second.options["tolerance"] == 3
     assert second.options["size"] == "image" and second.options["ignore_background"] is True
     assert second.options["strict"] is True and "strict" not in first.options
+
+
+ROOT = DOCS.parent
+DOCUMENTS = [ROOT / "README.md", ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def test_the_readme_is_read_in_five_minutes():
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 150
+    # its first lines give the two commands: render the die, run the tests
+    assert "render" in lines[3] and "pytest" in lines[4]
+
+
+@pytest.mark.parametrize("document", DOCUMENTS, ids=lambda p: p.name)
+def test_every_link_resolves(document):
+    text = document.read_text()
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if re.match(r"^[a-z]+://", target) or target.startswith(("#", "mailto:")):
+            continue
+        path = (document.parent / target.split("#", 1)[0]).resolve()
+        assert path.exists(), f"{document.name}: link to {target} ({path}) does not resolve"

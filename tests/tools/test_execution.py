@@ -186,7 +186,7 @@ def test_local_workers_listen_on_the_loopback_only():
 
 @pytest.mark.slow
 def test_the_documented_dask_commands_run_a_batch_check(tmp_path, capsys):
-    """README, 'Running on a cluster': ``dask scheduler`` and ``dask worker`` as documented
+    """docs/cluster.md: ``dask scheduler`` and ``dask worker`` as documented
     (loopback only, dashboards on free ports), then ``refshade check --scheduler``."""
     import shutil
     import subprocess
