@@ -34,7 +34,16 @@ fi
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
 
-if [ -z "${REFSHADE_MINIMAL:-}" ]; then
+# a second run checks instead of installing: the stamp holds what the last install was made
+# from (pyproject.toml, this script, the Python, the extras); pip runs only when it differs
+# or the project is no longer installed
+STAMP="$VENV/.refshade-setup-stamp"
+WANT="$( { cat pyproject.toml setup.sh; "$VENV/bin/python" -VV; echo "minimal=${REFSHADE_MINIMAL:-}"; } \
+  | sha256sum | cut -d' ' -f1)"
+if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$WANT" ] \
+   && "$VENV/bin/python" -c "import importlib.metadata as m; m.version('refshade')" 2>/dev/null; then
+  echo "setup: the installed packages match pyproject.toml (nothing to install)"
+elif [ -z "${REFSHADE_MINIMAL:-}" ]; then
   "${PIP[@]}" install -e ".[validation,reports,images,cluster,fast,test]"
   # pyrender 0.1.45 pins PyOpenGL==3.1.0, whose OSMesa binding lacks
   # OSMesaCreateContextAttribs. Its real dependencies are listed in the
@@ -45,6 +54,7 @@ if [ -z "${REFSHADE_MINIMAL:-}" ]; then
 else
   "${PIP[@]}" install -e ".[test]"
 fi
+echo "$WANT" > "$STAMP"
 # the bytecode cache, as a non-editable install writes it: where PYTHONDONTWRITEBYTECODE is
 # set, every cold `refshade render` would otherwise compile refshade's modules (0.1 s)
 "$VENV/bin/python" -m compileall -q refshade
