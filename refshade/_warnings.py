@@ -44,19 +44,31 @@ class Unused:
     file: str
     places: dict[str, list[str]] = field(default_factory=dict)
     examples: dict[str, str] = field(default_factory=dict)
+    advice: set[str] = field(default_factory=set)
 
-    def note(self, kind: str, where: str, example: str | None = None) -> None:
+    def note(self, kind: str, where: str, example: str | None = None, *,
+             used: bool = False) -> None:
         """``example``: the word from the file, quoted once per kind as a short escaped
-        excerpt (a file of anything but the format gives one warning, not one a line)."""
+        excerpt (a file of anything but the format gives one warning, not one a line);
+        ``used``: the thing is drawn, and the warning says what it does (no "not used")."""
         self.places.setdefault(kind, []).append(where)
+        if used:
+            self.advice.add(kind)
         if example is not None:
             self.examples.setdefault(kind, excerpt(example))
 
     def warn(self) -> None:
         for kind, places in self.places.items():
             more = f" (and {len(places) - 1} more)" if len(places) > 1 else ""
+            said = "" if kind in self.advice else ": not used"
+            first = places[0]
             if kind in self.examples:
                 kind = f"{kind} (the first: '{self.examples[kind]}')"
-            where = f"{self.file}:{places[0]}" if places[0].isdigit() else f"{self.file}: {places[0]}"
-            warnings.warn(f"{where}: {printable(kind, 200)}: not used{more}", RefshadeWarning,
+            if first.isdigit():
+                where = f"{self.file}:{first}"
+            elif kind.split(" ", 1)[0] == first:          # the key names itself once
+                where = self.file
+            else:
+                where = f"{self.file}: {first}"
+            warnings.warn(f"{where}: {printable(kind, 200)}{said}{more}", RefshadeWarning,
                           stacklevel=3)

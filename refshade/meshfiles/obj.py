@@ -142,8 +142,10 @@ def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
     black = (0.0, 0.0, 0.0)
 
     def ignored(keys: tuple[str, ...]) -> None:
+        """Warn of the keys the model leaves unused; a zero colour or Ns 0 changes nothing."""
         for key in keys:
-            if key in entry.colors or (key == "Ns" and entry.shininess is not None):
+            given = entry.shininess if key == "Ns" else entry.colors.get(key)
+            if given is not None and (given if key == "Ns" else any(given)):
                 unused.note(f"{key} under illum {illum} ({ILLUM_MODELS[illum]}) in material "
                             f"'{entry.name}'", where)
 
@@ -153,6 +155,12 @@ def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
     elif illum == 1:
         ignored(("Ks", "Ns"))
         rgb["specular"] = black
+    elif any(rgb["specular"]) and shininess == 0.0:
+        # (n.h)^0 = 1 wherever n.l > 0 (OpenGL 2.1, 2.14.1): the whole lit surface is the
+        # specular colour, as GL draws it; exporters write it for "no highlight" (MeshLab)
+        unused.note(f"Ks with Ns 0 in material '{entry.name}' (a highlight of exponent 0: "
+                    "(n.h)^0 = 1 lights the whole surface with Ks; give Ns, or Ks 0 for none)",
+                    where, used=True)
     rgba: dict[str, Any] = {k: (*v, 1.0) for k, v in rgb.items()}
     return Material(**rgba, shininess=shininess)
 

@@ -210,6 +210,8 @@ MTL_WARNINGS = [
     ("newmtl x\nillum 7\n", "m.mtl:1: illum 7's reflection and refraction (lit as illum 2)"),
     ("newmtl x\nillum 0\nKs 1 1 1\n", "m.mtl:1: Ks under illum 0"),
     ("newmtl x\nillum 1\nNs 20\n", "m.mtl:1: Ns under illum 1"),
+    ("newmtl x\nKs 1 1 1\nNs 0\n", "m.mtl:1: Ks with Ns 0 in material 'x' (a highlight of exponent 0"),
+    ("newmtl x\nillum 2\nKs 0.5 0.5 0.5\n", "m.mtl:1: Ks with Ns 0"),      # Ns absent: 0
     ("newmtl x\nwobble 2\n", "m.mtl:2: unknown statements (the first: 'wobble')"),
 ] + [(f"newmtl x\n{key} 1\n", f"m.mtl:2: {key} (") for key in (
     "Tf", "Ni", "sharpness", "Pr", "Pm", "Ps", "Pc", "Pcr", "aniso", "anisor", "bump", "disp",
@@ -239,6 +241,20 @@ def test_each_unused_mtl_statement_is_one_warning(tmp_path, text, expected):
     (tmp_path / "t.obj").write_text("mtllib m.mtl\nusemtl x\n" + TRI)
     said = warnings_of(lambda: read_mesh_file(tmp_path / "t.obj"))
     assert len(said) == 1 and expected in said[0], said
+
+
+@pytest.mark.parametrize("text", ["newmtl x\nillum 1\nKs 0 0 0\nNs 0\n",
+                                  "newmtl x\nillum 0\nKa 0 0 0\nKs 0 0 0\n",
+                                  "newmtl x\nKs 1 1 1\nNs 32\n"])
+def test_zero_colours_and_a_real_highlight_say_nothing(tmp_path, text):
+    (tmp_path / "m.mtl").write_text(text)
+    (tmp_path / "t.obj").write_text("mtllib m.mtl\nusemtl x\n" + TRI)
+    assert warnings_of(lambda: read_mesh_file(tmp_path / "t.obj")) == []
+
+
+def test_the_shipped_example_scenes_say_nothing():
+    for path in sorted((SCENES / "opengl").glob("*.toml")):
+        assert warnings_of(lambda: refshade.tessellate(refshade.load_scene(path))) == [], path
 
 
 def test_a_clean_obj_and_mtl_say_nothing(tmp_path):
@@ -362,9 +378,9 @@ def test_a_required_extension_refshade_cannot_read_is_an_error(tmp_path):
 
 GLTF_WARNINGS = [
     ({"extra": {"extensionsUsed": ["EXT_fancy"]}}, "t.gltf: extensionsUsed: extension EXT_fancy"),
-    ({"extra": {"cameras": [{"type": "perspective"}]}}, "t.gltf: cameras: cameras"),
-    ({"extra": {"animations": [{"channels": []}]}}, "t.gltf: animations: animations"),
-    ({"extra": {"skins": [{"joints": [0]}]}}, "t.gltf: skins: skins"),
+    ({"extra": {"cameras": [{"type": "perspective"}]}}, "t.gltf: cameras (the scene file's camera"),
+    ({"extra": {"animations": [{"channels": []}]}}, "t.gltf: animations: not used"),
+    ({"extra": {"skins": [{"joints": [0]}]}}, "t.gltf: skins: not used"),
     ({"m": {"metallicFactor": 0.0}},
      "materials[0].pbrMetallicRoughness.metallicFactor: metallicFactor"),
     ({"m": {"roughnessFactor": 0.5}}, "materials[0].pbrMetallicRoughness.roughnessFactor"),
