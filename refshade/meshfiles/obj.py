@@ -144,8 +144,12 @@ def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
     def ignored(keys: tuple[str, ...]) -> None:
         """Warn of the keys the model leaves unused; a zero colour or Ns 0 changes nothing."""
         for key in keys:
-            given = entry.shininess if key == "Ns" else entry.colors.get(key)
-            if given is not None and (given if key == "Ns" else any(given)):
+            if key == "Ns":
+                said = bool(entry.shininess)
+            else:
+                colour = entry.colors.get(key)
+                said = colour is not None and any(colour)
+            if said:
                 unused.note(f"{key} under illum {illum} ({ILLUM_MODELS[illum]}) in material "
                             f"'{entry.name}'", where)
 
