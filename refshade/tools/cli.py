@@ -507,6 +507,7 @@ def _render(args: argparse.Namespace) -> int:
     scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
                            supersample=args.supersample, width=width, height=height,
                            engine=args.engine)
+    _no_lights_note(scene, args)
     geometry = "depth" in args.aov or "normal" in args.aov
     index_mode = scene.shading.color_mode == "index"
     if "index" in args.aov and not index_mode:
@@ -601,6 +602,20 @@ def _suite(args: argparse.Namespace) -> int:
     return 0
 
 
+def _samples_from(args: argparse.Namespace) -> str:
+    """Where a render's size and samples per pixel came from, for the memory limit's message."""
+    size = "--size" if isinstance(getattr(args, "size", None), tuple) else "the scene's [image]"
+    samples = ("--supersample" if getattr(args, "supersample", None) is not None
+               else "the scene's shading.supersample")
+    return f"the size from {size}, the samples from {samples}"
+
+
+def _no_lights_note(scene: Any, args: argparse.Namespace) -> None:
+    if not scene.lights and not args.quiet:
+        print("refshade: note: no lights: only emission and global ambient light the scene",
+              file=sys.stderr)
+
+
 def _one_line(text: str) -> str:
     """Control characters (a key or value from the file may hold newlines) escaped."""
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
@@ -647,6 +662,8 @@ def _main(argv: list[str] | None) -> int:
             return _error(f"{FLAGS[exc.key]}: {exc.reason}")
         if exc.source == "<flag>":
             return _error(f"{exc.key}: {exc.reason}")
+        if exc.key == "image" and "over the limit" in exc.reason:
+            return _error(f"{exc}; {_samples_from(args)}")
         return _error(str(exc))
     except (OutputError, CheckError, ExecutionError) as exc:
         return _error(str(exc))

@@ -264,3 +264,22 @@ def test_long_renders_show_progress_only_on_a_terminal(scene, tmp_path):
     with Progress("render", enabled=False, file=quiet):
         refshade.render(refshade.load_scene(scene))
     assert quiet.getvalue() == ""
+
+
+def test_a_scene_without_lights_gets_one_note(tmp_path, capsys):
+    from helpers import run
+
+    (tmp_path / "dark.toml").write_text('format = 1\n[image]\nwidth = 16\nheight = 12\n'
+                                        '[[objects]]\nshape = "sphere"\n')
+    rc, _, err = run(capsys, "render", tmp_path / "dark.toml", "-o", tmp_path / "dark.png")
+    assert rc == 0 and err.count("no lights: only emission and global ambient") == 1
+
+
+def test_the_memory_limit_says_where_the_samples_come_from(tmp_path, capsys, monkeypatch):
+    from helpers import run, small_scene
+
+    monkeypatch.setenv("REFSHADE_MEMORY_LIMIT_GB", "0.01")
+    rc, _, err = run(capsys, "render", small_scene(tmp_path), "--size", "800x600",
+                     "--supersample", "4", "-o", tmp_path / "x.png")
+    assert rc == 2 and "the size from --size, the samples from --supersample" in err
+    assert err.strip().count("\n") == 0
