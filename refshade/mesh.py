@@ -136,3 +136,69 @@ def weld(positions: np.ndarray, faces: np.ndarray, material_ids: np.ndarray,
     unique_pairs, final = np.unique(pair.ravel(), return_inverse=True)
     vertex = unique_pairs // (int(material_ids.max(initial=0)) + 1)
     return welded_positions[vertex], normals[vertex], final.reshape(faces.shape)
+
+
+NORMAL_MODES = ("file", "smooth", "flat")
+"""A mesh object's ``normals`` when given as a word: ``file`` (the file's normals and
+smoothing groups, or the inline ``normals``; the averaged ones where none), ``smooth``
+(averaged across every shared position, but for creases), ``flat`` (each face its own)."""
+
+
+def flat_normals(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, ...]:
+    """A vertex per face corner with the face's own unit normal (the lecture's constant
+    normal per polygon): positions, faces, normals and each new vertex's old index."""
+    source = faces.ravel()
+    p = positions[faces]
+    unit_face = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    return (positions[source], np.arange(len(source), dtype=np.int64).reshape(-1, 3),
+            np.repeat(unit_face, 3, axis=0), source)
+
+
+def smooth_normals(positions: np.ndarray, faces: np.ndarray,
+                   crease_angle: float = 180.0) -> tuple[np.ndarray, ...]:
+    """Normals averaged over the faces around each position (vertices at the same
+    coordinates count as one, whatever their indices), weighted by the face's angle at the
+    corner as :func:`vertex_normals` weights them, leaving out the faces whose normal is
+    more than ``crease_angle`` degrees from the corner's own face: an edge sharper than
+    that stays a crease. Returns positions, faces, normals (one vertex per position and
+    normal) and each new vertex's old index (for its colour)."""
+    merged, pid = np.unique(positions, axis=0, return_inverse=True)
+    pid = pid.ravel()
+    first = np.zeros(len(merged), dtype=np.int64)
+    first[pid[::-1]] = np.arange(len(pid))[::-1]          # a vertex of the file at each position
+    faces_m = pid[faces]
+    p = merged[faces_m]
+    unit_face = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    weights = corner_angles(merged, faces_m).ravel()
+    corners = faces_m.ravel()
+    face_of = np.repeat(np.arange(len(faces)), 3)
+    contribution = unit_face[face_of] * weights[:, None]
+    if crease_angle >= 180.0:
+        at_position = np.zeros((len(merged), 3))
+        np.add.at(at_position, corners, contribution)
+        total = at_position[corners]
+        scale = np.bincount(corners, weights, minlength=len(merged))[corners]
+    else:
+        limit = np.cos(np.radians(crease_angle))
+        order = np.argsort(corners, kind="stable")
+        _, start, count = np.unique(corners[order], return_index=True, return_counts=True)
+        group = np.repeat(np.arange(len(start)), count)
+        rank: np.ndarray = np.arange(len(order)) - start[group]
+        total = np.zeros((len(order), 3))
+        scale = np.zeros(len(order))
+        rank = rank.astype(np.int64)
+        for k in range(int(count.max(initial=0))):
+            take = np.flatnonzero(count[group] > k)
+            a = order[take]
+            b = order[start[group[take]] + (rank[take] + k) % count[group[take]]]
+            near = np.einsum("ij,ij->i", unit_face[face_of[a]], unit_face[face_of[b]]) >= limit
+            np.add.at(total, a[near], contribution[b[near]])
+            np.add.at(scale, a[near], weights[b[near]])
+    length = np.linalg.norm(total, axis=-1)
+    total[length <= 1e-9 * np.maximum(scale, 1e-300)] = 0.0    # cancelling normals: none
+    normals = normalize(total)
+    key = np.concatenate([corners[:, None].astype(np.float64), normals], axis=1)
+    unique, vertex = np.unique(key, axis=0, return_inverse=True)
+    vertex_pid = unique[:, 0].astype(np.int64)
+    return (merged[vertex_pid], vertex.reshape(-1, 3).astype(np.int64), unique[:, 1:],
+            faces.ravel()[np.unique(vertex.ravel(), return_index=True)[1]])

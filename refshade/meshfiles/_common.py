@@ -43,3 +43,4 @@ class MeshFile:
     material_ids: np.ndarray | None = None
     materials: Sequence[Material | dict[str, Any] | None] | None = None
     color_material: ColorMaterial | None = None
+    faceted: bool = False         # an OBJ with neither vn nor s lines: facets, as B1 says

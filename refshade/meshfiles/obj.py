@@ -22,6 +22,7 @@ transparency, optical density, PBR extensions) is reported once per kind as unus
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 from collections.abc import Callable, Iterator
@@ -560,9 +561,11 @@ def _finish(path: Path, parsed: _Parsed, statements: _Statements) -> MeshFile:
     rgba = None if parsed.colors is None else np.concatenate(
         [parsed.colors, np.ones((len(parsed.colors), 1))], axis=1)
     statements.unused.warn()
-    return _assemble(parsed.positions, parsed.vns, parsed.pos_index, parsed.vn_index,
+    faceted = not len(parsed.vns) and not (parsed.face_group > 0).any()
+    return dataclasses.replace(_assemble(parsed.positions, parsed.vns, parsed.pos_index, parsed.vn_index,
                      parsed.face_sizes, parsed.face_material, parsed.face_group, rgba,
-                     [statements.library[name] for name in statements.used_names])
+                     [statements.library[name] for name in statements.used_names]),
+                               faceted=faceted)
 
 
 def _fans(face_sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -24,8 +24,10 @@ from .._checks import (
     Context,
     SceneError,
     array_of,
+    choice,
     instance_of,
     join,
+    number,
     path_text,
     text,
     tuple_of,
@@ -34,7 +36,7 @@ from .._paths import InputRefused, regular_file_error, resolve
 from .._warnings import RefshadeWarning, printable
 from ..lighting import normalize
 from ..material import Material, read_material
-from ..mesh import Mesh, vertex_normals
+from ..mesh import NORMAL_MODES, Mesh, flat_normals, smooth_normals, vertex_normals
 from ..meshfiles import MeshFileError, read_mesh_file
 from ._base import Shape
 
@@ -217,6 +219,15 @@ def file_triangle_count(path: Path) -> int:
     return file_estimate(path).triangles
 
 
+_vectors = array_of(3, float)
+_mode = choice(NORMAL_MODES)
+
+
+def _normals(value: Any, key: str, source: str) -> Any:
+    """Per-vertex normals (rows of 3 numbers), or a word of :data:`refshade.mesh.NORMAL_MODES`."""
+    return _mode(value, key, source) if isinstance(value, str) else _vectors(value, key, source)
+
+
 class TriangleMesh(Shape):
     """``path`` (a mesh file, relative to the scene file), or ``positions`` and ``faces``
     (counter-clockwise front) with optional ``normals`` and ``colors`` per position and
@@ -227,7 +238,8 @@ class TriangleMesh(Shape):
 
     name = "mesh"
     parameters = {"path": path_text, "positions": array_of(3, float),
-                  "faces": array_of(3, int), "normals": array_of(3, float),
+                  "faces": array_of(3, int), "normals": _normals,
+                  "crease_angle": number(0.0, 180.0),
                   "colors": array_of(4, float, alt_width=3),
                   "materials": tuple_of(instance_of(Material, read_material)),
                   "material_ids": _indices, "trimesh": _trimesh,
@@ -240,7 +252,10 @@ class TriangleMesh(Shape):
         def fail(name: str, reason: str) -> SceneError:
             return SceneError(context.source, join(path, name), reason)
 
-        inline = [k for k in INLINE_KEYS if k in params]
+        if "crease_angle" in params and params.get("normals") != "smooth":
+            raise fail("crease_angle", 'applies with normals = "smooth"')
+        inline = [k for k in INLINE_KEYS if k in params
+                  and not (k == "normals" and isinstance(params[k], str))]
         if "trimesh" in params:
             clash = [k for k in ("path", "positions", "faces") if k in params]
             if clash:
@@ -277,7 +292,8 @@ class TriangleMesh(Shape):
             raise SceneError(context.source, f"{join(path, 'faces')}[{bad}]",
                              f"vertex index out of range 0..{count - 1}")
         for per_vertex in ("normals", "colors"):
-            if per_vertex in params and len(params[per_vertex]) != count:
+            if per_vertex in params and not isinstance(params[per_vertex], str) \
+                    and len(params[per_vertex]) != count:
                 raise fail(per_vertex, f"needs one entry per position ({count}), "
                                        f"got {len(params[per_vertex])}")
         given = [k for k in ("materials", "material_ids") if k in params]
@@ -309,7 +325,10 @@ class TriangleMesh(Shape):
         if "path" in p:
             return self._from_file(obj, Path(p["path"]), source, f"{path}.path")
         positions, faces, colors = p["positions"], p["faces"], p.get("colors")
-        normals = normalize(p["normals"]) if "normals" in p else vertex_normals(positions, faces)
+        given = p.get("normals")
+        normals = normalize(given) if given is not None and not isinstance(given, str) \
+            else vertex_normals(positions, faces)
+        positions, normals, faces, colors = _normals_as_asked(p, positions, normals, faces, colors)
         if "materials" in p:
             ids = np.asarray(p["material_ids"])
             positions, normals, faces, colors = split_by_material(positions, normals, faces, ids,
@@ -332,6 +351,17 @@ class TriangleMesh(Shape):
                                               "file's transforms")
         normals = read.normals if read.normals is not None else vertex_normals(read.positions,
                                                                                read.faces)
+        mode = obj.params.get("normals", "file")
+        if read.faceted and mode == "file":
+            warnings.warn(f"{file}: no vn and no smoothing groups (s): drawn faceted, as the OBJ "
+                          f"format says (normals = \"smooth\" on {key.removesuffix('.path')} "
+                          "averages them)", RefshadeWarning, stacklevel=2)
+        positions, normals, faces, colors = _normals_as_asked(obj.params, read.positions, normals,
+                                                              read.faces, read.colors)
+        if mode != "file" and read.material_ids is not None:
+            positions, normals, faces, colors = split_by_material(positions, normals, faces,
+                                                                  read.material_ids, colors)
+        read = dataclasses.replace(read, positions=positions, faces=faces, colors=colors)
         color_material = obj.color_material or read.color_material
         if read.colors is not None and color_material is None:
             warnings.warn(f"{file}: vertex colours: not used ({key.removesuffix('.path')} has no "
@@ -346,6 +376,21 @@ class TriangleMesh(Shape):
             mesh = Mesh.of_object(read.positions, normals, read.faces, read.material_ids,
                                   materials, obj, read.colors)
         return dataclasses.replace(mesh, color_material=color_material)
+
+
+def _normals_as_asked(params: dict[str, Any], positions: np.ndarray, normals: np.ndarray,
+                      faces: np.ndarray, colors: np.ndarray | None) -> tuple[Any, ...]:
+    """The mesh with the normals ``params["normals"]`` asks for (a word): as they are
+    (``file``), averaged (``smooth``, with ``crease_angle``), or each face's (``flat``)."""
+    mode = params.get("normals", "file")
+    if not isinstance(mode, str) or mode == "file":
+        return positions, normals, faces, colors
+    if mode == "smooth":
+        positions, faces, normals, source = smooth_normals(positions, faces,
+                                                           params.get("crease_angle", 180.0))
+    else:
+        positions, faces, normals, source = flat_normals(positions, faces)
+    return positions, normals, faces, None if colors is None else colors[source]
 
 
 def split_by_material(positions: np.ndarray, normals: np.ndarray, faces: np.ndarray,

@@ -507,7 +507,6 @@ def _render(args: argparse.Namespace) -> int:
     scene = with_overrides(scene, method=args.method, specular=args.specular, flat=args.flat,
                            supersample=args.supersample, width=width, height=height,
                            engine=args.engine)
-    _no_lights_note(scene, args)
     geometry = "depth" in args.aov or "normal" in args.aov
     index_mode = scene.shading.color_mode == "index"
     if "index" in args.aov and not index_mode:
@@ -555,6 +554,7 @@ def _render(args: argparse.Namespace) -> int:
     h, w = rendered.image.shape[:2]
     for name, target in outputs.items():
         _say(args, f"wrote {target}" + (f" ({w}x{h})" if name == "image" else f" ({name})"))
+    _no_lights_note(scene, args)               # after the work: an error stays one line
     return 0
 
 

@@ -270,11 +270,14 @@ def test_the_command_line_prints_each_warning_as_one_line(tmp_path, capsys):
     lines = err.splitlines()
     assert status == 0 and (tmp_path / "x.png").exists()
     assert lines == [f"refshade: warning: {tmp_path / 't.obj'}:1: vt (texture coordinates): not used",
-                     f"refshade: warning: {tmp_path / 't.obj'}:6: 'l' (lines, not drawn): not used"]
+                     f"refshade: warning: {tmp_path / 't.obj'}:6: 'l' (lines, not drawn): not used",
+                     f"refshade: warning: {tmp_path / 't.obj'}: no vn and no smoothing groups (s): "
+                     'drawn faceted, as the OBJ format says (normals = "smooth" on objects[0] '
+                     "averages them)"]
 
 
 def test_vertex_colours_without_color_material_are_one_warning_and_used_with_it(tmp_path):
-    (tmp_path / "c.obj").write_text("v -1 -1 0 1 0 0\nv 1 -1 0 1 0 0\nv 0 1 0 1 0 0\nf 1 2 3\n")
+    (tmp_path / "c.obj").write_text("v -1 -1 0 1 0 0\nv 1 -1 0 1 0 0\nv 0 1 0 1 0 0\ns 1\nf 1 2 3\n")
     scene = scene_of(tmp_path / "c.obj")
     said = warnings_of(lambda: refshade.tessellate(scene))
     assert len(said) == 1 and "vertex colours: not used (objects[0] has no color_material" in said[0]
@@ -587,3 +590,66 @@ def test_the_terms_of_a_model_file_s_materials_add_up_to_its_render(model):
     total = sum(terms.values())
     unsaturated = (total < 1.0) & (whole < 1.0)
     np.testing.assert_allclose(total[unsaturated], whole[unsaturated], atol=1e-12)
+
+
+def _sphere_obj(path, smoothing):
+    """A UV sphere written as a scanned model is (no vn), with or without ``s 1``."""
+    rings, segments = 12, 24
+    t, p = np.meshgrid(np.linspace(0.1, np.pi - 0.1, rings), np.linspace(0, 2 * np.pi, segments,
+                                                                          endpoint=False), indexing="ij")
+    v = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], -1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(rings - 1), np.arange(segments), indexing="ij")
+    a, b = i * segments + j, i * segments + (j + 1) % segments
+    faces = np.concatenate([np.stack([a, a + segments, b], -1).reshape(-1, 3),
+                            np.stack([b, a + segments, b + segments], -1).reshape(-1, 3)])
+    lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in v] + (["s 1"] if smoothing else [])
+    path.write_text("\n".join(lines + [f"f {x + 1} {y + 1} {z + 1}" for x, y, z in faces]) + "\n")
+    return path
+
+
+def _normal_at_positions(mesh):
+    order = np.lexsort(mesh.positions.T[::-1])
+    return mesh.positions[order], mesh.normals[order]
+
+
+def test_smooth_normals_on_a_faceted_obj_are_the_smooth_spheres(tmp_path):
+    bare = _sphere_obj(tmp_path / "bare.obj", smoothing=False)
+    smooth = _sphere_obj(tmp_path / "smooth.obj", smoothing=True)
+    [averaged] = refshade.tessellate(scene_of(bare, normals="\"smooth\""))
+    [grouped] = refshade.tessellate(scene_of(smooth))
+    pa, na = _normal_at_positions(averaged)
+    pg, ng = _normal_at_positions(grouped)
+    assert np.array_equal(pa, pg) and np.abs(na - ng).max() < 1e-12
+
+
+def test_a_bare_obj_warns_once_naming_the_option(tmp_path):
+    bare = _sphere_obj(tmp_path / "bare.obj", smoothing=False)
+    said = warnings_of(lambda: refshade.tessellate(scene_of(bare)))
+    assert len(said) == 1 and 'normals = "smooth"' in said[0] and "drawn faceted" in said[0]
+    assert warnings_of(lambda: refshade.tessellate(scene_of(bare, normals="\"smooth\""))) == []
+
+
+@pytest.mark.parametrize("crease, sharp", [(45.0, True), (180.0, False)])
+def test_the_crease_angle_keeps_a_cubes_edges_sharp(tmp_path, crease, sharp):
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    lines = [f"v {x} {y} {z}" for x, y, z in corners]
+    lines += [f"f {a + 1} {b + 1} {c + 1} {d + 1}" for a, b, c, d in quads]
+    (tmp_path / "cube.obj").write_text("\n".join(lines) + "\n")
+    [mesh] = refshade.tessellate(scene_of(tmp_path / "cube.obj", normals="\"smooth\"", crease_angle=crease))
+    along_an_axis = (np.abs(mesh.normals).max(axis=1) > 1 - 1e-12).all()
+    assert along_an_axis == sharp
+    if not sharp:                     # averaged over the three faces at each corner
+        assert np.allclose(np.abs(mesh.normals), 1 / np.sqrt(3))
+
+
+def test_flat_normals_and_a_bad_mode_on_an_inline_mesh():
+    tables = {"lights": [{}], "objects": [{"shape": "mesh", "normals": "flat",
+              "positions": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
+              "faces": [[0, 1, 2], [0, 3, 1]]}]}
+    [mesh] = refshade.tessellate(refshade.scene_from_dict(tables))
+    assert len(mesh.positions) == 6 and np.allclose(mesh.normals[:3], [0, 0, 1])
+    tables["objects"][0]["normals"] = "smoothed"
+    with pytest.raises(refshade.SceneError,
+                       match=r"objects\[0\]\.normals: must be one of file, smooth, flat"):
+        refshade.scene_from_dict(tables)
