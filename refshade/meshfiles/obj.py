@@ -404,7 +404,7 @@ def _parse_fast(text: str, statements: _Statements) -> _Parsed | None:
                 np.searchsorted(_offsets(VN_LINES, text), f_offsets()))
 
     try:
-        positions, colors, some = _vertices(V_LINES.findall(text))
+        positions, colors = _vertices(V_LINES.findall(text))
         vn_rows = VN_LINES.findall(text)
         vns = _table(vn_rows, 3) if vn_rows else np.zeros((0, 3))
         faces = _faces(f_rows, np.asarray(materials)[state], np.asarray(groups)[state], counts)
@@ -416,7 +416,7 @@ def _parse_fast(text: str, statements: _Statements) -> _Parsed | None:
     def line_of(face: int) -> int:
         return text.count("\n", 0, int(f_offsets()[face])) + 1
 
-    return _Parsed(positions, colors, some, vns, *faces, line_of)
+    return _Parsed(positions, colors, False, vns, *faces, line_of)
 
 
 def _table(rows: list[str], width: int, dtype: type = np.float64) -> np.ndarray | None:
@@ -432,16 +432,16 @@ def _table(rows: list[str], width: int, dtype: type = np.float64) -> np.ndarray 
     return values
 
 
-def _vertices(rows: list[str]) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
-    """Positions (and colours) of the 'v' lines: 3, 4 (w, unused) or 6 numbers each."""
+def _vertices(rows: list[str]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Positions (and colours) of the 'v' lines, every one of 3, 4 (w, unused) or 6
+    numbers as the first (:func:`_table` refuses another width)."""
     if not rows:
-        return np.zeros((0, 3)), None, False
-    widths = {len(rows[0].split()) - 1, len(rows[-1].split()) - 1}
-    for width in widths:
-        table = _table(rows, width) if width in (3, 4, 6) and len(widths) == 1 else None
-        if table is not None:
-            return table[:, :3], table[:, 3:] if width == 6 else None, False
-    return None, None, False
+        return np.zeros((0, 3)), None
+    width = len(rows[0].split()) - 1
+    table = _table(rows, width) if width in (3, 4, 6) else None
+    if table is None:
+        return None, None
+    return table[:, :3], table[:, 3:] if width == 6 else None
 
 
 def _faces(rows: list[str], material: np.ndarray, group: np.ndarray,

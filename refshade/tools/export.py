@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .._pipeline import as_scene, matrices, prepare, tessellate, with_overrides
+from .._pipeline import as_scene, local_viewer, matrices, prepare, tessellate, with_overrides
 from ..mesh import Mesh
 from ..scene import Scene
 from ..shading import vertex_colors
@@ -139,7 +139,7 @@ def gl_state(scene: Scene, meshes: list[Mesh]) -> dict[str, Any]:
                  "matrix": [[float(v) for v in row] for row in view]},
         "model": "identity: positions are in world coordinates (each object's transform applied)",
         "lights": lights,
-        "light_model": {"ambient": _floats(model.ambient), "local_viewer": local(scene),
+        "light_model": {"ambient": _floats(model.ambient), "local_viewer": bool(local_viewer(scene)),
                         "two_side": bool(model.two_side)},
         "shade_model": "flat" if shading.method == "flat" else "smooth",
         "refshade_method": shading.method, "specular_model": shading.specular,
@@ -149,13 +149,6 @@ def gl_state(scene: Scene, meshes: list[Mesh]) -> dict[str, Any]:
         "materials": materials_of(meshes),
         "not_expressible": not_expressible(scene, meshes),
     }
-
-
-def local(scene: Scene) -> bool:
-    """GL_LIGHT_MODEL_LOCAL_VIEWER as refshade lights the scene (never under glOrtho)."""
-    from .._pipeline import local_viewer
-
-    return bool(local_viewer(scene))
 
 
 def gl_calls(state: dict[str, Any], mesh: dict[str, Any]) -> str:

@@ -132,8 +132,7 @@ def difference_sheet(verdict: Any) -> np.ndarray:
     if flip is not None:
         panels.append((flip[0], f"FLIP (LDR) mean {flip[1]:.4f}"))
     zoomed = _zoom(verdict, [verdict.actual, difference])
-    for image, label in zoomed:
-        panels.append((image, f"yours {label}" if image is zoomed[0][0] else f"difference {label}"))
+    panels += [(image, f"{name} {label}") for name, (image, label) in zip(("yours", "difference"), zoomed)]
     tiles = [_labelled(image, label) for image, label in panels]
     bar, bar_words = _colour_bar(verdict.difference.shape[1], top, largest, precision)
     h, w = verdict.difference.shape[:2]

@@ -347,7 +347,9 @@ class Session:
                                                lambda staged: store_reference(scene, staged),
                                                "pytest-generate"))
             return None
-        if self._library is not None and self._library.get(key) == image_hash(image):
+        hashing = self._library is not None or self.generate_hash_library is not None
+        digest = image_hash(image) if hashing else ""
+        if self._library is not None and self._library.get(key) == digest:
             self.records.append(Record(test, scene.source, "", None, "", index, hashed=True))
             return None
         reference = None
@@ -355,7 +357,7 @@ class Session:
             reference = stored_reference(scene, self._reference_path(scene, name))
         verdict = check_image(scene, image, reference=reference, **options)
         if self.generate_hash_library is not None and verdict.passed:
-            self.hashes[key] = image_hash(image)        # only images refshade accepts
+            self.hashes[key] = digest                   # only images refshade accepts
         folder = None
         if self.results is not None:
             folder = write_results(verdict, self.results / name, "pytest")
@@ -366,7 +368,7 @@ class Session:
         mismatch = ""
         if self._library is not None:
             expected = self._library.get(key)
-            mismatch = (f"refshade: the image's hash {image_hash(image)[:16]} differs from "
+            mismatch = (f"refshade: the image's hash {digest[:16]} differs from "
                         f"{self.hash_library}'s {expected[:16]} for {key}" if expected else
                         f"refshade: {self.hash_library} has no hash for {key}; add it with "
                         f"--refshade-generate-hash-library {self.hash_library}")

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .._paths import regular_file_error
 from .._pipeline import tessellate
 from ..scene import Scene
 from ..shading import distinct
@@ -58,8 +59,9 @@ def read_vertices(path: Path, count: int) -> np.ndarray:
     one line naming the file, for anything else."""
     path = Path(path)
     suffix = path.suffix.lower()
-    if not path.is_file():
-        raise CheckError(f"--vertices: {path}: no such file")
+    error = regular_file_error(path)
+    if error:
+        raise CheckError(f"--vertices: {path}: {error}")
     if path.stat().st_size > MAX_VERTEX_FILE:
         raise CheckError(f"--vertices: {path}: over {MAX_VERTEX_FILE >> 20} MiB")
     try:
