@@ -57,6 +57,12 @@ class Unused:
         if example is not None:
             self.examples.setdefault(kind, excerpt(example))
 
+    def note_places(self, kind: str, places: list[str]) -> None:
+        """``note(kind, where)`` for every place (after one ``note`` of the kind, which
+        gave its advice and example); many at once, without a call each."""
+        if places:
+            self.places.setdefault(kind, []).extend(places)
+
     def warn(self) -> None:
         for kind, places in self.places.items():
             more = f" (and {len(places) - 1} more)" if len(places) > 1 else ""

@@ -23,8 +23,9 @@ transparency, optical density, PBR extensions) is reported once per kind as unus
 from __future__ import annotations
 
 import dataclasses
-import functools
+import io
 import re
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,16 +49,20 @@ NAMES = ("g", "o")
 """Group and object names: they organise a file and change nothing drawn."""
 
 
-def read_text(path: Path) -> str:
-    """A regular file's text (:func:`refshade._paths.read_bytes`), at most the memory
-    limit's worth of bytes."""
+def read_raw(path: Path) -> bytes:
+    """A regular file's bytes (:func:`refshade._paths.read_bytes`), at most the memory
+    limit's worth."""
     from .._memory import memory_limit_bytes
 
     try:
-        return read_bytes(path, memory_limit_bytes() / 8, "mesh file under the memory limit"
-                          ).decode("utf-8", errors="replace")
+        return read_bytes(path, memory_limit_bytes() / 8, "mesh file under the memory limit")
     except InputRefused as exc:
         raise MeshFileError(f"{path}: cannot read: {exc}") from None
+
+
+def read_text(path: Path) -> str:
+    """A regular file's text, undecodable bytes replaced (:func:`read_raw`)."""
+    return read_raw(path).decode("utf-8", errors="replace")
 
 
 def _statements(text: str) -> Iterator[tuple[int, list[str]]]:
@@ -174,12 +179,11 @@ def mtl_libraries(path: Path, root: Path | None) -> list[Path]:
     """The MTL files an OBJ's ``mtllib`` statements name that exist, each once, in order;
     :class:`MeshFileError` for a name outside ``root``."""
     found: list[Path] = []
-    for number, words in _statements(read_text(path)):
-        if words[0] == "mtllib":
-            for name in words[1:]:
-                mtl = _library(path, number, name, root)
-                if mtl is not None and mtl not in found:
-                    found.append(mtl)
+    for number, words in _statements_named(read_raw(path), "mtllib"):
+        for name in words[1:]:
+            mtl = _library(path, number, name, root)
+            if mtl is not None and mtl not in found:
+                found.append(mtl)
     return found
 
 
@@ -250,10 +254,10 @@ def _corner(word: str, counts: tuple[int, int], where: str) -> tuple[int, int]:
         raise MeshFileError(f"{where}: face corner '{excerpt(word)}' needs integer indices") from None
     if any(abs(i) >= 2**62 for i in indices):
         raise MeshFileError(f"{where}: face corner '{excerpt(word)}': index out of range")
+    normal = indices[2] if len(parts) == 3 and parts[2] else None      # '1/2/': no normal
     resolved = []
-    for index, (value, count) in enumerate(zip((indices[0], indices[2] if len(indices) == 3 else 0),
-                                               counts)):
-        if index == 1 and value == 0:
+    for value, count in zip((indices[0], normal), counts):
+        if value is None:
             resolved.append(-1)
         elif value == 0:
             raise MeshFileError(f"{where}: index 0 in '{excerpt(word)}' (OBJ indices start at 1)")
@@ -265,6 +269,7 @@ def _corner(word: str, counts: tuple[int, int], where: str) -> tuple[int, int]:
     return resolved[0], resolved[1]
 
 
+TEXTURE_COORDINATES = "vt (texture coordinates)"
 CONTINUED = re.compile(r"\\[ \t]*$", re.MULTILINE)
 """A line continued on the next (the line-by-line reader joins them)."""
 
@@ -310,7 +315,7 @@ class _Statements:
                     self.libraries_read.add(mtl)
                     self.library.update(read_mtl(mtl))
         elif key == "vt":
-            self.unused.note("vt (texture coordinates)", str(number))
+            self.unused.note(TEXTURE_COORDINATES, str(number))
         elif key in ("l", "p"):
             self.unused.note(f"'{key}' ({'lines' if key == 'l' else 'points'}, not drawn)", str(number))
         elif key in ("usemap", "maplib"):
@@ -347,156 +352,210 @@ def read_obj(path: Path, root: Path | None = None) -> MeshFile:
     are parsed by NumPy, all at once (:func:`_parse_fast`); a file that holds anything that
     path does not take (a line continuation, a comment after numbers, a malformed number or
     corner) is read line by line (:func:`_parse_by_line`), which says where and why."""
-    text = read_text(path)
+    raw = read_raw(path)
     statements = _Statements(path, root)
-    parsed = _parse_fast(text, statements)
+    parsed = _parse_fast(raw, statements)
     if parsed is None:
-        statements = _Statements(path, root)
-        parsed = _parse_by_line(path, text, statements)
+        parsed = _parse_by_line(path, raw.decode("utf-8", errors="replace"), statements)
     return _finish(path, parsed, statements)
 
 
-V_LINES = re.compile(r"^v [^\n]*", re.MULTILINE)
-VN_LINES = re.compile(r"^vn [^\n]*", re.MULTILINE)
-F_LINES = re.compile(r"^f [^\n]*", re.MULTILINE)
-OTHER_LINES = re.compile(r"^(?!v |vn |f )[^\n]*\S[^\n]*", re.MULTILINE)
-"""The statement lines by kind, found in the whole text at once (a file's few other
-statements are then taken one by one, in order)."""
+ODD_LINE_BREAKS = (b"\r", b"\x0b", b"\x0c", b"\x1c", b"\x1d", b"\x1e", b"\xc2\x85", b"\xe2\x80\xa8",
+                   b"\xe2\x80\xa9")
+"""What ``str.splitlines`` also ends a line at: a file holding one is read line by line,
+so that a message names the line as the line-by-line reader counts it."""
+
+BLANK, OTHER, V, VN, VT, F = range(6)
+"""A line's kind, by its first bytes (a ``#`` comment or an empty line is blank)."""
+
+FACE_BYTES = np.zeros(256, dtype=bool)
+FACE_BYTES[list(b"0123456789+-/ \t\n")] = True
 
 
-def _offsets(pattern: re.Pattern[str], text: str) -> np.ndarray:
-    return np.fromiter((m.start() for m in pattern.finditer(text)), dtype=np.int64)
+@dataclass
+class _Lines:
+    """Where each line of a file's bytes starts and ends, and its kind: every line told
+    apart at once, by NumPy."""
+
+    raw: bytes
+    starts: np.ndarray
+    ends: np.ndarray
+    kind: np.ndarray
+
+    @classmethod
+    def of(cls, raw: bytes) -> _Lines:
+        data = np.frombuffer(raw, dtype=np.uint8)
+        breaks = np.flatnonzero(data == ord("\n"))
+        starts = np.concatenate([[0], breaks + 1])
+        ends = np.concatenate([breaks, [len(data)]])
+        head = np.concatenate([data, np.zeros(3, dtype=np.uint8)])
+        c0, c1, c2 = (head[starts + k] for k in range(3))
+        kind = np.full(len(starts), OTHER, dtype=np.int8)
+        kind[(ends == starts) | (c0 == ord("#"))] = BLANK
+        kind[(c0 == ord("v")) & (c1 == ord(" "))] = V
+        kind[(c0 == ord("v")) & (c1 == ord("n")) & (c2 == ord(" "))] = VN
+        kind[(c0 == ord("v")) & (c1 == ord("t")) & (c2 == ord(" "))] = VT
+        kind[(c0 == ord("f")) & (c1 == ord(" "))] = F
+        return cls(raw, starts, ends, kind)
+
+    def of_kind(self, kind: int) -> np.ndarray:
+        return np.flatnonzero(self.kind == kind)
+
+    def joined(self, lines: np.ndarray) -> bytes:
+        """The lines (ascending indices), each after a newline; a run of neighbouring lines
+        is copied as one slice."""
+        cut = np.flatnonzero(np.diff(lines) != 1) + 1
+        first, last = lines[np.r_[0, cut]], lines[np.r_[cut - 1, len(lines) - 1]]
+        return b"\n" + b"\n".join([self.raw[self.starts[a]:self.ends[b]] for a, b in zip(first, last)])
+
+    def words(self, line: int) -> list[str]:
+        text = self.raw[self.starts[line]:self.ends[line]].decode("utf-8", errors="replace")
+        return text.split("#", 1)[0].split()
 
 
-def _parse_fast(text: str, statements: _Statements) -> _Parsed | None:
+def _careful_only(raw: bytes) -> bool:
+    """Whether a file holds what only the line-by-line reader reads as it should: a line
+    continuation (``\\`` at a line's end) or a line break other than ``\\n``."""
+    return any(mark in raw for mark in ODD_LINE_BREAKS) or (
+        b"\\" in raw and CONTINUED.search(raw.decode("utf-8", errors="replace")) is not None)
+
+
+def _statements_named(raw: bytes, key: str) -> Iterator[tuple[int, list[str]]]:
+    """(line number, words) of the statements of one key other than ``v``, ``vn``, ``vt``
+    and ``f``, as the readers number them, without splitting every line."""
+    if _careful_only(raw):
+        yield from ((n, w) for n, w in _statements(raw.decode("utf-8", errors="replace"))
+                    if w[0] == key)
+        return
+    lines = _Lines.of(raw)
+    for line in lines.of_kind(OTHER):
+        words = lines.words(int(line))
+        if words and words[0] == key:
+            yield int(line) + 1, words
+
+
+def _parse_fast(raw: bytes, statements: _Statements) -> _Parsed | None:
     """The arrays of a well-formed file, or None for anything the line-by-line reader must
-    explain. Only the statements other than ``v``, ``vn`` and ``f`` are visited one by one;
-    a face takes the material and smoothing group of the last statement before it."""
-    if CONTINUED.search(text) or "\r" in text:
+    explain (nothing is given to ``statements`` until that is known).
+
+    The lines are told apart by their first bytes (:class:`_Lines`); all the ``v`` lines,
+    all the ``vn`` lines and all the ``f`` lines are each parsed by one NumPy call. Only the
+    statements of other kinds (materials, smoothing groups, names) are taken one by one, and
+    of the ``vt`` lines the first: a face takes the material and smoothing group of the
+    last statement before it."""
+    if _careful_only(raw):
         return None
-
-    @functools.cache
-    def f_offsets() -> np.ndarray:             # where each face is: only when asked for
-        return _offsets(F_LINES, text)
-
+    lines = _Lines.of(raw)
+    v_lines, vn_lines, f_lines = (lines.of_kind(k) for k in (V, VN, F))
+    if not len(f_lines):
+        return None                                # the careful reader says what is missing
+    vertices = _floats(lines, v_lines, b"v", (3, 4, 6)) if len(v_lines) else np.zeros((0, 3))
+    vns = _floats(lines, vn_lines, b"vn", (3,)) if len(vn_lines) else np.zeros((0, 3))
+    faces = _faces(lines, f_lines, v_lines, vn_lines)
+    if vertices is None or vns is None or faces is None:
+        return None
+    texture = lines.of_kind(VT)
+    visited = np.union1d(lines.of_kind(OTHER), texture[:1])
+    words = [lines.words(int(line)) for line in visited]
+    if any(w and w[0] in ("v", "vn", "f") for w in words):
+        return None                                # indented, or a tab after the key
     changes: list[int] = []
     materials, groups = [-1], [0]
-    line, seen = 1, 0
-    for match in OTHER_LINES.finditer(text):
-        words = match.group().split("#", 1)[0].split()
-        if not words:
-            continue
-        if words[0] in ("v", "vn", "f"):           # tabs or leading blanks: the careful reader
-            return None
-        line += text.count("\n", seen, match.start())
-        seen = match.start()
-        statements.take(line, words)
-        changes.append(match.start())
-        materials.append(statements.material)
-        groups.append(statements.group)
-    f_rows = F_LINES.findall(text)
-    state = (np.searchsorted(np.asarray(changes, dtype=np.int64), f_offsets()) if changes
-             else np.zeros(len(f_rows), dtype=np.int64))
+    for line, line_words in zip(visited, words):
+        if line_words:
+            statements.take(int(line) + 1, line_words)
+            changes.append(int(line))
+            materials.append(statements.material)
+            groups.append(statements.group)
+    statements.unused.note_places(TEXTURE_COORDINATES, [str(n + 1) for n in texture[1:]])
+    state = np.searchsorted(np.asarray(changes, dtype=np.int64), f_lines)
+    positions, colors = vertices[:, :3], vertices[:, 3:] if vertices.shape[1] == 6 else None
+    return _Parsed(positions, colors, False, vns, *faces, np.asarray(materials)[state],
+                   np.asarray(groups)[state], lambda face: int(f_lines[face]) + 1)
 
-    def counts() -> tuple[np.ndarray, np.ndarray]:
-        """The 'v' and 'vn' lines before each face (for relative indices)."""
-        return (np.searchsorted(_offsets(V_LINES, text), f_offsets()),
-                np.searchsorted(_offsets(VN_LINES, text), f_offsets()))
 
+def _floats(lines: _Lines, chosen: np.ndarray, key: bytes, widths: tuple[int, ...]
+            ) -> np.ndarray | None:
+    """The numbers of the chosen lines of ``key``, each as many as the others and one of
+    ``widths`` (NumPy's own parser, which refuses a ragged or malformed line); None for
+    anything else, or for values that are not finite or too large."""
+    text = lines.joined(chosen).replace(b"\n" + key + b" ", b"\n" + b" " * (len(key) + 1))
+    if not text.isascii():
+        return None
     try:
-        positions, colors = _vertices(V_LINES.findall(text))
-        vn_rows = VN_LINES.findall(text)
-        vns = _table(vn_rows, 3) if vn_rows else np.zeros((0, 3))
-        faces = _faces(f_rows, np.asarray(materials)[state], np.asarray(groups)[state], counts)
-    except (ValueError, IndexError, OverflowError):
+        values: np.ndarray = np.loadtxt(io.StringIO(text.decode("ascii")), comments=None, ndmin=2)
+    except ValueError:
         return None
-    if faces is None or positions is None or vns is None:
+    if values.shape[0] != len(chosen) or values.shape[1] not in widths \
+            or not (np.abs(values) <= MAX_MAGNITUDE).all():          # also nan and inf
         return None
-
-    def line_of(face: int) -> int:
-        return text.count("\n", 0, int(f_offsets()[face])) + 1
-
-    return _Parsed(positions, colors, False, vns, *faces, line_of)
-
-
-def _table(rows: list[str], width: int, dtype: type = np.float64) -> np.ndarray | None:
-    """The numbers of lines that each hold a key and ``width`` numbers (NumPy's own parser,
-    which refuses a ragged or malformed line with ValueError); None for a comment, or
-    values that are not finite or too large."""
-    if any("#" in row for row in rows):
-        return None
-    values: np.ndarray = np.loadtxt(rows, usecols=range(1, width + 1), comments=None, dtype=dtype,
-                                    ndmin=2)
-    if values.shape != (len(rows), width) or not (np.abs(values) <= MAX_MAGNITUDE).all():
-        return None                                # also nan and inf
     return values
 
 
-def _vertices(rows: list[str]) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Positions (and colours) of the 'v' lines, every one of 3, 4 (w, unused) or 6
-    numbers as the first (:func:`_table` refuses another width)."""
-    if not rows:
-        return np.zeros((0, 3)), None
-    width = len(rows[0].split()) - 1
-    table = _table(rows, width) if width in (3, 4, 6) else None
-    if table is None:
-        return None, None
-    return table[:, :3], table[:, 3:] if width == 6 else None
+def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Per corner the position and normal index (zero-based; -1: none), per face its size;
+    None unless every corner has the first corner's form (``v``, ``v/vt``, ``v//vn`` or
+    ``v/vt/vn``) and every index is a non-zero integer.
 
-
-def _faces(rows: list[str], material: np.ndarray, group: np.ndarray,
-           counts: Callable[[], tuple[np.ndarray, np.ndarray]]
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Per corner the position and normal index, per face its size, material and group;
-    None where a corner differs from the first's form (``v``, ``v/vt``, ``v//vn``,
-    ``v/vt/vn``). ``counts()`` gives the vertices and normals before each face, for
-    relative (negative) indices."""
-    if not rows:
+    Every corner is checked on its own: its count of slashes, and whether two are adjacent,
+    is the first corner's, and a sign opens a number; a corner then gives as many numbers
+    as its form has columns only when it is well formed, and the count of all numbers
+    tells."""
+    text = lines.joined(f_lines).replace(b"\nf ", b"\n  ")
+    data = np.frombuffer(text, dtype=np.uint8)
+    if not FACE_BYTES[data].all():
+        return None                                # a comment, a letter, a number with a point
+    separator = (data == ord(" ")) | (data == ord("\t")) | (data == ord("\n"))
+    is_slash = data == ord("/")
+    digit = np.concatenate([~separator & ~is_slash & (data != ord("+")) & (data != ord("-")), [False]])
+    signs = np.flatnonzero((data == ord("+")) | (data == ord("-")))      # never at 0: a newline
+    if not ((separator | is_slash)[signs - 1] & digit[signs + 1]).all():
         return None
-    first = rows[0].split()
-    slashes, double = first[1].count("/"), "//" in first[1]
-    columns = 1 + slashes - double
-    joined = "\n".join(rows)
-    corners = len(joined.split()) - len(rows)
-    if joined.count("/") != slashes * corners or joined.count("//") != double * corners:
+    starts = np.flatnonzero(~separator[1:] & separator[:-1]) + 1           # of every corner
+    slashes = np.flatnonzero(is_slash)
+    if len(starts) < 3:
         return None
-    plain = joined.replace("//", " ").replace("/", " ").split("\n")
-    size = len(first) - 1
-    try:
-        index = _table(plain, size * columns, np.int64)
-        sizes = np.full(len(rows), size, dtype=np.int64)
-        if index is not None:
-            index = index.reshape(-1, columns)
-    except ValueError:                             # polygons of several sizes: one table each
-        sizes = np.fromiter((len(row.split()) - 1 for row in rows), dtype=np.int64, count=len(rows))
-        parts: list[np.ndarray] = [np.zeros((0, columns), dtype=np.int64)] * len(rows)
-        for k in np.unique(sizes):
-            chosen = np.flatnonzero(sizes == k)
-            table = _table([plain[i] for i in chosen], int(k) * columns, np.int64)
-            if table is None:
+    form = int(np.searchsorted(slashes, starts[1]))        # the slashes of the first corner
+    if form > 2 or len(slashes) != form * len(starts):
+        return None
+    doubled = 0
+    if form:
+        # each corner's slashes lie between its start and the next corner's: since there are
+        # as many groups as corners, every corner has exactly the first's count
+        grouped = slashes.reshape(-1, form)
+        if not ((grouped[:, 0] > starts) & (grouped[:, -1] < np.r_[starts[1:], len(data)])).all():
+            return None
+        if form == 2:
+            adjacent = grouped[:, 1] - grouped[:, 0] == 1
+            doubled = int(adjacent[0])
+            if (adjacent != adjacent[0]).any():
                 return None
-            for i, row in zip(chosen, table):
-                parts[i] = row.reshape(-1, columns)
-        index = np.concatenate(parts)
-    if index is None or (sizes < 3).any() or (index == 0).any() or (np.abs(index) >= 2**62).any():
+    columns = form + 1 - doubled
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)      # a stop: the count tells
+        try:
+            numbers = np.fromstring(text.replace(b"/", b" ").decode("ascii"), dtype=np.int64, sep=" ")
+        except ValueError:
+            return None
+    sizes = np.diff(np.r_[np.searchsorted(starts, np.flatnonzero(data == ord("\n"))), len(starts)])
+    if numbers.size != columns * len(starts) or (sizes < 3).any() or (np.abs(numbers) >= 2**62).any():
+        return None                                # int64 saturates: a longer index is caught
+    index = numbers.reshape(-1, columns)
+    pos = index[:, 0]
+    vn = index[:, -1] if form == 2 else np.zeros(0, dtype=np.int64)
+    if (pos == 0).any() or (vn == 0).any():
         return None
-    relative = bool((index < 0).any())
-    none = np.zeros(len(rows), dtype=np.int64)
-    v_count, vn_count = counts() if relative else (none, none)
-    pos = index[:, 0] - 1
-    if relative:
-        pos = np.where(pos >= 0, pos, np.repeat(v_count, sizes) + pos + 1)
-    if columns == 1 or not double and slashes == 1:
-        vn = np.full(len(index), -1, dtype=np.int64)
-    else:
-        vn = index[:, -1] - 1
-        if relative:
-            vn = np.where(vn >= 0, vn, np.repeat(vn_count, sizes) + vn + 1)
-        if (vn < 0).any():
-            return None       # a relative index reaching before the first: said by line
-    if (pos < 0).any():
-        return None
-    return pos, vn, sizes, material.astype(np.int64), group.astype(np.int64)
+    resolved = []
+    for given, before in ((pos, v_lines), (vn, vn_lines)):
+        if (given < 0).any():                      # relative: from the latest line before
+            given = np.where(given > 0, given, np.repeat(np.searchsorted(before, f_lines), sizes)
+                             + given + 1)
+            if (given < 1).any():
+                return None                        # reaching before the first: said by line
+        resolved.append(given - 1)
+    vn_index = resolved[1] if form == 2 else np.full(len(pos), -1, dtype=np.int64)
+    return resolved[0], vn_index, sizes
 
 
 def _parse_by_line(path: Path, text: str, statements: _Statements) -> _Parsed:
@@ -604,6 +663,15 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
     tri_group = face_group[polygon]
     tri_material = face_material[polygon]
     count = len(corners)
+    material_ids = np.where(tri_material >= 0, tri_material + 1, 0) if materials else \
+        np.zeros(count, dtype=np.int64)
+    if (tri_vn == tri_pos).all() and (material_ids == material_ids[0]).all() \
+            and np.bincount(tri_pos.ravel(), minlength=len(positions)).all():
+        # every position used, always with the normal of its own index (as most exporters
+        # write v//vn): the vertices are the file's, as the general merge below makes them
+        return MeshFile(positions=positions, faces=tri_pos, normals=normalize(vns[:len(positions)]),
+                        colors=colors, material_ids=material_ids if materials else None,
+                        materials=[None, *materials] if materials else None)
 
     p = positions[tri_pos]
     facet = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
@@ -622,8 +690,6 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
     kind = np.where(tri_vn >= 0, 0, np.where(smooth[:, None], 1, 2))
     value = np.where(kind == 0, tri_vn,
                      np.where(kind == 1, corner_group_vertex, np.arange(count)[:, None]))
-    material_ids = np.where(tri_material >= 0, tri_material + 1, 0) if materials else \
-        np.zeros(count, dtype=np.int64)
     if (kind == 2).all():                 # all facets (no vn, no smoothing): a vertex per corner
         corner_pos = tri_pos.ravel()
         return MeshFile(positions=positions[corner_pos],
