@@ -4,7 +4,9 @@
 
 Generated models of about 10k, 100k and 1M triangles, written as a scanned model is (bare
 ``v`` and ``f`` lines, no normals, no smoothing groups) and as an exporter writes one
-(``vn`` lines and ``f v//vn`` corners). refshade's reader (:func:`refshade.meshfiles.
+(``vn`` lines and ``f v//vn`` corners); the same sphere with a thousand materials in an MTL
+library (a ``usemtl`` and an ``s 1`` every hundred faces), and as a GLB with normals
+(written by trimesh). refshade's reader (:func:`refshade.meshfiles.
 read_mesh_file`: the arrays a render uses, warnings included) against ``trimesh.load``
 (``process=False``: its own parse, without merging). Times are the best of three; the peak
 is the largest allocation NumPy and Python made during one load (tracemalloc). Not a unit
@@ -56,6 +58,29 @@ def write_obj(path: Path, positions: np.ndarray, faces: np.ndarray, normals: boo
     return path
 
 
+def write_obj_with_materials(folder: Path, positions: np.ndarray, faces: np.ndarray,
+                              count: int = 1000) -> Path:
+    with open(folder / "many.mtl", "w") as f:
+        for i in range(count):
+            f.write(f"newmtl m{i}\nKa 0.1 0.1 0.1\nKd {i / count:.3f} 0.5 0.5\nKs 0.3 0.3 0.3\n"
+                    "Ns 30\nillum 2\n")
+    path = folder / "many.obj"
+    with open(path, "w") as f:
+        f.write("mtllib many.mtl\n")
+        np.savetxt(f, positions, fmt="v %.6f %.6f %.6f")
+        for i, chunk in enumerate(np.array_split(faces + 1, count)):
+            f.write(f"usemtl m{i}\ns 1\n")
+            np.savetxt(f, chunk, fmt="f %d %d %d")
+    return path
+
+
+def write_glb(path: Path, positions: np.ndarray, faces: np.ndarray) -> Path:
+    import trimesh
+
+    trimesh.Trimesh(positions, faces, process=False).export(path, include_normals=True)
+    return path
+
+
 def measure(load, path: Path) -> tuple[float, float]:
     best = float("inf")
     for _ in range(3):
@@ -84,15 +109,23 @@ def main() -> None:
           "trimesh peak (MiB) |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        models = []
         for size in (10_000, 100_000, 1_000_000):
             positions, faces = grid_sphere(size)
-            for normals in (False, True):
-                path = write_obj(Path(tmp) / f"m{size}{normals}.obj", positions, faces, normals)
-                ours, our_peak = measure(refshade_load, path)
-                theirs, their_peak = measure(trimesh_load, path)
-                kind = "v//vn" if normals else "bare v, f"
-                print(f"| {kind} | {len(faces):,} | {ours:.3f} | {theirs:.3f} | {ours / theirs:.2f}x "
-                      f"| {our_peak:.0f} | {their_peak:.0f} |")
+            models += [("bare v, f", len(faces), write_obj(folder / f"b{size}.obj", positions, faces, False)),
+                       ("v//vn", len(faces), write_obj(folder / f"n{size}.obj", positions, faces, True))]
+            if size == 100_000:
+                models.append(("1000 materials (MTL), s 1", len(faces),
+                               write_obj_with_materials(folder, positions, faces)))
+            if size >= 100_000:
+                models.append(("GLB with normals", len(faces), write_glb(folder / f"g{size}.glb",
+                                                                          positions, faces)))
+        for kind, triangles, path in models:
+            ours, our_peak = measure(refshade_load, path)
+            theirs, their_peak = measure(trimesh_load, path)
+            print(f"| {kind} | {triangles:,} | {ours:.3f} | {theirs:.3f} | {ours / theirs:.2f}x "
+                  f"| {our_peak:.0f} | {their_peak:.0f} |")
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ transparency, optical density, PBR extensions) is reported once per kind as unus
 from __future__ import annotations
 
 import dataclasses
+import functools
 import io
 import re
 import warnings
@@ -125,6 +126,11 @@ class MtlEntry:
     illum: int | None = None
 
 
+@functools.cache
+def _gl_defaults() -> Material:
+    return Material()
+
+
 def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
     """The OpenGL material (OpenGL 2.1, table 6.10) an MTL entry stands for.
 
@@ -142,7 +148,7 @@ def mtl_material(entry: MtlEntry, unused: Unused) -> Material:
         unused.note(f"illum {illum}'s reflection and refraction (lit as illum 2) in "
                     f"material '{entry.name}'", where)
         illum = 2
-    defaults = Material()
+    defaults = _gl_defaults()
     rgb = {name: entry.colors.get(key, getattr(defaults, name)[:3]) for key, name in COLOR_KEYS.items()}
     shininess = entry.shininess if entry.shininess is not None else defaults.shininess
     black = (0.0, 0.0, 0.0)
@@ -665,18 +671,23 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
     count = len(corners)
     material_ids = np.where(tri_material >= 0, tri_material + 1, 0) if materials else \
         np.zeros(count, dtype=np.int64)
+    drawn: dict[str, Any] = {"material_ids": material_ids if materials else None,
+                             "materials": [None, *materials] if materials else None}
     if (tri_vn == tri_pos).all() and (material_ids == material_ids[0]).all() \
             and np.bincount(tri_pos.ravel(), minlength=len(positions)).all():
         # every position used, always with the normal of its own index (as most exporters
         # write v//vn): the vertices are the file's, as the general merge below makes them
         return MeshFile(positions=positions, faces=tri_pos, normals=normalize(vns[:len(positions)]),
-                        colors=colors, material_ids=material_ids if materials else None,
-                        materials=[None, *materials] if materials else None)
+                        colors=colors, **drawn)
 
     p = positions[tri_pos]
     facet = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
-    # smoothing groups: the average over the group's triangles at each shared position
     smooth = tri_group > 0
+    if (tri_vn < 0).all() and not smooth.any():    # all facets: a vertex per corner
+        return MeshFile(positions=p.reshape(-1, 3), faces=np.arange(3 * count).reshape(-1, 3),
+                        normals=np.repeat(facet, 3, axis=0),
+                        colors=None if colors is None else colors[tri_pos.ravel()], **drawn)
+    # smoothing groups: the average over the group's triangles at each shared position
     group_key = np.stack([tri_pos[smooth].ravel(), np.repeat(tri_group[smooth], 3)], axis=1)
     smooth_normal = np.zeros((0, 3))
     group_vertex = np.zeros((0,), dtype=np.int64)
@@ -690,14 +701,6 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
     kind = np.where(tri_vn >= 0, 0, np.where(smooth[:, None], 1, 2))
     value = np.where(kind == 0, tri_vn,
                      np.where(kind == 1, corner_group_vertex, np.arange(count)[:, None]))
-    if (kind == 2).all():                 # all facets (no vn, no smoothing): a vertex per corner
-        corner_pos = tri_pos.ravel()
-        return MeshFile(positions=positions[corner_pos],
-                        faces=np.arange(3 * count, dtype=np.int64).reshape(-1, 3),
-                        normals=np.repeat(facet, 3, axis=0),
-                        colors=None if colors is None else colors[corner_pos],
-                        material_ids=material_ids if materials else None,
-                        materials=[None, *materials] if materials else None)
     key = np.stack([tri_pos.ravel(), kind.ravel(), value.ravel(),
                     np.repeat(material_ids, 3)], axis=1)
     unique, inverse = _unique_rows(key)
@@ -707,6 +710,4 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
         mask = vertex_kind == k
         normals[mask] = source[vertex_value[mask]]
     return MeshFile(positions=positions[vertex_pos], faces=inverse.reshape(-1, 3).astype(np.int64),
-                    normals=normals, colors=None if colors is None else colors[vertex_pos],
-                    material_ids=material_ids if materials else None,
-                    materials=[None, *materials] if materials else None)
+                    normals=normals, colors=None if colors is None else colors[vertex_pos], **drawn)
