@@ -592,9 +592,8 @@ def test_the_terms_of_a_model_file_s_materials_add_up_to_its_render(model):
     np.testing.assert_allclose(total[unsaturated], whole[unsaturated], atol=1e-12)
 
 
-def _sphere_obj(path, smoothing):
-    """A UV sphere written as a scanned model is (no vn), with or without ``s 1``."""
-    rings, segments = 12, 24
+def _sphere(rings=12, segments=24):
+    """A UV sphere's positions (float32 values, as a glTF holds them) and triangles."""
     t, p = np.meshgrid(np.linspace(0.1, np.pi - 0.1, rings), np.linspace(0, 2 * np.pi, segments,
                                                                           endpoint=False), indexing="ij")
     v = np.stack([np.sin(t) * np.cos(p), np.cos(t), np.sin(t) * np.sin(p)], -1).reshape(-1, 3)
@@ -602,6 +601,12 @@ def _sphere_obj(path, smoothing):
     a, b = i * segments + j, i * segments + (j + 1) % segments
     faces = np.concatenate([np.stack([a, a + segments, b], -1).reshape(-1, 3),
                             np.stack([b, a + segments, b + segments], -1).reshape(-1, 3)])
+    return v.astype(np.float32).astype(np.float64), faces
+
+
+def _sphere_obj(path, smoothing):
+    """The sphere written as a scanned model is (no vn), with or without ``s 1``."""
+    v, faces = _sphere()
     lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in v] + (["s 1"] if smoothing else [])
     path.write_text("\n".join(lines + [f"f {x + 1} {y + 1} {z + 1}" for x, y, z in faces]) + "\n")
     return path
@@ -620,6 +625,30 @@ def test_smooth_normals_on_a_faceted_obj_are_the_smooth_spheres(tmp_path):
     pa, na = _normal_at_positions(averaged)
     pg, ng = _normal_at_positions(grouped)
     assert np.array_equal(pa, pg) and np.abs(na - ng).max() < 1e-12
+
+
+def test_smooth_and_flat_normals_on_a_gltf(tmp_path):
+    """A glTF without NORMAL is flat (its specification); ``normals = "smooth"`` averages it
+    as a smoothing group does, and ``"flat"`` replaces the normals a file gives."""
+    v, faces = _sphere()
+    meshfiles.write_gltf(tmp_path / "bare.gltf", [{"positions": v, "indices": faces.ravel(),
+                                                   "material": "m"}], PLAIN)
+    [averaged] = refshade.tessellate(scene_of(tmp_path / "bare.gltf", normals="\"smooth\""))
+    [grouped] = refshade.tessellate(scene_of(_sphere_obj(tmp_path / "smooth.obj", smoothing=True)))
+    pa, na = _normal_at_positions(averaged)
+    pg, ng = _normal_at_positions(grouped)
+    assert np.array_equal(pa, pg) and np.abs(na - ng).max() < 1e-12
+
+    meshfiles.write_gltf(tmp_path / "given.gltf", [{"positions": v, "normals": v, "indices": faces.ravel(),
+                                                    "material": "m"}], PLAIN)
+    [flat] = refshade.tessellate(scene_of(tmp_path / "given.gltf", normals="\"flat\""))
+    p = flat.positions[flat.faces]
+    facet = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    facet /= np.linalg.norm(facet, axis=1, keepdims=True)
+    assert np.abs(flat.normals[flat.faces] - facet[:, None]).max() < 1e-12
+    [given] = refshade.tessellate(scene_of(tmp_path / "given.gltf"))
+    pg, ng = _normal_at_positions(given)
+    assert np.abs(ng - pg / np.linalg.norm(pg, axis=1, keepdims=True)).max() < 1e-6  # float32 file
 
 
 def test_a_bare_obj_warns_once_naming_the_option(tmp_path):
