@@ -366,7 +366,7 @@ def read_obj(path: Path, root: Path | None = None) -> MeshFile:
     return _finish(path, parsed, statements)
 
 
-ODD_LINE_BREAKS = (b"\r", b"\x0b", b"\x0c", b"\x1c", b"\x1d", b"\x1e", b"\xc2\x85", b"\xe2\x80\xa8",
+ODD_LINE_BREAKS = (b"\x0b", b"\x0c", b"\x1c", b"\x1d", b"\x1e", b"\xc2\x85", b"\xe2\x80\xa8",
                    b"\xe2\x80\xa9")
 """What ``str.splitlines`` also ends a line at: a file holding one is read line by line,
 so that a message names the line as the line-by-line reader counts it."""
@@ -419,21 +419,30 @@ class _Lines:
         return text.split("#", 1)[0].split()
 
 
-def _careful_only(raw: bytes) -> bool:
-    """Whether a file holds what only the line-by-line reader reads as it should: a line
-    continuation (``\\`` at a line's end) or a line break other than ``\\n``."""
-    return any(mark in raw for mark in ODD_LINE_BREAKS) or (
-        b"\\" in raw and CONTINUED.search(raw.decode("utf-8", errors="replace")) is not None)
+def _plain(raw: bytes) -> bytes | None:
+    """A file's bytes with every line ended by ``\\n`` (CRLF, as Windows exporters write,
+    made LF: the lines and their numbers stay the line-by-line reader's), or None for what
+    only that reader reads as it should: a line continuation (``\\`` at a line's end) or
+    another line break."""
+    if b"\r" in raw:
+        if raw.count(b"\r") != raw.count(b"\r\n"):
+            return None
+        raw = raw.replace(b"\r\n", b"\n")
+    if any(mark in raw for mark in ODD_LINE_BREAKS) or (
+            b"\\" in raw and CONTINUED.search(raw.decode("utf-8", errors="replace")) is not None):
+        return None
+    return raw
 
 
 def _statements_named(raw: bytes, key: str) -> Iterator[tuple[int, list[str]]]:
     """(line number, words) of the statements of one key other than ``v``, ``vn``, ``vt``
     and ``f``, as the readers number them, without splitting every line."""
-    if _careful_only(raw):
+    plain = _plain(raw)
+    if plain is None:
         yield from ((n, w) for n, w in _statements(raw.decode("utf-8", errors="replace"))
                     if w[0] == key)
         return
-    lines = _Lines.of(raw)
+    lines = _Lines.of(plain)
     for line in lines.of_kind(OTHER):
         words = lines.words(int(line))
         if words and words[0] == key:
@@ -449,9 +458,10 @@ def _parse_fast(raw: bytes, statements: _Statements) -> _Parsed | None:
     statements of other kinds (materials, smoothing groups, names) are taken one by one, and
     of the ``vt`` lines the first: a face takes the material and smoothing group of the
     last statement before it."""
-    if _careful_only(raw):
+    plain = _plain(raw)
+    if plain is None:
         return None
-    lines = _Lines.of(raw)
+    lines = _Lines.of(plain)
     v_lines, vn_lines, f_lines = (lines.of_kind(k) for k in (V, VN, F))
     if not len(f_lines):
         return None                                # the careful reader says what is missing
@@ -498,16 +508,31 @@ def _floats(lines: _Lines, chosen: np.ndarray, key: bytes, widths: tuple[int, ..
     return values
 
 
+def _corner_forms(starts: np.ndarray, slashes: np.ndarray, end: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per corner (``starts``: where each begins) its count of slashes and of adjacent pairs
+    of them (``slashes``: where each is; ``end``: the text's length)."""
+    size, left = divmod(len(slashes), max(len(starts), 1))
+    if not left and size in (0, 1, 2):
+        # as many slashes as corners have in one form: when each group lies inside its own
+        # corner, every corner has that form; a reshape, no search (the usual file)
+        grouped = slashes.reshape(len(starts), size)
+        if not size or ((grouped[:, 0] > starts) & (grouped[:, -1] < np.r_[starts[1:], end])).all():
+            adjacent = grouped[:, 1] - grouped[:, 0] == 1 if size == 2 else np.zeros(len(starts), bool)
+            return np.full(len(starts), size), adjacent.astype(np.int64)
+    corner = np.searchsorted(starts, slashes, side="right") - 1
+    return (np.bincount(corner, minlength=len(starts)),
+            np.bincount(corner[1:][np.diff(slashes) == 1], minlength=len(starts)))
+
+
 def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Per corner the position and normal index (zero-based; -1: none), per face its size;
-    None unless every corner has the first corner's form (``v``, ``v/vt``, ``v//vn`` or
-    ``v/vt/vn``) and every index is a non-zero integer.
+    None unless every corner is ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn`` (each corner its
+    own form, as the line-by-line reader takes them) of non-zero integers.
 
-    Every corner is checked on its own: its count of slashes, and whether two are adjacent,
-    is the first corner's, and a sign opens a number; a corner then gives as many numbers
-    as its form has columns only when it is well formed, and the count of all numbers
-    tells."""
+    Each corner's form is told by its count of slashes and whether two are adjacent; a sign
+    must open a number. A corner then gives as many numbers as its form has columns when it
+    is well formed and fewer when a part is empty, so the count of all numbers tells."""
     text = lines.joined(f_lines).replace(b"\nf ", b"\n  ")
     data = np.frombuffer(text, dtype=np.uint8)
     if not FACE_BYTES[data].all():
@@ -520,24 +545,10 @@ def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np
         return None
     starts = np.flatnonzero(~separator[1:] & separator[:-1]) + 1           # of every corner
     slashes = np.flatnonzero(is_slash)
-    if len(starts) < 3:
+    form, doubled = _corner_forms(starts, slashes, len(data))
+    if (form > 2).any():
         return None
-    form = int(np.searchsorted(slashes, starts[1]))        # the slashes of the first corner
-    if form > 2 or len(slashes) != form * len(starts):
-        return None
-    doubled = 0
-    if form:
-        # each corner's slashes lie between its start and the next corner's: since there are
-        # as many groups as corners, every corner has exactly the first's count
-        grouped = slashes.reshape(-1, form)
-        if not ((grouped[:, 0] > starts) & (grouped[:, -1] < np.r_[starts[1:], len(data)])).all():
-            return None
-        if form == 2:
-            adjacent = grouped[:, 1] - grouped[:, 0] == 1
-            doubled = int(adjacent[0])
-            if (adjacent != adjacent[0]).any():
-                return None
-    columns = form + 1 - doubled
+    columns = form + 1 - doubled                   # v 1, v/vt 2, v/vt/vn 3, v//vn 2
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)      # a stop: the count tells
         try:
@@ -545,11 +556,12 @@ def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np
         except ValueError:
             return None
     sizes = np.diff(np.r_[np.searchsorted(starts, np.flatnonzero(data == ord("\n"))), len(starts)])
-    if numbers.size != columns * len(starts) or (sizes < 3).any() or (np.abs(numbers) >= 2**62).any():
+    if numbers.size != columns.sum() or (sizes < 3).any() or (np.abs(numbers) >= 2**62).any():
         return None                                # int64 saturates: a longer index is caught
-    index = numbers.reshape(-1, columns)
-    pos = index[:, 0]
-    vn = index[:, -1] if form == 2 else np.zeros(0, dtype=np.int64)
+    last = np.cumsum(columns) - 1
+    has_normal = form == 2
+    pos = numbers[last - columns + 1]
+    vn = np.where(has_normal, numbers[last], 1)
     if (pos == 0).any() or (vn == 0).any():
         return None
     resolved = []
@@ -560,8 +572,7 @@ def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np
             if (given < 1).any():
                 return None                        # reaching before the first: said by line
         resolved.append(given - 1)
-    vn_index = resolved[1] if form == 2 else np.full(len(pos), -1, dtype=np.int64)
-    return resolved[0], vn_index, sizes
+    return resolved[0], np.where(has_normal, resolved[1], -1), sizes
 
 
 def _parse_by_line(path: Path, text: str, statements: _Statements) -> _Parsed:

@@ -49,24 +49,30 @@ WELL_FORMED = {
     "a backslash not at a line's end": "mtllib dir\\m.mtl\n" + SQUARE + "f 1 2 3\n",
     "no final newline": SQUARE + "f 1 2 3",
     "zero vt index": SQUARE + "f 1/0 2/0 3/0\n",
+    "corners of two forms": SQUARE + "f 1/1 2 3\n",
+    "v//vn beside v": SQUARE + NORMALS + "f 1//1 2//2 3\n",
+    "slashes balanced across corners": SQUARE + NORMALS + "f 1/1 2/2/2 3\n",
+    "v//vn beside v/vt/vn": SQUARE + NORMALS + "f 1//1 2/2/2 -1//-2\n",
+    "objects of several forms": SQUARE + NORMALS + "vt 0 0\nf 1/1/1 2/1/2 3/1/3\nf 1//1 3//3 4//4\n"
+    "f 1 2 4\nf 2/1 3/1 4/1\n",
+    "crlf": ("mtllib m.mtl\n" + SQUARE + NORMALS + "usemtl red\ns 1\nf 1//1 2//2 3//3\n"
+             "usemtl blue\nf 1//1 3//3 4//4\nvt 0 0\nvt 1 1\n").replace("\n", "\r\n"),
 }
 
 DECLINED = {      # read by the line-by-line reader: the fast path must not take them
-    "corners of two forms": SQUARE + "f 1/1 2 3\n",
-    "v//vn beside v": SQUARE + NORMALS + "f 1//1 2//2 3\n",
     "a comment after numbers": SQUARE + "f 1 2 3 # one\n",
     "a comment after a vertex": "v 0 0 0 # origin\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
-    "crlf": SQUARE.replace("\n", "\r\n") + "f 1 2 3\r\n",
+    "a lone carriage return": SQUARE + "f 1 2 3\rf 1 3 4\n",
+    "continuation, crlf": (SQUARE + "f 1 2 \\\n 3\n").replace("\n", "\r\n"),
     "continuation": SQUARE + "f 1 2 \\\n 3\n",
     "indented vertex": "  v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     "tab after the key": "v\t0 0 0\nv 1 0 0\nv 0 1 0\nf\t1 2 3\n",
     "vertices with and without colours": "v 0 0 0 1 1 1\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     "underscore in a number": "v 1_0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
     "slash without vt": SQUARE + "f 1/ 2/ 3/\n",
+    "trailing slashes beside v//vn": SQUARE + NORMALS + "f 1//1 2/2/2 3//\n",
     "form feed": SQUARE + "f 1 2 3\x0c\nf 1 3 4\n",
     "non-ascii digits": SQUARE + "f 1 2 \u0663\n",         # Python's int() reads them
-    "slashes balanced across corners": SQUARE + NORMALS + "f 1/1 2/2/2 3\n",
-    "v//vn beside v/vt/vn": SQUARE + NORMALS + "f 1//1 2/2/2 3//\n",
 }
 
 MALFORMED = {     # errors: the same message from both paths
