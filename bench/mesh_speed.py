@@ -1,6 +1,7 @@
 """OBJ reading against trimesh (issue 28): load time and peak memory, in one run.
 
-    .venv/bin/python bench/mesh_speed.py          # prints a Markdown table
+    .venv/bin/python bench/mesh_speed.py               # prints a Markdown table
+    .venv/bin/python bench/mesh_speed.py MODEL.obj ...  # and rows for the files given
 
 Generated models of about 10k, 100k and 1M triangles, written as a scanned model is (bare
 ``v`` and ``f`` lines, no normals, no smoothing groups) and as an exporter writes one
@@ -121,6 +122,10 @@ def main() -> None:
             if size >= 100_000:
                 models.append(("GLB with normals", len(faces), write_glb(folder / f"g{size}.glb",
                                                                           positions, faces)))
+        for name in sys.argv[1:]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                models.append((Path(name).name, len(read_mesh_file(Path(name)).faces), Path(name)))
         for kind, triangles, path in models:
             ours, our_peak = measure(refshade_load, path)
             theirs, their_peak = measure(trimesh_load, path)
