@@ -22,6 +22,7 @@ transparency, optical density, PBR extensions) is reported once per kind as unus
 
 from __future__ import annotations
 
+import codecs
 import dataclasses
 import functools
 import io
@@ -52,11 +53,12 @@ NAMES = ("g", "o")
 
 def read_raw(path: Path) -> bytes:
     """A regular file's bytes (:func:`refshade._paths.read_bytes`), at most the memory
-    limit's worth."""
+    limit's worth, without the UTF-8 byte order mark some Windows tools write first."""
     from .._memory import memory_limit_bytes
 
     try:
-        return read_bytes(path, memory_limit_bytes() / 8, "mesh file under the memory limit")
+        raw = read_bytes(path, memory_limit_bytes() / 8, "mesh file under the memory limit")
+        return raw.removeprefix(codecs.BOM_UTF8)
     except InputRefused as exc:
         raise MeshFileError(f"{path}: cannot read: {exc}") from None
 

@@ -202,3 +202,16 @@ def test_vertices_paired_with_the_normal_of_their_own_index_are_merged_as_any_ot
     assert_same_mesh(read_mesh_file(tmp_path / "own.obj"), read_mesh_file(tmp_path / "other.obj"))
     mesh = read_mesh_file(tmp_path / "own.obj")
     np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, rtol=1e-15)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_first_statement(tmp_path, monkeypatch):
+    """Some Windows tools write a UTF-8 BOM first: the OBJ and its MTL read as without it."""
+    text = "mtllib m.mtl\n" + SQUARE + "usemtl blue\nf 1 2 3\n"
+    (tmp_path / "plain.obj").write_text(text)
+    (tmp_path / "t.obj").write_bytes(b"\xef\xbb\xbf" + text.encode())
+    (tmp_path / "m.mtl").write_bytes(b"\xef\xbb\xbf" + MTL.encode())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RefshadeWarning)
+        with_mark = read_mesh_file(tmp_path / "t.obj")
+    assert_same_mesh(with_mark, read_mesh_file(tmp_path / "plain.obj"))
+    assert with_mark.materials[1].specular[:3] == (0.5, 0.5, 0.5)
