@@ -150,7 +150,7 @@ def flat_normals(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     source = faces.ravel()
     p = positions[faces]
     unit_face = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
-    return (positions[source], np.arange(len(source), dtype=np.int64).reshape(-1, 3),
+    return (p.reshape(-1, 3), np.arange(len(source), dtype=np.int64).reshape(-1, 3),
             np.repeat(unit_face, 3, axis=0), source)
 
 

@@ -40,7 +40,7 @@ from .._paths import InputRefused, read_bytes, regular_file_error, resolve
 from .._warnings import Unused, excerpt
 from ..lighting import normalize
 from ..material import Material
-from ..mesh import vertex_normals
+from ..mesh import flat_normals, vertex_normals
 from ._common import MeshFile, MeshFileError
 
 FREE_FORM = ("vp", "cstype", "deg", "bmat", "step", "curv", "curv2", "surf", "parm", "trim",
@@ -693,13 +693,13 @@ def _assemble(positions: np.ndarray, vns: np.ndarray, pos_index: np.ndarray, vn_
         return MeshFile(positions=positions, faces=tri_pos, normals=normalize(vns[:len(positions)]),
                         colors=colors, **drawn)
 
-    p = positions[tri_pos]
-    facet = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
     smooth = tri_group > 0
     if (tri_vn < 0).all() and not smooth.any():    # all facets: a vertex per corner
-        return MeshFile(positions=p.reshape(-1, 3), faces=np.arange(3 * count).reshape(-1, 3),
-                        normals=np.repeat(facet, 3, axis=0),
-                        colors=None if colors is None else colors[tri_pos.ravel()], **drawn)
+        corner_positions, corner_faces, corner_normals, source = flat_normals(positions, tri_pos)
+        return MeshFile(positions=corner_positions, faces=corner_faces, normals=corner_normals,
+                        colors=None if colors is None else colors[source], **drawn)
+    p = positions[tri_pos]
+    facet = normalize(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
     # smoothing groups: the average over the group's triangles at each shared position
     group_key = np.stack([tri_pos[smooth].ravel(), np.repeat(tri_group[smooth], 3)], axis=1)
     smooth_normal = np.zeros((0, 3))
