@@ -29,22 +29,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._checks import SceneError, boolean, choice, number, text, type_name, vector
-from .._pipeline import with_overrides
+from .._checks import SceneError, text, type_name
 from .._warnings import printable
-from ..encoding import ENCODINGS
 from ..scene import Scene
 from ..scenefile import load_scene, read_toml
-from .check import ALPHA_CHOICES, CheckError, Verdict, check_image
+from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files
+from .options import CHECK_OPTIONS, RENDER_OVERRIDES, did_you_mean, overridden, read_options
 from .outputs import XML_MARK, json_text, publish_files
 
-OPTIONS = {"tolerance": number(0.0, 255.0), "share": number(0.0, 1.0), "encoding": choice(ENCODINGS),
-           "ignore_background": boolean, "strict": boolean,
-           "alpha": choice(ALPHA_CHOICES)}
-RENDER_KEYS = ("method", "specular", "flat", "supersample")
-"""The render overrides a manifest (or the command line) may give: the scene drawn as
-``refshade render --method ...`` draws it, checked by the scene format's own rules."""
+OPTIONS = CHECK_OPTIONS
+RENDER_KEYS = RENDER_OVERRIDES
 CASE_KEYS = {"scene", "image", "name", "size", *OPTIONS, *RENDER_KEYS}
 
 
@@ -79,30 +74,21 @@ class Batch:
                 + f" ({self.seconds:.1f} s)")
 
 
-def _size(value: Any, key: str, source: str) -> tuple[int, int] | str:
-    if value == "image":
-        return "image"
-    w, h = vector(2)(value, key, source)
-    if not (w == int(w) and h == int(h) and 1 <= w <= 16384 and 1 <= h <= 16384):
-        raise SceneError(source, key, f'must be "image" or [width, height] in whole pixels, got {value!r}')
-    return int(w), int(h)
-
-
 def read_manifest(path: Path, defaults: dict[str, Any], *,
                   allow_outside_paths: bool = False) -> Batch:
     """Every case of the manifest, checked (see the module docstring); SceneError names the key."""
     source = str(path)
     data = read_toml(path)
-    unknown = sorted(set(data) - {"case", "size", *OPTIONS, *RENDER_KEYS})
-    if unknown:
-        raise SceneError(source, unknown[0], f"unknown key (allowed at the top: case, size, "
-                                             f"{', '.join((*OPTIONS, *RENDER_KEYS))})")
-    shared = dict(defaults)
-    shared |= {k: check(data[k], k, source) for k, check in OPTIONS.items() if k in data}
-    shared |= {k: data[k] for k in RENDER_KEYS if k in data}
-    where = {k: k for k in RENDER_KEYS if k in data}
-    if "size" in data:
-        shared["size"] = _size(data["size"], "size", source)
+    top = {k: v for k, v in data.items() if k != "case"}
+    try:
+        given, render = read_options(top, source)
+    except SceneError as exc:
+        if not exc.reason.startswith("unknown option"):
+            raise
+        raise SceneError(source, exc.key, "unknown key" + exc.reason.removeprefix(
+            "unknown option").replace("the options are", "allowed at the top: case,")) from None
+    shared = dict(defaults) | given | render
+    where = {k: (source, k) for k in render}
     tables = data.get("case")
     if not isinstance(tables, list) or not tables:
         raise SceneError(source, "case", "needs at least one [[case]] table with scene and image"
@@ -115,8 +101,9 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
             raise SceneError(source, key, f"must be a table, got {type_name(table)}")
         unknown = sorted(set(table) - CASE_KEYS)
         if unknown:
-            raise SceneError(source, f"{key}.{unknown[0]}",
-                             f"unknown key (allowed: {', '.join(sorted(CASE_KEYS))})")
+            raise SceneError(source, f"{key}.{unknown[0]}", "unknown key"
+                             + did_you_mean(unknown[0], sorted(CASE_KEYS))
+                             + f" (allowed: {', '.join(sorted(CASE_KEYS))})")
         for needed in ("scene", "image"):
             if needed not in table:
                 raise SceneError(source, f"{key}.{needed}", "missing (the scene file and the image "
@@ -125,14 +112,11 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
         image = folder / text(table["image"], f"{key}.image", source)
         if not image.is_file():
             raise SceneError(source, f"{key}.image", f"no such file {image}")
-        options = dict(shared)
-        options |= {k: check(table[k], f"{key}.{k}", source) for k, check in OPTIONS.items()
-                    if k in table}
-        options |= {k: table[k] for k in RENDER_KEYS if k in table}
+        own, own_render = read_options({k: v for k, v in table.items()
+                                        if k not in ("scene", "image", "name")}, source, f"{key}.")
+        options = shared | own | own_render
         render = {k: options.pop(k) for k in RENDER_KEYS if k in options}
-        named = where | {k: f"{key}.{k}" for k in RENDER_KEYS if k in table}
-        if "size" in table:
-            options["size"] = _size(table["size"], f"{key}.size", source)
+        named = where | {k: (source, f"{key}.{k}") for k in own_render}
         name = text(table.get("name", image.stem), f"{key}.name", source)
         if name in names:
             raise SceneError(source, f"{key}.name", f"{name!r} names two cases; give each a name")
@@ -141,15 +125,7 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
             scene = load_scene(scene_path, allow_outside_paths=allow_outside_paths)
         except SceneError as exc:
             raise SceneError(source, f"{key}.scene", str(exc)) from None
-        try:
-            scene = with_overrides(scene, **render)
-        except SceneError as exc:
-            if exc.source != "<override>":
-                raise
-            if exc.key in named:
-                raise SceneError(source, named[exc.key], exc.reason) from None
-            raise SceneError("<flag>", f"--{exc.key}", exc.reason) from None
-        batch.cases.append(Case(name, scene, image, options, key))
+        batch.cases.append(Case(name, overridden(scene, render, named), image, options, key))
     return batch
 
 

@@ -50,6 +50,7 @@ from ..image import (
 )
 from ..scene import Scene
 from .conformance import Envelope, envelope, stored
+from .options import ALPHA_CHOICES
 
 DEFAULT_TOLERANCE = 2
 DEFAULT_SHARE = 0.999
@@ -320,8 +321,6 @@ def read_other_image(image: Any) -> OtherImage:
     alpha = np.clip(array[..., 3], 0.0, 1.0).astype(np.float64) if array.shape[2] == 4 else None
     return OtherImage(np.asarray(array[..., :3], dtype=np.float64), None, "image", alpha)
 
-
-ALPHA_CHOICES = ("composite", "ignore", "refuse")
 
 
 def with_alpha(theirs: OtherImage, clear: np.ndarray, mode: str) -> tuple[OtherImage, str | None]:

@@ -27,9 +27,54 @@ from .outputs import (
 )
 from .progress import Progress
 
+RENAMED = {"--shading": "--method", "--shade": "--method", "--model": "--specular",
+           "--out": "--output", "--threshold": "--tolerance", "--tol": "--tolerance",
+           "--samples": "--supersample", "--ssaa": "--supersample", "--srgb": "--encoding srgb",
+           "--width": "--size WxH", "--height": "--size WxH", "--resolution": "--size WxH"}
+"""Flags people reach for (other tools' names, shortened forms) and refshade's flag for each."""
+
 
 class Parser(argparse.ArgumentParser):
-    """argparse, with a usage mistake in one line (``refshade: error: ...``, exit 2)."""
+    """argparse, with a usage mistake in one line (``refshade: error: ...``, exit 2), no
+    abbreviated flags (``--out`` is not ``--output``: a later flag would change what it
+    means), options before or after the positionals, and an unknown flag answered with the
+    nearest one."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        """A command (no sub-commands of its own) takes its options anywhere among its
+        positionals (``suite export DIR a.toml --method gouraud b.toml``); unknown flags are
+        refused here, where the command's own flags are known."""
+        if self._subparsers is not None or getattr(self, "_intermixing", False):
+            return super().parse_known_args(args, namespace)
+        self._intermixing = True
+        try:
+            namespace, extra = super().parse_known_intermixed_args(args, namespace)
+        finally:
+            self._intermixing = False
+        if extra:
+            self.error(f"unrecognized arguments: {' '.join(extra)}{self._hint(extra)}")
+        return namespace, extra
+
+    def _hint(self, extra: list[str]) -> str:
+        """``; did you mean --method?`` for the first unknown flag, from :data:`RENAMED` or
+        the nearest of this command's flags."""
+        import difflib
+
+        for word in extra:
+            name = word.split("=", 1)[0]
+            if not name.startswith("--"):
+                continue
+            if name in RENAMED:
+                return f"; did you mean {RENAMED[name]}?"
+            close = difflib.get_close_matches(name, [o for o in self._option_string_actions
+                                                     if o.startswith("--")], n=1, cutoff=0.6)
+            if close:
+                return f"; did you mean {close[0]}?"
+        return ""
 
     def error(self, message: str) -> NoReturn:
         print(f"refshade: error: {_one_line(message)} (see {self.prog} --help)", file=sys.stderr)
@@ -90,7 +135,8 @@ WORKING_DIRECTORY = "relative to the working directory"
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     from ..peers import PEERS
-    from .check import ALPHA_CHOICES, DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
+    from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
+    from .options import ALPHA_CHOICES
 
     common = Parser(add_help=False)
     common.add_argument("-q", "--quiet", action="store_true",
@@ -251,8 +297,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _say(args: argparse.Namespace, text: str) -> None:
+    """A progress line ("wrote ..."): on standard error when standard output carries JSON
+    (``--json -``), so that a script reads nothing but the JSON there."""
     if not args.quiet:
-        print(text)
+        print(text, file=sys.stderr if getattr(args, "json", None) == "-" else sys.stdout)
 
 
 def _json_file(args: argparse.Namespace) -> Path | None:
@@ -263,13 +311,13 @@ def _json_file(args: argparse.Namespace) -> Path | None:
 def _check(args: argparse.Namespace) -> int:
     from .._pipeline import with_overrides
     from ..scenefile import load_scene
-    from .batch import OPTIONS
     from .check import CheckError, check_image, write_json
+    from .options import CHECK_OPTIONS
     from .sheet import save_difference
 
     # the manifest's checks: a finite number in range (nan and inf are refused)
-    args.tolerance = OPTIONS["tolerance"](args.tolerance, "--tolerance", "<flag>")
-    args.share = OPTIONS["share"](args.share, "--share", "<flag>")
+    args.tolerance = CHECK_OPTIONS["tolerance"](args.tolerance, "--tolerance", "<flag>")
+    args.share = CHECK_OPTIONS["share"](args.share, "--share", "<flag>")
     if args.manifest:
         if args.scene or args.image:
             raise CheckError("--manifest: give either a manifest or SCENE IMAGE, not both")
@@ -340,6 +388,7 @@ def _check_vertices(args: argparse.Namespace) -> int:
 def _check_manifest(args: argparse.Namespace) -> int:
     from . import batch as batches
     from .check import CheckError
+    from .options import CHECK_OPTIONS
     from .outputs import json_text
 
     if args.diff:
@@ -349,9 +398,7 @@ def _check_manifest(args: argparse.Namespace) -> int:
     results = Path(args.results) if args.results else None
     if results is not None:
         OutputFolder(results).check()
-    defaults = {"tolerance": args.tolerance, "share": args.share, "encoding": args.encoding,
-                "ignore_background": args.ignore_background, "strict": args.strict,
-                "alpha": args.alpha}
+    defaults = {name: getattr(args, name) for name in CHECK_OPTIONS}
     if args.size is not None:
         defaults["size"] = args.size
     defaults.update(_overrides(args, size=False))
@@ -575,7 +622,9 @@ def _matrices(args: argparse.Namespace) -> int:
 def _overrides(args: argparse.Namespace, *, size: bool = True) -> dict[str, Any]:
     """The render overrides given on the command line (``--method`` ... , and ``--size WxH``
     unless ``size`` is false: ``check`` sizes its render by its own rule)."""
-    given = {k: getattr(args, k, None) for k in ("method", "specular", "flat", "supersample")}
+    from .options import RENDER_OVERRIDES
+
+    given = {k: getattr(args, k, None) for k in RENDER_OVERRIDES}
     if size and isinstance(getattr(args, "size", None), tuple):
         given["width"], given["height"] = args.size
     return {k: v for k, v in given.items() if v is not None}

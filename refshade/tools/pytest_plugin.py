@@ -35,10 +35,11 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
-        "markers", "refshade(scene, tolerance=2, share=0.999, encoding='linear', size=None, "
-                   "ignore_background=False, strict=False, alpha='composite'): the test returns "
-                   "an image (array or path) that must match refshade's render of scene (a path "
-                   "relative to the test file)")
+        "markers", "refshade(scene, **options): the test returns an image (array or path) that "
+                   "must match refshade's render of scene (a path relative to the test file); "
+                   "options as refshade check's: tolerance=2, share=0.999, encoding='linear', "
+                   "size=None, ignore_background=False, strict=False, alpha='composite', and the "
+                   "render overrides method, specular, flat, supersample")
     options = {name.replace("-", "_"): config.getoption(f"--refshade-{name}") for name in
                ("generate", "reference", "results", "hash-library", "generate-hash-library")}
     if not any(options.values()):
@@ -67,8 +68,9 @@ def _session(config: pytest.Config) -> Any:
 def refshade_check(request: pytest.FixtureRequest) -> Any:
     """``refshade_check(scene, image, **options)``: fail the test unless ``image`` (an array
     or an image path) matches refshade's render of ``scene`` (a path or a Scene). Options:
-    tolerance, share, encoding, size, ignore_background, as ``refshade check``. Returns
-    the verdict (None in generate mode)."""
+    every option of ``refshade check`` (:data:`refshade.tools.options.OPTION_NAMES`: tolerance,
+    share, encoding, size, ignore_background, strict, alpha, and the render overrides method,
+    specular, flat, supersample). Returns the verdict (None in generate mode)."""
     session = _session(request.config)
 
     def check(scene: Any, image: Any, **options: Any) -> Any:

@@ -36,6 +36,7 @@ message names.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
 import os
@@ -49,13 +50,15 @@ import numpy as np
 from .._pipeline import Rendered, render_detailed, with_overrides
 from ..scene import Scene
 from ..scenefile import load_scene
-from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, CheckError, Verdict, check_image, write_results
+from .check import CheckError, Verdict, check_image, write_results
+from .options import OPTION_NAMES, overridden, read_options
 from .outputs import OutputError, OutputFolder, add_file, building, safe_name
 
 __all__ = ["assert_matches_reference", "result_folder", "scene_digest", "store_reference",
            "stored_reference", "reference_name", "image_hash", "write_summary"]
 
-OPTIONS = ("tolerance", "share", "encoding", "size", "ignore_background", "strict", "alpha")
+OPTIONS = OPTION_NAMES
+"""The keywords of the marker and the fixture: every option of ``refshade check``."""
 REFERENCE_DIGEST = "refshade-scene-digest"
 """The text chunk of a stored reference that holds its scene's digest (:func:`scene_digest`)."""
 
@@ -95,23 +98,27 @@ def _failure(verdict: Verdict, folder: Path | None, scene: str = "") -> str:
 
 
 def assert_matches_reference(scene: Scene | str | Path, image: Any, *,
-                             tolerance: float = DEFAULT_TOLERANCE, share: float = DEFAULT_SHARE,
-                             encoding: str = "linear", size: Any = None,
-                             result_dir: str | Path = "refshade-results") -> Verdict:
+                             result_dir: str | Path = "refshade-results",
+                             **options: Any) -> Verdict:
     """Raise AssertionError unless ``image`` matches refshade's render of ``scene``.
 
     Parameters
     ----------
     scene : a Scene or the path of a scene file
     image : the other rendering: an image path (PNG, EXR, .npy) or an (H, W, 3) array
-    tolerance, share, encoding, size : as ``refshade check`` (docs/check.md)
     result_dir : where a failure's folder goes (one per test, named after its node id)
+    options : every option of ``refshade check`` (:data:`refshade.tools.options.OPTION_NAMES`:
+        tolerance, share, encoding, size, ignore_background, strict, alpha, and the render
+        overrides method, specular, flat, supersample); an unknown one is a SceneError
+        naming it and the nearest valid one
 
     Returns the verdict when the image passes.
     """
+    options, render = read_options(options, "assert_matches_reference")
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
-    verdict = check_image(scene, image, tolerance, share, encoding=encoding, size=size)
+    scene = overridden(scene, render, {k: ("assert_matches_reference", k) for k in render})
+    verdict = check_image(scene, image, **options)
     if verdict.passed:
         return verdict
     Path(result_dir).mkdir(parents=True, exist_ok=True)
@@ -254,13 +261,14 @@ def write_summary(results: Path, records: list[Record], tool: str) -> Path:
 
     env = jinja2.Environment(loader=jinja2.PackageLoader("refshade.tools", "templates"),
                              autoescape=jinja2.select_autoescape(["html"]))
-    ordered = sorted(records, key=lambda r: (r.passed, r.label))
+    ordered = sorted(records, key=lambda r: (r.passed, r.test, r.index))
+    checks_of = collections.Counter(r.test for r in records)
     rows = []
     for r in ordered:
         v = r.verdict
         numbers = "" if v is None else (
             f"{_number(100 * v.share_within, 3)} % within {v.tolerance:g} levels (bound "
-            f"\u2265 {100 * v.share:g} %); max {_number(v.max_levels)} levels; bias "
+            f"\u2265 {100 * v.share:g} %); max {v.max_text} levels; bias "
             f"{' '.join(_number(b) for b in v.bias)} (bound \u00b10.75)")
         explanation = ""
         if v is not None and not v.passed:
@@ -269,7 +277,8 @@ def write_summary(results: Path, records: list[Record], tool: str) -> Path:
                            and v.object_failed else "")
         reasons = [r.error] if r.error else []
         reasons += v.reasons if v is not None else (["passed on its hash"] if r.hashed else [])
-        rows.append({"label": r.label, "scene": r.scene, "folder": r.folder, "passed": r.passed,
+        rows.append({"label": r.label if checks_of[r.test] > 1 else r.test, "scene": r.scene,
+                     "folder": r.folder, "passed": r.passed,
                      "numbers": numbers, "explanation": explanation, "reasons": reasons})
     failed = sum(not r.passed for r in records)
     with building(results, tool) as tmp:
@@ -332,11 +341,10 @@ class Session:
     def check(self, test: str, scene: Any, image: Any, **options: Any) -> Verdict | None:
         """Check (or store) one image; AssertionError, in a few lines, when it fails."""
         __tracebackhide__ = True
-        unknown = sorted(set(options) - set(OPTIONS))
-        if unknown:
-            raise TypeError(f"unknown refshade check option {unknown[0]!r} (known: {', '.join(OPTIONS)})")
+        options, render = read_options(options, test)
         if not isinstance(scene, Scene):
             scene = load_scene(scene)
+        scene = overridden(scene, render, {k: (test, k) for k in render})
         name, index = self.name(test)
         key = test if index == 1 else f"{test}#{index}"
         scene, options = _sized(scene, image, options)

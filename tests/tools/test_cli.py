@@ -283,3 +283,64 @@ def test_the_memory_limit_says_where_the_samples_come_from(tmp_path, capsys, mon
                      "--supersample", "4", "-o", tmp_path / "x.png")
     assert rc == 2 and "the size from --size, the samples from --supersample" in err
     assert err.strip().count("\n") == 0
+
+
+# -- habits of the command line ------------------------------------------------------------
+
+def test_check_json_to_standard_output_is_only_the_json(scene, tmp_path, capsys):
+    import json
+
+    wrong = tmp_path / "wrong.png"
+    refshade.save_image(refshade.render(scene) * 0.5, wrong)
+    rc, out, err = run(capsys, "check", scene, wrong, "--json", "-", "--diff", tmp_path / "d.png")
+    assert rc == 1
+    verdict = json.loads(out)                     # nothing but the JSON: "Extra data" otherwise
+    assert verdict["passed"] is False
+    assert f"wrote {tmp_path / 'd.png'}" in err
+
+
+def test_a_manifest_with_json_to_standard_output_is_only_the_json(scene, tmp_path, capsys):
+    import json
+
+    refshade.save_image(refshade.render(scene), tmp_path / "right.png")
+    manifest = tmp_path / "cases.toml"
+    manifest.write_text(f'[[case]]\nscene = "{scene.name}"\nimage = "right.png"\n')
+    rc, out, err = run(capsys, "check", "--manifest", manifest, "--json", "-",
+                       "--junit", tmp_path / "out.xml")
+    assert rc == 0
+    assert json.loads(out)["cases"][0]["status"] == "PASS"
+    assert "wrote" in err and "out.xml" in err
+
+
+@pytest.mark.parametrize("flag, meant", [("--shading", "--method"), ("--out", "--output"),
+                                         ("--supersampl", "--supersample")])
+def test_a_misnamed_or_abbreviated_flag_names_the_right_one(flag, meant, tmp_path, capsys,
+                                                             monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["render", flag, "2" if "super" in flag else "x.png"])
+    assert exit_.value.code == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert f"unrecognized arguments: {flag}" in line and f"did you mean {meant}?" in line
+    assert list(tmp_path.iterdir()) == []         # --out is not taken for --output
+
+
+def test_options_after_the_positionals_in_every_command(scene, tmp_path, capsys):
+    rc, _, err = run(capsys, "suite", "export", tmp_path / "suite", scene, "--method", "gouraud")
+    assert rc == 0, err
+    assert 'method = "gouraud"' in (tmp_path / "suite" / "cases.toml").read_text()
+    rc, _, err = run(capsys, "render", scene, "-o", tmp_path / "r.png", "--method", "flat")
+    assert rc == 0, err
+    rc, _, err = run(capsys, "check", scene, tmp_path / "r.png", "--method", "flat", "-q")
+    assert rc == 0, err
+
+
+def test_the_check_command_has_a_flag_for_every_option_of_a_check():
+    # one list of options (refshade.tools.options) for the flags, manifests, the plugin and
+    # the API: a new option without its flag fails here
+    from refshade.tools.options import OPTION_NAMES, flag
+
+    check = next(a for a in cli.build_parser()._subparsers._group_actions[0].choices.items()
+                 if a[0] == "check")[1]
+    flags = set(check._option_string_actions)
+    assert {flag(name) for name in OPTION_NAMES} <= flags

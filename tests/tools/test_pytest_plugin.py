@@ -182,3 +182,59 @@ def test_a_marked_test_that_returns_nothing_fails_with_why(pytester):
     result = pytester.runpytest_subprocess()
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(["*must return its image*"])
+
+
+OVERRIDE_TESTS = '''
+import pytest
+import refshade
+
+
+def gouraud():
+    return refshade.render("die.toml", method="gouraud")
+
+
+@pytest.mark.refshade("die.toml", method="gouraud")
+def test_marker_takes_the_method():
+    return gouraud()
+
+
+def test_fixture_takes_the_method(refshade_check):
+    refshade_check("die.toml", gouraud(), method="gouraud", strict=True, alpha="refuse")
+
+
+@pytest.mark.refshade("die.toml")
+def test_without_the_override_the_gouraud_image_fails():
+    return gouraud()
+
+
+@pytest.mark.refshade("die.toml", tolerence=3)
+def test_misspelt_option():
+    return gouraud()
+
+
+def test_bad_override_value(refshade_check):
+    refshade_check("die.toml", gouraud(), method="gourad")
+'''
+
+
+def test_every_check_option_and_override_in_the_marker_and_the_fixture(pytester):
+    # the die's Phong highlight drawn per vertex differs by far more than the tolerance
+    # (tests/tools/test_verdict.py); the same image passes once the marker asks for Gouraud
+    from refshade.tools.export import catalogue
+
+    die = next(p for p in catalogue() if p.name == "die.toml" and p.parent.name == "check")
+    pytester.makefile(".toml", die=die.read_text())
+    pytester.makepyfile(test_overrides=OVERRIDE_TESTS)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
+    result.assert_outcomes(passed=2, failed=3)
+    out = result.stdout.str()
+    result.stdout.fnmatch_lines([
+        "*refshade: test_overrides.py::test_misspelt_option: tolerence: unknown option "
+        "(did you mean 'tolerance'?); the options are tolerance, share, *method, specular, flat, "
+        "supersample",
+        "*refshade: test_overrides.py::test_bad_override_value: method: *gourad*"])
+    assert "Traceback" not in out and "pytest_plugin.py" not in out and "TypeError" not in out
+    failed = {line.split(" - ")[0] for line in out.splitlines() if line.startswith("FAILED")}
+    assert failed == {f"FAILED test_overrides.py::{t}" for t in (
+        "test_without_the_override_the_gouraud_image_fails", "test_misspelt_option",
+        "test_bad_override_value")}
