@@ -42,6 +42,9 @@ COMPONENTS: dict[Any, Any] = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 512
               5126: np.float32}
 WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 SUPPORTED_EXTENSIONS = ("KHR_materials_unlit", "KHR_materials_emissive_strength")
+NODE_EXTENSIONS = ("KHR_lights_punctual",)
+"""Extensions whose use is reported where a node uses them (a file that declares lights
+but places none has nothing unused)."""
 TEXTURES = ("baseColorTexture", "metallicRoughnessTexture")
 MATERIAL_TEXTURES = ("normalTexture", "occlusionTexture", "emissiveTexture")
 UNUSED_TOP_LEVEL = {"cameras": "cameras (the scene file's camera is used)",
@@ -371,7 +374,7 @@ def _read_gltf(path: Path, root: Path | None) -> MeshFile:
             raise MeshFileError(f"{path}: extensionsRequired: the file needs {name}, which refshade "
                                 "does not read")
     for name in doc.get("extensionsUsed", []):
-        if name not in SUPPORTED_EXTENSIONS:
+        if name not in SUPPORTED_EXTENSIONS and name not in NODE_EXTENSIONS:
             unused.note(f"extension {name}", "extensionsUsed")
     for name, what in UNUSED_TOP_LEVEL.items():
         if doc.get(name):

@@ -120,6 +120,8 @@ def gl_state(scene: Scene, meshes: list[Mesh]) -> dict[str, Any]:
         gl = light.resolved(i)
         lights.append({
             "index": i, "enable": True,
+            "world_space": {"position": _floats(gl.position),
+                            "spot_direction": _floats(gl.spot_direction)},
             "after_view": {"position": _floats(gl.position),
                            "spot_direction": _floats(gl.spot_direction)},
             "ambient": _floats(gl.ambient), "diffuse": _floats(gl.diffuse),
@@ -148,6 +150,9 @@ def gl_state(scene: Scene, meshes: list[Mesh]) -> dict[str, Any]:
         "depth": {"test": "less", "range": [0.0, 1.0], "clear": 1.0},
         "materials": materials_of(meshes),
         "not_expressible": not_expressible(scene, meshes),
+        "deprecated": {"lights[].after_view": "the same values as lights[].world_space, under "
+                                              "its old name; read world_space (after_view goes "
+                                              "in the next release)"},
     }
 
 
@@ -171,8 +176,8 @@ def gl_calls(state: dict[str, Any], mesh: dict[str, Any]) -> str:
              f"light_model_two_side {int(state['light_model']['two_side'])}"]
     for light in state["lights"]:
         i = light["index"]
-        lines += [f"light {i} position {numbers(light['after_view']['position'])}",
-                  f"light {i} spot_direction {numbers(light['after_view']['spot_direction'])}"]
+        lines += [f"light {i} position {numbers(light['world_space']['position'])}",
+                  f"light {i} spot_direction {numbers(light['world_space']['spot_direction'])}"]
         lines += [f"light {i} {key} {numbers(light[key])}" for key in ("ambient", "diffuse", "specular")]
         lines += [f"light {i} {key} {light[key]!r}" for key in (
             "spot_exponent", "spot_cutoff", "constant_attenuation", "linear_attenuation",
@@ -248,11 +253,127 @@ def lit_vertices(scene: Scene, change: Any = None, flaws: int = 0) -> np.ndarray
     return np.stack([front, back], axis=1).astype(np.float64)
 
 
-def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str
-         ) -> tuple[dict[str, Any], bytes]:
+def _column_major(matrix: np.ndarray) -> list[float]:
+    return [float(v) for v in np.asarray(matrix, dtype=np.float64).T.ravel()]
+
+
+def _facing(z_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """A rigid 4 x 4 transform whose local +Z is ``z_axis`` (unit), placed at ``origin``:
+    glTF cameras and lights look down their local -Z (glTF 2.0, 3.10.1; KHR_lights_punctual)."""
+    helper = np.array([0.0, 1.0, 0.0]) if abs(z_axis[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x_axis = np.cross(helper, z_axis)
+    x_axis /= np.linalg.norm(x_axis)
+    matrix = np.eye(4)
+    matrix[:3, 0], matrix[:3, 1], matrix[:3, 2], matrix[:3, 3] = (
+        x_axis, np.cross(z_axis, x_axis), z_axis, origin)
+    return matrix
+
+
+def gltf_camera(state: dict[str, Any]) -> tuple[dict[str, Any], list[float]]:
+    """The scene's camera as a glTF camera (glTF 2.0, 5.12-5.14) and its node's matrix: the
+    inverse of the view matrix (camera to world), column-major. gluPerspective's fovy is
+    ``yfov``; glOrtho's half extents are ``xmag`` and ``ymag``."""
+    projection = state["projection"]
+    width, height = state["image"]
+    if "frustum" in projection:
+        _, right, _, top, near, far = projection["frustum"]
+        camera = {"type": "perspective", "perspective": {
+            "yfov": 2.0 * math.atan2(top, near), "aspectRatio": width / height,
+            "znear": near, "zfar": far}}
+    else:
+        _, right, _, top, near, far = projection["ortho"]
+        camera = {"type": "orthographic", "orthographic": {
+            "xmag": right, "ymag": top, "znear": near, "zfar": far}}
+    return camera, _column_major(np.linalg.inv(np.asarray(state["view"]["matrix"])))
+
+
+def gltf_light(light: dict[str, Any]) -> tuple[dict[str, Any], list[float], list[str]]:
+    """One glLight as a KHR_lights_punctual light, its node's matrix, and what of it glTF
+    cannot express.
+
+    glTF's lights are physical: a Lambert surface reflects ``albedo / pi`` of the light's
+    ``color x intensity`` (glTF 2.0, appendix B.3.5), where GL's reflects ``d_cm x d_cl``
+    (OpenGL 2.1, 2.14.1), so ``color x intensity = pi x d_cl``: ``color`` is the diffuse
+    colour scaled to a largest channel of 1. Point and spot lights fall off as ``1 / d^2``,
+    which is GL's attenuation only where ``k_c = k_l = 0``; elsewhere the intensity matches
+    GL's at distance 1 (``1 / (k_c + k_l + k_q)``). GL's spot cone is hard-edged and
+    weighted by ``(s.d)^e``; glTF's blends from ``innerConeAngle`` to ``outerConeAngle``,
+    so the inner cone is the outer one less 1e-4 rad (0.006 degrees)."""
+    i = light["index"]
+    position = np.asarray(light["world_space"]["position"], dtype=np.float64)
+    diffuse = np.asarray(light["diffuse"][:3], dtype=np.float64)
+    brightest = float(diffuse.max())
+    entry: dict[str, Any] = {"name": f"GL_LIGHT{i}",
+                             "color": _floats(diffuse / brightest) if brightest > 0 else [1.0] * 3,
+                             "intensity": math.pi * max(brightest, 0.0)}
+    lost = []
+    if any(light["ambient"][:3]):
+        lost.append(f"light {i} ambient: glTF has no ambient term")
+    if position[3] == 0.0:
+        entry["type"] = "directional"
+        matrix = _facing(position[:3] / np.linalg.norm(position[:3]), np.zeros(3))
+        return entry, _column_major(matrix), lost
+    k = (light["constant_attenuation"], light["linear_attenuation"],
+         light["quadratic_attenuation"])
+    entry["intensity"] /= sum(k)
+    if k[0] or k[1]:
+        lost.append(f"light {i} attenuation {k[0]:g}, {k[1]:g}, {k[2]:g}: glTF's falls off as "
+                    "1/d^2 (the intensity is GL's at distance 1; three.js: decay 0 for 1, 0, 0)")
+    origin = position[:3] / position[3]
+    if light["spot_cutoff"] == 180.0:
+        entry["type"] = "point"
+        return entry, _column_major(_facing(np.array([0.0, 0.0, 1.0]), origin)), lost
+    outer = math.radians(light["spot_cutoff"])
+    entry["type"] = "spot"
+    entry["spot"] = {"innerConeAngle": max(outer - 1e-4, 0.0), "outerConeAngle": outer}
+    if light["spot_exponent"]:
+        lost.append(f"light {i} spot exponent {light['spot_exponent']:g}: glTF's cone has "
+                    "no (s.d)^e falloff")
+    direction = np.asarray(light["world_space"]["spot_direction"], dtype=np.float64)
+    return entry, _column_major(_facing(-direction / np.linalg.norm(direction), origin)), lost
+
+
+def gltf_not_expressible(state: dict[str, Any], back_slots: Any) -> list[str]:
+    """What of the scene's lighting glTF 2.0's metallic-roughness materials and
+    KHR_lights_punctual cannot say (the state is under ``extras.refshade`` for those who
+    draw it anyway)."""
+    lost = []
+    model = state["light_model"]
+    materials = state["materials"]
+    if any(model["ambient"][:3]) and any(any(m[side]["ambient"][:3]) for m in materials
+                                         for side in ("front", "back")):
+        lost.append("global ambient light (glLightModel GL_LIGHT_MODEL_AMBIENT): glTF has no "
+                    "ambient term (three.js: add a_cs x a_cm to the emissive colour)")
+    if any(any(m["front"]["specular"][:3]) for m in materials) and any(
+            any(light["specular"][:3]) for light in state["lights"]):
+        lost.append(f"specular highlights ({state['specular_model']}'s, GL_SHININESS): the "
+                    "metallic-roughness BRDF has no such lobe (the GL values are under extras)")
+    if model["two_side"] and any(m["front"] != m["back"] for m in materials):
+        lost.append("back materials: glTF's doubleSided lights a back face with the front "
+                    "material")
+    if state["cull"] == "front":
+        lost.append("cull front: glTF culls back faces or none")
+    if not model["two_side"] and state["cull"] == "none" and back_slots:
+        lost.append("one-sided lighting of visible back faces: GL lights them with the front "
+                    "normal, glTF's doubleSided reverses it")
+    if any(m["color_material"] is not None and m["color_material"]["mode"] != "ambient_and_diffuse"
+           for m in materials):
+        lost.append("glColorMaterial other than ambient and diffuse: COLOR_0 multiplies the "
+                    "base colour only")
+    return lost
+
+
+def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
+         back_slots: Any = None) -> tuple[dict[str, Any], bytes]:
     """glTF 2.0 (Khronos, sections 3.6-3.7): one primitive per material slot, its triangles
-    in drawing order, positions / normals / COLOR_0 shared; refshade's GL state under
-    ``extras``. Returns the document and its binary buffer."""
+    in drawing order, positions / normals / COLOR_0 shared; the camera (:func:`gltf_camera`)
+    and the lights (KHR_lights_punctual, :func:`gltf_light`) as nodes; each material's
+    diffuse as its base colour and its emission as ``emissiveFactor``; refshade's GL state
+    under ``extras``, and what glTF cannot say of it in ``extras.not_expressible``.
+
+    ``back_slots``: the material slots whose back faces the image shows (None: any may).
+    A material is ``doubleSided`` where GL draws its back faces: not culled, and shown or
+    lit two-sided. Returns the document and its binary buffer."""
     blobs: list[bytes] = []
     views: list[dict[str, Any]] = []
     accessors: list[dict[str, Any]] = []
@@ -281,23 +402,57 @@ def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str
         if len(faces):
             primitives.append({"attributes": attributes, "mode": 4, "material": slot,
                                "indices": add(faces.ravel(), 5125, "SCALAR", 34963)})
+    shown = range(len(state["materials"])) if back_slots is None else set(back_slots)
+    two_side, culled = state["light_model"]["two_side"], state["cull"] == "back"
     materials = [{"name": f"material {m}",
                   "pbrMetallicRoughness": {"baseColorFactor": material["front"]["diffuse"],
                                            "metallicFactor": 0.0, "roughnessFactor": 1.0},
-                  "doubleSided": bool(state["light_model"]["two_side"] or state["cull"] == "none"),
+                  "emissiveFactor": [min(max(v, 0.0), 1.0)
+                                     for v in material["front"]["emission"][:3]],
+                  "doubleSided": bool(not culled and (two_side or m in shown)),
                   "extras": {"refshade": material}} for m, material in enumerate(state["materials"])]
+    camera, camera_matrix = gltf_camera(state)
+    nodes: list[dict[str, Any]] = [{"mesh": 0, "name": "scene"},
+                                   {"camera": 0, "name": "camera", "matrix": camera_matrix}]
+    lights, lost = [], []
+    for light in state["lights"]:
+        entry, matrix, missing = gltf_light(light)
+        nodes.append({"name": entry["name"], "matrix": matrix,
+                      "extensions": {"KHR_lights_punctual": {"light": len(lights)}}})
+        lights.append(entry)
+        lost += missing
+    lost += gltf_not_expressible(state, [] if back_slots is None else back_slots)
+    lost += [f"emission {v:g} above 1 in material {m}" for m, material in
+             enumerate(state["materials"]) for v in material["front"]["emission"][:3] if v > 1]
     blob = b"".join(blobs)
-    document = {"asset": {"version": "2.0", "generator": "refshade"},
-                "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0, "name": "scene"}],
-                "meshes": [{"primitives": primitives, "name": "scene"}],
-                "materials": materials,
-                "buffers": [{"byteLength": len(blob), "uri": buffer_name}],
-                "bufferViews": views, "accessors": accessors,
-                "extras": {"refshade": {k: v for k, v in state.items() if k != "materials"}}}
+    document: dict[str, Any] = {
+        "asset": {"version": "2.0", "generator": "refshade"},
+        "scene": 0, "scenes": [{"nodes": list(range(len(nodes)))}], "nodes": nodes,
+        "meshes": [{"primitives": primitives, "name": "scene"}],
+        "cameras": [camera], "materials": materials,
+        "buffers": [{"byteLength": len(blob), "uri": buffer_name}],
+        "bufferViews": views, "accessors": accessors,
+        "extras": {"refshade": {k: v for k, v in state.items() if k != "materials"},
+                   "not_expressible": lost}}
+    if lights:
+        document["extensionsUsed"] = ["KHR_lights_punctual"]
+        document["extensions"] = {"KHR_lights_punctual": {"lights": lights}}
     if not primitives:
         document["meshes"] = []
-        document["nodes"] = [{"name": "scene"}]
+        nodes[0] = {"name": "scene"}
     return document, blob
+
+
+def back_facing_slots(scene: Scene) -> set[int]:
+    """The material slots whose back faces the image shows (none when GL culls them): one
+    rasterisation at the image's samples."""
+    if scene.shading.cull == "back":
+        return set()
+    from .._pipeline import rasterize_scene
+
+    ss = scene.shading.supersample
+    data, fragments = rasterize_scene(scene, scene.image.width * ss, scene.image.height * ss)
+    return {int(m) for m in np.unique(data.material_ids[fragments.face[~fragments.front]])}
 
 
 README = """\
@@ -351,7 +506,7 @@ def export(scene: Any, folder: str | Path, *, force: bool = False, source: str |
     header = mesh_header(arrays)
     lit = lit_vertices(scene)
     image = render(scene)
-    document, blob = gltf(state, arrays, "scene.glb.bin")
+    document, blob = gltf(state, arrays, "scene.glb.bin", back_facing_slots(scene))
     shown = source or scene.source
     flags = "".join(f" --{'size' if k in ('width', 'height') else k} {v}" for k, v in given.items()
                     if k not in ("width", "height"))

@@ -143,10 +143,15 @@ def test_the_gltf_read_by_refshades_own_reader_renders_the_same_image(tmp_path, 
     export(scene, tmp_path / "x")
     tables = tomllib.loads((SCENES / f"{name}.toml").read_text())
     tables["objects"] = [{"shape": "mesh", "path": "scene.gltf"}]
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")             # the export reads back without a warning
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
         again = refshade.scene_from_dict(tables, source=str(tmp_path / "x" / "scene.toml"))
         image = refshade.render(again)
+    # the one thing a mesh file's reader leaves: the export's camera and lights (the scene
+    # file's own are used)
+    told = [str(w.message) for w in said]
+    assert len(told) == 2 and "cameras (the scene file's camera is used)" in told[0] \
+        and "lights (the scene file's lights are used)" in told[1], told
     verdict = check_image(scene, refshade.to_8bit(image), strict=True, diagnose=False)
     assert verdict.passed and verdict.max_levels <= 1.0, verdict.report()
 
@@ -170,3 +175,104 @@ def test_the_report_takes_the_render_overrides(tmp_path, capsys):
     page = (tmp_path / "report" / "check-spot-card.html").read_text()
     assert "gouraud" in page
     assert refshade.load_image(tmp_path / "report" / "check-spot-card.png").shape[:2] == (60, 80)
+
+
+def _gltf(tmp_path, scene, **overrides):
+    export(scene, tmp_path / "g", **overrides)
+    return json.loads((tmp_path / "g" / "scene.gltf").read_text())
+
+
+@needs("trimesh")
+@pytest.mark.parametrize("name", ["check/die", "opengl/orthographic"])
+def test_the_gltf_camera_is_the_scenes_as_trimesh_reads_it(tmp_path, name):
+    import trimesh
+
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    document = _gltf(tmp_path, scene)
+    camera = document["cameras"][0]
+    view = np.asarray(refshade.matrices(scene)["view"])
+    node = next(n for n in document["nodes"] if "camera" in n)
+    # the camera node's matrix is camera-to-world: the inverse of the view (float64 JSON)
+    np.testing.assert_allclose(np.reshape(node["matrix"], (4, 4)).T, np.linalg.inv(view),
+                               atol=1e-12)
+    if scene.camera.orthographic:                 # trimesh reads perspective cameras only
+        assert camera["orthographic"]["ymag"] == pytest.approx(scene.camera.height / 2)
+        assert camera["orthographic"]["xmag"] == pytest.approx(
+            scene.camera.height / 2 * scene.image.width / scene.image.height)
+    else:
+        loaded = trimesh.load(tmp_path / "g" / "scene.gltf", process=False, force="scene")
+        np.testing.assert_allclose(loaded.camera_transform, np.linalg.inv(view), atol=1e-12)
+        assert loaded.camera.fov[1] == pytest.approx(scene.camera.fovy)
+        assert camera["perspective"]["aspectRatio"] == scene.image.width / scene.image.height
+
+
+def _light_nodes(document):
+    lights = document["extensions"]["KHR_lights_punctual"]["lights"]
+    for node in document["nodes"]:
+        if "extensions" in node:
+            matrix = np.asarray(node["matrix"]).reshape(4, 4).T        # column-major
+            yield lights[node["extensions"]["KHR_lights_punctual"]["light"]], matrix
+
+
+@pytest.mark.parametrize("name", ["check/die", "opengl/spot", "stiff/degenerate"])
+def test_the_gltf_lights_are_the_scenes_glLights(tmp_path, name):
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    document = _gltf(tmp_path, scene)
+    assert document["extensionsUsed"] == ["KHR_lights_punctual"]
+    found = list(_light_nodes(document))
+    assert len(found) == len(scene.lights)
+    for i, (entry, matrix) in enumerate(found):
+        gl = scene.lights[i].resolved(i)
+        position, pointing = np.asarray(gl.position), matrix @ [0.0, 0.0, -1.0, 0.0]
+        np.testing.assert_allclose(matrix[:3, :3] @ matrix[:3, :3].T, np.eye(3), atol=1e-12)
+        if position[3] == 0:
+            assert entry["type"] == "directional"       # shines from the position's direction
+            np.testing.assert_allclose(pointing[:3], -position[:3] / np.linalg.norm(position[:3]),
+                                       atol=1e-12)
+        else:
+            np.testing.assert_allclose(matrix[:3, 3], position[:3] / position[3], atol=1e-12)
+            if gl.spot_cutoff != 180:
+                assert entry["type"] == "spot"
+                s = np.asarray(gl.spot_direction)
+                np.testing.assert_allclose(pointing[:3], s / np.linalg.norm(s), atol=1e-12)
+                assert entry["spot"]["outerConeAngle"] == pytest.approx(np.radians(gl.spot_cutoff))
+        # glTF's Lambert reflects albedo / pi of color x intensity; GL's reflects d_cm x d_cl
+        k = 1.0 if position[3] == 0 else sum(gl.attenuation)
+        np.testing.assert_allclose(np.asarray(entry["color"]) * entry["intensity"] / np.pi,
+                                   np.asarray(gl.diffuse[:3]) / k, atol=1e-12)
+
+
+def _quad(cull="none", two_side=False, facing=1.0):
+    """One square at z = 0 seen by a camera on +z; ``facing = -1`` turns its front away."""
+    faces = [[0, 1, 2], [0, 2, 3]] if facing > 0 else [[0, 2, 1], [0, 3, 2]]
+    return refshade.scene_from_dict({
+        "image": {"width": 32, "height": 24}, "camera": {"eye": [0, 0, 3], "target": [0, 0, 0]},
+        "shading": {"method": "gouraud", "cull": cull},
+        "light_model": {"two_side": two_side},
+        "lights": [{"position": [0, 0, 1, 0]}],
+        "objects": [{"shape": "mesh", "positions": [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]],
+                     "faces": faces, "normals": [[0, 0, facing]] * 4}]})
+
+
+@pytest.mark.parametrize("cull, two_side, facing, double", [
+    ("none", False, 1.0, False),       # only fronts shown: nothing to draw from behind
+    ("none", False, -1.0, True),       # its back shown and not culled
+    ("back", False, -1.0, False),      # culled: GL draws nothing of it
+    ("back", True, -1.0, False),
+    ("none", True, 1.0, True),         # two-sided lighting asks for both sides
+])
+def test_double_sided_only_where_gl_draws_back_faces(tmp_path, cull, two_side, facing, double):
+    document = _gltf(tmp_path, _quad(cull, two_side, facing))
+    assert [m["doubleSided"] for m in document["materials"]] == [double]
+    lost = " ".join(document["extras"]["not_expressible"])
+    assert ("one-sided lighting of visible back faces" in lost) == (double and not two_side)
+
+
+def test_the_scene_json_names_the_lights_world_space_and_keeps_the_old_name(tmp_path):
+    scene = refshade.load_scene(SCENES / "check" / "die.toml")
+    export(scene, tmp_path / "x")
+    state = json.loads((tmp_path / "x" / "scene.json").read_text())
+    for i, light in enumerate(state["lights"]):
+        assert light["world_space"]["position"] == list(scene.lights[i].resolved(i).position)
+        assert light["after_view"] == light["world_space"]          # deprecated, same values
+    assert "lights[].after_view" in state["deprecated"]
