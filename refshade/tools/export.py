@@ -414,7 +414,8 @@ def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
     camera, camera_matrix = gltf_camera(state)
     nodes: list[dict[str, Any]] = [{"mesh": 0, "name": "scene"},
                                    {"camera": 0, "name": "camera", "matrix": camera_matrix}]
-    lights, lost = [], []
+    lights: list[dict[str, Any]] = []
+    lost: list[str] = []
     for light in state["lights"]:
         entry, matrix, missing = gltf_light(light)
         nodes.append({"name": entry["name"], "matrix": matrix,
