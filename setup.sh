@@ -63,4 +63,19 @@ if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
   # `refshade render` does not pay for it
   "$VENV/bin/python" -c "from refshade._pipeline import compile_engine; print(f'setup: compiled engine ready ({compile_engine():.1f} s)')"
 fi
+# three.js, pinned by examples/webgl/package-lock.json, for the three.js example and its
+# browser test (the only npm package; it stays in examples/webgl/node_modules)
+if [ -z "${REFSHADE_MINIMAL:-}" ]; then
+  WEBGL=examples/webgl
+  PINNED=$(sed -n 's/.*"three": "\(.*\)".*/\1/p' "$WEBGL/package.json")
+  if [ -f "$WEBGL/node_modules/three/package.json" ] \
+     && grep -q "\"version\": \"$PINNED\"" "$WEBGL/node_modules/three/package.json"; then
+    :
+  elif command -v npm >/dev/null; then
+    npm ci --prefix "$WEBGL" --no-audit --no-fund --loglevel=error >/dev/null \
+      && echo "setup: three.js $PINNED installed ($WEBGL/node_modules)"
+  else
+    echo "setup: npm is missing: the three.js example's test skips (install Node.js and npm)" >&2
+  fi
+fi
 echo "setup: ready ($VENV)"

@@ -25,22 +25,24 @@ def unavailable() -> str | None:
 
 
 @contextlib.contextmanager
-def chromium(page: Path, width: int = 1280, height: int = 2000):
-    """A headless Chromium with ``page`` loaded from the file system (a private profile)."""
+def chromium(page: Path | str, width: int = 1280, height: int = 2000, webgl: bool = False):
+    """A headless Chromium with ``page`` loaded (a path, or an http URL; a private profile).
+    ``webgl``: WebGL on SwiftShader, Chromium's software rasteriser, instead of no GPU."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM if Path(CHROMIUM).exists() else shutil.which("chromium")
     profile = tempfile.mkdtemp(prefix="refshade-chromium-")
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
+    gpu = ("--use-angle=swiftshader", "--enable-unsafe-swiftshader") if webgl else ("--disable-gpu",)
+    for flag in ("--headless=new", "--no-sandbox", *gpu, "--disable-quic",
                  "--no-first-run", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", f"--user-data-dir={profile}", f"--window-size={width},{height}"):
         options.add_argument(flag)
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER if Path(CHROMEDRIVER).exists()
                                               else shutil.which("chromedriver")), options=options)
     try:
-        driver.get(Path(page).resolve().as_uri())
+        driver.get(page if isinstance(page, str) else Path(page).resolve().as_uri())
         yield driver
     finally:
         driver.quit()
