@@ -18,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import chromium, unavailable
 
 import refshade
-from refshade.tools.batch import read_manifest, run_batch
 from refshade._pipeline import with_overrides
+from refshade.tools.batch import read_manifest, run_batch
 from refshade.tools.check import check_image
 from refshade.tools.export import catalogue, export_suite
+
+from browser import chromium, unavailable
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples" / "webgl"
@@ -105,7 +106,7 @@ def test_the_webgl_page_with_the_viewer_reversed_is_caught_and_named(exports):
     manifest, _ = _draw_suite(exports, "pixel", "gl21.html", "&mistake=viewer-reversed", names)
     failed = _failures(manifest, names)
     assert sorted(failed) == sorted(names)
-    for name, verdict in failed.items():
+    for verdict in failed.values():
         # the first entry of the diagnosis, a cause or the nearest: SwiftShader covers the
         # die's outline otherwise than refshade (as GL allows), and the share still counts
         # those pixels (issue 34), so on the die it is "nearest", not yet "the cause"
