@@ -1,32 +1,39 @@
 """The difference sheet of a verdict: what a person looks at to see why an image failed.
 
-Every panel is at full resolution (1:1), labelled, with no margins but a thin gap:
-refshade's image, yours, the signed difference (the channel with the largest difference at
-each pixel, yours - refshade, in levels of 255) with the failing pixels outlined, and
-NVIDIA's FLIP error map (LDR, where the ``flip-evaluator`` package is installed). Below the
+Every panel is labelled, with no margins but a thin gap: refshade's image, yours, the
+signed difference (the channel with the largest difference at each pixel, yours -
+refshade, in levels of 255) with the failing pixels outlined, and NVIDIA's FLIP error map
+(LDR, where the ``flip-evaluator`` package is installed). Panels are at full resolution
+(1:1), or magnified by a whole factor (nearest neighbour, every pixel a square) where the
+image is narrower than :data:`MIN_PANEL`, so that a 64 x 48 scene can be read. Below the
 difference, its colour bar. When the largest failing region is small, it is repeated
-magnified (nearest neighbour) beside the panels.
+magnified beside the panels.
 
 The colour scale is set by the pixels that decided the verdict: those away from edges
 (:attr:`refshade.tools.check.Verdict.smooth`), by a robust percentile (the 99th of the
 failing ones, or the 99.9th of all where none fails), never under the tolerance plus one
-level; the true largest difference anywhere is written beside the bar. Drawn with Pillow
-only.
+level. The caption says which pixels each number counts: the largest difference over the
+judged pixels, over the object, and anywhere, and the scale's rule. Every label is wrapped
+to the width it has, so none overlaps another. Drawn with Pillow only.
 """
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 GAP = 4
-LABEL = 14
+MIN_PANEL = 256
+"""Panels of an image narrower than this are magnified by a whole factor to reach it."""
+FONT_SIZE = 13
 ZOOM_WIDTH = 256
 """The magnified crop of the largest failing region is at most this wide (or the panel's
 height, if larger)."""
 BACKGROUND = (255, 255, 255)
+INK = (0, 0, 0)
 
 
 def signed_largest(difference: np.ndarray) -> np.ndarray:
@@ -35,19 +42,31 @@ def signed_largest(difference: np.ndarray) -> np.ndarray:
     return np.take_along_axis(difference, index[..., None], axis=-1)[..., 0]
 
 
-def colour_scale(verdict: Any) -> float:
-    """The level at which the difference map saturates (see the module docstring)."""
+def _judged(verdict: Any) -> np.ndarray:
+    """The largest channel difference (levels) at each judged pixel."""
     d = np.abs(signed_largest(verdict.difference.astype(np.float64)))
-    smooth = verdict.smooth if verdict.smooth is not None else np.ones(d.shape, dtype=bool)
-    deciding = d[smooth]
+    return d[verdict.smooth] if verdict.smooth is not None else d.ravel()
+
+
+def _scale(verdict: Any) -> tuple[float, str]:
+    """The colour scale's end and the rule that chose it (see the module docstring)."""
+    deciding = _judged(verdict)
     failing = deciding[deciding > verdict.tolerance]
     if failing.size:
-        top = float(np.percentile(failing, 99))
+        top, rule = float(np.percentile(failing, 99)), "the 99th percentile of the failing judged pixels"
     elif deciding.size:
-        top = float(np.percentile(deciding, 99.9))
+        top, rule = float(np.percentile(deciding, 99.9)), "the 99.9th percentile of the judged pixels"
     else:
-        top = 0.0
-    return max(top, verdict.tolerance + 1.0)
+        top, rule = 0.0, ""
+    floor = verdict.tolerance + 1.0
+    if top < floor:
+        top, rule = floor, f"the tolerance + 1 (at least; {rule or 'no judged pixels'} is under it)"
+    return top, rule
+
+
+def colour_scale(verdict: Any) -> float:
+    """The level at which the difference map saturates (see the module docstring)."""
+    return _scale(verdict)[0]
 
 
 def diverging(t: np.ndarray) -> np.ndarray:
@@ -69,35 +88,67 @@ def difference_map(verdict: Any, top: float) -> np.ndarray:
     return shown
 
 
+@functools.lru_cache(maxsize=1)
 def _font() -> Any:
+    """Pillow's own font at :data:`FONT_SIZE` (FreeType), or its bitmap font without it."""
     from PIL import ImageFont
 
-    return ImageFont.load_default()
+    try:
+        return ImageFont.load_default(size=FONT_SIZE)
+    except (TypeError, OSError, ImportError):
+        return ImageFont.load_default()
 
 
-def _labelled(image: np.ndarray, label: str) -> Any:
-    """The image with its label above it, on white."""
-    from PIL import Image, ImageDraw
-
-    h, w = image.shape[:2]
-    panel = Image.new("RGB", (w, h + LABEL), BACKGROUND)
-    panel.paste(Image.fromarray(image), (0, LABEL))
-    ImageDraw.Draw(panel).text((2, 1), label, fill=(0, 0, 0), font=_font())
-    return panel
+def _measure(text: str) -> tuple[int, int]:
+    """The width and line height of ``text`` in :func:`_font`."""
+    left, top, right, bottom = _font().getbbox(text or " ")
+    return int(np.ceil(right - min(left, 0))), int(np.ceil(bottom - min(top, 0))) + 3
 
 
-def _colour_bar(width: int, top: float, largest: float, precision: int) -> Any:
-    from PIL import Image, ImageDraw
+def _wrap(text: str, width: int) -> list[str]:
+    """``text`` broken at spaces into lines no wider than ``width`` pixels (a word longer
+    than that is broken at a character)."""
+    lines: list[str] = []
+    for word in text.split(" "):
+        candidate = f"{lines[-1]} {word}" if lines else word
+        if lines and _measure(candidate)[0] <= width:
+            lines[-1] = candidate
+            continue
+        while _measure(word)[0] > width and len(word) > 1:
+            cut = max(k for k in range(1, len(word) + 1) if _measure(word[:k])[0] <= width or k == 1)
+            lines.append(word[:cut])
+            word = word[cut:]
+        lines.append(word)
+    return lines
 
-    bar = Image.new("RGB", (width, 30), BACKGROUND)
-    ramp = diverging(np.linspace(-1.0, 1.0, width))[None].repeat(10, axis=0)
-    bar.paste(Image.fromarray(ramp), (0, 0))
-    draw = ImageDraw.Draw(bar)
-    draw.text((0, 12), f"-{top:.{precision}f}", fill=(0, 0, 0), font=_font())
-    draw.text((width // 2 - 3, 12), "0", fill=(0, 0, 0), font=_font())
-    text = f"+{top:.{precision}f} levels"
-    draw.text((max(width - 6 * len(text), 0), 12), text, fill=(0, 0, 0), font=_font())
-    return bar, f"scale +-{top:.{precision}f} (the judged pixels); largest anywhere {largest:.{precision}f}"
+
+class _Canvas:
+    """A white sheet that keeps the box of every text it draws (none may overlap)."""
+
+    def __init__(self, width: int, height: int):
+        from PIL import Image, ImageDraw
+
+        self.image = Image.new("RGB", (width, height), BACKGROUND)
+        self.draw = ImageDraw.Draw(self.image)
+        self.boxes: list[tuple[str, tuple[int, int, int, int]]] = []
+
+    def text(self, x: int, y: int, lines: list[str]) -> int:
+        """Draw ``lines`` from (x, y); returns the y under them."""
+        for line in lines:
+            width, height = _measure(line)
+            self.draw.text((x, y), line, fill=INK, font=_font())
+            self.boxes.append((line, (x, y, x + width, y + height)))
+            y += height
+        return y
+
+    def paste(self, image: np.ndarray, x: int, y: int) -> None:
+        from PIL import Image
+
+        self.image.paste(Image.fromarray(image), (x, y))
+
+
+def _lines_height(lines: list[str]) -> int:
+    return sum(_measure(line)[1] for line in lines)
 
 
 def _zoom(verdict: Any, panels: list[np.ndarray]) -> list[tuple[np.ndarray, str]]:
@@ -118,49 +169,83 @@ def _zoom(verdict: Any, panels: list[np.ndarray]) -> list[tuple[np.ndarray, str]
              f"x{factor}: x {x0}..{x1}, y {y0}..{y1}") for p in panels]
 
 
-def difference_sheet(verdict: Any) -> np.ndarray:
-    """The sheet as an (H, W, 3) uint8 image (see the module docstring)."""
-    from PIL import Image, ImageDraw
+def _magnified(image: np.ndarray, factor: int) -> np.ndarray:
+    return image if factor == 1 else np.repeat(np.repeat(image, factor, axis=0), factor, axis=1)
 
-    top = colour_scale(verdict)
-    largest = float(np.abs(verdict.difference).max()) if verdict.difference.size else 0.0
-    precision = 0 if verdict.bits == 8 else 2
+
+def _numbers(verdict: Any, top: float, rule: str) -> str:
+    """The caption: which pixels each number counts, in the image's precision (whole levels
+    for 8 bits, three decimals otherwise: :attr:`Verdict.max_text`'s rule)."""
+    digits = 0 if verdict.bits == 8 else 3
+    judged = _judged(verdict)
+    anywhere = float(np.abs(verdict.difference).max()) if verdict.difference.size else 0.0
+    over_judged = float(judged.max()) if judged.size else 0.0
+    return (f"largest difference {over_judged:.{digits}f} levels over the judged pixels (the "
+            f"object's, away from edges), {verdict.max_text} over the object, "
+            f"{anywhere:.{digits}f} anywhere (edges and background included); colour scale "
+            f"+-{top:.{digits}f} = {rule}")
+
+
+def _compose(verdict: Any) -> _Canvas:
+    """The sheet, with the box of every text on it."""
+    top, rule = _scale(verdict)
+    h, w = verdict.difference.shape[:2]
+    factor = max(1, -(-MIN_PANEL // max(w, 1))) if w < MIN_PANEL else 1
     difference = difference_map(verdict, top)
     panels = [(verdict.reference, "refshade"), (verdict.actual, "yours"),
               (difference, "yours - refshade (largest channel); failing outlined")]
     flip = verdict.flip()
     if flip is not None:
         panels.append((flip[0], f"FLIP (LDR) mean {flip[1]:.4f}"))
+    panels = [(_magnified(image, factor), label + (f" (x{factor})" if factor > 1 else ""))
+              for image, label in panels]
     zoomed = _zoom(verdict, [verdict.actual, difference])
     panels += [(image, f"{name} {label}") for name, (image, label) in zip(("yours", "difference"), zoomed)]
-    tiles = [_labelled(image, label) for image, label in panels]
-    bar, bar_words = _colour_bar(verdict.difference.shape[1], top, largest, precision)
-    h, w = verdict.difference.shape[:2]
-    per_row = len(tiles) if len(tiles) * (w + GAP) <= 2400 else max(2400 // (w + GAP), 1)
-    rows = [tiles[i:i + per_row] for i in range(0, len(tiles), per_row)]
-    row_heights = [max(t.size[1] for t in row) for row in rows]
-    width = max(sum(t.size[0] + GAP for t in row) - GAP for row in rows)
-    head = LABEL + 2
-    height = head + sum(row_heights) + GAP * (len(rows) - 1) + bar.size[1] + LABEL
-    sheet = Image.new("RGB", (max(width, 320), height), BACKGROUND)
-    draw = ImageDraw.Draw(sheet)
+    pw = w * factor
+    per_row = len(panels) if len(panels) * (pw + GAP) <= 2400 else max(2400 // (pw + GAP), 1)
+    rows = [panels[i:i + per_row] for i in range(0, len(panels), per_row)]
+    labels = [[_wrap(label, image.shape[1]) for image, label in row] for row in rows]
+    label_heights = [max(_lines_height(lines) for lines in row) for row in labels]
+    image_heights = [max(image.shape[0] for image, _ in row) for row in rows]
+    width = max(max(sum(image.shape[1] + GAP for image, _ in row) - GAP for row in rows), 320)
+
     first = verdict.causes[0].id if verdict.causes else (
         "no known mistake explains it" if verdict.diagnosed else "diagnosis skipped")
-    draw.text((2, 1), ("PASS" if verdict.passed else f"FAIL: {first}")
-              + f"; {100 * verdict.share_within:.3f} % within {verdict.tolerance:g} levels, "
-                f"max {verdict.max_text}", fill=(0, 0, 0), font=_font())
-    y = head
-    for row, row_height in zip(rows, row_heights):
+    title = _wrap(("PASS" if verdict.passed else f"FAIL: {first}")
+                  + f"; {100 * verdict.share_within:.3f} % of the judged pixels within "
+                    f"{verdict.tolerance:g} levels", width - 4)
+    bar_height = 10
+    ticks = _measure("0")[1]
+    caption = _wrap(_numbers(verdict, top, rule), width - 4)
+    height = (_lines_height(title) + 2 + sum(label_heights) + sum(image_heights)
+              + GAP * len(rows) + bar_height + ticks + 2 + _lines_height(caption) + 2)
+    canvas = _Canvas(width, height)
+    y = canvas.text(2, 1, title) + 2
+    for row, row_labels, label_height, image_height in zip(rows, labels, label_heights, image_heights):
         x = 0
-        for tile in row:
-            sheet.paste(tile, (x, y))
-            x += tile.size[0] + GAP
-        y += row_height + GAP
-    # the colour bar sits under the difference panel (the third tile)
-    position = 2 % per_row * (w + GAP)
-    sheet.paste(bar, (position, y - GAP))
-    draw.text((position, y - GAP + bar.size[1]), bar_words, fill=(0, 0, 0), font=_font())
-    return np.asarray(sheet)
+        for (image, _), lines in zip(row, row_labels):
+            canvas.text(x + 1, y, lines)
+            canvas.paste(image, x, y + label_height)
+            x += image.shape[1] + GAP
+        y += label_height + image_height + GAP
+    # the colour bar sits under the difference panel (the third), as wide as it
+    x = 2 % per_row * (pw + GAP)
+    canvas.paste(diverging(np.linspace(-1.0, 1.0, pw))[None].repeat(bar_height, axis=0), x, y - GAP)
+    y += bar_height - GAP
+    digits = 0 if verdict.bits == 8 else 3
+    low, high = f"-{top:.{digits}f}", f"+{top:.{digits}f} levels"
+    canvas.text(x, y, [low])
+    canvas.text(x + pw - _measure(high)[0], y, [high])
+    zero = _measure("0")[0]
+    if _measure(low)[0] + 4 < pw // 2 - zero and _measure(high)[0] + 4 < pw // 2 - zero:
+        canvas.text(x + pw // 2 - zero // 2, y, ["0"])
+    canvas.text(2, y + ticks + 2, caption)
+    return canvas
+
+
+def difference_sheet(verdict: Any) -> np.ndarray:
+    """The sheet as an (H, W, 3) uint8 image (see the module docstring)."""
+    return np.asarray(_compose(verdict).image)
 
 
 def save_difference(verdict: Any, path: Path) -> Path:

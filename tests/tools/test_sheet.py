@@ -47,6 +47,58 @@ def test_the_sheet_shows_every_panel_at_full_resolution(three_levels_off):
     assert (sheet == 0).all(axis=-1).sum() >= three_levels_off.failing.sum() // 4
 
 
+@pytest.fixture(scope="module")
+def small_failing(die):
+    """A 64 x 48 render with a 9-level block wrong: the scene size of a unit test."""
+    from refshade._pipeline import with_overrides
+
+    small = with_overrides(die, width=64, height=48)
+    image = refshade.to_8bit(refshade.render(small)).astype(int)
+    image[15:30, 20:40] += 9
+    return check_image(small, np.clip(image, 0, 255).astype(np.uint8))
+
+
+def _overlap(a, b):
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+@pytest.mark.parametrize("name", ["small_failing", "three_levels_off"])
+def test_no_label_overlaps_another_or_leaves_the_sheet(request, name):
+    from refshade.tools.sheet import _compose
+
+    canvas = _compose(request.getfixturevalue(name))
+    width, height = canvas.image.size
+    boxes = [box for _, box in canvas.boxes]
+    assert len(boxes) >= 8                   # title, panel labels, bar ticks, caption
+    for i, a in enumerate(boxes):
+        assert a[0] >= 0 and a[1] >= 0 and a[2] <= width and a[3] <= height, canvas.boxes[i]
+        for j in range(i + 1, len(boxes)):
+            assert not _overlap(a, boxes[j]), (canvas.boxes[i], canvas.boxes[j])
+
+
+def test_a_small_scene_is_magnified_by_a_whole_factor(small_failing):
+    from refshade.tools.sheet import MIN_PANEL, _compose
+
+    canvas = _compose(small_failing)
+    sheet = np.asarray(canvas.image)
+    assert sheet.shape[1] >= 3 * MIN_PANEL                # three panels of at least 256 px
+    assert any(text.endswith("(x4)") for text, _ in canvas.boxes)
+    # nearest neighbour: the reference panel is each pixel repeated 4 x 4, exactly
+    label_bottom = max(box[3] for text, box in canvas.boxes if text.startswith("refshade"))
+    rows = np.flatnonzero((sheet[label_bottom:, :MIN_PANEL] != 255).any(axis=(1, 2)))
+    panel = sheet[label_bottom + rows[0]:label_bottom + rows[0] + 4 * 48, :4 * 64]
+    np.testing.assert_array_equal(panel, np.repeat(np.repeat(small_failing.reference, 4, 0), 4, 1))
+
+
+def test_the_numbers_say_which_pixels_they_count(small_failing):
+    from refshade.tools.sheet import _compose
+
+    text = " ".join(t for t, _ in _compose(small_failing).boxes)
+    assert "over the judged pixels" in text and "over the object" in text and "anywhere" in text
+    assert "colour scale +-9 = the 99th percentile of the failing judged pixels" in text
+    assert f"{small_failing.max_text} over the object" in text
+
+
 @needs("flip_evaluator")
 def test_flip_is_a_number_in_the_json_and_a_panel(tmp_path, die, three_levels_off, capsys):
     image = tmp_path / "x.png"
