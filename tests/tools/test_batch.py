@@ -2,6 +2,7 @@
 
 import json
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from refshade.image import save_image
 from helpers import needs, one_error_line, run, small_scene
 
 pytestmark = needs("scipy")
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
 
 def wrong(image, how):
@@ -151,3 +153,41 @@ def test_results_have_an_index_and_a_folder_for_every_case_error_included(tmp_pa
         assert len(texts) <= 1, case.get("name")
         if case.get("name") in failing:
             assert case.find("failure") is not None and case.find("system-out") is None
+
+
+def _wide_results(tmp_path, capsys):
+    """A summary page with what widens a table: 640-pixel images, a failing case's sheet,
+    a case name of 90 characters with no space to break at, a long scene path."""
+    from refshade._pipeline import with_overrides
+
+    scene = with_overrides(refshade.load_scene(SCENES / "check" / "die.toml"), width=640, height=480)
+    image = refshade.render(scene)
+    save_image(image, tmp_path / "right.png")
+    save_image(wrong(image, "bright"), tmp_path / "wrong.png")
+    long = "a-case-name-" + "x" * 78
+    manifest = tmp_path / "cases.toml"
+    manifest.write_text("".join(
+        f'[[case]]\nname = "{name}"\nscene = "{SCENES / "check" / "die.toml"}"\n'
+        f'image = "{picture}"\nsize = [640, 480]\n\n'
+        for name, picture in (("right", "right.png"), ("wrong", "wrong.png"), (long, "wrong.png"))))
+    rc, out, err = run(capsys, "check", "--manifest", manifest, "--results", tmp_path / "res", "-q")
+    assert rc == 1, out + err
+    return tmp_path / "res" / "index.html"
+
+
+@pytest.mark.browser
+def test_the_summary_page_fits_1280_pixels_without_scrolling_sideways(tmp_path, capsys):
+    import browser
+
+    if browser.unavailable():
+        pytest.skip(browser.unavailable())
+    index = _wide_results(tmp_path, capsys)
+    width = browser.evaluate(index, """
+        const page = document.documentElement;
+        return {scroll: page.scrollWidth, client: page.clientWidth,
+                widest: Math.max(...Array.from(document.querySelectorAll('table'))
+                                 .map(t => t.getBoundingClientRect().right)),
+                images: Array.from(document.images).filter(i => i.complete && i.naturalWidth > 0).length};""")
+    assert width["client"] <= 1280 and width["scroll"] <= width["client"], width
+    assert width["widest"] <= width["client"], width
+    assert width["images"] >= 2                      # the failing cases' thumbnails, loaded
