@@ -311,7 +311,13 @@ def gltf_light(light: dict[str, Any]) -> tuple[dict[str, Any], list[float], list
         lost.append(f"light {i} ambient: glTF has no ambient term")
     if position[3] == 0.0:
         entry["type"] = "directional"
-        matrix = _facing(position[:3] / np.linalg.norm(position[:3]), np.zeros(3))
+        length = float(np.linalg.norm(position[:3]))
+        if length == 0.0:        # GL's direction (0, 0, 0): n.l = 0, nothing but the ambient
+            entry["intensity"] = 0.0
+            lost.append(f"light {i} direction (0, 0, 0): it lights nothing but its ambient term "
+                        "(written with intensity 0)")
+            return entry, _column_major(np.eye(4)), lost
+        matrix = _facing(position[:3] / length, np.zeros(3))
         return entry, _column_major(matrix), lost
     k = (light["constant_attenuation"], light["linear_attenuation"],
          light["quadratic_attenuation"])
@@ -527,7 +533,7 @@ def export(scene: Any, folder: str | Path, *, force: bool = False, source: str |
                 if name in arrays:
                     f.write(arrays[name].tobytes())
         (tmp / "mesh.json").write_text(json_text(header))
-        (tmp / "scene.gltf").write_text(json.dumps(document, indent=1) + "\n")
+        (tmp / "scene.gltf").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
         (tmp / "scene.glb.bin").write_bytes(blob)
         save_image(image, tmp / "reference.png", bits=16)
         save_image(image, tmp / "reference.exr")

@@ -276,3 +276,13 @@ def test_the_scene_json_names_the_lights_world_space_and_keeps_the_old_name(tmp_
         assert light["world_space"]["position"] == list(scene.lights[i].resolved(i).position)
         assert light["after_view"] == light["world_space"]          # deprecated, same values
     assert "lights[].after_view" in state["deprecated"]
+
+
+def test_a_directional_light_of_no_direction_is_a_dark_gltf_light_not_nan(tmp_path):
+    scene = refshade.scene_from_dict({
+        "image": {"width": 16, "height": 12}, "lights": [{"position": [0, 0, 0, 0]}],
+        "objects": [{"shape": "sphere"}]})
+    document = _gltf(tmp_path, scene)                       # strict JSON: no NaN anywhere
+    light = document["extensions"]["KHR_lights_punctual"]["lights"][0]
+    assert light["type"] == "directional" and light["intensity"] == 0.0
+    assert any("direction (0, 0, 0)" in line for line in document["extras"]["not_expressible"])
