@@ -231,6 +231,10 @@ def as_junit(batch: Batch) -> ET.ElementTree:
     return ET.ElementTree(root)
 
 
+SUMMARY_FILES = ("index.html",)
+"""What a results folder holds beside the cases' folders: no case takes these names."""
+
+
 def write_results_folder(batch: Batch, results: Path) -> Path | None:
     """A folder per case in ``results`` (:func:`refshade.tools.check.write_results`; for a
     case that could not be checked, its ``verdict.json`` with the error) and ``index.html``,
@@ -243,7 +247,8 @@ def write_results_folder(batch: Batch, results: Path) -> Path | None:
     records = []
     with folder.locked():
         folder.check()
-        for case, name in zip(batch.cases, unique_names(c.name for c in batch.cases)):
+        names = unique_names((c.name for c in batch.cases), reserved=SUMMARY_FILES)
+        for case, name in zip(batch.cases, names):
             if case.verdict is not None:
                 write_results(case.verdict, results / name, "check")
             else:

@@ -70,10 +70,14 @@ class Parser(argparse.ArgumentParser):
                 continue
             if name in RENAMED:
                 return f"; did you mean {RENAMED[name]}?"
-            close = difflib.get_close_matches(name, [o for o in self._option_string_actions
-                                                     if o.startswith("--")], n=1, cutoff=0.6)
+            # compared without the dashes every flag shares (--size is not near --quiet); a
+            # misspelt old name leads to its new one
+            flags = [o for o in self._option_string_actions if o.startswith("--")]
+            close = difflib.get_close_matches(name[2:], [o[2:] for o in (*flags, *RENAMED)],
+                                              n=1, cutoff=0.6)
             if close:
-                return f"; did you mean {close[0]}?"
+                found = f"--{close[0]}"
+                return f"; did you mean {RENAMED.get(found, found)}?"
         return ""
 
     def error(self, message: str) -> NoReturn:
@@ -225,9 +229,10 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--size", type=_size_or_image, metavar="WxH|image",
                    help="render the scene at this size, or at the image's ('image'), instead of "
                         "the scene file's")
-    k.add_argument("--diff", metavar="OUT.png", help="where to write the signed difference image "
-                   "(default on a failure: IMAGE_STEM.refshade-diff.png beside the image)")
-    k.add_argument("--no-diff", action="store_true", help="write no difference image")
+    k.add_argument("--diff", metavar="OUT.png", help="write the difference sheet there (nothing "
+                   "is written unless asked)")
+    k.add_argument("--no-diff", action="store_true", help="write no difference sheet (the "
+                   "default; kept for scripts that pass it)")
     k.add_argument("--json", metavar="OUT.json", help="the verdict (or the manifest's results) as "
                    "JSON ('-': standard output, instead of the text); the schema is in docs/check.md")
     k.add_argument("--junit", metavar="OUT.xml", help="with --manifest: JUnit XML, a testcase per case")
@@ -346,11 +351,7 @@ def _check(args: argparse.Namespace) -> int:
             write_json(verdict, json_out)
             _say(args, f"wrote {json_out}")
     if diff is None and not verdict.passed and not args.no_diff:
-        beside = Path(args.image)
-        try:
-            diff = check_output_file(beside.with_name(f"{beside.stem}.refshade-diff.png"))
-        except OutputError as exc:
-            print(f"refshade: note: no difference image: {exc}", file=sys.stderr)
+        _say(args, "the difference sheet: add --diff OUT.png (refshade writes no file unasked)")
     if diff is not None:
         [written] = publish_files({diff: lambda staged: save_difference(verdict, staged)},
                                   flags={diff: "--diff"})

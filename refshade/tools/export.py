@@ -20,8 +20,10 @@ applied, as refshade draws them), so every object's modelview matrix is the view
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -501,9 +503,19 @@ def export(scene: Any, folder: str | Path, *, force: bool = False, source: str |
     ``supersample``, ``width``, ``height``): the files of the module docstring, published
     all or nothing into ``folder`` (new, empty, or one refshade wrote:
     :mod:`refshade.tools.outputs`). Returns the paths written."""
+    from .outputs import building
+
+    folder = Path(folder)
+    with building(folder, "export", force=force) as tmp:
+        _write_export(scene, tmp, source, overrides)
+    return [folder / name for name in FILES]
+
+
+def _write_export(scene: Any, tmp: Path, source: str | None, overrides: dict[str, Any]) -> None:
+    """The export's files (:data:`FILES`) written into the staging folder ``tmp``."""
     from .._pipeline import render
     from ..image import save_image
-    from .outputs import building, json_text
+    from .outputs import json_text
 
     given = {k: v for k, v in overrides.items() if v is not None}
     scene = with_overrides(as_scene(scene), **given)
@@ -522,25 +534,22 @@ def export(scene: Any, folder: str | Path, *, force: bool = False, source: str |
     readme = README.format(format=FORMAT, name=scene.name or Path(shown).stem,
                            overrides=f" (overrides:{flags})" if flags else "",
                            scene=shown, flags=flags)
-    folder = Path(folder)
-    with building(folder, "export", force=force) as tmp:
-        (tmp / "README.txt").write_text(readme)
-        (tmp / "gl.txt").write_text(gl_calls(state, header))
-        (tmp / "scene.json").write_text(json_text({"written_by": "refshade", "format": FORMAT,
-                                                   "scene": shown, "overrides": given, **state}))
-        with open(tmp / "mesh.bin", "wb") as f:
-            for name, _, _ in MESH_ARRAYS:
-                if name in arrays:
-                    f.write(arrays[name].tobytes())
-        (tmp / "mesh.json").write_text(json_text(header))
-        (tmp / "scene.gltf").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
-        (tmp / "scene.glb.bin").write_bytes(blob)
-        save_image(image, tmp / "reference.png", bits=16)
-        save_image(image, tmp / "reference.exr")
-        (tmp / "matrices.json").write_text(json_text({"written_by": "refshade", **matrices(scene)}))
-        np.save(tmp / "vertices.npy", lit)
-        (tmp / "vertices.bin").write_bytes(np.ascontiguousarray(lit, dtype="<f4").tobytes())
-    return [folder / name for name in FILES]
+    (tmp / "README.txt").write_text(readme)
+    (tmp / "gl.txt").write_text(gl_calls(state, header))
+    (tmp / "scene.json").write_text(json_text({"written_by": "refshade", "format": FORMAT,
+                                               "scene": shown, "overrides": given, **state}))
+    with open(tmp / "mesh.bin", "wb") as f:
+        for name, _, _ in MESH_ARRAYS:
+            if name in arrays:
+                f.write(arrays[name].tobytes())
+    (tmp / "mesh.json").write_text(json_text(header))
+    (tmp / "scene.gltf").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
+    (tmp / "scene.glb.bin").write_bytes(blob)
+    save_image(image, tmp / "reference.png", bits=16)
+    save_image(image, tmp / "reference.exr")
+    (tmp / "matrices.json").write_text(json_text({"written_by": "refshade", **matrices(scene)}))
+    np.save(tmp / "vertices.npy", lit)
+    (tmp / "vertices.bin").write_bytes(np.ascontiguousarray(lit, dtype="<f4").tobytes())
 
 
 SUITE_GROUPS = ("check", "opengl", "stiff")
@@ -609,13 +618,28 @@ def export_suite(folder: str | Path, scenes: list[Path] | None = None, *, fixed:
             left_out.append(f"{path}: {why}")
             continue
         cases.append((path, scene, extra | given))
-    names = unique_names(f"{p.parent.name}-{p.stem}" for p, _, _ in cases)
+    seen: dict[Path, Path] = {}
+    for path, _, _ in cases:
+        if path.resolve() in seen:
+            raise OutputError(f"suite export: {path}: given twice (as {seen[path.resolve()]})")
+        seen[path.resolve()] = path
+    # the case's name is its folder and file ("check-die"); scenes of one name from two
+    # folders are told apart by their paths
+    names = unique_names((f"{p.parent.name}-{p.stem}" for p, _, _ in cases),
+                         reserved=("renders", "cases.toml", "README.txt"),
+                         identities=(str(p.resolve()) for p, _, _ in cases))
     folder = Path(folder)
-    with building(folder, "suite", force=force) as tmp:
+    renders = folder / "renders"
+    if os.path.lexists(renders) and (renders.is_symlink() or not renders.is_dir()):
+        raise OutputError(f"{renders}: is not a folder; the suite's renders go there (move it)")
+    # every case is staged before any is published (the cases, then the suite's own files):
+    # a refused or failed case leaves the suite as it was
+    with building(folder, "suite", force=force) as tmp, contextlib.ExitStack() as cases_staged:
         lines = ["# written by refshade suite export: one case per exported scene;",
                  "# draw each into renders/NAME.png, then refshade check --manifest cases.toml", ""]
         for name, (path, scene, extra) in zip(names, cases):
-            export(scene, folder / name, force=force, source=str(path.resolve()), **extra)
+            staged = cases_staged.enter_context(building(folder / name, "export", force=force))
+            _write_export(scene, staged, str(path.resolve()), extra)
             lines += ["[[case]]", f"name = {json.dumps(name)}",
                       f"scene = {json.dumps(str(path.resolve()))}",
                       f"image = {json.dumps(f'renders/{name}.png')}"]
@@ -627,7 +651,5 @@ def export_suite(folder: str | Path, scenes: list[Path] | None = None, *, fixed:
             format=FORMAT, count=len(cases), folder=folder,
             mode=" as fixed-function OpenGL draws them (--fixed-function)" if fixed else "",
             left_out="".join(f"left out: {line}\n" for line in left_out)))
-    renders = folder / "renders"
-    if not renders.is_symlink():
-        renders.mkdir(exist_ok=True)
+    renders.mkdir(exist_ok=True)
     return folder / "cases.toml"

@@ -66,21 +66,28 @@ def safe_name(text: str, limit: int = 120) -> str:
     return re.sub(r"[^A-Za-z0-9_.\[\]-]+", "-", text).strip("-.")[:limit] or "unnamed"
 
 
-def unique_names(texts: Iterable[str], limit: int = 120) -> list[str]:
+def unique_names(texts: Iterable[str], limit: int = 120, *, reserved: Iterable[str] = (),
+                 identities: Iterable[str] | None = None) -> list[str]:
     """A distinct :func:`safe_name` for each of ``texts`` (distinct texts give distinct
-    names): a text that is not already a safe name, or whose name another text also gets,
-    gets the first 8 hex digits of its SHA-256 appended (``die run`` -> ``die-run-5c1f...``)."""
+    names): a text that is not already a safe name, whose name another text also gets, or
+    whose name is ``reserved`` (a file the caller writes beside them, e.g. ``index.html``)
+    gets the first 8 hex digits of the SHA-256 of its identity appended (``die run`` ->
+    ``die-run-5c1f...``). ``identities`` (default: the texts) tell entries of the same text
+    apart: two scenes both named ``check-die`` from different folders. Names are compared
+    without case, as a case-insensitive file system would."""
     texts = list(texts)
+    keys = texts if identities is None else list(identities)
     plain = [safe_name(t, limit) for t in texts]
+    blocked = {name.lower() for name in reserved}
     taken: dict[str, int] = {}
     for name in plain:
         taken[name.lower()] = taken.get(name.lower(), 0) + 1
     names = []
-    for text, name in zip(texts, plain):
-        if name != text or taken[name.lower()] > 1:
-            name = f"{name[:limit - 9]}-{hashlib.sha256(text.encode('utf-8', 'replace')).hexdigest()[:8]}"
+    for text, key, name in zip(texts, keys, plain):
+        if name != text or taken[name.lower()] > 1 or name.lower() in blocked:
+            name = f"{name[:limit - 9]}-{hashlib.sha256(key.encode('utf-8', 'replace')).hexdigest()[:8]}"
         names.append(name)
-    if len({n.lower() for n in names}) < len(names):        # equal texts: the caller's mistake
+    if len({n.lower() for n in names}) < len(names):        # equal identities: the caller's mistake
         raise ValueError("two entries have the same name")
     return names
 
