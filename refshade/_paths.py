@@ -17,6 +17,7 @@ import os
 import stat
 import urllib.parse
 from pathlib import Path
+from typing import Any
 
 MAX_TEXT_BYTES = 64 << 20
 """A scene file or manifest larger than this is not a scene file (a scene names its
@@ -67,6 +68,16 @@ def regular_file_error(path: Path) -> str | None:
     return None
 
 
+def _read_at_most(f: Any, expected: int, limit: int) -> bytes:
+    """Up to ``limit + 1`` bytes of ``f``: the ``expected`` size first, then what it grew."""
+    parts = [f.read(min(expected, limit) + 1)]
+    total = len(parts[0])
+    while total <= limit and len(parts[-1]):
+        parts.append(f.read(min(1 << 20, limit + 1 - total)))
+        total += len(parts[-1])
+    return b"".join(parts)
+
+
 def read_bytes(path: Path, limit: float | None = None, what: str = "file") -> bytes:
     """A regular file's bytes, at most ``limit`` of them (:class:`InputRefused` otherwise)."""
     error = regular_file_error(path)
@@ -83,6 +94,11 @@ def read_bytes(path: Path, limit: float | None = None, what: str = "file") -> by
         if limit is not None and info.st_size > limit:
             raise InputRefused(f"{info.st_size:,} bytes, more than a {what} may have ({int(limit):,})")
         try:
-            return f.read()
+            # never more than the limit, even from a file that grows while it is read (and
+            # no buffer of the limit's size for a small file)
+            data = f.read() if limit is None else _read_at_most(f, info.st_size, int(limit))
         except OSError as exc:
             raise InputRefused(f"cannot read ({exc.strerror or exc})") from None
+        if limit is not None and len(data) > limit:
+            raise InputRefused(f"more than a {what} may have ({int(limit):,} bytes)")
+        return data

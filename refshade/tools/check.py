@@ -306,6 +306,8 @@ def read_other_image(image: Any) -> OtherImage:
         except Exception as exc:       # Pillow, pypng and OpenEXR raise several types
             detail = str(exc) if isinstance(exc, ValueError) and str(exc) else type(exc).__name__
             raise CheckError(f"{image}: not a readable image ({_one_line(detail)})") from None
+        if bits is None:
+            _plausible_floats(values, str(image))
         return OtherImage(values, bits, str(image), alpha)
     array = np.asarray(image)
     if array.ndim != 3 or array.shape[2] not in (3, 4):
@@ -316,11 +318,24 @@ def read_other_image(image: Any) -> OtherImage:
     if array.dtype.kind != "f":
         raise CheckError(f"image: an array of dtype {array.dtype.name}: give floats in [0, 1] "
                          "or uint8 levels")
-    if not np.all(np.isfinite(array[..., :3])):
-        raise CheckError("image: holds NaN or infinite values")
+    _plausible_floats(array[..., :3], "image")
     alpha = np.clip(array[..., 3], 0.0, 1.0).astype(np.float64) if array.shape[2] == 4 else None
     return OtherImage(np.asarray(array[..., :3], dtype=np.float64), None, "image", alpha)
 
+
+
+MAX_FLOAT_VALUE = 1e6
+"""A float image's colours lie within this of zero (a million times white): beyond it no
+renderer's output is meant, and the differences in levels would overflow float64."""
+
+
+def _plausible_floats(values: np.ndarray, name: str) -> None:
+    """CheckError naming ``name`` for NaN, infinite or implausibly large float colours."""
+    if not np.all(np.isfinite(values)):
+        raise CheckError(f"{name}: holds NaN or infinite values")
+    if values.size and float(np.abs(values).max()) > MAX_FLOAT_VALUE:
+        raise CheckError(f"{name}: holds values of magnitude {float(np.abs(values).max()):.3g}, "
+                         f"beyond {MAX_FLOAT_VALUE:g} (linear colours are near [0, 1])")
 
 
 def with_alpha(theirs: OtherImage, clear: np.ndarray, mode: str) -> tuple[OtherImage, str | None]:

@@ -34,6 +34,7 @@ import errno
 import fcntl
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -227,10 +228,29 @@ def write_text_file(path: Path, text: str, flag: str = "") -> Path:
     return path
 
 
+def finite_json(data: Any, path: str = "", found: list[str] | None = None) -> Any:
+    """``data`` with every NaN or infinite float as None (JSON has no such numbers: ``jq``
+    and ``JSON.parse`` refuse ``Infinity``); ``found`` collects where."""
+    if isinstance(data, float) and not math.isfinite(data):
+        if found is not None:
+            found.append(path or "(the value)")
+        return None
+    if isinstance(data, dict):
+        return {k: finite_json(v, f"{path}.{k}" if path else str(k), found) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [finite_json(v, f"{path}[{i}]", found) for i, v in enumerate(data)]
+    return data
+
+
 def json_text(data: Any) -> str:
     """JSON for people as well as machines: indented, each list of plain values (a vector, a
-    matrix row) on one line."""
-    text = json.dumps(data, indent=1)
+    matrix row) on one line. Always valid JSON: a non-finite number is written as null, and
+    a top-level object says where under ``non_finite_as_null``."""
+    found: list[str] = []
+    data = finite_json(data, found=found)
+    if found and isinstance(data, dict):
+        data["non_finite_as_null"] = found
+    text = json.dumps(data, indent=1, allow_nan=False)
     return re.sub(r"\[([^\[\]{}\"]*)\]", lambda m: "[" + re.sub(r"\s+", " ", m.group(1)).strip() + "]",
                   text) + "\n"
 

@@ -415,12 +415,38 @@ class Session:
         return write_summary(self.results, self.records, "pytest")
 
 
+MAX_HASH_LIBRARY_BYTES = 64 << 20
+"""A hash library holds a line per check: 64 MiB is about 600,000 checks."""
+MAX_HASH_LIBRARY_DEPTH = 32
+"""Brackets deeper than this are no hash library (refshade's layout is 2 deep)."""
+
+
+def _nesting(raw: bytes) -> int:
+    """The deepest nesting of ``[`` and ``{`` outside JSON strings, counted without parsing
+    (the strings dropped by one regular expression, the brackets summed by NumPy)."""
+    import re
+
+    import numpy as np
+
+    bare = np.frombuffer(re.sub(rb'"(?:[^"\\]|\\.)*"', b"", raw), dtype=np.uint8)
+    step = (np.isin(bare, (0x5B, 0x7B)).astype(np.int64)
+            - np.isin(bare, (0x5D, 0x7D)).astype(np.int64))
+    return int(np.cumsum(step).max()) if len(step) else 0
+
+
 def _read_library(path: Path) -> dict[str, str]:
     """A hash library: ``{"hashes": {test: sha256}}`` (refshade's) or a flat ``{test: sha256}``
     (pytest-mpl's layout); OutputError naming the file otherwise."""
+    from .._paths import InputRefused, read_bytes
+
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
+        # a regular file of a bounded size (a FIFO would hang the session, /dev/zero fill
+        # the memory), then JSON of a bounded depth (a deep nesting overflows the parser)
+        raw = read_bytes(Path(path), MAX_HASH_LIBRARY_BYTES, "hash library")
+        if _nesting(raw) > MAX_HASH_LIBRARY_DEPTH:
+            raise ValueError(f"nested deeper than {MAX_HASH_LIBRARY_DEPTH} levels")
+        data = json.loads(raw.decode("utf-8"))
+    except (InputRefused, ValueError, RecursionError) as exc:
         raise OutputError(f"--refshade-hash-library: {path}: cannot read ({exc})") from None
     hashes = data.get("hashes", data) if isinstance(data, dict) else None
     if not isinstance(hashes, dict) or not all(isinstance(k, str) and isinstance(v, str)

@@ -24,7 +24,7 @@ from .._paths import regular_file_error
 from .._pipeline import tessellate
 from ..scene import Scene
 from ..shading import distinct
-from .check import BIAS_LEVELS, DEFAULT_SHARE, DEFAULT_TOLERANCE, CheckError, signed
+from .check import BIAS_LEVELS, DEFAULT_SHARE, DEFAULT_TOLERANCE, MAX_FLOAT_VALUE, CheckError, signed
 from .export import lit_vertices
 from .mistakes import (
     ANY_METHOD_FLAWS,
@@ -54,27 +54,78 @@ def used_vertices(scene: Scene) -> np.ndarray:
     return used
 
 
+CSV_BYTES_PER_VALUE = 64
+"""A CSV's number and its separator take at most this many bytes (``repr`` of a float64 is
+at most 24), and the file may add :data:`CSV_SLACK` of comments."""
+CSV_SLACK = 1 << 20
+
+
+def _npy_header(raw: bytes, path: Path) -> tuple[tuple[int, ...], np.dtype]:
+    """The shape and dtype a ``.npy`` declares, read from its header alone."""
+    import io
+
+    stream = io.BytesIO(raw)
+    try:
+        version = np.lib.format.read_magic(stream)
+        readers = {(1, 0): np.lib.format.read_array_header_1_0,
+                   (2, 0): np.lib.format.read_array_header_2_0}
+        if version not in readers:
+            raise ValueError(f"format version {version[0]}.{version[1]}")
+        shape, _, dtype = readers[version](stream)
+    except (ValueError, OSError, SyntaxError) as exc:
+        raise CheckError(f"--vertices: {path}: not a .npy file ({exc})") from None
+    return tuple(shape), dtype
+
+
 def read_vertices(path: Path, count: int) -> np.ndarray:
     """The file's colours as (count, 2, 3) (front only: the back set to NaN); CheckError, in
-    one line naming the file, for anything else."""
+    one line naming the file, for anything else.
+
+    The file's size is compared with what ``count`` vertices take before it is read (a
+    ``.bin`` exactly 12 or 24 bytes a vertex, a CSV :data:`CSV_BYTES_PER_VALUE` a value),
+    and a ``.npy``'s declared shape before its values are: nothing larger than the scene's
+    colours is ever held."""
+    from .._paths import InputRefused, read_bytes
+
     path = Path(path)
     suffix = path.suffix.lower()
     error = regular_file_error(path)
     if error:
         raise CheckError(f"--vertices: {path}: {error}")
-    if path.stat().st_size > MAX_VERTEX_FILE:
-        raise CheckError(f"--vertices: {path}: over {MAX_VERTEX_FILE >> 20} MiB")
+    if suffix not in (".npy", ".bin", ".csv"):
+        raise CheckError(f"--vertices: {path}: expected .npy, .bin (float32) or .csv, "
+                         f"not {suffix or 'no extension'}")
+    size, wanted = path.stat().st_size, (count * 6, count * 3)
+    expected = (f"expected {count} x 2 x 3 (front, back) or {count} x 3 (front) values for the "
+                f"scene's {count} vertices")
+    if suffix == ".bin" and size not in (4 * wanted[0], 4 * wanted[1]):
+        raise CheckError(f"--vertices: {path}: {size:,} bytes ({size / 4:g} float32 values); "
+                         f"{expected}")
+    bound = {".bin": 4 * wanted[0], ".csv": CSV_BYTES_PER_VALUE * wanted[0] + CSV_SLACK,
+             ".npy": 8 * wanted[0] + 65536}[suffix]
+    try:
+        raw = read_bytes(path, min(bound, MAX_VERTEX_FILE), "vertex file for this scene")
+    except InputRefused as exc:
+        raise CheckError(f"--vertices: {path}: {exc}; {expected}") from None
     try:
         if suffix == ".npy":
-            values = np.load(path, allow_pickle=False)
+            import io
+
+            shape, dtype = _npy_header(raw, path)
+            declared = int(np.prod(shape, dtype=object))
+            if declared not in wanted:
+                raise CheckError(f"--vertices: {path}: declares {declared} values {shape}; {expected}")
+            if dtype.hasobject:
+                raise CheckError(f"--vertices: {path}: holds {dtype}, not numbers")
+            values = np.load(io.BytesIO(raw), allow_pickle=False)
         elif suffix == ".bin":
-            values = np.fromfile(path, dtype="<f4")
-        elif suffix == ".csv":
-            values = np.loadtxt(path, delimiter=",", ndmin=2, comments="#")
+            values = np.frombuffer(raw, dtype="<f4")
         else:
-            raise CheckError(f"--vertices: {path}: expected .npy, .bin (float32) or .csv, "
-                             f"not {suffix or 'no extension'}")
-    except (ValueError, OSError) as exc:
+            import io
+
+            values = np.loadtxt(io.StringIO(raw.decode("utf-8", "replace")), delimiter=",",
+                                ndmin=2, comments="#")
+    except (ValueError, OSError, EOFError) as exc:
         if isinstance(exc, CheckError):
             raise
         raise CheckError(f"--vertices: {path}: cannot read ({exc})") from None
@@ -91,6 +142,9 @@ def read_vertices(path: Path, count: int) -> np.ndarray:
                          f"expected {count} x 2 x 3 (front, back) or {count} x 3 (front)")
     if not np.isfinite(colours[:, 0]).all() or np.isinf(colours).any():
         raise CheckError(f"--vertices: {path}: holds values that are not finite numbers")
+    if colours.size and float(np.nanmax(np.abs(colours))) > MAX_FLOAT_VALUE:
+        raise CheckError(f"--vertices: {path}: holds values beyond {MAX_FLOAT_VALUE:g} (lit "
+                         "colours are clamped to [0, 1])")
     return colours
 
 
