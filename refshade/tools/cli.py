@@ -160,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                        help="run the tasks on the Dask cluster whose scheduler is at ADDRESS "
                             "(tcp://host:8786; see docs/cluster.md)")
+    runs.add_argument("--dashboard", action="store_true",
+                      help="with --workers: serve Dask's dashboard on 127.0.0.1 (off by default: "
+                           "it shows the workers' addresses to anyone on the machine)")
     overrides = Parser(add_help=False)
     overrides.add_argument("--method", choices=METHODS, help="override shading.method")
     overrides.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
@@ -413,7 +416,7 @@ def _check_manifest(args: argparse.Namespace) -> int:
             print(batches.case_line(case, width), flush=True)
 
     with Progress("check", enabled=False if args.quiet or to_stdout else None), \
-            executing(args.workers, args.scheduler) as execution:
+            executing(args.workers, args.scheduler, dashboard=args.dashboard) as execution:
         batches.run_batch(batch, diagnose=not args.no_diagnosis, on_case=finished,
                           execution=execution)
     if to_stdout:
@@ -444,7 +447,7 @@ def _report(args: argparse.Namespace) -> int:
     images = Path(args.images) if args.images else None
     if images is not None and not images.is_dir():
         raise OutputError(f"--images: {images}: no such folder")
-    with executing(args.workers, args.scheduler) as execution:
+    with executing(args.workers, args.scheduler, dashboard=args.dashboard) as execution:
         index = build_report(scenes, Path(args.output),
                              Path(args.figures) if args.figures else None,
                              progress=not args.quiet, force=args.force,
@@ -498,7 +501,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
         peers["mitsuba"] = (lambda s: mitsuba.can_render(s, "exact") is None,
                             (1, 4, 16, 64, 256, 1024), draw)
-    with executing(args.workers, args.scheduler) as execution:
+    with executing(args.workers, args.scheduler, dashboard=args.dashboard) as execution:
         rows = sweep.run_sweep(cases, repeats=args.repeats, peers=peers, progress=not args.quiet,
                                execution=execution, **kwargs)
     with building(out, "sweep", force=args.force) as tmp:
@@ -566,7 +569,7 @@ def _render(args: argparse.Namespace) -> int:
         if args.workers or args.scheduler:
             from .execution import render_tiled
 
-            with executing(args.workers, args.scheduler) as execution:
+            with executing(args.workers, args.scheduler, dashboard=args.dashboard) as execution:
                 rendered = render_tiled(scene, execution, aovs=geometry)
         else:
             rendered = render_detailed(scene, margins=False, aovs=geometry)

@@ -5,7 +5,8 @@ one scene's page, one check) and hand them to :func:`executing`:
 
 * no option: in this process, one task after the other;
 * ``--workers N``: a :class:`distributed.LocalCluster` of N single-threaded worker
-  processes on this machine, every port (the dashboard's too, on a free one) on 127.0.0.1;
+  processes on this machine, every port on 127.0.0.1, talking TLS with a certificate made
+  for the run; no dashboard unless ``--dashboard`` asks for one (on a free port);
 * ``--scheduler ADDRESS``: the same tasks on a cluster started with Dask's own
   ``dask scheduler`` and ``dask worker ADDRESS`` commands.
 
@@ -227,8 +228,10 @@ class DaskExecution(Execution):
 
 
 @contextlib.contextmanager
-def executing(workers: int | None = None, scheduler: str | None = None) -> Iterator[Execution]:
-    """The execution the options ask for (see the module docstring); stops what it started."""
+def executing(workers: int | None = None, scheduler: str | None = None, *,
+              dashboard: bool = False) -> Iterator[Execution]:
+    """The execution the options ask for (see the module docstring); stops what it started.
+    ``dashboard``: the local cluster serves Dask's dashboard on 127.0.0.1 (off by default)."""
     if workers is None and scheduler is None:
         yield Execution()
         return
@@ -242,18 +245,28 @@ def executing(workers: int | None = None, scheduler: str | None = None) -> Itera
         raise ExecutionError("--workers and --scheduler need Dask (pip install "
                              "'refshade[cluster]', or run ./setup.sh)") from None
     if scheduler is not None:
+        security = _scheduler_security(scheduler, distributed)
         try:
-            client = distributed.Client(scheduler, timeout="10s", set_as_default=False)
+            client = distributed.Client(scheduler, timeout="10s", set_as_default=False,
+                                        security=security)
         except Exception as exc:  # noqa: BLE001 - a server that is not Dask's fails in any way
             raise ExecutionError(f"--scheduler: cannot reach a Dask scheduler at {printable(scheduler)} "
                                  f"({type(exc).__name__}: {printable(str(exc), 200)})") from None
         with client:
             yield DaskExecution(client, f"the Dask scheduler at {scheduler}")
         return
+    import dask.config as dask_config
+
     security = _private_security()
+    # Dask's scheduler serves HTTP whatever the dashboard: without one asked for, it serves
+    # no route (its JSON and info pages list the workers' addresses), on a free port
+    quiet: dict[str, Any] = {} if dashboard else {"distributed.scheduler.http.routes": [],
+                                  "distributed.worker.http.routes": []}
     # one thread per worker process: the tasks are NumPy-heavy, one per core
-    with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+    with dask_config.set(quiet), \
+            distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                  scheduler_kwargs={"dashboard": dashboard},
                                   silence_logs=50, security=security,
                                   protocol="tls://" if security else None) as cluster, \
             distributed.Client(cluster, set_as_default=False, security=security) as client:
@@ -296,6 +309,27 @@ def check_scheduler(address: str) -> str:
         raise ExecutionError(f"--scheduler: expected tcp://HOST:PORT or tls://HOST:PORT, got "
                              f"'{printable(address, 80)}'")
     return f"{scheme}://{rest}"
+
+
+TLS_SETTINGS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert")
+
+
+def _scheduler_security(scheduler: str, distributed: Any) -> Any:
+    """Dask's configured security for ``scheduler``; for a ``tls://`` address without TLS
+    settings, an :class:`ExecutionError` at once (Dask would try for seconds, then fail in a
+    traceback)."""
+    import dask
+
+    security = distributed.security.Security()
+    if scheduler.startswith("tls://"):
+        missing = [key for key in TLS_SETTINGS if not dask.config.get(key, None)]
+        if missing:
+            raise ExecutionError(
+                f"--scheduler {printable(scheduler, 80)}: TLS needs Dask's TLS settings, and "
+                f"{', '.join(missing)} {'is' if len(missing) == 1 else 'are'} not set (in "
+                "~/.config/dask/*.yaml, or DASK_DISTRIBUTED__COMM__TLS__CA_FILE and "
+                "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT; docs/cluster.md)")
+    return security
 
 
 def _private_security() -> Any:

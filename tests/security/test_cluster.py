@@ -107,3 +107,44 @@ def test_the_local_cluster_admits_only_this_run():
         with pytest.raises(Exception):         # noqa: B017 - no certificate: no connection
             Client(address, timeout="3s", set_as_default=False)
         assert execution.map(pow, [(2, 5)]) == [32]
+
+
+@needs("distributed")
+def test_a_tls_scheduler_without_tls_settings_is_one_line_at_once(tmp_path, monkeypatch):
+    """Issue 36, item 18 (a traceback after 22.8 s before)."""
+    import time
+
+    import dask
+
+    monkeypatch.setattr(dask, "config", dask.config)
+    with dask.config.set({"distributed.comm.tls.ca-file": None,
+                          "distributed.comm.tls.client.cert": None}):
+        start = time.monotonic()
+        with pytest.raises(ExecutionError, match="TLS needs Dask's TLS settings.*ca-file"), \
+                executing(None, "tls://127.0.0.1:1"):
+            pass
+        assert time.monotonic() - start < 2.0          # decided before any connection
+
+
+def _http_status(port: int, path: str) -> int:
+    import urllib.error
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=5) as response:
+            return response.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+@needs("distributed", "cryptography")
+def test_the_local_cluster_serves_no_page_unless_the_dashboard_is_asked_for():
+    """Issue 36, item 18: Dask's scheduler listens for HTTP whatever the dashboard; its JSON
+    and info pages list the workers' addresses to anyone on the machine."""
+    with executing(1, None) as execution:
+        port = execution.client.scheduler_info()["services"]["dashboard"]
+        for page in ("/json/identity.json", "/info/main/workers.html", "/status"):
+            assert _http_status(port, page) == 404, page
+    with executing(1, None, dashboard=True) as execution:
+        port = execution.client.scheduler_info()["services"]["dashboard"]
+        assert _http_status(port, "/json/identity.json") == 200
