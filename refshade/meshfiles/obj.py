@@ -26,7 +26,6 @@ import codecs
 import dataclasses
 import functools
 import io
-import re
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -68,6 +67,14 @@ def read_text(path: Path) -> str:
     return read_raw(path).decode("utf-8", errors="replace")
 
 
+def continued(line: str) -> bool:
+    """Whether ``line`` (one line, its comment removed) continues on the next: a backslash
+    followed by nothing but whitespace, whitespace as Python's ``str.split`` and
+    ``str.rstrip`` read it (the class both readers split words by: a tab, U+001F and a
+    no-break space are whitespace alike). The one definition both readers use."""
+    return line.rstrip().endswith("\\")
+
+
 def _statements(text: str) -> Iterator[tuple[int, list[str]]]:
     """(line number, words) of every statement, comments dropped, ``\\`` continuations
     joined; one at a time, so that a large file's words are never all held at once."""
@@ -77,7 +84,7 @@ def _statements(text: str) -> Iterator[tuple[int, list[str]]]:
         line = line.split("#", 1)[0]
         if not pending:
             start = number
-        if line.rstrip().endswith("\\"):
+        if continued(line):
             pending.append(line.rstrip()[:-1])
             continue
         words = " ".join(pending + [line]).split()
@@ -278,8 +285,6 @@ def _corner(word: str, counts: tuple[int, int], where: str) -> tuple[int, int]:
 
 
 TEXTURE_COORDINATES = "vt (texture coordinates)"
-CONTINUED = re.compile(r"\\[ \t]*$", re.MULTILINE)
-"""A line continued on the next (the line-by-line reader joins them)."""
 
 
 class _Statements:
@@ -431,7 +436,8 @@ def _plain(raw: bytes) -> bytes | None:
             return None
         raw = raw.replace(b"\r\n", b"\n")
     if any(mark in raw for mark in ODD_LINE_BREAKS) or (
-            b"\\" in raw and CONTINUED.search(raw.decode("utf-8", errors="replace")) is not None):
+            b"\\" in raw and any(continued(line.split("#", 1)[0]) for line in
+                                 raw.decode("utf-8", errors="replace").split("\n") if "\\" in line)):
         return None
     return raw
 

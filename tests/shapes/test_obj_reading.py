@@ -73,6 +73,10 @@ DECLINED = {      # read by the line-by-line reader: the fast path must not take
     "trailing slashes beside v//vn": SQUARE + NORMALS + "f 1//1 2/2/2 3//\n",
     "form feed": SQUARE + "f 1 2 3\x0c\nf 1 3 4\n",
     "non-ascii digits": SQUARE + "f 1 2 \u0663\n",         # Python's int() reads them
+    # issue 36, item 17: whitespace after the backslash, as str.rstrip reads it
+    "continuation, then U+001F": SQUARE + "g a \\\x1f\nb\nf 1 2 3\n",
+    "continuation, then a no-break space": SQUARE + "g a \\\u00a0\nb\nf 1 2 3\n",
+    "continuation before a comment": SQUARE + "g a \\ # more\nb\nf 1 2 3\n",
 }
 
 MALFORMED = {     # errors: the same message from both paths
@@ -215,3 +219,39 @@ def test_a_byte_order_mark_is_not_part_of_the_first_statement(tmp_path, monkeypa
         with_mark = read_mesh_file(tmp_path / "t.obj")
     assert_same_mesh(with_mark, read_mesh_file(tmp_path / "plain.obj"))
     assert with_mark.materials[1].specular[:3] == (0.5, 0.5, 0.5)
+
+
+WHITESPACE = [" ", "\t", "\x1f", "\u00a0", "  "]
+STATEMENTS = ["v 0 0 0", "v 1 0 0", "v 0 1 0", "vn 0 0 1", "f 1 2 3", "f 1//1 2//1 3//1",
+              "g a", "s 1", "o thing", "f 3 2 1", "# note"]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_files_with_odd_whitespace_read_alike_through_both_readers(tmp_path_factory, seed):
+    """A property test (hypothesis): any file built of OBJ statements, joined by any
+    whitespace, with continuations and comments anywhere, reads through the fast path as
+    through the line-by-line reader: the same arrays, warnings and errors."""
+    hypothesis = pytest.importorskip("hypothesis")
+    st = hypothesis.strategies
+
+    line = st.tuples(st.sampled_from(STATEMENTS), st.sampled_from(WHITESPACE),
+                     st.sampled_from(["", "\\", " \\", "\\\x1f", "\\\u00a0", " # c"]))
+
+    @hypothesis.settings(max_examples=60, deadline=None, derandomize=True, database=None,
+                         suppress_health_check=list(hypothesis.HealthCheck))
+    @hypothesis.seed(seed)
+    @hypothesis.given(st.lists(line, min_size=1, max_size=12))
+    def agree(lines):
+        text = SQUARE + "".join(f"{words.replace(' ', gap)}{end}\n" for words, gap, end in lines) \
+            + "f 1 2 3\n"
+        folder = tmp_path_factory.mktemp("obj")
+        with pytest.MonkeyPatch.context() as patch:
+            (fast, fast_said), (careful, careful_said) = read_both(folder, text, patch)
+        if isinstance(careful, str):
+            assert fast == careful, text
+        else:
+            assert not isinstance(fast, str), (fast, text)
+            assert_same_mesh(fast, careful)
+        assert fast_said == careful_said, text
+
+    agree()
