@@ -152,9 +152,89 @@ def _save_png16(pixels: np.ndarray, path: Path, texts: dict[str, str] | None = N
     return atomic_save(path, write)
 
 
+PNG_CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}
+"""Samples per pixel of each PNG colour type (PNG, ISO/IEC 15948, 6.1)."""
+ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (1, 0, 2, 2),
+         (0, 1, 1, 2))
+"""The seven passes of Adam7 interlacing as (x0, y0, dx, dy) (ISO/IEC 15948, 8.2)."""
+CHUNK_PIECE = 1 << 20
+
+
+def png_inflated_size(width: int, height: int, bit_depth: int, colour_type: int,
+                      interlaced: bool) -> int:
+    """The bytes a PNG's image data inflates to: each (pass's) row of filtered scanline
+    bytes, a filter type byte first (ISO/IEC 15948, 7.2 and 8.2)."""
+    bits = PNG_CHANNELS.get(colour_type, 4) * bit_depth
+    passes = ADAM7 if interlaced else ((0, 0, 1, 1),)
+    total = 0
+    for x0, y0, dx, dy in passes:
+        w, h = -(-(width - x0) // dx), -(-(height - y0) // dy)
+        if w > 0 and h > 0:
+            total += h * (1 + -(-w * bits // 8))
+    return total
+
+
+def check_png(path: Path) -> tuple[int, int]:
+    """The (width, height) of a PNG, its chunks read in order in bounded memory: IHDR must
+    be the first chunk (ISO/IEC 15948, 5.6), and the image data must inflate to no more
+    than IHDR declares (inflated piece by piece, the output dropped). ValueError otherwise:
+    a decompression bomb is refused before any decoder holds its output."""
+    import zlib
+
+    with open(path, "rb", buffering=0) as f:
+        if f.read(8) != PNG_SIGNATURE:
+            raise ValueError("not a PNG file")
+        head = f.read(8)
+        if len(head) < 8 or head[4:8] != b"IHDR" or int.from_bytes(head[:4], "big") != 13:
+            raise ValueError("its first chunk is not IHDR (ISO/IEC 15948, 5.6): not a valid PNG")
+        ihdr = f.read(13)
+        if len(ihdr) < 13:
+            raise ValueError("truncated in its IHDR chunk")
+        width, height = int.from_bytes(ihdr[0:4], "big"), int.from_bytes(ihdr[4:8], "big")
+        bound = png_inflated_size(width, height, ihdr[8], ihdr[9], ihdr[12] == 1)
+        f.seek(4, os.SEEK_CUR)                         # the CRC
+        inflater, inflated = zlib.decompressobj(), 0
+        while True:
+            head = f.read(8)
+            if len(head) < 8:
+                break
+            length, kind = int.from_bytes(head[:4], "big"), head[4:8]
+            if kind == b"IEND":
+                break
+            if kind != b"IDAT":
+                f.seek(length + 4, os.SEEK_CUR)
+                continue
+            left = length
+            while left > 0:
+                piece = f.read(min(left, CHUNK_PIECE))
+                if not piece:
+                    raise ValueError("truncated in an IDAT chunk")
+                left -= len(piece)
+                while piece:
+                    try:
+                        out = inflater.decompress(piece, bound + 1 - inflated)
+                    except zlib.error as exc:
+                        raise ValueError(f"its image data is not zlib data ({exc})") from None
+                    inflated += len(out)
+                    if inflated > bound:
+                        raise ValueError(
+                            f"its image data inflates past the {width}x{height} pixels its "
+                            f"IHDR declares ({bound:,} bytes): a decompression bomb is not read")
+                    piece = inflater.unconsumed_tail
+                    if inflater.eof:
+                        break
+            f.seek(4, os.SEEK_CUR)
+    return width, height
+
+
 def read_png16_texts(path: Path) -> tuple[np.ndarray, dict[str, str]]:
-    """A 16-bit PNG's levels (H, W, planes) as uint16 and its tEXt entries."""
+    """A 16-bit PNG's levels (H, W, planes) as uint16 and its tEXt entries; its declared
+    size within the memory limit and its data within that size (:func:`check_png`) before
+    it is decoded."""
     import png  # pypng
+
+    _refuse_over_limit(Path(path), ".png")
+    check_png(Path(path))
 
     texts = {}
     for kind, data in png.Reader(filename=str(path)).chunks():
@@ -263,9 +343,11 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, int | None]:
     else:
         with open(path, "rb") as f:
             head = f.read(26)
-        if head[:8] == PNG_SIGNATURE and head[24] == 16:
+        if head[:8] == PNG_SIGNATURE and len(head) == 26 and head[24] == 16:
             values, bits = _read_png16(path), 16
         else:
+            if head[:8] == PNG_SIGNATURE:
+                check_png(path)
             from PIL import Image
 
             with Image.open(path) as im:
@@ -325,25 +407,44 @@ def declared_size(path: Path, suffix: str) -> tuple[int, int] | None:
             return int(x1) - int(x0) + 1, int(y1) - int(y0) + 1
         with open(path, "rb") as f:
             head = f.read(24)
-        if head[:8] == PNG_SIGNATURE and head[12:16] == b"IHDR":
+        if head[:8] == PNG_SIGNATURE:
+            if head[12:16] != b"IHDR":
+                raise ValueError("its first chunk is not IHDR (ISO/IEC 15948, 5.6): not a valid PNG")
             return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
         from PIL import Image
 
         with Image.open(path) as im:            # Pillow reads the header only here
             return im.size
+    except ValueError as exc:
+        if "IHDR" in str(exc):
+            raise                  # a PNG whose size is hidden past other chunks: refused
+        return None
     except Exception:  # noqa: BLE001 - any unreadable header: the decoder reports it
         return None
 
 
+def exr_channel_count(path: Path) -> int:
+    """The channels an EXR's header lists (its reader holds every one as float32 pixels)."""
+    try:
+        import OpenEXR
+
+        with OpenEXR.File(str(path), header_only=True) as exr:
+            return len(exr.header()["channels"])
+    except Exception:  # noqa: BLE001 - an unreadable header: the decoder reports it
+        return 0
+
+
 def _refuse_over_limit(path: Path, suffix: str) -> None:
     """ValueError before decoding an image whose declared size would not fit the memory
-    limit (a 12000^2 16-bit PNG of 840 KB decodes to 5 GB)."""
+    limit (a 12000^2 16-bit PNG of 840 KB decodes to 5 GB; an EXR's every channel is read,
+    4 bytes a pixel each, so 400 extra channels count)."""
     from ._memory import human_bytes, memory_limit_bytes
 
     size = declared_size(path, suffix)
     if size is None:
         return
-    need = BYTES_PER_DECODED_PIXEL * size[0] * size[1]
+    per_pixel = BYTES_PER_DECODED_PIXEL + (4 * exr_channel_count(path) if suffix == ".exr" else 0)
+    need = per_pixel * size[0] * size[1]
     limit = memory_limit_bytes()
     if need > limit:
         raise ValueError(f"declares {size[0]}x{size[1]} pixels, which would need about "
@@ -387,6 +488,8 @@ def _read_exr(path: Path) -> np.ndarray:
 
 def _read_png16(path: Path) -> np.ndarray:
     import png  # pypng
+
+    check_png(path)             # before pypng, which inflates every IDAT byte it is given
 
     width, height, rows, info = png.Reader(filename=str(path)).asDirect()
     planes = info["planes"]

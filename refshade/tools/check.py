@@ -282,6 +282,21 @@ def signed(value: float) -> str:
 JPEG_SIGNATURE = b"\xff\xd8\xff"
 
 
+def _refuse_other_size(path: Path, expected: tuple[int, ...]) -> None:
+    """The image file's declared size against the scene's, before it is decoded (an 8000^2
+    PNG of 378 KiB takes a minute to decode for a 64 x 48 scene)."""
+    from ..image import declared_size
+
+    try:
+        found = declared_size(path, path.suffix.lower())
+    except ValueError as exc:
+        raise CheckError(f"{path}: not a readable image ({_one_line(str(exc))})") from None
+    if found is not None and found != expected:
+        raise CheckError(f"{path}: {found[0]}x{found[1]} pixels, the scene is "
+                         f"{expected[0]}x{expected[1]} (render at the image's size with "
+                         "--size image)")
+
+
 def read_other_image(image: Any) -> OtherImage:
     """A path (PNG of 8 or 16 bits, EXR, ``.npy``), a uint8 array of levels or a float array;
     a JPEG is refused (lossy), an alpha channel kept apart (:func:`with_alpha`)."""
@@ -478,6 +493,9 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     """
     if alpha not in ALPHA_CHOICES:
         raise CheckError(f"alpha: one of {', '.join(ALPHA_CHOICES)}, not {alpha!r}")
+    if isinstance(image, (str, os.PathLike)) and not isinstance(size, str):
+        _refuse_other_size(Path(image), (scene.image.width, scene.image.height) if size is None
+                           else (int(size[0]), int(size[1])))
     theirs = read_other_image(image)
     theirs, alpha_note = with_alpha(theirs, encode(np.asarray(scene.image.background), encoding),
                                     alpha)

@@ -185,18 +185,39 @@ def stored_reference(scene: Scene, path: Path) -> Rendered:
             raise CheckError(_stale(others[0]))
         raise CheckError(f"no stored reference {path}; make it with --refshade-generate "
                          f"{path.parent}")
+    width, height = scene.image.width, scene.image.height
     if path.suffix == ".npz":
+        import zipfile
+
+        # what the archive inflates to, from its directory, before anything is inflated
+        try:
+            with zipfile.ZipFile(path) as archive:
+                inflated = sum(info.file_size for info in archive.infolist())
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise CheckError(f"{path}: not a stored reference ({type(exc).__name__})") from None
+        if inflated > 32 * width * height + 65536:       # image (24 B) + coverage (8 B) a pixel
+            raise CheckError(f"{path}: inflates to {inflated:,} bytes, more than a "
+                             f"{width}x{height} reference holds")
         with np.load(path, allow_pickle=False) as data:
             if str(data["digest"]) != scene_digest(scene):
                 raise CheckError(_stale(path))
             image, coverage = data["image"], data["coverage"]
         return Rendered(image, coverage, np.full(coverage.shape, np.inf))
-    from ..image import read_png16_texts
+    from ..image import declared_size, read_png16_texts
 
+    try:
+        declared = declared_size(path, ".png")
+    except ValueError as exc:
+        raise CheckError(f"{path}: not a stored reference ({exc})") from None
+    if declared is not None and declared != (width, height):
+        raise CheckError(f"{path}: a stored reference of {declared[0]}x{declared[1]} pixels, the "
+                         f"scene is {width}x{height}; regenerate it with --refshade-generate "
+                         f"{path.parent}")
     try:
         pixels, texts = read_png16_texts(path)
     except Exception as exc:  # noqa: BLE001 - pypng raises several types for a broken file
-        raise CheckError(f"{path}: not a stored reference ({type(exc).__name__})") from None
+        why = str(exc) if isinstance(exc, ValueError) and str(exc) else type(exc).__name__
+        raise CheckError(f"{path}: not a stored reference ({' '.join(why.split())})") from None
     if texts.get(REFERENCE_DIGEST) != scene_digest(scene) or pixels.shape[2] != 4:
         raise CheckError(_stale(path))
     values = pixels.astype(np.float64) / 65535.0
