@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 
 def printable(text: str, limit: int | None = None) -> str:
@@ -42,7 +43,8 @@ class Unused:
     """
 
     file: str
-    places: dict[str, list[str]] = field(default_factory=dict)
+    places: dict[str, str] = field(default_factory=dict)      # kind -> its first place
+    counts: dict[str, int] = field(default_factory=dict)      # kind -> how many places
     examples: dict[str, str] = field(default_factory=dict)
     advice: set[str] = field(default_factory=set)
 
@@ -50,24 +52,28 @@ class Unused:
              used: bool = False) -> None:
         """``example``: the word from the file, quoted once per kind as a short escaped
         excerpt (a file of anything but the format gives one warning, not one a line);
-        ``used``: the thing is drawn, and the warning says what it does (no "not used")."""
-        self.places.setdefault(kind, []).append(where)
+        ``used``: the thing is drawn, and the warning says what it does (no "not used").
+        Only the first place and a count are kept: a file of millions of unused lines
+        costs two entries, not a string a line."""
+        self.places.setdefault(kind, where)
+        self.counts[kind] = self.counts.get(kind, 0) + 1
         if used:
             self.advice.add(kind)
-        if example is not None:
-            self.examples.setdefault(kind, excerpt(example))
+        if example is not None and kind not in self.examples:
+            self.examples[kind] = excerpt(example)
 
-    def note_places(self, kind: str, places: list[str]) -> None:
+    def note_places(self, kind: str, places: Any) -> None:
         """``note(kind, where)`` for every place (after one ``note`` of the kind, which
         gave its advice and example); many at once, without a call each."""
-        if places:
-            self.places.setdefault(kind, []).extend(places)
+        if len(places):
+            self.places.setdefault(kind, str(places[0]))
+            self.counts[kind] = self.counts.get(kind, 0) + len(places)
 
     def warn(self) -> None:
-        for kind, places in self.places.items():
-            more = f" (and {len(places) - 1} more)" if len(places) > 1 else ""
+        for kind, first in self.places.items():
+            count = self.counts[kind]
+            more = f" (and {count - 1} more)" if count > 1 else ""
             said = "" if kind in self.advice else ": not used"
-            first = places[0]
             if kind in self.examples:
                 kind = f"{kind} (the first: '{self.examples[kind]}')"
             if first.isdigit():

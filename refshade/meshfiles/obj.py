@@ -480,18 +480,23 @@ def _parse_fast(raw: bytes, statements: _Statements) -> _Parsed | None:
         return None
     texture = lines.of_kind(VT)
     visited = np.union1d(lines.of_kind(OTHER), texture[:1])
-    words = [lines.words(int(line)) for line in visited]
-    if any(w and w[0] in ("v", "vn", "f") for w in words):
-        return None                                # indented, or a tab after the key
+    # two passes over the other lines, one line's words at a time (a file of millions of
+    # unknown statements holds no list of them): the first only looks, the second takes
+    for line in visited:
+        first = lines.words(int(line))[:1]
+        if first and first[0] in ("v", "vn", "f"):
+            return None                            # indented, or a tab after the key
     changes: list[int] = []
     materials, groups = [-1], [0]
-    for line, line_words in zip(visited, words):
+    for line in visited:
+        line_words = lines.words(int(line))
         if line_words:
             statements.take(int(line) + 1, line_words)
-            changes.append(int(line))
-            materials.append(statements.material)
-            groups.append(statements.group)
-    statements.unused.note_places(TEXTURE_COORDINATES, [str(n + 1) for n in texture[1:]])
+            if (statements.material, statements.group) != (materials[-1], groups[-1]):
+                changes.append(int(line))          # only where a face's state changes
+                materials.append(statements.material)
+                groups.append(statements.group)
+    statements.unused.note_places(TEXTURE_COORDINATES, texture[1:] + 1)
     state = np.searchsorted(np.asarray(changes, dtype=np.int64), f_lines)
     positions, colors = vertices[:, :3], vertices[:, 3:] if vertices.shape[1] == 6 else None
     return _Parsed(positions, colors, False, vns, *faces, np.asarray(materials)[state],

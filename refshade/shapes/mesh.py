@@ -10,6 +10,7 @@ refuses a mesh too large before anything is allocated.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import re
 import struct
@@ -109,22 +110,64 @@ class FileEstimate:
     reading_bytes: int
 
 
-_OBJ_STATEMENT = re.compile(rb"(?:^|[\r\n])[ \t]*(v|vn|f)[ \t]([^\r\n]*)")
-"""A statement at the start of a line, whatever ends lines (\\n, \\r\\n or \\r alone)."""
+OBJ_BYTES_PER_LINE = 100
+"""The fast OBJ reader's arrays per line of any kind (where each line starts and ends, its
+kind, the other lines' indices, sorted), measured and rounded up."""
+
+_OBJ_SPACE = np.zeros(256, dtype=bool)
+_OBJ_SPACE[[9, 10, 11, 12, 13, 28, 29, 30, 31, 32]] = True
+"""The ASCII bytes Python's ``str.split`` splits at (the readers' words)."""
 
 
-def _obj_estimate(path: Path) -> FileEstimate:
-    """Every ``v``, ``vn`` and ``f`` statement however written (leading blanks, ``\\r``
-    line ends): an ``f`` of k corners is k - 2 triangles (a fan)."""
-    triangles = words = 0
-    with open(path, "rb") as f:
-        data = f.read()
-    for match in _OBJ_STATEMENT.finditer(data):
-        count = len(match.group(2).split())
-        words += count + 1
-        if match.group(1) == b"f":
-            triangles += max(count - 2, 0)
-    return FileEstimate(triangles, OBJ_BYTES_PER_WORD * words + OBJ_BYTES_PER_TRIANGLE * triangles)
+ESTIMATE_BLOCK = 1 << 20
+"""The OBJ estimate counts a block of about this many bytes at a time (whole lines), so
+that its own arrays stay a small multiple of a block, whatever the file."""
+
+
+def _obj_counts(data: np.ndarray) -> tuple[int, int, int]:
+    """(words, lines, triangles) of whole lines of an OBJ's bytes (see :func:`_obj_estimate`)."""
+    space = _OBJ_SPACE[data]
+    starts = ~space
+    starts[1:] &= space[:-1]
+    word_at = np.flatnonzero(starts)
+    del starts
+    breaks = np.flatnonzero((data == 10) | (data == 13))
+    triangles = 0
+    if len(word_at):
+        line_of = np.searchsorted(breaks, word_at)          # the line break after each word
+        first = np.r_[0, np.flatnonzero(np.diff(line_of)) + 1]
+        counts = np.diff(np.r_[first, len(word_at)])
+        head = word_at[first]
+        after = np.minimum(head + 1, len(data) - 1)
+        is_face = (data[head] == ord("f")) & ((head + 1 == len(data)) | space[after])
+        triangles = int(np.maximum(counts[is_face] - 3, 0).sum())
+    return len(word_at), len(breaks), triangles
+
+
+def _obj_estimate(path: Path, raw: bytes) -> FileEstimate:
+    """Every line of every kind and its words, counted by NumPy over the bytes, a block of
+    whole lines at a time (:data:`ESTIMATE_BLOCK`; no line split, no word made): the readers
+    hold about :data:`OBJ_BYTES_PER_WORD` a word and :data:`OBJ_BYTES_PER_LINE` a line; an
+    ``f`` of k corners is k - 2 triangles (a fan). Conservative where a file hides its
+    words: with a line continuation every word may be a corner, and every byte outside ASCII
+    may be a separator (a no-break space)."""
+    data = np.frombuffer(raw, dtype=np.uint8)
+    words = lines = triangles = 0
+    begin = 0
+    while begin < len(data):
+        end = min(begin + ESTIMATE_BLOCK, len(data))
+        if end < len(data):                  # up to the block's last line break
+            last = raw.rfind(b"\n", begin, end)
+            end = last + 1 if last >= begin else end
+        w, n, t = _obj_counts(data[begin:end])
+        words, lines, triangles = words + w, lines + n, triangles + t
+        begin = end
+    hidden = int(np.count_nonzero(data >= 0x80))
+    if b"\\" in raw:
+        triangles = max(triangles, words)
+    words, triangles = words + hidden, triangles + hidden
+    return FileEstimate(triangles, OBJ_BYTES_PER_WORD * words + OBJ_BYTES_PER_TRIANGLE * triangles
+                        + OBJ_BYTES_PER_LINE * (lines + 1))
 
 
 def _gltf_estimate(path: Path) -> FileEstimate:
@@ -187,12 +230,32 @@ def _glb_json(path: Path) -> bytes:
 
 def file_estimate(path: Path) -> FileEstimate:
     """What a mesh file will cost, read from its header or statements (no mesh is built);
-    a header that cannot be read is bounded by the file's size."""
-    suffix = path.suffix.lower()
-    size = path.stat().st_size
+    a header that cannot be read is bounded by the file's size. Computed once per file
+    (its device, inode, size and time), however many times a render asks."""
     try:
+        info = path.stat()
+    except OSError:
+        return FileEstimate(0, 0)                 # the reader says what is wrong with it
+    from .._memory import memory_limit_bytes
+
+    return _file_estimate(str(path), info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns,
+                          memory_limit_bytes() / 8)
+
+
+@functools.lru_cache(maxsize=256)
+def _file_estimate(name: str, device: int, inode: int, size: int, changed: int,
+                   readable: float) -> FileEstimate:
+    """``readable``: what the OBJ and glTF readers read at most (an eighth of the limit)."""
+    from .._paths import InputRefused, read_bytes
+
+    path = Path(name)
+    suffix = path.suffix.lower()
+    try:
+        if suffix in (".obj", ".gltf") and size > readable:
+            # the reader refuses it unread; so does the estimate, without reading it
+            return FileEstimate(size // BYTES_PER_TRIANGLE_AT_LEAST, 8 * size)
         if suffix == ".obj":
-            return _obj_estimate(path)
+            return _obj_estimate(path, read_bytes(path, readable, "mesh file"))
         if suffix in (".gltf", ".glb"):
             return _gltf_estimate(path)
         triangles = -1
@@ -208,7 +271,7 @@ def file_estimate(path: Path) -> FileEstimate:
         if triangles >= 0:
             return FileEstimate(triangles, TRIMESH_BYTES_PER_TRIANGLE * triangles)
     except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, RecursionError,
-            struct.error):
+            struct.error, InputRefused, MemoryError):
         pass                     # an unreadable header is refused by the reader, with its reason
     bound = size // BYTES_PER_TRIANGLE_AT_LEAST
     return FileEstimate(bound, TRIMESH_BYTES_PER_TRIANGLE * bound)
