@@ -55,15 +55,54 @@ class Files:
     def __init__(self) -> None:
         self.paths: list[str] = []
         self.together: dict[str, list[str]] = {}        # a file and the files it names
-        self.contents: dict[str, bytes] = {}
+        self.contents: dict[str, bytes | None] = {}     # None: too large to send
+        self.identity: dict[str, tuple[int, str]] = {}  # size and SHA-256, or size and time
 
     def __getstate__(self) -> dict[str, Any]:
+        from .._memory import memory_limit_bytes
+        from .._paths import InputRefused, read_bytes
+
         every = dict.fromkeys(p for path in self.paths for p in self.together[path])
-        return {"paths": self.paths, "together": self.together,
-                "contents": {p: Path(p).read_bytes() for p in every}}
+        # a file travels as bytes up to what the readers read (an eighth of the memory
+        # limit); a larger one as its identity only, read where it lies by a worker that
+        # sees it (a PNG padded to a gigabyte is never read whole to be sent)
+        limit = memory_limit_bytes() / 8
+        contents: dict[str, bytes | None] = {}
+        identity: dict[str, tuple[int, str]] = {}
+        for p in every:
+            info = os.stat(p)
+            if info.st_size <= limit:
+                try:
+                    data = read_bytes(Path(p), limit, "file sent to a worker")
+                except InputRefused as exc:
+                    raise ExecutionError(f"{p}: {exc}") from None
+                contents[p], identity[p] = data, (len(data), hashlib.sha256(data).hexdigest())
+            else:
+                contents[p], identity[p] = None, (info.st_size, f"time {info.st_mtime_ns}")
+        return {"paths": self.paths, "together": self.together, "contents": contents,
+                "identity": identity}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.paths, self.together, self.contents = state["paths"], state["together"], state["contents"]
+        self.identity = state.get("identity", {})
+
+    def _seen_here(self, p: str) -> bool:
+        """Whether this process sees the client's file ``p`` at the same path: the same size
+        and digest (read in pieces), or for a file too large to send, the same size and time."""
+        size, digest = self.identity.get(p, (-1, ""))
+        try:
+            info = os.stat(p)
+            if info.st_size != size:
+                return False
+            if digest.startswith("time "):
+                return digest == f"time {info.st_mtime_ns}"
+            hasher = hashlib.sha256()
+            with open(p, "rb") as f:
+                for piece in iter(lambda: f.read(1 << 20), b""):
+                    hasher.update(piece)
+            return hasher.hexdigest() == digest
+        except OSError:
+            return False
 
     def __bool__(self) -> bool:
         return bool(self.paths)
@@ -90,17 +129,22 @@ class Files:
         group = self.together.get(str(path), [str(path)])
         if any(p not in self.contents for p in group):
             return path, None
-        try:
-            if all(Path(p).is_file() and Path(p).read_bytes() == self.contents[p] for p in group):
-                return path, None
-        except OSError:
-            pass
+        if all(self._seen_here(p) for p in group):
+            return path, None
+        unsent = [p for p in group if self.contents[p] is None]
+        if unsent:
+            raise ExecutionError(f"{unsent[0]}: {self.identity[unsent[0]][0]:,} bytes, too large "
+                                 "to send to a worker that does not see it (over an eighth of "
+                                 "REFSHADE_MEMORY_LIMIT_GB): put it on a file system the "
+                                 "workers share")
         common = Path(os.path.commonpath([str(Path(p).parent) for p in group]))
         top = folder() / hashlib.sha256(str(path).encode()).hexdigest()[:16]
         for p in group:
             copy = top / Path(p).relative_to(common)
             copy.parent.mkdir(parents=True, exist_ok=True)
-            copy.write_bytes(self.contents[p])
+            data = self.contents[p]
+            assert data is not None
+            copy.write_bytes(data)
         return top / path.relative_to(common), top
 
     def local(self, path: Path, folder: Callable[[], Path]) -> Path:

@@ -148,3 +148,32 @@ def test_the_local_cluster_serves_no_page_unless_the_dashboard_is_asked_for():
     with executing(1, None, dashboard=True) as execution:
         port = execution.client.scheduler_info()["services"]["dashboard"]
         assert _http_status(port, "/json/identity.json") == 200
+
+
+@needs("distributed", "cryptography")
+def test_a_padded_image_is_not_read_whole_to_be_sent_to_a_worker(tmp_path):
+    """Issue 36, item 6: a 64 x 48 PNG padded to 1.2 GiB (sparse) checked on one local
+    worker, in a process capped at 2.5 GiB: the worker reads it where it lies (a
+    MemoryError traceback from the serialiser before)."""
+    import os
+    import resource
+    import subprocess
+    import sys
+
+    scene = tmp_path / "s.toml"
+    scene.write_text('[image]\nwidth = 64\nheight = 48\n[[lights]]\n[[objects]]\nshape = "sphere"\n')
+    image = tmp_path / "s.png"
+    from refshade import save_image
+
+    save_image(render(load_scene(scene)), image)
+    with open(image, "r+b") as f:
+        f.truncate(1200 << 20)
+    (tmp_path / "m.toml").write_text('[[case]]\nscene = "s.toml"\nimage = "s.png"\n')
+    cap = int(2.5 * 2**30)
+    done = subprocess.run(
+        [sys.executable, "-m", "refshade", "check", "--manifest", "m.toml", "--workers", "1"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=180,
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (cap, cap)),
+        env={**os.environ, "REFSHADE_MEMORY_LIMIT_GB": "0.5"})
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "MemoryError" not in done.stderr and "1 passed" in done.stdout
