@@ -282,6 +282,30 @@ def signed(value: float) -> str:
 JPEG_SIGNATURE = b"\xff\xd8\xff"
 
 
+FAILING_BYTES_PER_PIXEL = 450
+FAILING_BYTES_PER_SAMPLE = 200
+"""What a failing check holds beyond its own render: the conformance envelope's renders and
+the diagnosis's mistaken images (traced by tracemalloc on the die at 640 x 480, 1 to 3
+samples a side: 582, 1198 and 1975 bytes a pixel with the envelope; 534, 917 and 1412 with
+``strict``), rounded up."""
+
+
+def _room_for_a_failing_check(scene: Scene, enveloped: bool) -> None:
+    """CheckError, before the envelope and the diagnosis run, where what they hold would
+    pass the memory limit; what the verdict needs instead is said (nothing was written)."""
+    from .._memory import LIMIT_VARIABLE, human_bytes, memory_limit_bytes
+
+    pixels = scene.image.width * scene.image.height
+    need = pixels * (FAILING_BYTES_PER_PIXEL + FAILING_BYTES_PER_SAMPLE * scene.shading.supersample**2)
+    limit = memory_limit_bytes()
+    if need > limit:
+        what = "the conformance envelope and the diagnosis" if enveloped else "the diagnosis"
+        raise CheckError(f"the image fails against refshade's render, and {what} of a "
+                         f"{scene.image.width}x{scene.image.height} scene would need about "
+                         f"{human_bytes(need)}, over the memory limit of {human_bytes(limit)} "
+                         f"(set {LIMIT_VARIABLE}; or --strict --no-diagnosis for the verdict alone)")
+
+
 def _refuse_other_size(path: Path, expected: tuple[int, ...]) -> None:
     """The image file's declared size against the scene's, before it is decoded (an 8000^2
     PNG of 378 KiB takes a minute to decode for a 64 x 48 scene)."""
@@ -534,6 +558,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     bounds = Envelope(ours, ours, 1, [])
     judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
     enveloped = not strict and not judged.passed
+    if enveloped or (diagnose and not judged.passed):
+        _room_for_a_failing_check(scene, enveloped)
     if enveloped:
         with part(0.1, 0.2):
             if sampled is None:

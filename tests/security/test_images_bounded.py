@@ -143,3 +143,20 @@ def test_a_stored_reference_is_read_by_the_same_rules(tmp_path, bomb):
         assert done.returncode == 1, (name, text)
         assert "MemoryError" not in text and "INTERNALERROR" not in text, (name, text)
         assert ("decompression bomb" if name == "bomb" else "8000x8000") in text, (name, text)
+
+
+def test_a_failing_checks_envelope_and_diagnosis_count_against_the_limit(tmp_path):
+    """Item 7: a failing 1400 x 1400 check held 1.36 GiB where its render takes 417 MiB.
+    Now refused in one line before the envelope runs; the verdict alone still runs."""
+    from refshade._pipeline import with_overrides
+
+    scene = with_overrides(refshade.load_scene(DIE), width=1400, height=1400)
+    image = tmp_path / "wrong.png"
+    refshade.save_image(np.clip(refshade.render(scene) * 1.1, 0, 1), image)
+    done = _refshade("check", DIE, image, "--size", "1400x1400", limit_gb="0.9", memory_gb=3,
+                     timeout=120)
+    assert done.returncode == 2 and "over the memory limit" in one_error_line(done.stderr)
+    assert "--strict --no-diagnosis" in done.stderr
+    alone = _refshade("check", DIE, image, "--size", "1400x1400", "--strict", "--no-diagnosis",
+                      limit_gb="0.9", memory_gb=3, timeout=120)
+    assert alone.returncode == 1 and "FAIL" in alone.stdout, alone.stderr
