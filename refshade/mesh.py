@@ -179,21 +179,33 @@ def smooth_normals(positions: np.ndarray, faces: np.ndarray,
         total = at_position[corners]
         scale = np.bincount(corners, weights, minlength=len(merged))[corners]
     else:
+        # the corners of one position whose faces share a normal (a flat fan, a planar
+        # patch) give and take alike: they are compared once, as one (exact, and linear
+        # for a fan of coplanar faces whatever its valence)
+        key = np.concatenate([corners[:, None].astype(np.float64), unit_face[face_of]], axis=1)
+        distinct_key, alike = np.unique(key, axis=0, return_inverse=True)
+        alike = alike.ravel()
+        at = distinct_key[:, 0].astype(np.int64)
+        normal_of = distinct_key[:, 1:]
+        given = np.zeros((len(distinct_key), 3))
+        np.add.at(given, alike, contribution)
+        weight_of = np.bincount(alike, weights, minlength=len(distinct_key))
         limit = np.cos(np.radians(crease_angle))
-        order = np.argsort(corners, kind="stable")
-        _, start, count = np.unique(corners[order], return_index=True, return_counts=True)
+        order = np.argsort(at, kind="stable")
+        _, start, count = np.unique(at[order], return_index=True, return_counts=True)
         group = np.repeat(np.arange(len(start)), count)
         rank: np.ndarray = np.arange(len(order)) - start[group]
-        total = np.zeros((len(order), 3))
-        scale = np.zeros(len(order))
+        summed = np.zeros((len(order), 3))
+        scaled = np.zeros(len(order))
         rank = rank.astype(np.int64)
         for k in range(int(count.max(initial=0))):
             take = np.flatnonzero(count[group] > k)
             a = order[take]
             b = order[start[group[take]] + (rank[take] + k) % count[group[take]]]
-            near = np.einsum("ij,ij->i", unit_face[face_of[a]], unit_face[face_of[b]]) >= limit
-            np.add.at(total, a[near], contribution[b[near]])
-            np.add.at(scale, a[near], weights[b[near]])
+            near = np.einsum("ij,ij->i", normal_of[a], normal_of[b]) >= limit
+            np.add.at(summed, a[near], given[b[near]])
+            np.add.at(scaled, a[near], weight_of[b[near]])
+        total, scale = summed[alike], scaled[alike]
     length = np.linalg.norm(total, axis=-1)
     total[length <= 1e-9 * np.maximum(scale, 1e-300)] = 0.0    # cancelling normals: none
     normals = normalize(total)

@@ -87,3 +87,69 @@ def test_the_estimate_counts_what_the_readers_split(tmp_path):
         except Exception:  # noqa: BLE001 - a file the reader refuses needs no bound
             continue
         assert file_estimate(path).triangles >= drawn, text
+
+
+def _fan(count: int, height: float) -> str:
+    import numpy as np
+
+    angle = np.linspace(0, 2 * np.pi, count, endpoint=False)
+    rows = [f"v 0 0 {height}"] + [f"v {np.cos(a):.9f} {np.sin(a):.9f} 0" for a in angle]
+    rows += [f"f 1 {2 + i} {2 + (i + 1) % count}" for i in range(count)]
+    return "\n".join(rows) + "\n"
+
+
+def test_a_flat_fan_of_32000_triangles_with_a_crease_angle_is_fast(tmp_path):
+    """Item 4, in part: 32,000 coplanar triangles around one apex (over a minute before):
+    corners of one position that share a face normal are compared once. A cone's apex,
+    where every face normal differs, is still compared pair by pair (the closing note)."""
+    (tmp_path / "fan.obj").write_text(_fan(32_000, 0.0))
+    (tmp_path / "s.toml").write_text(
+        '[camera]\neye = [0, 0, 3]\n[[lights]]\n[[objects]]\nshape = "mesh"\npath = "fan.obj"\n'
+        'normals = "smooth"\ncrease_angle = 30\n')
+    done = subprocess.run([sys.executable, "-m", "refshade", "render", "s.toml", "-o", "s.png",
+                           "--size", "32x24"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+
+
+def test_creased_normals_are_the_rules_pair_by_pair():
+    """The grouping changes no normal: against the rule written out naively, on meshes
+    whose faces share normals (a cube's sides split into triangles) and on random ones."""
+    import numpy as np
+
+    from refshade.mesh import corner_angles, smooth_normals
+
+    def naive(positions, faces, angle):
+        merged, pid = np.unique(positions, axis=0, return_inverse=True)
+        fm = pid.ravel()[faces]
+        p = merged[fm]
+        n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        w = corner_angles(merged, fm)
+        out = np.zeros((len(faces), 3, 3))
+        for f in range(len(faces)):
+            for k in range(3):
+                total = np.zeros(3)
+                for g in range(len(faces)):
+                    for j in range(3):
+                        if fm[g, j] == fm[f, k] and n[f] @ n[g] >= np.cos(np.radians(angle)):
+                            total += w[g, j] * n[g]
+                out[f, k] = total / np.linalg.norm(total)
+        return out
+
+    rng = np.random.default_rng(7)
+    cube = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    cube_faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                           [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    cases = [(cube, cube_faces)]
+    for _ in range(3):
+        grid = rng.integers(0, 3, size=(12, 3)).astype(float)
+        cases.append((grid, rng.integers(0, 12, size=(20, 3))))
+    for positions, faces in cases:
+        keep = [f for f in faces if len(set(map(tuple, positions[f]))) == 3 and np.linalg.norm(
+            np.cross(positions[f[1]] - positions[f[0]], positions[f[2]] - positions[f[0]])) > 0]
+        faces = np.array(keep)
+        for angle in (30.0, 89.0):
+            new_positions, new_faces, normals, _ = smooth_normals(positions, faces, angle)
+            expected = naive(positions, faces, angle)
+            np.testing.assert_allclose(normals[new_faces], expected, atol=1e-12)
