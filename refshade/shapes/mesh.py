@@ -110,6 +110,9 @@ class FileEstimate:
     reading_bytes: int
 
 
+OBJ_BYTES_BASE = 3 << 19
+"""A read's fixed buffers, whatever the file's size (NumPy's text parser takes its lines in
+blocks of about a megabyte): 1.5 MiB, measured 1.0 MiB on a file of one triangle."""
 OBJ_BYTES_PER_LINE = 100
 """The fast OBJ reader's arrays per line of any kind (where each line starts and ends, its
 kind, the other lines' indices, sorted), measured and rounded up."""
@@ -152,6 +155,8 @@ def _obj_estimate(path: Path, raw: bytes) -> FileEstimate:
     words: with a line continuation every word may be a corner, and every byte outside ASCII
     may be a separator (a no-break space)."""
     data = np.frombuffer(raw, dtype=np.uint8)
+    if not len(data):
+        return FileEstimate(0, OBJ_BYTES_BASE)
     words = lines = triangles = 0
     begin = 0
     while begin < len(data):
@@ -166,8 +171,8 @@ def _obj_estimate(path: Path, raw: bytes) -> FileEstimate:
     if b"\\" in raw:
         triangles = max(triangles, words)
     words, triangles = words + hidden, triangles + hidden
-    return FileEstimate(triangles, OBJ_BYTES_PER_WORD * words + OBJ_BYTES_PER_TRIANGLE * triangles
-                        + OBJ_BYTES_PER_LINE * (lines + 1))
+    return FileEstimate(triangles, OBJ_BYTES_BASE + OBJ_BYTES_PER_WORD * words
+                        + OBJ_BYTES_PER_TRIANGLE * triangles + OBJ_BYTES_PER_LINE * (lines + 1))
 
 
 def _gltf_estimate(path: Path) -> FileEstimate:

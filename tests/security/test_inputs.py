@@ -160,8 +160,11 @@ def test_the_readers_peak_memory_is_within_their_estimate(tmp_path, kind):
     finally:
         tracemalloc.stop()
     # the guard must never under-count (peak <= estimate); 3x keeps it from refusing
-    # files that would fit (the constants are rounded up from these measurements)
-    assert peak <= estimate <= 3 * peak + 200_000, (kind, peak, estimate)
+    # files that would fit (the constants are rounded up from these measurements), beside
+    # the OBJ reader's fixed buffers (OBJ_BYTES_BASE)
+    from refshade.shapes.mesh import OBJ_BYTES_BASE
+
+    assert peak <= estimate <= 3 * peak + OBJ_BYTES_BASE + 200_000, (kind, peak, estimate)
 
 
 def test_a_gltf_mesh_drawn_by_many_nodes_is_counted_per_node(tmp_path):

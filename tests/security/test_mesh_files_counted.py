@@ -153,3 +153,62 @@ def test_creased_normals_are_the_rules_pair_by_pair():
             new_positions, new_faces, normals, _ = smooth_normals(positions, faces, angle)
             expected = naive(positions, faces, angle)
             np.testing.assert_allclose(normals[new_faces], expected, atol=1e-12)
+
+
+def test_random_obj_files_read_within_their_estimate(tmp_path_factory):
+    """A property test (hypothesis): whatever a valid OBJ holds (vertices, normals, faces of
+    3 to 6 corners, unknown statements, comments, blank lines, tabs, CRLF, indentation that
+    sends it to the line-by-line reader), the reader's traced peak is within the estimate
+    the memory limit is checked with."""
+    import tracemalloc
+    import warnings as warnings_module
+
+    hypothesis = pytest.importorskip("hypothesis")
+    st = hypothesis.strategies
+    from refshade.meshfiles import read_mesh_file
+    from refshade.shapes.mesh import _file_estimate, file_estimate
+
+    warm = tmp_path_factory.mktemp("warm") / "w.obj"
+    warm.write_text(TRIANGLE)
+    with warnings_module.catch_warnings():
+        warnings_module.simplefilter("ignore")
+        read_mesh_file(warm)           # what a first read imports is the process's, not the file's
+
+    @hypothesis.settings(max_examples=25, deadline=None, derandomize=True, database=None,
+                         suppress_health_check=list(hypothesis.HealthCheck))
+    @hypothesis.given(vertices=st.integers(3, 3000), faces=st.integers(1, 3000),
+                      corners=st.integers(3, 6), normals=st.booleans(),
+                      other=st.integers(0, 20_000), gap=st.sampled_from([" ", "\t", "  "]),
+                      crlf=st.booleans(), indent=st.booleans(), seed=st.integers(0, 2**16))
+    def within(vertices, faces, corners, normals, other, gap, crlf, indent, seed):
+        import numpy as np
+
+        rng = np.random.default_rng(seed)
+        lines = [f"v{gap}{x:.5f}{gap}{y:.5f}{gap}{z:.5f}" for x, y, z in rng.random((vertices, 3))]
+        if normals:
+            lines.append("vn 0 0 1")
+        index = rng.integers(1, vertices + 1, size=(faces, corners))
+        form = "{}//1" if normals else "{}"
+        lines += ["f" + "".join(gap + form.format(i) for i in row) for row in index]
+        kinds = ["frob 1 2", "# a comment", "", "g part", "s 1", "vt 0.5 0.5", "o thing"]
+        lines += [kinds[k] for k in rng.integers(0, len(kinds), size=other)]
+        order = rng.permutation(len(lines) - vertices) + vertices
+        body = lines[:vertices] + [lines[i] for i in order]
+        if indent:
+            body[-1] = "  " + body[-1]
+        text = ("\r\n" if crlf else "\n").join(body) + "\n"
+        path = tmp_path_factory.mktemp("obj") / "m.obj"
+        path.write_text(text, newline="")
+        _file_estimate.cache_clear()
+        estimate = file_estimate(path).reading_bytes
+        tracemalloc.start()
+        try:
+            with warnings_module.catch_warnings():
+                warnings_module.simplefilter("ignore")
+                read_mesh_file(path)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert peak <= estimate, (peak, estimate, vertices, faces, corners, other, indent)
+
+    within()
