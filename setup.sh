@@ -63,19 +63,21 @@ if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
   # `refshade render` does not pay for it
   "$VENV/bin/python" -c "from refshade._pipeline import compile_engine; print(f'setup: compiled engine ready ({compile_engine():.1f} s)')"
 fi
-# three.js, pinned by examples/webgl/package-lock.json, for the three.js example and its
-# browser test (the only npm package; it stays in examples/webgl/node_modules)
+# three.js and Khronos's glTF validator, pinned by examples/webgl/package-lock.json, for the
+# browser examples and their tests (they stay in examples/webgl/node_modules); npm ci runs
+# again only when the lock file changed
 if [ -z "${REFSHADE_MINIMAL:-}" ]; then
   WEBGL=examples/webgl
-  PINNED=$(sed -n 's/.*"three": "\(.*\)".*/\1/p' "$WEBGL/package.json")
-  if [ -f "$WEBGL/node_modules/three/package.json" ] \
-     && grep -q "\"version\": \"$PINNED\"" "$WEBGL/node_modules/three/package.json"; then
+  LOCK_SUM=$(sha256sum "$WEBGL/package-lock.json" | cut -d' ' -f1)
+  if [ -f "$WEBGL/node_modules/.refshade-stamp" ] \
+     && [ "$(cat "$WEBGL/node_modules/.refshade-stamp")" = "$LOCK_SUM" ]; then
     :
   elif command -v npm >/dev/null; then
     npm ci --prefix "$WEBGL" --no-audit --no-fund --loglevel=error >/dev/null \
-      && echo "setup: three.js $PINNED installed ($WEBGL/node_modules)"
+      && echo "$LOCK_SUM" > "$WEBGL/node_modules/.refshade-stamp" \
+      && echo "setup: three.js and the glTF validator installed ($WEBGL/node_modules)"
   else
-    echo "setup: npm is missing: the three.js example's test skips (install Node.js and npm)" >&2
+    echo "setup: npm is missing: the three.js example's and the glTF validator's tests skip" >&2
   fi
 fi
 echo "setup: ready ($VENV)"

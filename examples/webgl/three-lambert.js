@@ -19,7 +19,8 @@
 //
 // What no compensation reaches is listed in window.refshadeResult.not_drawable (and on the
 // page): GL's highlights (MeshLambertMaterial has none), a spot exponent, back materials,
-// one-sided lighting of back faces, ambient colour that follows the vertex colour.
+// one-sided lighting of back faces, ambient colour that follows the vertex colour, vertices
+// without a normal.
 //
 //   ?export=URL [&encoding=srgb]
 
@@ -40,6 +41,9 @@ export function notDrawable(state, materials, lost) {
   }
   if (state.cull === "front") reasons.push("cull front (three.js's BackSide reverses the normal)");
   if (lost.some((line) => line.startsWith("one-sided lighting"))) reasons.push("one-sided lighting of back faces");
+  // GL lights a zero normal with emission and ambient only; glTF holds unit normals, and
+  // three.js would normalise a zero one to NaN
+  if (lost.some((line) => line.includes("without a normal"))) reasons.push("vertices without a normal");
   const ambientLit = materials.some((m) => any(m.front.ambient) || any(m.back.ambient));
   state.lights.forEach((light, i) => {
     if (light.eye_space.position[3] === 0) return;

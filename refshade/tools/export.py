@@ -271,6 +271,31 @@ def _facing(z_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
     return matrix
 
 
+def unit_normals(positions: np.ndarray, normals: np.ndarray, faces: np.ndarray
+                 ) -> tuple[np.ndarray, int]:
+    """``normals`` with every zero one replaced by the unit normal of the first face that
+    uses its vertex ((0, 0, 1) where that face has no area either), and how many were: glTF
+    2.0 requires unit normals (section 3.7.2.1, NORMAL)."""
+    zero = ~np.any(normals != 0, axis=1)
+    if not zero.any():
+        return normals, 0
+    out = np.array(normals, dtype=np.float64)
+    corners = faces.ravel()
+    vertex, first = np.unique(corners, return_index=True)
+    face_of = np.full(len(normals), -1, dtype=np.int64)
+    face_of[vertex] = first // 3
+    for v in np.flatnonzero(zero):
+        n = np.array([0.0, 0.0, 1.0])
+        if face_of[v] >= 0:
+            a, b, c = positions[faces[face_of[v]]].astype(np.float64)
+            cross = np.cross(b - a, c - a)
+            length = float(np.linalg.norm(cross))
+            if length > 0.0:
+                n = cross / length
+        out[v] = n
+    return np.ascontiguousarray(out, dtype=normals.dtype), int(zero.sum())
+
+
 def gltf_camera(state: dict[str, Any]) -> tuple[dict[str, Any], list[float]]:
     """The scene's camera as a glTF camera (glTF 2.0, 5.12-5.14) and its node's matrix: the
     inverse of the view matrix (camera to world), column-major. gluPerspective's fovy is
@@ -399,8 +424,9 @@ def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
         accessors.append(accessor)
         return len(accessors) - 1
 
+    normals, filled = unit_normals(arrays["positions"], arrays["normals"], arrays["faces"])
     attributes = {"POSITION": add(arrays["positions"], 5126, "VEC3", 34962, bounds=True),
-                  "NORMAL": add(arrays["normals"], 5126, "VEC3", 34962)}
+                  "NORMAL": add(normals, 5126, "VEC3", 34962)}
     if "colors" in arrays:
         attributes["COLOR_0"] = add(arrays["colors"], 5126, "VEC4", 34962)
     primitives = []
@@ -426,11 +452,18 @@ def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
     lost: list[str] = []
     for light in state["lights"]:
         entry, matrix, missing = gltf_light(light)
-        nodes.append({"name": entry["name"], "matrix": matrix,
-                      "extensions": {"KHR_lights_punctual": {"light": len(lights)}}})
+        node: dict[str, Any] = {"name": entry["name"],
+                                "extensions": {"KHR_lights_punctual": {"light": len(lights)}}}
+        if matrix != _column_major(np.eye(4)):     # the identity is the default (5.25)
+            node["matrix"] = matrix
+        nodes.append(node)
         lights.append(entry)
         lost += missing
     lost += gltf_not_expressible(state, [] if back_slots is None else back_slots)
+    if filled:
+        lost.append(f"{filled} vertices without a normal (zero: GL lights them with emission "
+                    "and ambient only): glTF's normals are unit vectors (3.7.2.1), so theirs is "
+                    "their first face's (mesh.bin keeps the zeros)")
     lost += [f"emission {v:g} above 1 in material {m}" for m, material in
              enumerate(state["materials"]) for v in material["front"]["emission"][:3] if v > 1]
     blob = b"".join(blobs)

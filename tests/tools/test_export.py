@@ -210,7 +210,7 @@ def _light_nodes(document):
     lights = document["extensions"]["KHR_lights_punctual"]["lights"]
     for node in document["nodes"]:
         if "extensions" in node:
-            matrix = np.asarray(node["matrix"]).reshape(4, 4).T        # column-major
+            matrix = np.asarray(node.get("matrix", np.eye(4).ravel())).reshape(4, 4).T  # column-major
             yield lights[node["extensions"]["KHR_lights_punctual"]["light"]], matrix
 
 
@@ -286,3 +286,36 @@ def test_a_directional_light_of_no_direction_is_a_dark_gltf_light_not_nan(tmp_pa
     light = document["extensions"]["KHR_lights_punctual"]["lights"][0]
     assert light["type"] == "directional" and light["intensity"] == 0.0
     assert any("direction (0, 0, 0)" in line for line in document["extras"]["not_expressible"])
+
+
+VALIDATOR = Path(__file__).resolve().parents[2] / "examples" / "webgl"
+
+
+def test_every_exported_gltf_passes_khronos_validator(tmp_path):
+    """The catalogue's glTF (camera, KHR_lights_punctual, materials, buffers) and the
+    corner cases (back faces, a light of no direction) are valid glTF 2.0 for Khronos's own
+    validator: no error, no warning."""
+    import shutil
+    import subprocess
+
+    from refshade.tools.export import catalogue
+
+    if shutil.which("node") is None or not (VALIDATOR / "node_modules" / "gltf-validator").is_dir():
+        pytest.skip("needs node and gltf-validator (./setup.sh runs npm ci in examples/webgl)")
+    scenes = [refshade.load_scene(p) for p in catalogue()]
+    scenes += [_quad("none", False, -1.0), _quad("back", True, 1.0), refshade.scene_from_dict({
+        "image": {"width": 16, "height": 12}, "lights": [{"position": [0, 0, 0, 0]}],
+        "objects": [{"shape": "sphere"}]})]
+    files = []
+    for i, scene in enumerate(scenes):
+        export(scene, tmp_path / f"e{i}", width=32, height=24)
+        files.append(str(tmp_path / f"e{i}" / "scene.gltf"))
+    done = subprocess.run(["node", str(VALIDATOR / "validate-gltf.mjs"), *files],
+                          capture_output=True, text=True, timeout=300, check=True)
+    reports = [json.loads(line) for line in done.stdout.splitlines()]
+    assert len(reports) == len(files)
+    bad = [r for r in reports if r["errors"] or r["warnings"]]
+    assert not bad, bad
+    # zero normals (four catalogue scenes) are written as unit ones, and said so
+    lost = json.loads((tmp_path / "e0" / "scene.gltf").read_text())["extras"]["not_expressible"]
+    assert not any("without a normal" in line for line in lost)         # the die has none

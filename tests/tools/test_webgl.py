@@ -131,9 +131,9 @@ def test_three_js_loads_the_gltf_camera_and_lights_and_draws_gls_lambert(exports
         state = json.loads((root / "pixel" / name / "scene.json").read_text())
         assert page["cameras"] == 1 and page["lights"] == len(state["lights"]), (name, page)
     drawable = [name for name, page in said.items() if not page["not_drawable"]]
-    # the matte scenes (no highlight, no spot exponent, no back material): scenes/diffuse
-    # and four of the catalogue's
-    assert len(drawable) >= len(MATTE) + 4, {name: page["not_drawable"] for name, page in said.items()}
+    # the matte scenes (no highlight, no spot exponent, no back material, every normal a
+    # unit one): scenes/diffuse and two of the catalogue's
+    assert len(drawable) >= len(MATTE) + 2, {name: page["not_drawable"] for name, page in said.items()}
     failed = _failures(manifest, drawable)
     assert not failed, {name: v.report() for name, v in failed.items()}
     # and what it says it cannot draw as GL does, it indeed does not (a highlight is missing)
