@@ -309,8 +309,17 @@ def _room_for_a_failing_check(scene: Scene, enveloped: bool) -> None:
 def _refuse_other_size(path: Path, expected: tuple[int, ...]) -> None:
     """The image file's declared size against the scene's, before it is decoded (an 8000^2
     PNG of 378 KiB takes a minute to decode for a 64 x 48 scene)."""
+    from .._paths import regular_file_error
     from ..image import declared_size
 
+    if regular_file_error(path):
+        return                              # (read_other_image says what is wrong)
+    try:
+        with open(path, "rb") as f:
+            if f.read(3) == JPEG_SIGNATURE:
+                return                      # refused by read_other_image, with its reason
+    except OSError:
+        return                              # (read_other_image says what is wrong)
     try:
         found = declared_size(path, path.suffix.lower())
     except ValueError as exc:
@@ -325,6 +334,11 @@ def read_other_image(image: Any) -> OtherImage:
     """A path (PNG of 8 or 16 bits, EXR, ``.npy``), a uint8 array of levels or a float array;
     a JPEG is refused (lossy), an alpha channel kept apart (:func:`with_alpha`)."""
     if isinstance(image, (str, os.PathLike)):
+        from .._paths import regular_file_error
+
+        error = regular_file_error(Path(image))
+        if error:                  # never opened: a FIFO would block, a device never end
+            raise CheckError(f"{image}: {error}")
         try:
             with open(image, "rb") as f:
                 lossy = f.read(3) == JPEG_SIGNATURE

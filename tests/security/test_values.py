@@ -135,3 +135,15 @@ def test_a_hostile_hash_library_in_a_pytest_run_is_one_line(tmp_path):
     text = done.stdout + done.stderr
     assert "INTERNALERROR" not in text and "RecursionError" not in text
     assert "--refshade-hash-library" in text and "hashes.json" in text
+
+
+def test_an_image_that_is_a_fifo_is_refused_unopened(tmp_path, capsys):
+    fifo = tmp_path / "image.png"
+    os.mkfifo(fifo)
+    result: list[int] = []
+    reader = threading.Thread(target=lambda: result.append(run(capsys, "check", DIE, fifo)[0]),
+                              daemon=True)
+    reader.start()
+    reader.join(20)
+    assert not reader.is_alive(), "checking a FIFO hung"
+    assert result == [2]
