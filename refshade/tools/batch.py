@@ -35,12 +35,10 @@ from ..scene import Scene
 from ..scenefile import load_scene, read_toml
 from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files
-from .options import CHECK_OPTIONS, RENDER_OVERRIDES, did_you_mean, overridden, read_options
+from .options import OPTION_NAMES, RENDER_OVERRIDES, did_you_mean, overridden, read_options
 from .outputs import XML_MARK, json_text, publish_files
 
-OPTIONS = CHECK_OPTIONS
-RENDER_KEYS = RENDER_OVERRIDES
-CASE_KEYS = {"scene", "image", "name", "size", *OPTIONS, *RENDER_KEYS}
+CASE_KEYS = {"scene", "image", "name", *OPTION_NAMES}
 
 
 @dataclass
@@ -80,13 +78,7 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
     source = str(path)
     data = read_toml(path)
     top = {k: v for k, v in data.items() if k != "case"}
-    try:
-        given, render = read_options(top, source)
-    except SceneError as exc:
-        if not exc.reason.startswith("unknown option"):
-            raise
-        raise SceneError(source, exc.key, "unknown key" + exc.reason.removeprefix(
-            "unknown option").replace("the options are", "allowed at the top: case,")) from None
+    given, render = read_options(top, source, noun="key", also=("case",))
     shared = dict(defaults) | given | render
     where = {k: (source, k) for k in render}
     tables = data.get("case")
@@ -115,7 +107,7 @@ def read_manifest(path: Path, defaults: dict[str, Any], *,
         own, own_render = read_options({k: v for k, v in table.items()
                                         if k not in ("scene", "image", "name")}, source, f"{key}.")
         options = shared | own | own_render
-        render = {k: options.pop(k) for k in RENDER_KEYS if k in options}
+        render = {k: options.pop(k) for k in RENDER_OVERRIDES if k in options}
         named = where | {k: (source, f"{key}.{k}") for k in own_render}
         name = text(table.get("name", image.stem), f"{key}.name", source)
         if name in names:

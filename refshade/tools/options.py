@@ -66,16 +66,19 @@ def check_size(value: Any, key: str, source: str) -> tuple[int, int] | str:
     return int(w), int(h)
 
 
-def read_options(given: Mapping[str, Any], source: str, prefix: str = "",
-                 allowed: tuple[str, ...] = OPTION_NAMES) -> tuple[dict[str, Any], dict[str, Any]]:
+def read_options(given: Mapping[str, Any], source: str, prefix: str = "", *,
+                 noun: str = "option", also: tuple[str, ...] = ()
+                 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """``given`` split into the check's options (``size`` among them) and the render
     overrides, every value checked; SceneError naming ``source`` and ``prefix + name``
-    for an unknown name (with the nearest valid one) or a bad value. The overrides' values
-    are checked where they are applied (:func:`overridden`)."""
+    for an unknown name (with the nearest valid one, ``also`` the caller's own names beside
+    the options, ``noun`` what the message calls them) or a bad value. The overrides'
+    values are checked where they are applied (:func:`overridden`)."""
     for name in given:
-        if name not in allowed:
-            raise SceneError(source, f"{prefix}{name}", "unknown option" + did_you_mean(name, allowed)
-                             + f"; the options are {', '.join(allowed)}")
+        if name not in OPTION_NAMES and name not in also:
+            allowed = (*also, *OPTION_NAMES)
+            raise SceneError(source, f"{prefix}{name}", f"unknown {noun}"
+                             + did_you_mean(name, allowed) + f"; the {noun}s are {', '.join(allowed)}")
     options = {k: check(given[k], f"{prefix}{k}", source) for k, check in CHECK_OPTIONS.items()
                if k in given}
     if "size" in given:
