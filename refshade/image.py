@@ -158,6 +158,7 @@ ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (
          (0, 1, 1, 2))
 """The seven passes of Adam7 interlacing as (x0, y0, dx, dy) (ISO/IEC 15948, 8.2)."""
 CHUNK_PIECE = 1 << 20
+NOT_IHDR_FIRST = "its first chunk is not IHDR (ISO/IEC 15948, 5.6): not a valid PNG"
 
 
 def png_inflated_size(width: int, height: int, bit_depth: int, colour_type: int,
@@ -186,7 +187,7 @@ def check_png(path: Path) -> tuple[int, int]:
             raise ValueError("not a PNG file")
         head = f.read(8)
         if len(head) < 8 or head[4:8] != b"IHDR" or int.from_bytes(head[:4], "big") != 13:
-            raise ValueError("its first chunk is not IHDR (ISO/IEC 15948, 5.6): not a valid PNG")
+            raise ValueError(NOT_IHDR_FIRST)
         ihdr = f.read(13)
         if len(ihdr) < 13:
             raise ValueError("truncated in its IHDR chunk")
@@ -407,18 +408,17 @@ def declared_size(path: Path, suffix: str) -> tuple[int, int] | None:
             return int(x1) - int(x0) + 1, int(y1) - int(y0) + 1
         with open(path, "rb") as f:
             head = f.read(24)
-        if head[:8] == PNG_SIGNATURE:
-            if head[12:16] != b"IHDR":
-                raise ValueError("its first chunk is not IHDR (ISO/IEC 15948, 5.6): not a valid PNG")
-            return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    except Exception:  # noqa: BLE001 - any unreadable header: the decoder reports it
+        return None
+    if head[:8] == PNG_SIGNATURE:
+        if head[12:16] != b"IHDR":
+            raise ValueError(NOT_IHDR_FIRST)    # a size hidden past other chunks: refused
+        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    try:
         from PIL import Image
 
         with Image.open(path) as im:            # Pillow reads the header only here
             return im.size
-    except ValueError as exc:
-        if "IHDR" in str(exc):
-            raise                  # a PNG whose size is hidden past other chunks: refused
-        return None
     except Exception:  # noqa: BLE001 - any unreadable header: the decoder reports it
         return None
 

@@ -306,20 +306,11 @@ def _room_for_a_failing_check(scene: Scene, enveloped: bool) -> None:
                          f"(set {LIMIT_VARIABLE}; or --strict --no-diagnosis for the verdict alone)")
 
 
-def _refuse_other_size(path: Path, expected: tuple[int, ...]) -> None:
+def _refuse_other_size(path: Path, expected: tuple[int, int]) -> None:
     """The image file's declared size against the scene's, before it is decoded (an 8000^2
     PNG of 378 KiB takes a minute to decode for a 64 x 48 scene)."""
-    from .._paths import regular_file_error
     from ..image import declared_size
 
-    if regular_file_error(path):
-        return                              # (read_other_image says what is wrong)
-    try:
-        with open(path, "rb") as f:
-            if f.read(3) == JPEG_SIGNATURE:
-                return                      # refused by read_other_image, with its reason
-    except OSError:
-        return                              # (read_other_image says what is wrong)
     try:
         found = declared_size(path, path.suffix.lower())
     except ValueError as exc:
@@ -330,9 +321,10 @@ def _refuse_other_size(path: Path, expected: tuple[int, ...]) -> None:
                          "--size image)")
 
 
-def read_other_image(image: Any) -> OtherImage:
+def read_other_image(image: Any, expected: tuple[int, int] | None = None) -> OtherImage:
     """A path (PNG of 8 or 16 bits, EXR, ``.npy``), a uint8 array of levels or a float array;
-    a JPEG is refused (lossy), an alpha channel kept apart (:func:`with_alpha`)."""
+    a JPEG is refused (lossy), an alpha channel kept apart (:func:`with_alpha`). A file
+    whose declared size is not ``expected`` is refused before it is decoded."""
     if isinstance(image, (str, os.PathLike)):
         from .._paths import regular_file_error
 
@@ -348,6 +340,8 @@ def read_other_image(image: Any) -> OtherImage:
             raise CheckError(f"{image}: a JPEG: its compression moves colours by several levels, "
                              "so a verdict at a few levels cannot hold; write a PNG (8 or 16 "
                              "bits), an EXR or a .npy")
+        if expected is not None:
+            _refuse_other_size(Path(image), expected)
         try:
             values, bits = read_image(image)
             alpha = read_alpha(image)
@@ -531,10 +525,9 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     """
     if alpha not in ALPHA_CHOICES:
         raise CheckError(f"alpha: one of {', '.join(ALPHA_CHOICES)}, not {alpha!r}")
-    if isinstance(image, (str, os.PathLike)) and not isinstance(size, str):
-        _refuse_other_size(Path(image), (scene.image.width, scene.image.height) if size is None
-                           else (int(size[0]), int(size[1])))
-    theirs = read_other_image(image)
+    declared = None if isinstance(size, str) else (scene.image.width, scene.image.height) \
+        if size is None else (int(size[0]), int(size[1]))
+    theirs = read_other_image(image, declared)
     theirs, alpha_note = with_alpha(theirs, encode(np.asarray(scene.image.background), encoding),
                                     alpha)
     if isinstance(size, str) and size != "image":
