@@ -147,7 +147,7 @@ def _obj_counts(data: np.ndarray) -> tuple[int, int, int]:
     return len(word_at), len(breaks), triangles
 
 
-def _obj_estimate(path: Path, raw: bytes) -> FileEstimate:
+def _obj_estimate(raw: bytes) -> FileEstimate:
     """Every line of every kind and its words, counted by NumPy over the bytes, a block of
     whole lines at a time (:data:`ESTIMATE_BLOCK`; no line split, no word made): the readers
     hold about :data:`OBJ_BYTES_PER_WORD` a word and :data:`OBJ_BYTES_PER_LINE` a line; an
@@ -260,7 +260,7 @@ def _file_estimate(name: str, device: int, inode: int, size: int, changed: int,
             # the reader refuses it unread; so does the estimate, without reading it
             return FileEstimate(size // BYTES_PER_TRIANGLE_AT_LEAST, 8 * size)
         if suffix == ".obj":
-            return _obj_estimate(path, read_bytes(path, readable, "mesh file"))
+            return _obj_estimate(read_bytes(path, readable, "mesh file"))
         if suffix in (".gltf", ".glb"):
             return _gltf_estimate(path)
         triangles = -1

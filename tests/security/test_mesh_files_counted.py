@@ -63,7 +63,7 @@ def test_the_estimate_is_made_once_per_file(tmp_path, monkeypatch):
     mesh._file_estimate.cache_clear()
     calls = []
     real = mesh._obj_estimate
-    monkeypatch.setattr(mesh, "_obj_estimate", lambda path, raw: calls.append(path) or real(path, raw))
+    monkeypatch.setattr(mesh, "_obj_estimate", lambda raw: calls.append(len(raw)) or real(raw))
     scene = refshade.load_scene(tmp_path / "s.toml")
     refshade.render(scene, width=32, height=24)
     refshade.render(scene, width=32, height=24)
