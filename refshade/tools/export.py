@@ -366,7 +366,7 @@ def gltf_light(light: dict[str, Any]) -> tuple[dict[str, Any], list[float], list
     return entry, _column_major(_facing(-direction / np.linalg.norm(direction), origin)), lost
 
 
-def gltf_not_expressible(state: dict[str, Any], back_slots: Any) -> list[str]:
+def gltf_not_expressible(state: dict[str, Any], back_slots: set[int]) -> list[str]:
     """What of the scene's lighting glTF 2.0's metallic-roughness materials and
     KHR_lights_punctual cannot say (the state is under ``extras.refshade`` for those who
     draw it anyway)."""
@@ -397,14 +397,14 @@ def gltf_not_expressible(state: dict[str, Any], back_slots: Any) -> list[str]:
 
 
 def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
-         back_slots: Any = None) -> tuple[dict[str, Any], bytes]:
+         back_slots: set[int]) -> tuple[dict[str, Any], bytes]:
     """glTF 2.0 (Khronos, sections 3.6-3.7): one primitive per material slot, its triangles
     in drawing order, positions / normals / COLOR_0 shared; the camera (:func:`gltf_camera`)
     and the lights (KHR_lights_punctual, :func:`gltf_light`) as nodes; each material's
     diffuse as its base colour and its emission as ``emissiveFactor``; refshade's GL state
     under ``extras``, and what glTF cannot say of it in ``extras.not_expressible``.
 
-    ``back_slots``: the material slots whose back faces the image shows (None: any may).
+    ``back_slots``: the material slots whose back faces the image shows (:func:`back_facing_slots`).
     A material is ``doubleSided`` where GL draws its back faces: not culled, and shown or
     lit two-sided. Returns the document and its binary buffer."""
     blobs: list[bytes] = []
@@ -436,14 +436,13 @@ def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
         if len(faces):
             primitives.append({"attributes": attributes, "mode": 4, "material": slot,
                                "indices": add(faces.ravel(), 5125, "SCALAR", 34963)})
-    shown = range(len(state["materials"])) if back_slots is None else set(back_slots)
     two_side, culled = state["light_model"]["two_side"], state["cull"] == "back"
     materials = [{"name": f"material {m}",
                   "pbrMetallicRoughness": {"baseColorFactor": material["front"]["diffuse"],
                                            "metallicFactor": 0.0, "roughnessFactor": 1.0},
                   "emissiveFactor": [min(max(v, 0.0), 1.0)
                                      for v in material["front"]["emission"][:3]],
-                  "doubleSided": bool(not culled and (two_side or m in shown)),
+                  "doubleSided": bool(not culled and (two_side or m in back_slots)),
                   "extras": {"refshade": material}} for m, material in enumerate(state["materials"])]
     camera, camera_matrix = gltf_camera(state)
     nodes: list[dict[str, Any]] = [{"mesh": 0, "name": "scene"},
@@ -459,7 +458,7 @@ def gltf(state: dict[str, Any], arrays: dict[str, np.ndarray], buffer_name: str,
         nodes.append(node)
         lights.append(entry)
         lost += missing
-    lost += gltf_not_expressible(state, [] if back_slots is None else back_slots)
+    lost += gltf_not_expressible(state, back_slots)
     if filled:
         lost.append(f"{filled} vertices without a normal (zero: GL lights them with emission "
                     "and ambient only): glTF's normals are unit vectors (3.7.2.1), so theirs is "
