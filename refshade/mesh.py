@@ -154,6 +154,111 @@ def flat_normals(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
             np.repeat(unit_face, 3, axis=0), source)
 
 
+_LEAF = 8
+"""Normals a leaf of :func:`_sums_within_angle`'s trees holds: below this, pair by pair
+costs less than opening boxes."""
+_FRONTIER = 1 << 15
+"""(entry, node) pairs :func:`_sums_within_angle` works on at once: with a leaf's pairs
+about 8 MiB of arrays, whatever the mesh."""
+_MARGIN = 1e-12
+"""How far a box's bound on the cosine must clear the limit before the box is taken or left
+whole: far above the rounding of a three-term dot product of unit vectors (about 1e-16),
+so a box is decided only where each of its normals would be decided alike."""
+
+
+def _sums_within_angle(group: np.ndarray, normal: np.ndarray, value: np.ndarray,
+                       weight: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each entry ``a``, the sums of ``value[b]`` and ``weight[b]`` over the entries
+    ``b`` of its ``group`` with ``normal[a] . normal[b] >= limit`` (unit normals), in time
+    near-linear in the entries whatever a group's size.
+
+    A k-d tree over each group's normals, each node keeping its sums and bounding box. A
+    box wholly on one side of the plane ``normal[a] . x = limit`` is taken or left whole;
+    only boxes the plane cuts are opened, down to leaves compared pair by pair with the
+    naive rule's own test, so the same entries are summed (only the order of the additions
+    differs). Around a cone's apex, whose normals lie on a circle, a query opens O(log n)
+    boxes; the trees are built and searched level by level, every group at once."""
+    m = len(group)
+    summed, scaled = np.zeros((m, 3)), np.zeros(m)
+    if not m:
+        return summed, scaled
+    order = np.argsort(group, kind="stable")
+    in_order = group[order]
+    lo = np.flatnonzero(np.r_[True, in_order[1:] != in_order[:-1]])
+    hi = np.r_[lo[1:], m]
+    root_of = np.empty(m, dtype=np.int64)
+    root_of[order] = np.repeat(np.arange(len(lo)), hi - lo)
+    levels: list[tuple[np.ndarray, ...]] = []
+    first_id = 0
+    while len(lo):
+        bounds = np.stack([lo, hi], axis=1).ravel()
+        padded = np.concatenate([normal[order], np.zeros((1, 3))])     # hi may be m
+        box_min = np.minimum.reduceat(padded, bounds)[::2]
+        box_max = np.maximum.reduceat(padded, bounds)[::2]
+        node_value = np.add.reduceat(np.concatenate([value[order], np.zeros((1, 3))]), bounds)[::2]
+        node_weight = np.add.reduceat(np.r_[weight[order], 0.0], bounds)[::2]
+        split = hi - lo > _LEAF
+        child = np.full(len(lo), -1, dtype=np.int64)
+        child[split] = first_id + len(lo) + 2 * np.arange(int(split.sum()))
+        levels.append((lo, hi, box_min, box_max, node_value, node_weight, child))
+        first_id += len(lo)
+        if not split.any():
+            break
+        # each split node's range sorted along its box's widest axis and cut in the middle;
+        # everything else keeps its place (stable sort, coordinate 0 within other segments)
+        s_lo, s_hi = lo[split], hi[split]
+        sizes = s_hi - s_lo
+        axis = np.argmax(box_max[split] - box_min[split], axis=1)
+        position = np.repeat(s_lo - np.r_[0, np.cumsum(sizes)[:-1]], sizes) + np.arange(sizes.sum())
+        coordinate = np.zeros(m)
+        coordinate[position] = normal[order[position], np.repeat(axis, sizes)]
+        cut = np.zeros(m + 1, dtype=np.int64)
+        cut[s_lo] = 1
+        cut[s_hi] = 1
+        segment = np.cumsum(cut[:m])
+        order = order[np.lexsort((coordinate, segment))]
+        mid = s_lo + sizes // 2
+        lo, hi = np.stack([s_lo, mid], axis=1).ravel(), np.stack([mid, s_hi], axis=1).ravel()
+    n_lo, n_hi, n_min, n_max, n_value, n_weight, n_child = (np.concatenate(column)
+                                                             for column in zip(*levels))
+
+    def add(to: np.ndarray, values: np.ndarray, weights: np.ndarray) -> None:
+        for axis in range(3):
+            summed[:, axis] += np.bincount(to, values[:, axis], minlength=m)
+        scaled[:] += np.bincount(to, weights, minlength=m)
+
+    # the search's frontier of (entry, node) pairs, worked through in pieces of at most
+    # _FRONTIER pairs, depth first, so that memory stays bounded however many boxes a
+    # plane cuts
+    pending = [(np.arange(m), root_of)]
+    while pending:
+        query, node = pending.pop()
+        if len(query) > _FRONTIER:
+            half = len(query) // 2
+            pending += [(query[half:], node[half:]), (query[:half], node[:half])]
+            continue
+        facing = normal[query]
+        low_end, high_end = facing * n_min[node], facing * n_max[node]
+        least = np.minimum(low_end, high_end).sum(axis=1)
+        most = np.maximum(low_end, high_end).sum(axis=1)
+        whole = least >= limit + _MARGIN
+        add(query[whole], n_value[node[whole]], n_weight[node[whole]])
+        cut_by_plane = ~whole & (most >= limit - _MARGIN)
+        query, node = query[cut_by_plane], node[cut_by_plane]
+        leaf = n_child[node] < 0
+        at_leaf, leaf_node = query[leaf], node[leaf]
+        sizes = n_hi[leaf_node] - n_lo[leaf_node]
+        a = np.repeat(at_leaf, sizes)
+        b = order[np.repeat(n_lo[leaf_node] - np.r_[0, np.cumsum(sizes)[:-1]], sizes)
+                  + np.arange(sizes.sum())]
+        near = np.einsum("ij,ij->i", normal[a], normal[b]) >= limit
+        add(a[near], value[b[near]], weight[b[near]])
+        inner, inner_node = query[~leaf], n_child[node[~leaf]]
+        if len(inner):
+            pending.append((np.r_[inner, inner], np.r_[inner_node, inner_node + 1]))
+    return summed, scaled
+
+
 def smooth_normals(positions: np.ndarray, faces: np.ndarray,
                    crease_angle: float = 180.0) -> tuple[np.ndarray, ...]:
     """Normals averaged over the faces around each position (vertices at the same
@@ -190,21 +295,8 @@ def smooth_normals(positions: np.ndarray, faces: np.ndarray,
         given = np.zeros((len(distinct_key), 3))
         np.add.at(given, alike, contribution)
         weight_of = np.bincount(alike, weights, minlength=len(distinct_key))
-        limit = np.cos(np.radians(crease_angle))
-        order = np.argsort(at, kind="stable")
-        _, start, count = np.unique(at[order], return_index=True, return_counts=True)
-        group = np.repeat(np.arange(len(start)), count)
-        rank: np.ndarray = np.arange(len(order)) - start[group]
-        summed = np.zeros((len(order), 3))
-        scaled = np.zeros(len(order))
-        rank = rank.astype(np.int64)
-        for k in range(int(count.max(initial=0))):
-            take = np.flatnonzero(count[group] > k)
-            a = order[take]
-            b = order[start[group[take]] + (rank[take] + k) % count[group[take]]]
-            near = np.einsum("ij,ij->i", normal_of[a], normal_of[b]) >= limit
-            np.add.at(summed, a[near], given[b[near]])
-            np.add.at(scaled, a[near], weight_of[b[near]])
+        summed, scaled = _sums_within_angle(at, normal_of, given, weight_of,
+                                            float(np.cos(np.radians(crease_angle))))
         total, scale = summed[alike], scaled[alike]
     length = np.linalg.norm(total, axis=-1)
     total[length <= 1e-9 * np.maximum(scale, 1e-300)] = 0.0    # cancelling normals: none

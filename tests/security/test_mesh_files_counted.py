@@ -98,11 +98,13 @@ def _fan(count: int, height: float) -> str:
     return "\n".join(rows) + "\n"
 
 
-def test_a_flat_fan_of_32000_triangles_with_a_crease_angle_is_fast(tmp_path):
-    """Item 4, in part: 32,000 coplanar triangles around one apex (over a minute before):
-    corners of one position that share a face normal are compared once. A cone's apex,
-    where every face normal differs, is still compared pair by pair (the closing note)."""
-    (tmp_path / "fan.obj").write_text(_fan(32_000, 0.0))
+@pytest.mark.parametrize("height", [0.0, 0.5])
+def test_a_fan_of_32000_triangles_with_a_crease_angle_is_fast(tmp_path, height):
+    """Item 4: 32,000 triangles around one apex, flat (one normal) or a cone (32,000
+    normals, each face's neighbours an arc of them): over a minute before, a few seconds
+    now (the k-d tree of mesh._sums_within_angle). Bounded by the subprocess timeout; the
+    render's own time is under 2 s here."""
+    (tmp_path / "fan.obj").write_text(_fan(32_000, height))
     (tmp_path / "s.toml").write_text(
         '[camera]\neye = [0, 0, 3]\n[[lights]]\n[[objects]]\nshape = "mesh"\npath = "fan.obj"\n'
         'normals = "smooth"\ncrease_angle = 30\n')
@@ -110,6 +112,30 @@ def test_a_flat_fan_of_32000_triangles_with_a_crease_angle_is_fast(tmp_path):
                            "--size", "32x24"], cwd=tmp_path, capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 0, done.stderr
+
+
+def test_normals_scattered_around_one_apex_stay_within_time_and_memory():
+    """Item 4's worst case: 20,000 faces at one position with normals all over the sphere
+    (no order to exploit). The search's frontier is worked in bounded pieces: the traced
+    peak stays under 150 MiB (about 60 MiB measured; the naive pairs would take 3 GiB)."""
+    import tracemalloc
+
+    import numpy as np
+
+    from refshade.mesh import smooth_normals
+
+    rng = np.random.default_rng(3)
+    n = 20_000
+    spokes = rng.normal(size=(n, 3))
+    positions = np.r_[[[0.0, 0.0, 0.0]], spokes, spokes + 0.3 * rng.normal(size=(n, 3))]
+    faces = np.c_[np.zeros(n, dtype=int), 1 + np.arange(n), 1 + n + np.arange(n)]
+    tracemalloc.start()
+    try:
+        smooth_normals(positions, faces, 30.0)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 150 << 20
 
 
 def test_creased_normals_are_the_rules_pair_by_pair():
@@ -153,6 +179,35 @@ def test_creased_normals_are_the_rules_pair_by_pair():
             new_positions, new_faces, normals, _ = smooth_normals(positions, faces, angle)
             expected = naive(positions, faces, angle)
             np.testing.assert_allclose(normals[new_faces], expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("degrees", [1.0, 30.0, 90.0, 150.0])
+def test_sums_within_an_angle_are_the_pairs_summed(degrees):
+    """The tree's search sums what the rule names: against every pair compared, for groups
+    far above a leaf (several levels of boxes), normals on a circle (a cone), scattered, and
+    repeated along the axes (cosines of exactly 0 and 1: at 90 degrees the limit is 6e-17,
+    so a dot of 0 is out, and the margin must send those boxes to the pair test)."""
+    import numpy as np
+
+    from refshade.mesh import _sums_within_angle
+
+    limit = float(np.cos(np.radians(degrees)))
+    rng = np.random.default_rng(11)
+    circle = np.linspace(0, 2 * np.pi, 700, endpoint=False)
+    cone = np.c_[np.cos(circle), np.sin(circle), np.full(700, 0.4)]
+    axes = np.repeat(np.r_[np.eye(3), -np.eye(3)], 50, axis=0)
+    normals = np.r_[cone, rng.normal(size=(900, 3)), axes, rng.normal(size=(40, 3))]
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    group = np.r_[np.zeros(700), np.ones(900), np.full(300, 2), rng.integers(3, 9, 40)].astype(int)
+    shuffle = rng.permutation(len(group))
+    group, normals = group[shuffle], normals[shuffle]
+    value, weight = rng.normal(size=(len(group), 3)), rng.uniform(0.1, 3, len(group))
+    summed, scaled = _sums_within_angle(group, normals, value, weight, limit)
+    a, b = normals[:, None, :], normals[None, :, :]
+    cosine = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+    counted = (group[:, None] == group[None, :]) & (cosine >= limit)
+    np.testing.assert_allclose(summed, counted @ value, rtol=0, atol=1e-9)   # sums of ~1000 terms
+    np.testing.assert_allclose(scaled, counted @ weight, rtol=0, atol=1e-9)
 
 
 def test_random_obj_files_read_within_their_estimate(tmp_path_factory):
