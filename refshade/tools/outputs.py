@@ -13,10 +13,16 @@ at that moment match the recorded hash, judged on the file actually moved (see
 
 A run locks the folder (``flock`` on the folder itself: nothing is left behind) from its
 first check to its last write, so two runs cannot interleave. It builds its files in a
-hidden staging folder inside the output folder, then publishes them all or nothing: a
-journal naming the staged files and the stale ones is written first, then the files are
-moved in. An interrupted run is finished (journal present) or undone (no journal) by the
-next run, which recognises the leftovers as refshade's and cleans them.
+hidden staging folder inside the output folder, then publishes them all at one instant:
+the folder's next version is built in a hidden twin beside it (staying entries
+hard-linked, new files moved in) and the two are swapped with one
+``renameat2(RENAME_EXCHANGE)`` (:mod:`refshade.tools._swap`), so a reader sees the old
+folder or the new one, never a mix. Where that cannot be done (not Linux, no hard links,
+a parent folder refshade may not write) it publishes all or nothing behind a journal
+naming the staged files and the stale ones, written before the files are moved in. An
+interrupted run is finished (journal present) or undone (no journal, or a twin left
+beside the folder) by the next run, which recognises the leftovers as refshade's and
+cleans them.
 
 *Single files* (``render -o`` and its AOVs, ``--diff``, ``--json``, ``--junit``,
 ``matrices -o``) replace only a file refshade wrote, recognised by a structured marker at
@@ -45,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from .._files import ReplaceIf, ReplaceRefused, _umask, is_plain_file, move_into
+from . import _swap
 
 MANIFEST = ".refshade-output.json"
 JOURNAL = ".refshade-journal.json"
@@ -115,7 +122,8 @@ def _name_error(name: Any) -> str | None:
         return "not a file name"
     if name in (".", "..") or "/" in name or "\\" in name or "\0" in name or os.sep in name:
         return "not a plain name inside the folder"
-    if name in (MANIFEST, JOURNAL) or name.startswith(STAGING_PREFIX) or _LEFTOVER.match(name):
+    if name in (MANIFEST, JOURNAL) or name.startswith((STAGING_PREFIX, _swap.TWIN_PREFIX)) \
+            or _LEFTOVER.match(name):
         return "one of refshade's own bookkeeping names"
     return None
 
@@ -276,6 +284,7 @@ class OutputFolder:
         self.path, self.force = Path(path), force
         self.manifest: dict[str, dict[str, str]] = {}
         self._lock_fd: int | None = None
+        self._twin_fds: list[int] = []
         self.created = False
         self.committed = False
 
@@ -298,23 +307,38 @@ class OutputFolder:
                 raise OutputError(f"{self.path}: cannot make the folder ({exc.strerror})") from None
             else:
                 self.created = True
-        self._refuse_non_folder()
-        fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise OutputError(f"{self.path}: another refshade run is writing this folder; "
-                                  "run again when it has finished") from None
-            raise
+        fd = self._lock_current()
         self._lock_fd = fd
         try:
             self.recover()
             yield self
         finally:
             self._lock_fd = None
+            for held in [fd, *self._twin_fds]:
+                os.close(held)
+            self._twin_fds = []
+
+    def _lock_current(self) -> int:
+        """The lock on the folder now at the path. A publish swaps a new folder in under the
+        same name, so a lock taken on a folder that was swapped out meanwhile is let go and
+        taken again on the one that is there."""
+        for _ in range(8):
+            self._refuse_non_folder()
+            fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                    raise OutputError(f"{self.path}: another refshade run is writing this "
+                                      "folder; run again when it has finished") from None
+                raise
+            held, there = os.fstat(fd), os.lstat(self.path)
+            if (held.st_dev, held.st_ino) == (there.st_dev, there.st_ino):
+                return fd
             os.close(fd)
+        raise OutputError(f"{self.path}: another refshade run is writing this folder; "
+                          "run again when it has finished")
 
     def _refuse_non_folder(self) -> None:
         if os.path.islink(self.path):
@@ -324,8 +348,8 @@ class OutputFolder:
         if not self.path.exists() and not self.path.parent.is_dir():
             raise OutputError(f"{self.path}: the folder {self.path.parent} does not exist")
 
-    def _read_manifest(self) -> dict[str, dict[str, str]]:
-        marker = self.path / MANIFEST
+    def _read_manifest(self, folder: Path | None = None) -> dict[str, dict[str, str]]:
+        marker = (folder or self.path) / MANIFEST
         if not os.path.lexists(marker):
             return {}
         refused = OutputError(f"{self.path}: its {MANIFEST} is not refshade's; the folder is left alone")
@@ -373,6 +397,8 @@ class OutputFolder:
                 self._apply(plan, recovering=True)
             with contextlib.suppress(FileNotFoundError):
                 journal.unlink()
+        for twin in _swap.twins_of(self.path):
+            self._clear_twin(twin)
         with os.scandir(self.path) as entries:
             for entry in entries:
                 if entry.name.startswith(STAGING_PREFIX) and entry.is_dir(follow_symlinks=False):
@@ -386,6 +412,34 @@ class OutputFolder:
                     os.unlink(entry.path)          # a write of refshade's that never finished
                 elif match.group("old") and name in self.manifest:
                     self._settle_aside(name, Path(entry.path))
+
+    def _clear_twin(self, twin: Path) -> None:
+        """Empty a twin an interrupted publish left (the folder's next version not yet
+        swapped in, or its old one swapped out): what the folder holds as the same file, or
+        what either version's manifest recorded, goes; anything else returns to the folder
+        or stays in the twin (see :mod:`refshade.tools._swap`)."""
+        try:
+            fd = os.open(twin, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        except OSError:
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return                                  # (a run still building it)
+        try:
+            try:
+                recorded = [self.manifest, self._read_manifest(twin)]
+            except OutputError:
+                recorded = [self.manifest]
+
+            def refshades(path: Path, name: str) -> bool:
+                digest = _digest_file(path)
+                return any(m.get(name, {}).get("sha256") == digest for m in recorded)
+
+            _swap.clear(twin, self.path, refshades, (MANIFEST, JOURNAL), STAGING_PREFIX)
+        finally:
+            os.close(fd)
 
     def _settle_aside(self, name: str, aside: Path) -> None:
         """An aside copy left by a kill during a move: refshade's old bytes are removed; any
@@ -423,8 +477,9 @@ class OutputFolder:
         found = []
         with os.scandir(self.path) as entries:
             for entry in entries:
-                if entry.name in (MANIFEST, JOURNAL) or (entry.name.startswith(STAGING_PREFIX)
-                                                         and entry.is_dir(follow_symlinks=False)):
+                if entry.name in (MANIFEST, JOURNAL) or (
+                        entry.name.startswith((STAGING_PREFIX, _swap.TWIN_PREFIX))
+                        and entry.is_dir(follow_symlinks=False)):
                     continue
                 if entry.name in self.manifest and entry.is_file(follow_symlinks=False):
                     continue
@@ -480,6 +535,14 @@ class OutputFolder:
                 "files": {n: _digest_file(staging / n) for n in names},
                 "stale": [] if adding else sorted(n for n, e in self.manifest.items()
                                                   if e["tool"] == tool and n not in names)}
+        if not adding:
+            try:
+                self._publish_by_exchange(staging, plan)
+            except _swap.CannotExchange:
+                pass                                  # the journal's way, below
+            else:
+                shutil.rmtree(staging, ignore_errors=True)
+                return [self.path / n for n in names]
         from .._files import atomic_write
 
         with atomic_write(self.path / JOURNAL, "w") as f:
@@ -491,6 +554,68 @@ class OutputFolder:
         (self.path / JOURNAL).unlink()
         shutil.rmtree(staging, ignore_errors=True)
         return [self.path / n for n in names]
+
+    def _publish_by_exchange(self, staging: Path, plan: dict[str, Any]) -> None:
+        """Publish ``plan`` in one step: the folder's next version built in a twin beside it
+        (the entries that stay as hard links, the staged files moved in, the manifest
+        first), swapped in with one ``renameat2(RENAME_EXCHANGE)``, the old version then
+        emptied (:mod:`refshade.tools._swap`). CannotExchange: nothing visible changed and
+        the staged files are back in ``staging``."""
+        if not _swap.available():
+            raise _swap.CannotExchange(errno.ENOSYS, "no renameat2", str(self.path))
+        twin = _swap.new_twin(self.path)
+        fd = os.open(twin, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        self._twin_fds.append(fd)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)       # held until this run ends
+        files, stale = plan["files"], set(plan["stale"])
+        manifest = {n: e for n, e in self.manifest.items() if n not in stale}
+        manifest.update({n: {"sha256": sha, "tool": plan["tool"]} for n, sha in files.items()})
+        gone = {n for n in stale if self._is_recorded(n)}   # a stale file the user changed stays
+        moved: list[str] = []
+        exchanged = False
+        try:
+            with open(twin / MANIFEST, "x", encoding="utf-8") as f:
+                json.dump({"written_by": "refshade", "files": dict(sorted(manifest.items()))},
+                          f, indent=1)
+                f.write("\n")
+            os.chmod(twin / MANIFEST, 0o666 & ~_umask())
+            budget = [_swap.MAX_ENTRIES]
+            with os.scandir(self.path) as entries:
+                staying = [e.name for e in entries if e.name not in files and e.name not in gone
+                           and e.name not in (MANIFEST, JOURNAL)
+                           and not e.name.startswith((STAGING_PREFIX, _swap.TWIN_PREFIX))]
+            for name in staying:
+                _swap.link_tree(self.path / name, twin / name, budget)
+            for name in files:
+                os.rename(staging / name, twin / name)
+                moved.append(name)
+            os.chmod(twin, stat.S_IMODE(os.stat(self.path).st_mode))
+            for name in files:
+                if os.path.lexists(self.path / name) and not self._is_recorded(name):
+                    raise OutputError(f"{self.path / name}: was changed while refshade was "
+                                      "writing this folder; it is left alone and nothing was "
+                                      "published")
+            _swap.exchange(twin, self.path)
+            exchanged = True
+        except OSError as exc:
+            if isinstance(exc, _swap.CannotExchange):
+                raise
+            raise _swap.CannotExchange(exc.errno, exc.strerror, str(twin)) from None
+        finally:
+            if not exchanged:
+                for name in moved:
+                    with contextlib.suppress(OSError):
+                        os.rename(twin / name, staging / name)
+                _swap.clear(twin, self.path, own_files=(MANIFEST,))
+        self.committed = True
+        old = {"files": self.manifest}
+        self.manifest = manifest
+
+        def recorded_before(path: Path, name: str) -> bool:
+            sha = old["files"].get(name, {}).get("sha256", "")
+            return bool(sha) and _digest_file(path) == sha
+
+        _swap.clear(twin, self.path, recorded_before, (MANIFEST, JOURNAL), STAGING_PREFIX)
 
     def _apply(self, plan: dict[str, Any], *, recovering: bool) -> None:
         """Carry out a journal: move the staged files in (each replacing only refshade's

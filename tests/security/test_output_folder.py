@@ -10,8 +10,19 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from refshade.tools import outputs
+from refshade.tools import _swap, outputs
 from refshade.tools.outputs import MANIFEST, OutputError, OutputFolder, add_file, building
+
+
+@pytest.fixture(autouse=True, params=["exchange", "journal"])
+def publish_way(request, monkeypatch):
+    """Every folder promise holds both ways a folder is published: swapped in whole (Linux's
+    renameat2) and, where that cannot be, file by file behind the journal."""
+    if request.param == "journal":
+        monkeypatch.setattr(_swap, "_CALL", [None])
+    elif not _swap.available():
+        pytest.skip("renameat2 is not available here")
+    return request.param
 
 
 def sha(data: bytes) -> str:
@@ -106,7 +117,10 @@ def test_a_failed_build_leaves_the_folder_and_the_temporary_folder_as_they_were(
     assert not (tmp_path / "new").exists()                # the folder it made is gone again
 
 
-def test_a_publish_killed_after_its_journal_is_finished_by_the_next_run(tmp_path, monkeypatch):
+def test_a_publish_killed_after_its_journal_is_finished_by_the_next_run(tmp_path, monkeypatch,
+                                                                       publish_way):
+    if publish_way == "exchange":
+        pytest.skip("the journal's way only")
     out = tmp_path / "out"
     publish(out, {"a.png": b"a1", "b.png": b"b1", "c.png": b"c1"})
     real, moved = outputs.move_into, []
