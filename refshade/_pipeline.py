@@ -210,22 +210,11 @@ def start_compiled_engine(*, warm: bool = True) -> bool:
         if not engines.started():
             from .engines import numba_engine
 
-            if _own_process:
-                numba_engine.without_blas_probe()
+            numba_engine.without_blas_probe()
             if warm:
                 compile_engine()
             engines.mark_started()
     return True
-
-
-_own_process = False
-
-
-def own_process() -> None:
-    """Say that this process is refshade's own (the command line): the compiled engine may
-    then skip numba's BLAS probe (:func:`refshade.engines.numba_engine.without_blas_probe`)."""
-    global _own_process
-    _own_process = True
 
 
 def auto_start(enabled: bool) -> None:

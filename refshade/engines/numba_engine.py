@@ -856,19 +856,34 @@ def start_render() -> None:
     numba.set_num_threads(min(kernel_threads(), int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
 
 
+class _BlasProbe:
+    """numba's ``_HAVE_BLAS`` answered when numba code first asks (``if not _HAVE_BLAS``, in
+    its ``np.dot``/``np.vdot`` typing), by numba's own probe, once: the same answer it would
+    have given at import, only later."""
+
+    def __bool__(self) -> bool:
+        from numba.np import arraymath
+
+        answer = bool(arraymath._check_blas())  # type: ignore[no-untyped-call]
+        arraymath._HAVE_BLAS = answer
+        return answer
+
+
 def without_blas_probe() -> None:
-    """Import numba's array-math registry with SciPy's linear algebra hidden: its import-time
-    BLAS probe (``numba.np.linalg.ensure_blas``) would import ``scipy.linalg`` (0.4 s of a
-    cold start) for ``np.dot`` and kin, which refshade's kernels do not call. Only for
-    processes that are refshade's own (the command line): numba code of others in the same
-    process could not then call BLAS. Nothing where SciPy is already imported."""
+    """Import numba's array-math registry without its import-time BLAS probe
+    (``numba.np.linalg.ensure_blas`` imports ``scipy.linalg``: 0.3 to 0.4 s of a cold
+    start, for ``np.dot`` and kin, which refshade's kernels do not call). SciPy is hidden
+    during the import, and the probe's answer is replaced by :class:`_BlasProbe`, which
+    asks the same probe when numba code first needs it, so other numba code in the process
+    behaves as it would have. Nothing where SciPy or the registry is already imported."""
     if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules:
         return
     sys.modules["scipy.linalg"] = None  # type: ignore[assignment]   # import raises ImportError
     try:
-        import numba.np.arraymath  # noqa: F401
+        from numba.np import arraymath
     finally:
         del sys.modules["scipy.linalg"]
+    arraymath._HAVE_BLAS = _BlasProbe()
 
 
 def kernels() -> dict[str, Any]:

@@ -692,10 +692,6 @@ def main(argv: list[str] | None = None) -> int:
                 python_shows(message, category, filename, lineno, file, line)
 
         warnings.showwarning = show
-        if argv is None:             # the command line itself, not a caller's main([...])
-            from .._pipeline import own_process
-
-            own_process()
         return _main(argv)
 
 

@@ -503,21 +503,26 @@ def test_a_frame_too_large_to_keep_is_sampled_again_for_each_pass(monkeypatch):
     assert again._kept == {}
 
 
-def test_the_command_line_skips_numbas_blas_probe_and_leaves_scipy_importable():
-    """In refshade's own process the compiled engine starts without numba importing SciPy's
-    linear algebra (0.4 s), and SciPy stays importable afterwards."""
+def test_the_engine_starts_without_numbas_blas_probe_and_others_numba_code_keeps_blas():
+    """The compiled engine starts without numba importing SciPy's linear algebra (0.3 to
+    0.4 s of a start), in any process; numba code of others in the same process still gets
+    the answer numba's probe gives (here: BLAS present, so np.correlate of floats, the one
+    user of the probe's answer, takes BLAS's path and the probe runs then), and SciPy stays
+    importable."""
     import subprocess
     import sys
 
     pytest.importorskip("scipy")
-    code = ("import sys, refshade\n"
+    code = ("import sys, numpy as np, numba, refshade\n"
             "from refshade import _pipeline\n"
-            "_pipeline.own_process()\n"
             "_pipeline.start_compiled_engine(warm=False)\n"
             "refshade.render({'image': {'width': 16, 'height': 12}, 'lights': [{}],"
             " 'objects': [{'shape': 'sphere'}]}, engine='numba')\n"
             "skipped = 'scipy.linalg' not in sys.modules\n"
+            "theirs = numba.njit(lambda a, b: np.correlate(a, b)[0])\n"
+            "value = theirs(np.arange(3.0), np.arange(3.0))\n"
+            "from numba.np import arraymath\n"
             "import scipy.linalg\n"
-            "print(skipped, scipy.linalg.det([[2.0]]))\n")
+            "print(skipped, value, arraymath._HAVE_BLAS, scipy.linalg.det([[2.0]]))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["True", "2.0"]
+    assert out.stdout.split() == ["True", "5.0", "True", "2.0"]
