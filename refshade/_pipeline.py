@@ -415,8 +415,11 @@ def window_depth(z_eye: np.ndarray, projection: np.ndarray) -> np.ndarray:
 
 
 def local_viewer(scene: Scene) -> bool:
-    """GL_LIGHT_MODEL_LOCAL_VIEWER as lit: an orthographic viewer is at infinity."""
-    return scene.light_model.local_viewer and not scene.camera.orthographic
+    """GL_LIGHT_MODEL_LOCAL_VIEWER as lit: with it, the view vector is the direction from the
+    point to the eye-coordinate origin ``(0, 0, 0, 1)``, whatever the projection (OpenGL 2.1,
+    section 2.14.1, the definition of ``VP_e``: under glOrtho too, as Mesa's fixed function
+    lights); without it, ``(0, 0, 1)``."""
+    return scene.light_model.local_viewer
 
 
 def projection_of(scene: Scene) -> np.ndarray:

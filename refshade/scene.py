@@ -158,8 +158,8 @@ class Camera:
     """``gluLookAt(eye, target, up)`` followed by ``gluPerspective(fovy, aspect, near, far)``,
     or with ``projection = "orthographic"`` by ``glOrtho(-w/2, w/2, -h/2, h/2, near, far)``
     with ``h = height`` (the view volume's full height in eye units; ``fovy`` unused) and
-    ``w = h * aspect``. An orthographic viewer is infinite by nature: lighting uses the
-    view direction (0, 0, 1) whatever ``light_model.local_viewer`` says."""
+    ``w = h * aspect``. ``light_model.local_viewer`` lights with the direction to the
+    eye-coordinate origin under either projection (OpenGL 2.1, 2.14.1)."""
 
     eye: Vec3 = checked((0.0, 0.0, 5.0), vector(3))
     target: Vec3 = checked((0.0, 0.0, 0.0), vector(3))

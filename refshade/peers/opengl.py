@@ -168,8 +168,7 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshe
     GL.glEnable(GL.GL_LIGHTING)
     lm = scene.light_model
     GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, lm.ambient)
-    # an orthographic viewer is infinite (refshade.scene.Camera); Mesa would use the eye point
-    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(lm.local_viewer and not cam.orthographic))
+    GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(lm.local_viewer))
     GL.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, int(lm.two_side))
     for i, light in enumerate(scene.lights):
         gl_light = GL.GL_LIGHT0 + i

@@ -179,7 +179,7 @@ def case_line(case: Case, width: int = 24) -> str:
         return f"PASS  {name:<{width}} {numbers}"
     why = v.reasons[0] if v.reasons else ""
     if v.causes:
-        why += f"; caused by {v.causes[0].id} ({100 * v.causes[0].explained:.0f} %)"
+        why += f"; caused by {v.causes[0].id} ({v.causes[0].share_text()} %)"
     elif v.diagnosed and v.object_failed:
         why += "; no known mistake explains it"
     return f"FAIL  {name:<{width}} {numbers}: {why}"

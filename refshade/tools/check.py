@@ -96,6 +96,41 @@ class Region:
 
 
 @dataclass
+class BackgroundOff:
+    """The background's pixels beyond the tolerance: how many, their bounding box
+    (inclusive), the largest difference in levels, and their most common colour."""
+
+    pixels: int
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    max_levels: float
+    theirs: tuple[int, ...]
+
+    @classmethod
+    def of(cls, off: np.ndarray, levels: np.ndarray, actual: np.ndarray) -> BackgroundOff | None:
+        """``off``: (H, W) the background's pixels beyond tolerance; ``levels``: (H, W) each
+        pixel's difference; ``actual``: (H, W, 3) the image as stored."""
+        ys, xs = np.nonzero(off)
+        if not len(ys):
+            return None
+        return cls(len(ys), int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max()),
+                   float(levels[off].max()), _most_common(actual[off]))
+
+    def words(self, tolerance: float, bits: int | None, scene: tuple[int, ...]) -> str:
+        largest = f"{self.max_levels:.{0 if bits == 8 else 3}f}"
+        return (f"{self.pixels} pixels off by more than {tolerance:g} levels in x "
+                f"{self.x0}..{self.x1}, y {self.y0}..{self.y1}, largest {largest} levels "
+                f"(yours {' '.join(map(str, self.theirs))} there, the scene's "
+                f"{' '.join(map(str, scene))})")
+
+    def as_json(self) -> dict[str, Any]:
+        return {"pixels": self.pixels, "x0": self.x0, "y0": self.y0, "x1": self.x1,
+                "y1": self.y1, "max_levels": round(self.max_levels, 3), "theirs": list(self.theirs)}
+
+
+@dataclass
 class Verdict:
     passed: bool
     object_pixels: int
@@ -130,6 +165,7 @@ class Verdict:
     freedoms: list[str] = field(default_factory=list)   # the envelope's freedoms
     notes: list[str] = field(default_factory=list)      # what was done to the image (alpha)
     smooth: np.ndarray | None = field(default=None, repr=False)   # (H, W) the judged pixels
+    background_off: BackgroundOff | None = None   # the background's pixels beyond tolerance
     _flip: tuple[np.ndarray, float] | None = field(default=None, repr=False)
 
     @property
@@ -159,9 +195,12 @@ class Verdict:
             if self.background_matches:
                 lines.append(f"background: {self.background_pixels} pixels, as the scene's")
             else:
-                lines.append("background differs: yours {}, the scene's {}".format(
-                    " ".join(map(str, self.background_theirs)),
-                    " ".join(map(str, self.background_scene))))
+                lines.append("background differs: " + (
+                    self.background_off.words(self.tolerance, self.bits,
+                                              self.background_scene)
+                    if self.background_off is not None else
+                    "yours {}, the scene's {}".format(" ".join(map(str, self.background_theirs)),
+                                                      " ".join(map(str, self.background_scene)))))
         if self.regions:
             lines.append(f"largest failing region: {self.regions[0].words()}"
                          + (f" ({len(self.regions)} regions)" if len(self.regions) > 1 else ""))
@@ -219,14 +258,17 @@ class Verdict:
         if not self.diagnosed:
             return ["diagnosis skipped"]
         causes = self.causes
-        lines = [] if causes else ["no known mistake explains it"]
+        lines = [] if causes else ["no known mistake explains it" + (
+            "" if self.diagnosis else "; nothing in the catalogue comes near")]
         shown = causes[:3] if causes else self.diagnosis
         for kind in KIND_ORDER:
             for e in (e for e in shown if e.kind == kind):
                 role = ("hint" if kind == "hint" else "cause") if e.cause else "nearest"
                 what = " + ".join(e.kinds) if e.parts else kind
-                lines.append(f"{role} ({what}): {e.id} explains {100 * e.explained:.0f} % "
-                             f"({e.description})")
+                why_not = f"; against its image the image still fails: {e.remains}" \
+                    if e.remains and not e.cause else ""
+                lines.append(f"{role} ({what}): {e.id} explains {e.share_text()} % "
+                             f"({e.description}){why_not}")
         return lines
 
     @property
@@ -248,7 +290,9 @@ class Verdict:
             "background": {"pixels": self.background_pixels, "matches": self.background_matches,
                            "share_within": self.background_share_within,
                            "theirs": list(self.background_theirs),
-                           "scene": list(self.background_scene)},
+                           "scene": list(self.background_scene),
+                           "off": None if self.background_off is None
+                           else self.background_off.as_json()},
             "regions": [vars(r) for r in self.regions],
             "envelope": {"strict": self.strict, "needed": self.enveloped,
                          "renders": self.renders, "freedoms": list(self.freedoms)},
@@ -583,6 +627,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     scene_background = tuple(int(v) for v in to_8bit(encode(scene.image.background, encoding)))
     actual = to_8bit(theirs.values)
     theirs_background = _most_common(actual[background]) if nb else scene_background
+    background_off = BackgroundOff.of(background & (levels > tolerance), levels, actual) \
+        if nb and background_within < 1.0 else None
     if nb and background_within < share and not ignore_background:
         reasons.append("background differs from the scene's")
     linear_difference = difference[obj] / 255.0
@@ -591,7 +637,7 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         max_levels=float(levels[obj].max()) if n else 0.0, bias=judged.bias,
         regions=judged.regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
-        background_scene=scene_background,
+        background_scene=scene_background, background_off=background_off,
         tolerance=tolerance, share=share, reasons=reasons, difference=difference,
         reference=display, actual=actual, failing=judged.failing,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,

@@ -205,14 +205,11 @@ def face_normals(data: ShadingInput) -> ShadingInput:
 
 def input_change(scene: Scene, mistake: str) -> Change | None:
     """How ``mistake`` changes the shading's inputs, or None when it cannot show in the scene
-    (no attenuated light for ``attenuation-ignored``, an orthographic viewer that is at
-    infinity either way for ``viewer-swapped``...)."""
+    (no attenuated light for ``attenuation-ignored``...)."""
     lights, lm = scene.lights, scene.light_model
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)
     if mistake == "viewer-swapped":
-        if cam.orthographic:
-            return None
         return lambda d: dataclasses.replace(d, local_viewer=not d.local_viewer)
     if mistake == "ambient-missing":
         return lambda d: _lights_changed(dataclasses.replace(d, global_ambient=BLACK), ambient=BLACK)
@@ -599,6 +596,7 @@ class Explanation:
     description: str
     cause: bool = False
     parts: tuple[str, ...] = ()
+    remains: str = ""       # why a near entry is not the cause: what still fails against it
 
     @property
     def kind(self) -> str:
@@ -616,7 +614,17 @@ class Explanation:
                "cause": self.cause, "description": self.description}
         if self.parts:
             out["parts"] = [{"id": p, "kind": KINDS[p]} for p in self.parts]
+        if self.remains:
+            out["remains"] = self.remains
         return out
+
+    def share_text(self) -> str:
+        """The share in percent, never rounded up to 100 when something is left."""
+        percent = 100 * self.explained
+        whole = f"{percent:.0f}"
+        if whole == "100" and self.explained < 1.0:
+            return f"{min(percent, 99.9):.1f}" if percent < 99.95 else "99.9+"
+        return whole
 
 
 CAUSE_SHARE = 0.95
@@ -686,6 +694,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     passing: set[str] = set()          # the causes whose image the image passes against
 
     def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
+        remains = ""
         image = passes.image(recipe, ours)
         explained = 1.0 - _squared_levels(theirs_levels, image) / total
         rasterised = not passes.sampled.exact or recipe.method is not None
@@ -704,9 +713,11 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             if verdict.passed:
                 passing.add(name)
             cause = verdict.passed or (cause and not (verdict.regions and verdict.regions[0].eroded))
+            if not cause:
+                remains = verdict.reasons[0] if verdict.reasons else ""
         description = (" and ".join(DESCRIPTIONS[p] for p in parts) if parts
                        else DESCRIPTIONS[name])
-        return Explanation(name, explained, description, cause, parts)
+        return Explanation(name, explained, description, cause, parts, remains)
 
     def by_strength(e: Explanation) -> tuple[bool, float]:
         return (e.id not in passing, -e.explained)

@@ -122,8 +122,8 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
                f"{BIAS_LEVELS:g}), failing regions (not lines along edges) "
                f"{sum(r.eroded > 0 for r in verdict.regions)} (none allowed)")
     lines = verdict.diagnosis_lines()
-    if lines and lines[0] == "no known mistake explains it":
-        lines[0] = "unexplained: no known mistake explains it"
+    if lines and lines[0].startswith("no known mistake explains it"):
+        lines[0] = "unexplained: " + lines[0]
     explanation = "; ".join(lines)
     if verdict.term_words():
         explanation += ("; " if explanation else "") + "by terms: " + ", ".join(verdict.term_words())

@@ -177,11 +177,12 @@ class VertexVerdict:
         lines += [f"fails: {r}" for r in self.reasons]
         if not self.passed and self.diagnosed:
             if self.causes:
-                lines += [f"cause ({e.kind}): {e.id} explains {100 * e.explained:.0f} % "
+                lines += [f"cause ({e.kind}): {e.id} explains {e.share_text()} % "
                           f"({e.description})" for e in self.causes]
             else:
-                lines.append("no known mistake explains it")
-                lines += [f"nearest ({e.kind}): {e.id} explains {100 * e.explained:.0f} % "
+                lines.append("no known mistake explains it" + (
+                    "" if self.diagnosis else "; nothing in the catalogue comes near"))
+                lines += [f"nearest ({e.kind}): {e.id} explains {e.share_text()} % "
                           f"({e.description})" for e in self.diagnosis]
         lines.append("PASS" if self.passed else "FAIL")
         return "\n".join(lines)

@@ -137,19 +137,31 @@ def test_an_orthographic_sphere_is_a_circle_of_its_own_size(method):
     assert abs(xs.mean() + 0.5 - 210) < 0.1 and abs(ys.mean() + 0.5 - 120) < 0.1
 
 
-def test_orthographic_exact_and_phong_agree_and_light_with_an_infinite_viewer():
+def test_orthographic_exact_and_phong_agree_and_a_local_viewer_is_at_the_eye_origin():
+    """Under glOrtho, ``local_viewer`` lights with the direction to the eye-coordinate origin
+    (OpenGL 2.1, 2.14.1), in both methods; without it the view direction is (0, 0, 1)."""
     base = {"image": {"width": 120, "height": 90},
             "camera": {"eye": [2, 1.5, 5], "projection": "orthographic", "height": 3.0},
             "lights": [{"position": [1, 2, 3, 1]}],
             "objects": [{"shape": "sphere", "radius": 1.0, "segments": 256, "rings": 128,
                          "material": {"specular": [0.8, 0.8, 0.8], "shininess": 40.0}}]}
-    exact = refshade.render_detailed({**base, "shading": {"method": "exact"}})
-    phong = refshade.render_detailed({**base, "shading": {"method": "phong"}})
-    inside = (exact.coverage == 1) & (phong.coverage == 1)
-    assert np.abs(exact.image - phong.image)[inside].max() < 2 / 255     # tessellation only
+    for model in ({}, {"local_viewer": True}):
+        scene = {**base, "light_model": model}
+        exact = refshade.render_detailed({**scene, "shading": {"method": "exact"}})
+        phong = refshade.render_detailed({**scene, "shading": {"method": "phong"}})
+        inside = (exact.coverage == 1) & (phong.coverage == 1)
+        assert np.abs(exact.image - phong.image)[inside].max() < 2 / 255     # tessellation only
+    infinite = refshade.render_detailed({**base, "shading": {"method": "exact"}}, aovs=True)
     local = refshade.render({**base, "light_model": {"local_viewer": True},
                              "shading": {"method": "exact"}})
-    assert np.array_equal(local, exact.image)          # no eye point to look from
+    # the highlight moves: the sphere is 5.8 units from the eye, so the view vectors of its
+    # visible points turn by up to 10 degrees, and the shininess-40 lobe follows them (16
+    # levels here; 8 is far above any rounding)
+    assert np.abs(local - infinite.image).max() > 8 / 255
+    # the one point where both viewers agree is straight ahead of the eye: the pixel whose
+    # view ray passes through the eye-coordinate origin, the image's centre
+    centre = (45, 60)
+    assert np.abs(local[centre] - infinite.image[centre]).max() < 1 / 255
 
 
 def test_orthographic_depth_of_a_facing_plane_is_glortho_s():

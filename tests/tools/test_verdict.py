@@ -92,3 +92,23 @@ def test_every_visible_mistake_fails_and_is_named_first(scenes, name, mistake):
                     f">= {VISIBLE_LEVELS} levels)")
     assert not verdict.passed, verdict.report()
     assert first == mistake, verdict.report()      # named as the cause, not merely the nearest
+
+
+@pytest.mark.parametrize("local", [True, False], ids=["local", "infinite"])
+def test_under_glortho_the_viewer_is_opengls_and_a_swapped_one_is_named(local):
+    """glOrtho with and without a local viewer (OpenGL 2.1, 2.14.1: the view vector to the
+    eye-coordinate origin whatever the projection): the user's shader, which lights by GL's
+    definition alone, passes, and with the viewers swapped fails with ``viewer-swapped``."""
+    scene = refshade.scene_from_dict({
+        "image": {"width": 160, "height": 120},
+        "camera": {"eye": [1.0, 0.8, 3.0], "projection": "orthographic", "height": 2.6},
+        "light_model": {"local_viewer": local},
+        "lights": [{"position": [2.0, 3.0, 4.0, 1.0]}],
+        "shading": {"method": "phong"},
+        "objects": [{"shape": "sphere", "radius": 1.0, "segments": 96, "rings": 48,
+                     "material": {"specular": [0.9, 0.9, 0.9], "shininess": 30.0}}]})
+    right = check_image(scene, to_levels(shade_like_a_user(scene)))
+    assert right.passed, right.report()
+    wrong = check_image(scene, to_levels(shade_like_a_user(scene, "viewer-swapped")))
+    assert not wrong.passed and wrong.causes and wrong.causes[0].id == "viewer-swapped", \
+        wrong.report()
