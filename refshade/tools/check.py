@@ -166,6 +166,8 @@ class Verdict:
     notes: list[str] = field(default_factory=list)      # what was done to the image (alpha)
     smooth: np.ndarray | None = field(default=None, repr=False)   # (H, W) the judged pixels
     background_off: BackgroundOff | None = None   # the background's pixels beyond tolerance
+    outline_pixels: int = 0                   # along outlines and colour jumps: not judged
+    outline_off: int = 0                      # of those, beyond the tolerance (and envelope)
     _flip: tuple[np.ndarray, float] | None = field(default=None, repr=False)
 
     @property
@@ -201,6 +203,11 @@ class Verdict:
                     if self.background_off is not None else
                     "yours {}, the scene's {}".format(" ".join(map(str, self.background_theirs)),
                                                       " ".join(map(str, self.background_scene)))))
+        if self.outline_off:
+            lines.append(f"outlines and colour jumps (coverage, not judged): {self.outline_off} "
+                         f"of {self.outline_pixels} pixels differ by more than "
+                         f"{self.tolerance:g} levels"
+                         + (" beyond the envelope" if self.enveloped else ""))
         if self.regions:
             lines.append(f"largest failing region: {self.regions[0].words()}"
                          + (f" ({len(self.regions)} regions)" if len(self.regions) > 1 else ""))
@@ -267,6 +274,11 @@ class Verdict:
                 what = " + ".join(e.kinds) if e.parts else kind
                 why_not = f"; against its image the image still fails: {e.remains}" \
                     if e.remains and not e.cause else ""
+                if e.partial:
+                    why_not = f"; the rest fails too: {e.remains}; " + (
+                        f"nearest for the rest: {e.rest_nearest} explains "
+                        f"{100 * e.rest_explained:.0f} % of it" if e.rest_nearest else
+                        "no known mistake explains the rest")
                 lines.append(f"{role} ({what}): {e.id} explains {e.share_text()} % "
                              f"({e.description}){why_not}")
         return lines
@@ -293,6 +305,7 @@ class Verdict:
                            "scene": list(self.background_scene),
                            "off": None if self.background_off is None
                            else self.background_off.as_json()},
+            "outline": {"pixels": self.outline_pixels, "off": self.outline_off},
             "regions": [vars(r) for r in self.regions],
             "envelope": {"strict": self.strict, "needed": self.enveloped,
                          "renders": self.renders, "freedoms": list(self.freedoms)},
@@ -517,10 +530,13 @@ class Judgement:
 
 
 def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarray,
-          smooth: np.ndarray, tolerance: float, share: float) -> Judgement:
+          smooth: np.ndarray, tolerance: float, share: float,
+          difference: np.ndarray | None = None) -> Judgement:
     """The object's verdict for stored ``values`` against the envelope ``bounds``: the
-    share away from jumps (``smooth``), the regions that survive erosion, the bias."""
-    difference = in_levels(values, bounds.nearest(values), bits)
+    share away from jumps (``smooth``), the regions that survive erosion, the bias
+    (``difference``: the values' difference from the envelope, where already at hand)."""
+    if difference is None:
+        difference = in_levels(values, bounds.nearest(values), bits)
     levels = channel_max(np.abs(difference))
     failing = obj & (levels > tolerance)
     counted = int(smooth.sum())
@@ -632,12 +648,14 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     if nb and background_within < share and not ignore_background:
         reasons.append("background differs from the scene's")
     linear_difference = difference[obj] / 255.0
+    outline = band | (obj & ~smooth)
     verdict = Verdict(
         passed=not reasons, object_pixels=n, share_within=judged.within,
         max_levels=float(levels[obj].max()) if n else 0.0, bias=judged.bias,
         regions=judged.regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
         background_scene=scene_background, background_off=background_off,
+        outline_pixels=int(outline.sum()), outline_off=int((outline & (levels > tolerance)).sum()),
         tolerance=tolerance, share=share, reasons=reasons, difference=difference,
         reference=display, actual=actual, failing=judged.failing,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
@@ -676,16 +694,38 @@ class Suspect:
     tolerance: float
     share: float
 
-    def against(self, image: np.ndarray,
-                permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> Judgement:
-        """The verdict on the image against ``image`` (linear) in place of refshade's render;
-        ``permuted``: how the mistake moved pixels or channels (the spread moves too)."""
+    def difference(self, image: np.ndarray,
+                   permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+        """The image's difference (levels of 255, signed) from the envelope's spread around
+        ``image`` (linear) in place of refshade's render; ``permuted``: how the mistake moved
+        pixels or channels (the spread moves too)."""
         mistaken = stored(image, self.encoding, self.bits)
         bounds = self.bounds.around(mistaken, self.ours, permuted)
+        return in_levels(self.values, bounds.nearest(self.values), self.bits)
+
+    def energy(self, difference: np.ndarray) -> float:
+        """``sum(max(|d| - 1, 0)^2)`` over the pixels the verdict judges (the object's, away
+        from outlines and colour jumps), ``d`` a :meth:`difference`: what a diagnosis entry's
+        share is taken over. Outline pixels are another rasteriser's coverage, which the
+        verdict does not judge, so they neither make nor block a cause; one level is what
+        rounding both images may make (:data:`refshade.tools.mistakes.ROUNDING_LEVELS`)."""
+        d = np.abs(difference[self.smooth])
+        np.subtract(d, 1.0, out=d)
+        np.maximum(d, 0.0, out=d)
+        return float(np.einsum("ij,ij->", d, d))
+
+    def against(self, image: np.ndarray,
+                permuted: Callable[[np.ndarray], np.ndarray] | None = None,
+                difference: np.ndarray | None = None) -> Judgement:
+        """The verdict on the image against ``image`` (linear) in place of refshade's render
+        (``difference``: its :meth:`difference`, where already at hand)."""
+        if difference is None:
+            difference = self.difference(image, permuted)
+        mistaken = stored(image, self.encoding, self.bits)
         # away from the edges of both images: a mistake may move the edges
         smooth = self.smooth & ~jumps(to_8bit(mistaken))
-        return judge(self.values, bounds, self.bits, self.obj, smooth, self.tolerance,
-                     self.share)
+        return judge(self.values, self.bounds, self.bits, self.obj, smooth, self.tolerance,
+                     self.share, difference)
 
 
 def write_json(verdict: Verdict, path: Path | None) -> None:

@@ -597,6 +597,9 @@ class Explanation:
     cause: bool = False
     parts: tuple[str, ...] = ()
     remains: str = ""       # why a near entry is not the cause: what still fails against it
+    partial: bool = False   # the cause of most of the difference; the rest (remains) fails too
+    rest_nearest: str = ""  # of a partial cause: the entry that explains most of the rest
+    rest_explained: float = 0.0   # and the share of the rest it explains
 
     @property
     def kind(self) -> str:
@@ -616,6 +619,10 @@ class Explanation:
             out["parts"] = [{"id": p, "kind": KINDS[p]} for p in self.parts]
         if self.remains:
             out["remains"] = self.remains
+        if self.partial:
+            out["partial"] = True
+            out["rest"] = {"nearest": self.rest_nearest or None,
+                           "explained": round(self.rest_explained, 4)}
         return out
 
     def share_text(self) -> str:
@@ -641,6 +648,12 @@ PAIR_REACH = 0.5
 rarely explain more together than the sum of what each explains."""
 TIES_SHARE = 0.3
 """A rasterisation mistake is tried under the other tie rules only if it removes this much."""
+REMAINDER_SHARE = 0.9
+"""An entry that removes this share of the judged squared difference, where no entry or
+pair explains all of it, is named the cause of that part, and the rest is reported as
+failing on its own (issue 34): the residual's RMS is then at most a third of the
+difference's (sqrt(0.1)), so the entry's signature is most of what the eye sees; a real
+renderer's lighting bug drawn by a rasteriser that also deviates lands here."""
 NEAREST = 3
 """How many nearest entries are listed when no mistake explains the image."""
 PAIR_POOL = 5
@@ -671,9 +684,12 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     """The causes of ``theirs`` differing from ``ours`` (both linear), then the nearest
     entries.
 
-    Each entry's share is ``1 - sum(e(theirs - variant)) / sum(e(theirs - ours))`` over the
-    image, in levels of 255 (each variant rounded as an 8-bit image would be),
-    ``e(d) = max(|d| - 1, 0)^2`` (:func:`_squared_levels`); a rasterisation mistake is
+    Each entry's share is ``1 - sum(e(d_variant)) / sum(e(d_ours))``, ``e(d) = max(|d| - 1,
+    0)^2``, in levels of 255: with a ``suspect``, over the pixels its verdict judges (the
+    object's away from outlines and colour jumps) with ``d`` the image's difference beyond
+    the envelope's spread around each render (:meth:`refshade.tools.check.Suspect.energy`),
+    so that another rasteriser's coverage along outlines neither makes a cause nor hides
+    one; without, over the whole image (:func:`_squared_levels`); a rasterisation mistake is
     judged under the best fitting of the four tie rules (its pairs under that one). An entry
     is a cause when the image passes the verdict against its variant
     (``suspect.against(variant)``, :class:`refshade.tools.check.Suspect`: the same share,
@@ -683,7 +699,18 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     (:data:`PAIR_POOL`). Returns the causes, those the image passes against first, then by
     share, or else the :data:`NEAREST` entries that remove anything, with ``cause`` false."""
     theirs_levels = theirs * 255.0
-    total = _squared_levels(theirs_levels, ours)
+
+    def remaining(image: Image, permuted: Callable[[Image], Image] | None = None
+                  ) -> tuple[float, Any]:
+        """The squared difference left against ``image`` (and the difference, for the
+        verdict against it): over the judged pixels beyond the envelope's spread with a
+        ``suspect``, else over the whole image."""
+        if suspect is None:
+            return _squared_levels(theirs_levels, image), None
+        difference = suspect.difference(image, permuted)
+        return suspect.energy(difference), difference
+
+    total = remaining(ours)[0]
     if total == 0.0:
         return []
     passes = Passes(scene) if passes is None else passes
@@ -695,21 +722,24 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
 
     def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
         remains = ""
+        permuted = recipe.image if recipe.permutes else None
         image = passes.image(recipe, ours)
-        explained = 1.0 - _squared_levels(theirs_levels, image) / total
+        left, difference = remaining(image, permuted)
+        explained = 1.0 - left / total
         rasterised = not passes.sampled.exact or recipe.method is not None
         if recipe.rules is not None and rasterised and not parts and explained >= TIES_SHARE:
             # a mistaken rasterisation has its own tie rule: the best of the four is kept
             for ties in TIES:
                 tied = dataclasses.replace(recipe, rules=dataclasses.replace(recipe.rules, ties=ties))
                 twin = passes.image(tied, ours)
-                twin_explained = 1.0 - _squared_levels(theirs_levels, twin) / total
-                if twin_explained > explained:
-                    image, explained, found[name] = twin, twin_explained, tied
+                twin_left, twin_difference = remaining(twin, permuted)
+                if 1.0 - twin_left / total > explained:
+                    image, found[name] = twin, tied
+                    explained, difference = 1.0 - twin_left / total, twin_difference
         cause = explained >= CAUSE_SHARE
         # two mistakes fit more images than one: a pair must also come within CAUSE_SHARE
         if suspect is not None and explained >= (CAUSE_SHARE if parts else PASSING_SHARE):
-            verdict = suspect.against(image, permuted=recipe.image if recipe.permutes else None)
+            verdict = suspect.against(image, permuted, difference)
             if verdict.passed:
                 passing.add(name)
             cause = verdict.passed or (cause and not (verdict.regions and verdict.regions[0].eroded))
@@ -736,6 +766,8 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             singles += [judged(m, r) for m, r in hints.items()]
     ranked = sorted(singles, key=by_strength)
     causes = [e for e in ranked if e.cause]
+    lead = next((e for e in ranked if e.kind != "hint"), None)
+    best_rest: tuple[str, float] = ("", 0.0)      # the entry that explains most of lead's rest
     # a single entry that only comes near (95 % of the energy) leaves room for a pair that
     # explains the image outright
     if not passing:
@@ -743,18 +775,33 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             share = {e.id: e.explained for e in singles}
             pool = [e.id for e in ranked if e.kind != "hint" and e.explained > 0.0][:PAIR_POOL]
             pool += [m for m in RASTER_MISTAKES if m in found and m not in pool]
+            tried = list(itertools.combinations(pool, 2))
+            if lead is not None and lead.explained >= PASSING_SHARE:
+                # the rest of an entry that explains most, diagnosed in turn: every other
+                # entry on top of it (beside a large mistake a second one's own share is
+                # small, so the best few alone would miss it)
+                tried += [(lead.id, m) for m in found
+                          if m not in hints and m != lead.id and m not in pool]
             pairs = []
-            for a, b in itertools.combinations(pool, 2):
+            for a, b in tried:
                 if share[a] + share[b] < PAIR_REACH:
                     continue
                 both = found[a].then(found[b])
                 if both is not None and {KINDS[a], KINDS[b]} & {"lighting", "shading"}:
                     alone = max(share[a], share[b])
                     pair = judged(f"{a}+{b}", both, (a, b))
+                    if lead is not None and lead.id in (a, b) and lead.explained < 1.0:
+                        gain = (pair.explained - lead.explained) / (1.0 - lead.explained)
+                        if gain > best_rest[1]:
+                            best_rest = (b if a == lead.id else a, gain)
                     if pair.explained - alone >= PAIR_GAIN * (1.0 - alone):   # both add to it
                         pairs.append(pair)
             ranked = sorted(singles + pairs, key=by_strength)
             causes = [e for e in ranked if e.cause]
     if causes:
         return causes
+    if lead is not None and lead.explained >= REMAINDER_SHARE:
+        # most of the difference is this entry's; what is left fails on its own account
+        return [dataclasses.replace(lead, cause=True, partial=True, rest_nearest=best_rest[0],
+                                    rest_explained=best_rest[1])]
     return [e for e in ranked if e.explained > 0.0][:NEAREST]

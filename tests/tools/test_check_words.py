@@ -62,18 +62,33 @@ def test_no_known_mistake_is_always_followed_by_what_comes_near(die):
     assert len(lines) > 1 or lines[0].endswith("nothing in the catalogue comes near"), lines
 
 
-def test_a_near_entry_that_is_not_the_cause_says_what_still_fails(die):
-    """The ambient term missing, and on top an 8 x 8 block 20 levels off: the entry removes
-    almost all of the squared difference but a region still fails against its image, and
-    the words say so beside its share."""
+def _ambient_missing_with_a_block(die, half, levels):
     image = to_levels(shade_like_a_user(die, "ambient-missing")).astype(np.int64)
     covered = refshade.render_detailed(die, margins=False).coverage == 1
     ys, xs = np.nonzero(covered)
     y, x = int(np.median(ys)), int(np.median(xs))
-    image[y - 4:y + 4, x - 4:x + 4] += 20
-    verdict = check_image(die, np.clip(image, 0, 255).astype(np.uint8))
+    image[y - half:y + half, x - half:x + half] += levels
+    return check_image(die, np.clip(image, 0, 255).astype(np.uint8))
+
+
+def test_a_near_entry_that_is_not_the_cause_says_what_still_fails(die):
+    """The ambient term missing, and on top a 16 x 16 block 40 levels off: the entry removes
+    most of the squared difference (less than 90 %) but a region still fails against its
+    image, and the words say so beside its share."""
+    verdict = _ambient_missing_with_a_block(die, 8, 40)
     entry = next(e for e in verdict.diagnosis if e.id == "ambient-missing")
-    assert entry.explained > 0.9 and not entry.cause and entry.remains
+    assert 0.5 < entry.explained < 0.9 and not entry.cause and entry.remains
     line = next(x for x in verdict.diagnosis_lines() if "ambient-missing" in x)
     assert f"explains {entry.share_text()} %" in line
     assert "against its image the image still fails: " + entry.remains in line
+
+
+def test_an_entry_that_explains_most_is_the_cause_of_its_part(die):
+    """An 8 x 8 block 20 levels off instead: the entry removes over 90 %, and is named the
+    cause of that part, the rest said to fail too (issue 34, item 3)."""
+    verdict = _ambient_missing_with_a_block(die, 4, 20)
+    first = verdict.causes[0]
+    assert first.id == "ambient-missing" and first.partial and first.explained > 0.9
+    line = next(x for x in verdict.diagnosis_lines() if "ambient-missing" in x)
+    assert line.startswith("cause (lighting): ambient-missing explains")
+    assert "the rest fails too: " + first.remains in line

@@ -1,0 +1,96 @@
+"""Issue 34, item 1: the diagnosis's shares are taken over the pixels the verdict judges.
+
+Another rasteriser covers outlines differently (which the verdict allows and does not
+judge); an image that is a mistake's image everywhere else is named by that mistake, and
+outline pixels alone never make a rasterisation cause. The images come from the tests'
+own shader (``tests/user_shader.py``), their outlines from a render half a pixel off."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from user_shader import shade_like_a_user, to_levels
+
+import refshade
+from refshade.image import silhouette_band
+from refshade.tools.check import check_image
+from refshade.tools.mistakes import KINDS
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+
+
+def with_other_outlines(scene, mistake):
+    """The user's image with ``mistake`` made, its outline pixels (the silhouette band of
+    refshade's coverage, widened by one pixel) taken from a correct render that a
+    rasteriser half a pixel off draws: the situation of a real renderer."""
+    wrong = to_levels(shade_like_a_user(scene, mistake))
+    shifted = to_levels(shade_like_a_user(scene, "half-pixel-shift"))
+    band = silhouette_band(refshade.render_detailed(scene, margins=False).coverage, width=2)
+    return np.where(band[..., None], shifted, wrong), int(band.sum())
+
+
+@pytest.mark.parametrize("path, mistake", [("check/die.toml", "viewer-reversed"),
+                                           ("check/sphere-two-lights.toml", "viewer-reversed"),
+                                           ("stiff/degenerate.toml", "ambient-missing"),
+                                           ("check/die.toml", "ambient-missing")])
+def test_a_mistake_drawn_with_another_rasterisers_outlines_is_named_alone(path, mistake):
+    scene = refshade.load_scene(SCENES / path)
+    image, outline = with_other_outlines(scene, mistake)
+    verdict = check_image(scene, image)
+    assert not verdict.passed
+    assert verdict.causes and verdict.causes[0].id == mistake, verdict.report()
+    # the outline's differences are reported apart, never as a rasterisation cause
+    assert not any("rasterisation" in e.kinds for e in verdict.causes), verdict.report()
+    pass
+
+
+def test_outline_differences_alone_are_not_a_cause():
+    """A correct image whose outlines another rasteriser drew passes, or fails without a
+    rasterisation cause: coverage along outlines is not judged."""
+    scene = refshade.load_scene(SCENES / "check" / "die.toml")
+    image, _ = with_other_outlines(scene, None)
+    verdict = check_image(scene, image)
+    assert verdict.passed or not any(KINDS.get(p) == "rasterisation"
+                                     for e in verdict.causes for p in (e.parts or (e.id,))), \
+        verdict.report()
+
+
+def _without_ambient(data):
+    import dataclasses
+
+    lights = [dataclasses.replace(light, ambient=np.zeros(3)) for light in data.lights]
+    return dataclasses.replace(data, global_ambient=np.zeros(3), lights=lights)
+
+
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights", "check/spot-card"])
+def test_a_lighting_mistake_drawn_by_a_rasteriser_that_also_deviates_is_the_cause_of_its_part(name):
+    """Issue 34, item 3: the tests' model rasteriser truncating window coordinates to whole
+    pixels (a deviation no catalogue entry draws) with the ambient term left out: the
+    ambient's entry is named as the cause of most of the difference, and the rest is said
+    to fail on its own, in the words and in the JSON."""
+    from model_raster import model_render
+
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    image = refshade.to_8bit(model_render(scene, bits=0, rounding="floor",
+                                          change=_without_ambient))
+    verdict = check_image(scene, image)
+    assert not verdict.passed
+    first = verdict.causes[0] if verdict.causes else None
+    assert first is not None and first.id == "ambient-missing" and first.partial, verdict.report()
+    line = next(x for x in verdict.diagnosis_lines() if x.startswith("cause (lighting)"))
+    assert "the rest fails too: " + first.remains in line
+    entry = verdict.as_json()["diagnosis"][0]
+    assert entry["cause"] is True and entry["partial"] is True and "rest" in entry
+    assert entry["explained"] >= 0.9
+
+
+def test_the_truncating_rasteriser_alone_names_no_lighting_cause():
+    """The same rasteriser with the lighting right: no lighting entry becomes a cause of a
+    part (what is wrong is the rasterisation, which no entry explains by 90 %)."""
+    from model_raster import model_render
+
+    scene = refshade.load_scene(SCENES / "check" / "sphere-two-lights.toml")
+    verdict = check_image(scene, refshade.to_8bit(model_render(scene, bits=0, rounding="floor")))
+    assert not any(e.cause and e.kind == "lighting" for e in verdict.diagnosis), verdict.report()
