@@ -632,9 +632,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
             if sampled is None:
                 sampled = sample(scene)
             own = reference.image if stored_reference is None else sampled.shade().image
-            bounds = envelope(sampled, own, encoding, theirs.bits)
-            if stored_reference is not None:
-                bounds = bounds.around(ours, stored(own, encoding, theirs.bits))
+            bounds = envelope(sampled, own, encoding, theirs.bits, theirs.values,
+                              onto=None if stored_reference is None else ours)
         judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
     difference, levels = judged.difference, judged.levels
     reasons = list(judged.reasons)
@@ -702,6 +701,11 @@ class Suspect:
         mistaken = stored(image, self.encoding, self.bits)
         bounds = self.bounds.around(mistaken, self.ours, permuted)
         return in_levels(self.values, bounds.nearest(self.values), self.bits)
+
+    def own_difference(self) -> np.ndarray:
+        """The image's difference from the envelope itself (its set of renders): the
+        verdict's, what each entry's share is a share of."""
+        return in_levels(self.values, self.bounds.nearest(self.values), self.bits)
 
     def energy(self, difference: np.ndarray) -> float:
         """``sum(max(|d| - 1, 0)^2)`` over the pixels the verdict judges (the object's, away

@@ -1,10 +1,14 @@
 """The conformance envelope: every image an OpenGL 2.1 implementation may draw of a scene.
 
 OpenGL does not fix one image. Where the specification leaves a choice to the
-implementation, refshade renders the choice's extremes and keeps, per pixel, the lowest
-and the highest value any of them gives; an image is judged by how far it lies outside
-that range (:func:`refshade.tools.check.check_image`), on the same rules (share, regions,
-bias) as against one render. The freedoms covered, each a
+implementation, refshade renders the choice's extremes: the envelope is that **set of
+permitted images**. A pixel of the image under test is within it when it is within the
+tolerance of one of them there, and its difference is taken from the nearest one (the one
+whose largest channel difference is smallest), not from anywhere between their lowest and
+highest values: a value between two permitted images (a highlight half on) is what no
+choice draws (:func:`refshade.tools.check.check_image`, on the same rules: share, regions,
+bias). The lowest and highest values are kept as well, as the spread the diagnosis moves
+around each mistaken render (:meth:`Envelope.around`). The freedoms covered, each a
 :class:`~refshade.engines.records.Rules`:
 
 * **sub-pixel precision** (OpenGL 2.1 section 3.5 and the invariance rules of appendix A:
@@ -27,7 +31,9 @@ bias) as against one render. The freedoms covered, each a
   (2.1.1: about 1 part in 10^5): two more shadings, with the gate at ``n . l > -10^-5`` and
   ``n . l > 10^-5``. Where ``n . l`` is zero but for rounding (a light in the plane of the
   surface) the highlight is on or off by the last bits of each implementation's
-  arithmetic; elsewhere the two are the same image. Only where the scene has a highlight.
+  arithmetic; elsewhere the two are the same image. Only where the scene has a highlight;
+  under a perspective camera each also with the attributes linear in window coordinates
+  (a renderer may make both choices: as members of a set, the combination is rendered).
 
 Not rendered, because the tolerance covers them: the conversion to fixed point (2.14.9:
 each component is rounded to nearest to at least as many bits as the framebuffer has, so
@@ -50,7 +56,7 @@ import numpy as np
 from .._pipeline import Sampled
 from ..encoding import encode
 from ..engines.records import Flaw, Rules
-from ..image import quantise
+from ..image import channel_max, quantise
 
 __all__ = ["FREEDOMS", "Envelope", "envelope", "envelope_rules"]
 
@@ -90,29 +96,113 @@ def envelope_rules(sampled: Sampled) -> tuple[list[Rules], list[str]]:
 
 
 @dataclass
+class Apart:
+    """Renders kept apart from the spread, only where they differ from the render they were
+    taken beside (the highlight's gate: a few pixels where ``n . l`` is zero but for
+    rounding): at the flat pixel indices ``at``, their ``values`` (k, n, 3)."""
+
+    at: np.ndarray
+    values: np.ndarray
+
+    @classmethod
+    def of(cls, members: list[np.ndarray], beside: list[np.ndarray]) -> Apart | None:
+        """The ``members`` where each differs from the image ``beside`` it."""
+        flat = [m.reshape(-1, 3) for m in members]
+        differs = np.zeros(len(flat[0]), dtype=bool)
+        for m, b in zip(flat, beside):
+            differs |= (m != b.reshape(-1, 3)).any(axis=1)
+        at = np.flatnonzero(differs)
+        return cls(at, np.stack([m[at] for m in flat])) if len(at) else None
+
+    def moved(self, image: np.ndarray, centre: np.ndarray,
+              permuted: Callable[[np.ndarray], np.ndarray] | None) -> Apart | None:
+        """The same differences from ``centre`` around ``image`` (``permuted``: moved as an
+        image mistake moves pixels or channels)."""
+        flat_image, flat_centre = image.reshape(-1, 3), centre.reshape(-1, 3)
+        if permuted is None:
+            return Apart(self.at, np.clip(flat_image[self.at] + (self.values - flat_centre[self.at]),
+                                          0.0, 1.0))
+        members = []
+        for values in self.values:
+            offset = np.zeros_like(flat_centre)
+            offset[self.at] = values - flat_centre[self.at]
+            members.append(np.clip(image + permuted(offset.reshape(image.shape)), 0.0, 1.0))
+        return Apart.of(members, [image] * len(members))
+
+
+@dataclass
 class Envelope:
-    """Per pixel and channel, the lowest and highest value of the envelope's renders, as the
-    image under test stores them (encoded, in its precision)."""
+    """The envelope's renders as the image under test stores them (encoded, in its
+    precision): per pixel and channel their lowest and highest value (``low``, ``high``);
+    for the image they were built for (``values``), per pixel the value of the nearest
+    render (``chosen``); and, for the spread the diagnosis moves around each mistaken
+    render, the renders of the highlight's gate kept apart (``apart``: between them lies
+    what no choice draws) beside the lowest and highest of the others (``spread``, narrow:
+    the rasterisation freedoms move values by a few levels away from edges; None: the same
+    as ``low`` and ``high``)."""
 
     low: np.ndarray             # (H, W, 3) in [0, 1]
     high: np.ndarray
     renders: int
     freedoms: list[str]
+    values: np.ndarray | None = None    # the image under test the set was matched to
+    chosen: np.ndarray | None = None    # (H, W, 3) per pixel the render nearest to it
+    spread: tuple[np.ndarray, np.ndarray] | None = None
+    apart: Apart | None = None
 
     def nearest(self, values: np.ndarray) -> np.ndarray:
-        """The values of the envelope nearest to ``values`` (``values`` inside it stay)."""
-        return np.clip(values, self.low, self.high)
+        """The permitted values nearest to ``values``: for the image the set was matched to,
+        each pixel's nearest render; for any other, per pixel the nearer of the values
+        between the spread's lowest and highest and each render kept apart."""
+        if self.chosen is not None and values is self.values:
+            return self.chosen
+        low, high = self.spread or (self.low, self.high)
+        nearest = np.clip(values, low, high)
+        if self.apart is not None:
+            at = self.apart.at
+            flat, theirs = nearest.reshape(-1, 3), values.reshape(-1, 3)[at]
+            near = _Nearest(theirs, flat[at])
+            for member in self.apart.values:
+                near.offer(member)
+            flat[at] = near.chosen
+        return nearest
 
     def around(self, image: np.ndarray, centre: np.ndarray,
                permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> Envelope:
-        """The same spread around another stored image: ``image + (low - centre)`` ...
-        (a mistaken render's envelope, without rendering each mistake under every rule);
-        ``permuted`` moves the spread as an image mistake moves pixels or channels."""
-        below, above = self.low - centre, self.high - centre
-        if permuted is not None:
-            below, above = permuted(below), permuted(above)
-        return Envelope(np.clip(image + below, 0.0, 1.0), np.clip(image + above, 0.0, 1.0),
-                        self.renders, self.freedoms)
+        """The same envelope around another stored image: ``image + (low - centre)``, each
+        render kept apart likewise (a mistaken render's envelope, without rendering each
+        mistake under every rule); ``permuted`` moves the differences as an image mistake
+        moves pixels or channels. Its ``low`` and ``high`` are the moved spread's."""
+        def moved(values: np.ndarray) -> np.ndarray:
+            offset = values - centre
+            return np.clip(image + (offset if permuted is None else permuted(offset)), 0.0, 1.0)
+
+        low, high = self.spread or (self.low, self.high)
+        return Envelope(moved(low), moved(high), self.renders, self.freedoms,
+                        apart=None if self.apart is None
+                        else self.apart.moved(image, centre, permuted))
+
+
+class _Nearest:
+    """Per pixel, the member of a set of images nearest to ``values`` (largest channel
+    difference; the first of equally near ones), kept as the members arrive; images or
+    (n, 3) pixels alike."""
+
+    def __init__(self, values: np.ndarray, first: np.ndarray):
+        self.values, self.chosen = values, np.array(first, dtype=np.float64)
+        self.scratch = np.empty_like(self.chosen)
+        self.distance = self._distance(first)
+
+    def _distance(self, member: np.ndarray) -> np.ndarray:
+        d = np.subtract(self.values, member, out=self.scratch)
+        np.abs(d, out=d)
+        return channel_max(d)
+
+    def offer(self, member: np.ndarray) -> None:
+        distance = self._distance(member)
+        closer = distance < self.distance
+        np.copyto(self.chosen, member, where=closer[..., None])
+        np.minimum(self.distance, distance, out=self.distance)
 
 
 def stored(image: np.ndarray, encoding: str, bits: int | None) -> np.ndarray:
@@ -121,31 +211,59 @@ def stored(image: np.ndarray, encoding: str, bits: int | None) -> np.ndarray:
 
 
 def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
-             bits: int | None) -> Envelope:
+             bits: int | None, values: np.ndarray | None = None,
+             onto: np.ndarray | None = None) -> Envelope:
     """The envelope of ``sampled``'s scene (``reference``: its render under refshade's own
-    rules, at hand) as an image of ``encoding`` and ``bits`` stores it."""
+    rules, at hand) as an image of ``encoding`` and ``bits`` stores it, matched to the
+    image under test ``values`` (stored) where given; with ``onto`` (stored), every render
+    moved by its difference from the reference onto that image (a stored reference's
+    envelope)."""
     first = stored(reference, encoding, bits)
     rules, freedoms = envelope_rules(sampled)
+    centre = first
+    if onto is not None:
+        first = onto
     low, high = first.copy(), first.copy()
+    near = None if values is None else _Nearest(values, first)
 
-    def widen(image: np.ndarray) -> None:
+    def widen(image: np.ndarray) -> np.ndarray:
         image = stored(image, encoding, bits)
+        if onto is not None:
+            image = np.clip(onto + (image - centre), 0.0, 1.0)
         np.minimum(low, image, out=low)
         np.maximum(high, image, out=high)
+        if near is not None:
+            near.offer(image)
+        return image
 
     rasterised = {sampled.rules: sampled}        # a rasterisation per coverage, shaded twice
+    linear = Rules(screen_linear=True)
+    beside = {sampled.rules: first}          # the renders the gate's are kept apart beside
     for rule in rules[1:]:
         coverage = rule.same_coverage_as
         if coverage not in rasterised:
             rasterised[coverage] = sampled.under(coverage)
-        widen(rasterised[coverage].under(rule).shade().image)
+        image = widen(rasterised[coverage].under(rule).shade().image)
+        if rule == linear:
+            beside[rule] = image
     renders = len(rules)
+    spread = None
+    apart = None
     if has_highlights(sampled):
-        for gate in (Flaw.GATE_OPEN, Flaw.GATE_CLOSED):
-            widen(sampled.shade(flaws=int(gate)).image)
-        renders += 2
+        spread = (low.copy(), high.copy())
+        gated, centres = [], []
+        for rule, centre_of_rule in beside.items():
+            shaded = rasterised[rule.same_coverage_as].under(rule)
+            for gate in (Flaw.GATE_OPEN, Flaw.GATE_CLOSED):
+                gated.append(widen(shaded.shade(flaws=int(gate)).image))
+                centres.append(centre_of_rule)
+                renders += 1
+        # beside the render of its own interpolation a gate decides only a few pixels;
+        # elsewhere that render, a member of the spread, stands for it
+        apart = Apart.of(gated, centres)
         freedoms = freedoms + ["specular-gate"]
-    return Envelope(low, high, renders, freedoms)
+    return Envelope(low, high, renders, freedoms, values,
+                    None if near is None else near.chosen, spread, apart)
 
 
 def has_highlights(sampled: Sampled) -> bool:

@@ -710,7 +710,8 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
         difference = suspect.difference(image, permuted)
         return suspect.energy(difference), difference
 
-    total = remaining(ours)[0]
+    total = (_squared_levels(theirs_levels, ours) if suspect is None
+             else suspect.energy(suspect.own_difference()))
     if total == 0.0:
         return []
     passes = Passes(scene) if passes is None else passes

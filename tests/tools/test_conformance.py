@@ -80,12 +80,13 @@ def test_strict_judges_against_the_one_render_and_the_envelope_says_what_it_cove
     verdict = check_image(scene, image)
     assert verdict.passed, verdict.report()
     described = verdict.as_json()["envelope"]
-    # 18 rasterisations and shadings, and the highlight's gate decided both ways
+    # 18 rasterisations and shadings, and the highlight's gate decided both ways under
+    # both interpolations (members of a set: the combination is rendered)
     assert described["strict"] is False and described["needed"] is True
-    assert described["renders"] == 20
+    assert described["renders"] == 22
     assert set(described["freedoms"]) == {"subpixel-4-bit", "tie-rule", "screen-linear",
                                           "specular-gate"}
-    assert "conformance envelope: 20 renders" in verdict.report()
+    assert "conformance envelope: 22 renders" in verdict.report()
     assert check_image(scene, image, strict=True).as_json()["envelope"]["strict"] is True
     # an image within refshade's own render needs no envelope
     own = check_image(scene, refshade.render(scene))
@@ -297,3 +298,38 @@ def test_an_unknown_mistake_is_not_given_a_cause():
     assert not verdict.passed and not verdict.causes
     assert "no known mistake explains it" in verdict.report()
     assert all(entry["cause"] is False for entry in verdict.as_json()["diagnosis"])
+
+
+def test_an_image_between_two_permitted_renders_fails():
+    """Issue 34, item 2: the envelope is a set of images. On stiff/grazing the highlight's
+    gate is open in one permitted render and closed in the other (a light in the surface's
+    plane); an image halfway between them, which no choice draws, fails, although every
+    pixel lies between the lowest and the highest permitted value."""
+    from refshade.engines.records import Flaw
+    from refshade.tools.conformance import stored
+
+    scene = load("stiff/grazing")
+    sampled = sample(scene)
+    open_, closed = (to_levels(sampled.shade(flaws=int(g)).image).astype(np.int64)
+                     for g in (Flaw.GATE_OPEN, Flaw.GATE_CLOSED))
+    assert np.abs(open_ - closed).max() > 20          # the gate decides much here
+    between = ((open_ + closed) // 2).astype(np.uint8)
+    verdict = check_image(scene, between)
+    assert not verdict.passed, verdict.report()
+    for permitted in (open_, closed):                  # each choice alone passes
+        assert check_image(scene, permitted.astype(np.uint8)).passed
+    bounds = envelope(sampled, sampled.shade().image, "linear", 8,
+                      stored(between / 255.0, "linear", 8))
+    inside_hull = (stored(between / 255.0, "linear", 8) >= bounds.low - 1e-12) & \
+        (stored(between / 255.0, "linear", 8) <= bounds.high + 1e-12)
+    assert inside_hull.all()                           # what the hull would have passed
+
+
+def test_the_ambient_missing_on_a_grazing_highlight_fails_and_is_named():
+    """The case that passed under the hull: the user's shader with the ambient term missing
+    on stiff/grazing, 45 levels where the permitted renders give 55 (gate open) and 10
+    (closed)."""
+    scene = load("stiff/grazing")
+    verdict = check_image(scene, to_levels(shade_like_a_user(scene, "ambient-missing")))
+    assert not verdict.passed
+    assert verdict.causes and verdict.causes[0].id == "ambient-missing", verdict.report()
