@@ -13,6 +13,11 @@ Mistaken renders: every mistake the tests' hand-written shader (``tests/user_sha
 makes, on the four check scenes, where it shows (0.5 % of the object's pixels off by 6
 levels or more). Counted: passes (false passes), a cause other than the mistake, no cause;
 "before" is the first entry by share alone (the rule before issue 25), "after" the cause.
+
+Issue 34: lighting mistakes drawn by the model rasteriser truncating window coordinates to
+whole pixels (a deviation no entry draws: the lighting mistake must be named as the cause
+of its part), and each check scene asked in Gouraud drawn per pixel (an engine's
+convention). A cause that draws the same image in the scene as the mistake counts as it.
 """
 
 from __future__ import annotations
@@ -45,6 +50,34 @@ FREEDOMS = {
 }
 FOLDERS = ("check", "opengl", "stiff", "diffuse", "povray")
 CHECK_SCENES = ("die", "sphere-two-lights", "spot-card", "backlit")
+
+
+def named(verdict, mistake: str) -> str:
+    """The first cause's id, ``mistake`` where the first cause draws the same image in the
+    scene as ``mistake`` does (reported beside it), "-" for none."""
+    if not verdict.causes:
+        return "-"
+    first = verdict.causes[0]
+    return mistake if mistake in first.same_image else first.id
+
+
+def _ambient_missing(data):
+    import dataclasses
+
+    return dataclasses.replace(data, global_ambient=np.zeros(3), lights=[
+        dataclasses.replace(light, ambient=np.zeros(3)) for light in data.lights])
+
+
+def _specular_from_diffuse(data):
+    import dataclasses
+
+    return dataclasses.replace(data, lights=[dataclasses.replace(light, specular=light.diffuse)
+                                             for light in data.lights])
+
+
+LIGHTING_CHANGES = {"ambient-missing": _ambient_missing,
+                    "specular-from-diffuse": _specular_from_diffuse}
+"""Lighting mistakes written here as changes of the inputs the model rasteriser is given."""
 
 
 def conformant_cases(quick: bool):
@@ -103,7 +136,7 @@ def main() -> None:
                 continue
             verdict = check_image(scene, wrong, encoding="srgb" if srgb else "linear")
             first = max(verdict.diagnosis, key=lambda e: e.explained).id if verdict.diagnosis else "-"
-            cause = verdict.causes[0].id if verdict.causes else "-"
+            cause = named(verdict, mistake)
             counts["mistaken"] += 1
             counts["false pass"] += verdict.passed
             counts["first entry wrong (before)"] += first != mistake
@@ -111,14 +144,42 @@ def main() -> None:
             rows.append({"set": "mistaken", "scene": f"check/{name}", "variant": "user shader",
                          "case": mistake, "envelope": "PASS" if verdict.passed else "FAIL",
                          "strict": "", "cause": cause, "first": first})
+    for name in CHECK_SCENES:                # issue 34: the rest fails on its own account
+        scene = refshade.load_scene(ROOT / "scenes" / "check" / f"{name}.toml")
+        truncated = refshade.to_8bit(model_render(scene, bits=0, rounding="floor")).astype(int)
+        covered = int((refshade.render_detailed(scene, margins=False).coverage > 0).sum())
+        for mistake, change in LIGHTING_CHANGES.items():
+            image = refshade.to_8bit(model_render(scene, bits=0, rounding="floor", change=change))
+            if (np.abs(image.astype(int) - truncated).max(axis=-1) >= 6).sum() < 0.005 * covered:
+                continue                                        # the mistake does not show
+            verdict = check_image(scene, image)
+            cause = named(verdict, mistake)
+            counts["lighting + truncating rasteriser"] += 1
+            counts["false pass (remainder)"] += verdict.passed
+            counts["cause of its part wrong or missing"] += cause != mistake
+            rows.append({"set": "remainder", "scene": f"check/{name}",
+                         "variant": "model, truncated to pixels", "case": mistake,
+                         "envelope": "PASS" if verdict.passed else "FAIL", "strict": "",
+                         "cause": cause, "first": ""})
+        gouraud = with_overrides(scene, method="gouraud")      # an engine that lights per pixel
+        verdict = check_image(gouraud, to_levels(shade_like_a_user(gouraud)))
+        cause = named(verdict, "per-pixel-lighting")
+        counts["per-pixel where Gouraud is asked"] += 1
+        counts["cause wrong or missing (conventions)"] += cause != "per-pixel-lighting"
+        rows.append({"set": "convention", "scene": f"check/{name}", "variant": "gouraud",
+                     "case": "per-pixel-lighting", "envelope": "PASS" if verdict.passed else "FAIL",
+                     "strict": "", "cause": cause, "first": ""})
     print(f"{'count':<34} value")
     for key in ("conformant", "false fail, envelope", "false fail, strict (before)", "mistaken",
-                "false pass", "first entry wrong (before)", "cause wrong or missing (after)"):
+                "false pass", "first entry wrong (before)", "cause wrong or missing (after)",
+                "lighting + truncating rasteriser", "false pass (remainder)",
+                "cause of its part wrong or missing", "per-pixel where Gouraud is asked",
+                "cause wrong or missing (conventions)"):
         print(f"{key:<34} {counts[key]}")
     print(f"({time.perf_counter() - start:.0f} s)")
     for row in rows:
         if (row["set"] == "conformant" and row["envelope"] == "FAIL") or (
-                row["set"] == "mistaken" and row["cause"] != row["case"]):
+                row["set"] != "conformant" and row["cause"] != row["case"]):
             print("  ", row)
     if args.csv:
         with args.csv.open("w", newline="") as f:

@@ -33,6 +33,8 @@ def _user_lighting(scene, made, data, table_ids, back, view, dtype):
 
     amb, dif, spe, emi = (material(k) for k in ("ambient", "diffuse", "specular", "emission"))
     shin = material("shininess")
+    if "exponents-clamped-128" in made:            # GL 2.1's range for GL_SHININESS
+        shin = np.minimum(shin, 128.0)
     if "specular-times-diffuse" in made:
         spe = spe * dif
 
@@ -63,8 +65,11 @@ def _user_lighting(scene, made, data, table_ids, back, view, dtype):
                 untransformed = world or "spot-direction-not-transformed" in made
                 s = unit((given if untransformed else view[:3, :3] @ given).astype(dtype))
                 cos_angle = -(l_unit @ s)
+                exponent = light.spot_exponent
+                if "exponents-clamped-128" in made:
+                    exponent = min(exponent, 128.0)
                 att = att * np.where(cos_angle >= math.cos(math.radians(light.spot_cutoff)),
-                                     np.maximum(cos_angle, 0) ** light.spot_exponent, 0.0)
+                                     np.maximum(cos_angle, 0) ** exponent, 0.0)
             n_dot_l = np.sum(n * l, axis=-1)
             absolute = back if "two-side-abs" in made else np.zeros(len(p), bool)
             n_dot_l = np.where(absolute, np.abs(n_dot_l), n_dot_l)
@@ -85,9 +90,11 @@ def _user_lighting(scene, made, data, table_ids, back, view, dtype):
             highlight = np.maximum(cosine, 0) ** shin
             if "specular-not-gated" not in made:
                 highlight = np.where(n_dot_l > 0, highlight, 0.0)
-            a_cl = np.zeros(3) if "ambient-missing" in made else clamped(np.asarray(light.ambient[:3]))
+            a_cl = np.zeros(3) if made & {"ambient-missing", "light-ambient-missing"} \
+                else clamped(np.asarray(light.ambient[:3]))
             d_cl = clamped(np.asarray(light.diffuse[:3], dtype))
-            s_cl = clamped(np.asarray(light.specular[:3], dtype))
+            # one colour per light: the diffuse one lights the highlight too
+            s_cl = d_cl if "specular-from-diffuse" in made else clamped(np.asarray(light.specular[:3], dtype))
             colour = colour + att[:, None] * (
                 amb * a_cl.astype(dtype) + diffuse[:, None] * dif * d_cl
                 + highlight[:, None] * spe * s_cl)

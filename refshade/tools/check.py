@@ -274,6 +274,9 @@ class Verdict:
                 what = " + ".join(e.kinds) if e.parts else kind
                 why_not = f"; against its image the image still fails: {e.remains}" \
                     if e.remains and not e.cause else ""
+                if e.same_image:
+                    why_not += (f"; draws the same image in this scene as "
+                                f"{', '.join(e.same_image)} (the image cannot tell them apart)")
                 if e.partial:
                     why_not = f"; the rest fails too: {e.remains}; " + (
                         f"nearest for the rest: {e.rest_nearest} explains "
@@ -668,13 +671,13 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
 
         theirs_linear = decode(theirs.values, encoding)
         passes = Passes(scene, sampled)
-        with part(0.2, 0.85):
+        with part(0.2, 0.35):
+            verdict.terms = term_split(scene, reference.image, theirs_linear, obj, passes)
+        with part(0.35, 1.0):
             verdict.diagnosis = rank(scene, reference.image, theirs_linear, passes,
                                      Suspect(theirs.values, bounds, ours, encoding, theirs.bits,
-                                             obj, smooth, tolerance, share))
+                                             obj, smooth, tolerance, share), terms=verdict.terms)
             verdict.diagnosed = True
-        with part(0.85, 1.0):
-            verdict.terms = term_split(scene, reference.image, theirs_linear, obj, passes)
     return verdict
 
 

@@ -61,8 +61,13 @@ MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-n
             "two-side-ignored", "channels-swapped", "flipped-vertically", "half-pixel-shift",
             "viewer-reversed", "spot-direction-not-transformed", "lights-in-world-space",
             "light-colours-clamped", "two-side-abs", "snapped-to-pixels",
-            "viewport-off-by-half", "gamma-2.2-as-srgb", "analytic-vs-tessellated")
-"""The ids of the catalogue (tools rely on them)."""
+            "viewport-off-by-half", "gamma-2.2-as-srgb", "analytic-vs-tessellated",
+            "specular-from-diffuse", "light-ambient-missing", "exponents-clamped-128",
+            "per-pixel-lighting")
+"""The ids of the catalogue (tools rely on them). The last four are the conventions of
+established engines that depart from OpenGL's fixed function (VTK 9's OpenGL2 polydata
+mapper among them: one colour per light, no per-light ambient, exponents limited to 128,
+per-pixel lighting whatever the interpolation asked)."""
 
 DESCRIPTIONS = {
     "specular-not-gated": "the highlight is not switched off where n.l <= 0",
@@ -99,6 +104,13 @@ DESCRIPTIONS = {
     "gamma-2.2-as-srgb": "c^(1/2.2) written where sRGB (IEC 61966-2-1) is declared",
     "analytic-vs-tessellated": "the image is the scene drawn by the other method "
                                "(analytic surfaces against tessellated ones)",
+    "specular-from-diffuse": "each light's specular colour taken from its diffuse colour "
+                             "(one colour per light, as engines with a single light colour do)",
+    "light-ambient-missing": "the lights' own ambient colours left out (the global ambient "
+                             "kept)",
+    "exponents-clamped-128": "shininess and spot exponents clamped to 128 (OpenGL 2.1's "
+                             "limit for glMaterial and glLight; refshade's scenes may go beyond)",
+    "per-pixel-lighting": "lit per pixel (Phong) where per-vertex lighting (Gouraud) is asked",
 }
 
 KINDS = {
@@ -106,9 +118,11 @@ KINDS = {
                      "ambient-missing", "lambert-not-clamped", "specular-times-diffuse",
                      "phong-blinn-swapped", "attenuation-ignored", "spot-ignored",
                      "two-side-ignored", "viewer-reversed", "spot-direction-not-transformed",
-                     "lights-in-world-space", "light-colours-clamped", "two-side-abs"),
+                     "lights-in-world-space", "light-colours-clamped", "two-side-abs",
+                     "specular-from-diffuse", "light-ambient-missing", "exponents-clamped-128"),
                     "lighting"),
-    **dict.fromkeys(("normal-not-renormalised", "per-vertex-lighting", "flat-normals"), "shading"),
+    **dict.fromkeys(("normal-not-renormalised", "per-vertex-lighting", "flat-normals",
+                     "per-pixel-lighting"), "shading"),
     **dict.fromkeys(("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half"),
                     "rasterisation"),
     **dict.fromkeys(("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically",
@@ -126,8 +140,10 @@ Change = Callable[[ShadingInput], ShadingInput]
 
 INPUT_MISTAKES = ("viewer-swapped", "ambient-missing", "phong-blinn-swapped", "attenuation-ignored",
                   "spot-ignored", "two-side-ignored", "spot-direction-not-transformed",
-                  "lights-in-world-space", "light-colours-clamped")
-METHOD_MISTAKES = {"per-vertex-lighting": ("gouraud", None), "flat-normals": ("flat", "polygon")}
+                  "lights-in-world-space", "light-colours-clamped", "specular-from-diffuse",
+                  "light-ambient-missing", "exponents-clamped-128")
+METHOD_MISTAKES = {"per-vertex-lighting": ("gouraud", None), "flat-normals": ("flat", "polygon"),
+                   "per-pixel-lighting": ("phong", None)}
 """Mistake -> (shading method, constant shading's mode) it shades with instead (the face
 normals of a Phong or Gouraud scene are an input change instead: :func:`face_normals`)."""
 FLAWS = {"specular-not-gated": Flaw.SPECULAR_NOT_GATED,
@@ -182,6 +198,18 @@ def _clamped(data: ShadingInput) -> ShadingInput:
     return dataclasses.replace(data, lights=lights, global_ambient=clip(data.global_ambient),
                                front=table(data.front), back=table(data.back),
                                colors=clip(data.colors))
+
+
+def _exponents_clamped(data: ShadingInput) -> ShadingInput:
+    """The inputs with every shininess and spot exponent at most 128 (OpenGL 2.1, sections
+    2.14.2 and 2.14.1: glMaterial's GL_SHININESS and glLight's GL_SPOT_EXPONENT in [0, 128])."""
+    def table(t: MaterialTable) -> MaterialTable:
+        return dataclasses.replace(t, shininess=np.minimum(t.shininess, 128.0))
+
+    return dataclasses.replace(
+        data, front=table(data.front), back=table(data.back),
+        lights=[dataclasses.replace(e, spot_exponent=min(e.spot_exponent, 128.0))
+                for e in data.lights])
 
 
 def face_normals(data: ShadingInput) -> ShadingInput:
@@ -244,6 +272,22 @@ def input_change(scene: Scene, mistake: str) -> Change | None:
             for e, (p, s) in zip(d.lights, world)])
     if mistake == "light-colours-clamped":
         return _clamped if _outside_unit(scene) else None
+    if mistake == "specular-from-diffuse":
+        if all(np.allclose(light.colour("specular"), light.colour("diffuse")) for light in lights):
+            return None
+        return lambda d: dataclasses.replace(d, lights=[
+            dataclasses.replace(e, specular=e.diffuse) for e in d.lights])
+    if mistake == "light-ambient-missing":
+        # with no global ambient it draws what ambient-missing draws: left to that entry
+        if not any(light.colour("ambient").any() for light in lights) or not np.any(lm.ambient[:3]):
+            return None
+        return lambda d: _lights_changed(d, ambient=BLACK)
+    if mistake == "exponents-clamped-128":
+        materials = [m for obj in scene.objects for m in (obj.material, obj.back_material)]
+        if not any(m.shininess > 128 for m in materials) and not any(
+                light.spot_exponent > 128 for light in lights if light.is_spot):
+            return None
+        return _exponents_clamped
     raise KeyError(mistake)
 
 
@@ -321,7 +365,8 @@ def recipes(scene: Scene, encoding: str = "linear") -> dict[str, Recipe]:
     if scene.light_model.two_side:
         out["two-side-abs"] = Recipe(flaws=int(Flaw.TWO_SIDE_ABS))
     for mistake, instead in METHOD_MISTAKES.items():
-        if instead[0] == method or (mistake == "per-vertex-lighting" and method not in ("phong", "exact")):
+        if instead[0] == method or (mistake == "per-vertex-lighting" and method not in ("phong", "exact")) \
+                or (mistake == "per-pixel-lighting" and method != "gouraud"):
             continue
         out[mistake] = Recipe(method=instead)
     if method in ("phong", "gouraud"):
@@ -600,6 +645,7 @@ class Explanation:
     partial: bool = False   # the cause of most of the difference; the rest (remains) fails too
     rest_nearest: str = ""  # of a partial cause: the entry that explains most of the rest
     rest_explained: float = 0.0   # and the share of the rest it explains
+    same_image: tuple[str, ...] = ()   # entries that draw the same image in this scene
 
     @property
     def kind(self) -> str:
@@ -619,6 +665,8 @@ class Explanation:
             out["parts"] = [{"id": p, "kind": KINDS[p]} for p in self.parts]
         if self.remains:
             out["remains"] = self.remains
+        if self.same_image:
+            out["same_image"] = list(self.same_image)
         if self.partial:
             out["partial"] = True
             out["rest"] = {"nearest": self.rest_nearest or None,
@@ -679,8 +727,45 @@ def _squared_levels(theirs_levels: Image, image: Image) -> float:
     return float(d.sum())
 
 
+HIGHLIGHT_FAMILY = ("phong-blinn-swapped", "viewer-swapped", "viewer-reversed",
+                    "specular-not-gated", "specular-times-diffuse", "specular-from-diffuse",
+                    "exponents-clamped-128", "light-vector-not-normalised")
+"""The entries that change the highlight alone: tried two at a time when the term split
+finds only highlights changed and nothing else explains the image (two changes of the
+highlight's shape, such as VTK's (R.V)^s with a local viewer, can each make it worse alone,
+so neither is among the best single entries)."""
+
+
+def _only_highlights_changed(terms: Any) -> bool:
+    changed = [g for g in terms.groups if g.changed]
+    return bool(changed) and all(t.endswith("specular") for g in changed for t in g.terms)
+
+
+def _levels(image: Image) -> np.ndarray:
+    return np.rint(np.clip(image, 0.0, 1.0) * 255.0).astype(np.int16)
+
+
+def _same_images_together(causes: list[Explanation], drawn: dict[str, np.ndarray],
+                          tolerance: float) -> list[Explanation]:
+    """Causes whose images in this scene lie within ``tolerance`` levels of each other at
+    every pixel as one entry, the others named beside it: no image can tell them apart
+    there (the verdict's own tolerance), so they are not two causes."""
+    def alike(a: str, b: str) -> bool:
+        return a in drawn and b in drawn and int(np.abs(drawn[a] - drawn[b]).max()) <= tolerance
+
+    kept: list[Explanation] = []
+    for e in causes:
+        twin = next((i for i, k in enumerate(kept) if alike(k.id, e.id)), None)
+        if twin is None:
+            kept.append(e)
+        else:
+            kept[twin] = dataclasses.replace(kept[twin], same_image=kept[twin].same_image + (e.id,))
+    return kept
+
+
 def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = None,
-             suspect: Any = None, encoding: str = "linear") -> list[Explanation]:
+             suspect: Any = None, encoding: str = "linear",
+             terms: TermSplit | None = None) -> list[Explanation]:
     """The causes of ``theirs`` differing from ``ours`` (both linear), then the nearest
     entries.
 
@@ -720,6 +805,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     found = recipes(scene, encoding)
 
     passing: set[str] = set()          # the causes whose image the image passes against
+    drawn: dict[str, np.ndarray] = {}  # each cause's image, in 8-bit levels
 
     def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
         remains = ""
@@ -746,6 +832,8 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             cause = verdict.passed or (cause and not (verdict.regions and verdict.regions[0].eroded))
             if not cause:
                 remains = verdict.reasons[0] if verdict.reasons else ""
+        if cause:
+            drawn[name] = _levels(image)
         description = (" and ".join(DESCRIPTIONS[p] for p in parts) if parts
                        else DESCRIPTIONS[name])
         return Explanation(name, explained, description, cause, parts, remains)
@@ -777,6 +865,10 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             pool = [e.id for e in ranked if e.kind != "hint" and e.explained > 0.0][:PAIR_POOL]
             pool += [m for m in RASTER_MISTAKES if m in found and m not in pool]
             tried = list(itertools.combinations(pool, 2))
+            if terms is not None and _only_highlights_changed(terms):
+                family = [m for m in HIGHLIGHT_FAMILY if m in found]
+                tried += [p for p in itertools.combinations(family, 2)
+                          if p not in tried and p[::-1] not in tried]
             if lead is not None and lead.explained >= PASSING_SHARE:
                 # the rest of an entry that explains most, diagnosed in turn: every other
                 # entry on top of it (beside a large mistake a second one's own share is
@@ -784,8 +876,9 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
                 tried += [(lead.id, m) for m in found
                           if m not in hints and m != lead.id and m not in pool]
             pairs = []
+            highlights = set(tried) - set(itertools.combinations(pool, 2))
             for a, b in tried:
-                if share[a] + share[b] < PAIR_REACH:
+                if share[a] + share[b] < PAIR_REACH and (a, b) not in highlights:
                     continue
                 both = found[a].then(found[b])
                 if both is not None and {KINDS[a], KINDS[b]} & {"lighting", "shading"}:
@@ -800,7 +893,8 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             ranked = sorted(singles + pairs, key=by_strength)
             causes = [e for e in ranked if e.cause]
     if causes:
-        return causes
+        return _same_images_together(causes, drawn,
+                                     2.0 if suspect is None else suspect.tolerance)
     if lead is not None and lead.explained >= REMAINDER_SHARE:
         # most of the difference is this entry's; what is left fails on its own account
         return [dataclasses.replace(lead, cause=True, partial=True, rest_nearest=best_rest[0],

@@ -159,5 +159,6 @@ def test_every_mistake_has_a_kind_and_the_json_and_the_docs_say_it(tmp_path):
     verdict = check_image(scene, srgb_encode(refshade.render(scene)))
     first = verdict.as_json()["diagnosis"][0]
     assert (first["id"], first["kind"], first["cause"]) == ("srgb-encoded", "encoding", True)
-    assert set(first) == {"id", "kind", "explained", "cause", "description"}
+    # same_image, where another entry draws the same image in this small scene (gamma 2.2)
+    assert set(first) - {"same_image"} == {"id", "kind", "explained", "cause", "description"}
     assert "cause (encoding): srgb-encoded explains" in verdict.report()
