@@ -15,9 +15,11 @@ levels or more). Counted: passes (false passes), a cause other than the mistake,
 "before" is the first entry by share alone (the rule before issue 25), "after" the cause.
 
 Issue 34: lighting mistakes drawn by the model rasteriser truncating window coordinates to
-whole pixels (a deviation no entry draws: the lighting mistake must be named as the cause
-of its part), and each check scene asked in Gouraud drawn per pixel (an engine's
-convention). A cause that draws the same image in the scene as the mistake counts as it.
+half pixels (a deviation no entry draws: the lighting mistake must be named as the cause
+of its part); the model truncating to whole pixels, alone and with the viewport half a
+pixel short (the rasterisers people write); and each check scene asked in Gouraud drawn
+per pixel (an engine's convention). A cause that draws the same image in the scene as the
+mistake counts as it.
 """
 
 from __future__ import annotations
@@ -146,10 +148,11 @@ def main() -> None:
                          "strict": "", "cause": cause, "first": first})
     for name in CHECK_SCENES:                # issue 34: the rest fails on its own account
         scene = refshade.load_scene(ROOT / "scenes" / "check" / f"{name}.toml")
-        truncated = refshade.to_8bit(model_render(scene, bits=0, rounding="floor")).astype(int)
+        # a half-pixel grid, cut (1 sub-pixel bit, truncated): a deviation no entry draws
+        truncated = refshade.to_8bit(model_render(scene, bits=1, rounding="floor")).astype(int)
         covered = int((refshade.render_detailed(scene, margins=False).coverage > 0).sum())
         for mistake, change in LIGHTING_CHANGES.items():
-            image = refshade.to_8bit(model_render(scene, bits=0, rounding="floor", change=change))
+            image = refshade.to_8bit(model_render(scene, bits=1, rounding="floor", change=change))
             if (np.abs(image.astype(int) - truncated).max(axis=-1) >= 6).sum() < 0.005 * covered:
                 continue                                        # the mistake does not show
             verdict = check_image(scene, image)
@@ -158,9 +161,25 @@ def main() -> None:
             counts["false pass (remainder)"] += verdict.passed
             counts["cause of its part wrong or missing"] += cause != mistake
             rows.append({"set": "remainder", "scene": f"check/{name}",
-                         "variant": "model, truncated to pixels", "case": mistake,
+                         "variant": "model, truncated to half pixels", "case": mistake,
                          "envelope": "PASS" if verdict.passed else "FAIL", "strict": "",
                          "cause": cause, "first": ""})
+        w, h = scene.image.width, scene.image.height
+        for case, options, expected in (
+                ("truncated", {}, "truncated-to-pixels"),
+                ("truncated, viewport short", {"viewport": ((w - 0.5) / w, (h - 0.5) / h)},
+                 "truncated-to-pixels+viewport-off-by-half")):
+            verdict = check_image(scene, refshade.to_8bit(model_render(
+                scene, bits=0, rounding="floor", **options)))
+            cause = named(verdict, expected)
+            if cause != expected and verdict.causes and set(verdict.causes[0].parts) == set(
+                    expected.split("+")):
+                cause = expected                               # the pair in the other order
+            counts["rasterisers people write"] += 1
+            counts["cause wrong or missing (rasterisers)"] += cause != expected
+            rows.append({"set": "rasteriser", "scene": f"check/{name}", "variant": case,
+                         "case": expected, "envelope": "PASS" if verdict.passed else "FAIL",
+                         "strict": "", "cause": cause, "first": ""})
         gouraud = with_overrides(scene, method="gouraud")      # an engine that lights per pixel
         verdict = check_image(gouraud, to_levels(shade_like_a_user(gouraud)))
         cause = named(verdict, "per-pixel-lighting")
@@ -173,7 +192,8 @@ def main() -> None:
     for key in ("conformant", "false fail, envelope", "false fail, strict (before)", "mistaken",
                 "false pass", "first entry wrong (before)", "cause wrong or missing (after)",
                 "lighting + truncating rasteriser", "false pass (remainder)",
-                "cause of its part wrong or missing", "per-pixel where Gouraud is asked",
+                "cause of its part wrong or missing", "rasterisers people write",
+                "cause wrong or missing (rasterisers)", "per-pixel where Gouraud is asked",
                 "cause wrong or missing (conventions)"):
         print(f"{key:<34} {counts[key]}")
     print(f"({time.perf_counter() - start:.0f} s)")

@@ -153,7 +153,11 @@ def moved_clip(clip: np.ndarray, width: int, height: int, rules: Rules) -> np.nd
     wa = w[ahead]
     for axis, size in ((0, width), (1, height)):
         window = (clip[ahead, axis] / wa + 1.0) * (0.5 * size) * rules.scale[axis]
-        if rules.snap is not None:
+        if rules.snap is not None and rules.truncate:
+            # toward the image's top left: GL's y runs up, the image's down
+            window = (np.floor(window / rules.snap) * rules.snap if axis == 0 else
+                      size - np.floor((size - window) / rules.snap) * rules.snap)
+        elif rules.snap is not None:
             window = np.rint(window / rules.snap) * rules.snap
         # a sample moved right (down in the image: -y in GL's window) sees the geometry
         # moved the other way

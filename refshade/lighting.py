@@ -205,6 +205,31 @@ def phong_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray
     return _gated_power(dot(reflect(l, n), v), dot(n, l), s_rm, s_cm, s_cli, gated, gate)
 
 
+SCHLICK_EXP2 = (-5.55473, -6.98316)
+"""three.js's F_Schlick: ``2^((a v.h + b) v.h)`` for Schlick's ``(1 - v.h)^5`` (the
+spherical-Gaussian fit of Epic's SIGGRAPH 2013 notes), ``(a, b)``."""
+
+
+def three_phong_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray,
+                         s_cli: np.ndarray, s_rm: np.ndarray | float) -> np.ndarray:
+    """three.js's MeshPhongMaterial highlight, the light's intensity multiplied by pi as
+    for its Lambert to equal OpenGL's (three.js r150+, ``bsdfs.glsl.js`` BRDF_BlinnPhong and
+    ``lights_phong_pars_fragment.glsl.js`` RE_Direct_BlinnPhong):
+    ``pi (n (.) l) E F (1/4) (s/2 + 1)/pi (n (.) h)^s = (n (.) l) F (s + 2)/8 (n (.) h)^s E``,
+    ``F = s_cm (1 - f) + f``, ``f = 2^((-5.55473 v.h - 6.98316) v.h)`` (F_Schlick with
+    f90 = 1), ``h = normalize(l + v)``, ``v.h`` and ``n.h`` clamped at 0, ``E = s_cli``: a
+    normalised Blinn-Phong with Fresnel, in place of OpenGL's ``f_i (n (.) h)^s s_cm s_cli``
+    (2.14.1). No separate gate: ``n (.) l`` is 0 where the light is behind."""
+    h = half_vector(l, v)
+    n_dot_l = np.maximum(dot(n, l), 0.0)
+    v_dot_h = np.maximum(dot(v, h), 0.0)
+    a, b = SCHLICK_EXP2
+    f = np.exp2((a * v_dot_h + b) * v_dot_h)[..., None]
+    fresnel = np.multiply(s_cm, 1.0 - f) + f
+    lobe = n_dot_l * (np.asarray(s_rm) + 2.0) / 8.0 * np.power(np.maximum(dot(n, h), 0.0), s_rm)
+    return lobe[..., None] * fresnel * s_cli
+
+
 @dataclass(frozen=True)
 class SurfaceMaterial:
     """Material colours at a set of points, broadcastable to the points' shape.
@@ -321,7 +346,11 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
         if use_diffuse:
             term += lambert(n_lit, lit_by, material.diffuse, light.diffuse,
                             clamped=not flaws & Flaw.LAMBERT_NOT_CLAMPED)
-        if use_specular:
+        if flaws & Flaw.THREE_PHONG and np.any(light.specular):
+            # its Fresnel reflects at grazing angles even where k_s = 0
+            term += three_phong_specular(n_lit, lit_by, v, s_cm, light.specular,
+                                         material.shininess)
+        elif use_specular:
             term += specular_term(n_lit, lit_by, v, s_cm, light.specular, material.shininess,
                                   gated=not flaws & Flaw.SPECULAR_NOT_GATED,
                                   gate=specular_gate(flaws))

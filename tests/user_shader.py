@@ -19,6 +19,26 @@ def unit(v):
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
 
 
+def _three_phong(scene, p, n, l, k_s, shininess, light_colour, dtype):
+    """three.js's MeshPhongMaterial highlight from its shader chunks (r150+): in
+    ``lights_phong_pars_fragment.glsl.js`` ``RE_Direct_BlinnPhong`` adds ``irradiance *
+    BRDF_BlinnPhong(...)`` with ``irradiance = saturate(n.l) * light colour``; in
+    ``bsdfs.glsl.js`` ``BRDF_BlinnPhong = F * (G * D)``, ``G = 0.25``, ``D = (1/pi) (s/2 +
+    1) pow(saturate(n.h), s)``, ``F = F_Schlick(k_s, 1, saturate(v.h))`` with Epic's
+    ``fresnel = exp2((-5.55473 v.h - 6.98316) v.h)``, ``F = k_s (1 - fresnel) + fresnel``.
+    The view direction is ``normalize(-position)`` under a perspective camera; the light's
+    intensity is multiplied by pi, as the integration example does for Lambert."""
+    eye = np.array([0, 0, 1], dtype) if scene.camera.orthographic else unit(-p)
+    h = unit(l + eye)
+    n_dot_l = np.clip(np.sum(n * l, axis=-1), 0, 1)
+    n_dot_h = np.clip(np.sum(n * h, axis=-1), 0, 1)
+    v_dot_h = np.clip(np.sum(eye * h, axis=-1), 0, 1)
+    fresnel = np.exp2((-5.55473 * v_dot_h - 6.98316) * v_dot_h)[:, None]
+    f = k_s * (1 - fresnel) + fresnel
+    d = (1 / math.pi) * (shininess * 0.5 + 1) * n_dot_h ** shininess
+    return math.pi * (n_dot_l * 0.25 * d)[:, None] * f * light_colour
+
+
 def _user_lighting(scene, made, data, table_ids, back, view, dtype):
     """``light_at(p, n)``: the colour at eye-space points with normals, each point of the
     material ``table_ids`` (back material where ``back``), the mistakes ``made``."""
@@ -43,6 +63,8 @@ def _user_lighting(scene, made, data, table_ids, back, view, dtype):
         a_cs = clamped(np.asarray(scene.light_model.ambient[:3], dtype))
         if "ambient-missing" in made:
             a_cs = np.zeros(3, dtype)
+        over_pi = 1.0 / math.pi if "lambert-over-pi" in made else 1.0   # three.js's BRDF_Lambert
+        a_cs = a_cs * over_pi
         colour = emi + amb * a_cs
         world = "lights-in-world-space" in made
         for light in scene.lights:
@@ -95,9 +117,11 @@ def _user_lighting(scene, made, data, table_ids, back, view, dtype):
             d_cl = clamped(np.asarray(light.diffuse[:3], dtype))
             # one colour per light: the diffuse one lights the highlight too
             s_cl = d_cl if "specular-from-diffuse" in made else clamped(np.asarray(light.specular[:3], dtype))
+            specular = highlight[:, None] * spe * s_cl
+            if "three-phong" in made:
+                specular = _three_phong(scene, p, n, l, spe, shin, s_cl, dtype)
             colour = colour + att[:, None] * (
-                amb * a_cl.astype(dtype) + diffuse[:, None] * dif * d_cl
-                + highlight[:, None] * spe * s_cl)
+                over_pi * (amb * a_cl.astype(dtype) + diffuse[:, None] * dif * d_cl) + specular)
         return np.clip(colour, 0, 1)
 
     return light_at

@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 from numba import prange  # noqa: E402
 
 from .._heap import keep_freed_memory  # noqa: E402
-from ..lighting import ATTENUATION_FLOOR, normalize, spot_cos_cutoff  # noqa: E402
+from ..lighting import ATTENUATION_FLOOR, SCHLICK_EXP2, normalize, spot_cos_cutoff  # noqa: E402
 from . import numpy_engine  # noqa: E402
 from .records import GATE_PRECISION, SLOT_BITS, Flaw, LightArrays, MaterialArrays, Setup  # noqa: E402
 
@@ -59,6 +59,8 @@ _NORMAL_NOT_RENORMALISED = int(Flaw.NORMAL_NOT_RENORMALISED)
 _LIGHT_VECTOR_NOT_NORMALISED = int(Flaw.LIGHT_VECTOR_NOT_NORMALISED)
 _LAMBERT_NOT_CLAMPED = int(Flaw.LAMBERT_NOT_CLAMPED)
 _SPECULAR_TIMES_DIFFUSE = int(Flaw.SPECULAR_TIMES_DIFFUSE)
+_THREE_PHONG = int(Flaw.THREE_PHONG)
+_SCHLICK_A, _SCHLICK_B = SCHLICK_EXP2
 _VIEWER_REVERSED = int(Flaw.VIEWER_REVERSED)
 _TWO_SIDE_ABS = int(Flaw.TWO_SIDE_ABS)
 _GATE_OPEN = int(Flaw.GATE_OPEN)
@@ -182,9 +184,25 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
             m0, m1, m2, n_dot_l = -n0, -n1, -n2, -n_dot_l
         cos_theta = _lambert(n_dot_l, flaws)
         power = 0.0
+        t0, t1, t2 = s0, s1, s2
+        lit = specular_lit and (l_specular[i, 0] != 0.0 or l_specular[i, 1] != 0.0
+                                or l_specular[i, 2] != 0.0)
+        if flaws & _THREE_PHONG:
+            # three.js's highlight (refshade.lighting.three_phong_specular): no gate but n.l;
+            # its Fresnel reflects at grazing angles even where the material's k_s = 0
+            if n_dot_l > 0.0 and (l_specular[i, 0] != 0.0 or l_specular[i, 1] != 0.0
+                                  or l_specular[i, 2] != 0.0):
+                h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
+                length = np.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                length = length if length > 0 else 1.0
+                h0, h1, h2 = h0 / length, h1 / length, h2 / length
+                n_dot_h = max(m0 * h0 + m1 * h1 + m2 * h2, 0.0)
+                v_dot_h = max(v0 * h0 + v1 * h1 + v2 * h2, 0.0)
+                power = n_dot_l * (shininess + 2.0) / 8.0 * n_dot_h ** shininess
+                f = 2.0 ** ((_SCHLICK_A * v_dot_h + _SCHLICK_B) * v_dot_h)
+                t0, t1, t2 = s0 * (1.0 - f) + f, s1 * (1.0 - f) + f, s2 * (1.0 - f) + f
         # (x + 0 s) is x: a term that cannot light is not computed (no power, no half vector)
-        if ((n_dot_l > gate or flaws & _SPECULAR_NOT_GATED) and specular_lit
-                and (l_specular[i, 0] != 0.0 or l_specular[i, 1] != 0.0 or l_specular[i, 2] != 0.0)):
+        elif (n_dot_l > gate or flaws & _SPECULAR_NOT_GATED) and lit:
             if phong_model:
                 cosine = _phong_specular(m0, m1, m2, l0, l1, l2, n_dot_l, v0, v1, v2)
             else:
@@ -200,11 +218,11 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
             cone = _spot(lights, i, u0, u1, u2)
             factor = factor * cone if attenuated else cone
         c0 += factor * (a0 * lights.ambient[i, 0] + cos_theta * (d0 * lights.diffuse[i, 0])
-                        + power * (s0 * l_specular[i, 0]))
+                        + power * (t0 * l_specular[i, 0]))
         c1 += factor * (a1 * lights.ambient[i, 1] + cos_theta * (d1 * lights.diffuse[i, 1])
-                        + power * (s1 * l_specular[i, 1]))
+                        + power * (t1 * l_specular[i, 1]))
         c2 += factor * (a2 * lights.ambient[i, 2] + cos_theta * (d2 * lights.diffuse[i, 2])
-                        + power * (s2 * l_specular[i, 2]))
+                        + power * (t2 * l_specular[i, 2]))
     return (min(max(c0, 0.0), 1.0), min(max(c1, 0.0), 1.0), min(max(c2, 0.0), 1.0))
 
 

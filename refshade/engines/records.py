@@ -112,7 +112,9 @@ class Rules:
       after the viewport transform: ``(W - 1/2) / W`` is the viewport-off-by-half mistake;
     * ``snap``: window x and y rounded to multiples of ``snap`` samples before refshade's
       own grid of 1/256 (None: not); 1/16 of a pixel is GL's coarsest allowed grid, a
-      whole pixel the snapped-to-pixels mistake;
+      whole pixel the snapped-to-pixels mistake; with ``truncate``, truncated instead of
+      rounded, toward the image's top left (x down to the multiple, y of the image, which
+      runs down, likewise), as a rasteriser that casts window coordinates to integers does;
     * ``ties``: which triangle takes a sample exactly on a shared edge (3.5.1 asks only for a
       consistent rule): ``(s_a, s_b)``, an edge ``E = a x + b y + c`` (``a = -dy``,
       ``b = dx`` in the image's axes) owns its samples where ``s_a a > 0``, or ``a = 0``
@@ -127,6 +129,7 @@ class Rules:
     snap: float | None = None
     ties: tuple[int, int] = (1, -1)
     screen_linear: bool = False
+    truncate: bool = False
 
     @property
     def moves_geometry(self) -> bool:
@@ -136,7 +139,19 @@ class Rules:
     @property
     def same_coverage_as(self) -> Rules:
         """The rules with the same samples and owners (interpolation aside)."""
-        return Rules(self.offset, self.scale, self.snap, self.ties, False)
+        return Rules(self.offset, self.scale, self.snap, self.ties, False, self.truncate)
+
+    def with_(self, other: Rules) -> Rules | None:
+        """Both sets of rules at once (two rasterisation mistakes together), or None where
+        they set the same choice two ways."""
+        default = Rules()
+        fields = {}
+        for name in ("offset", "scale", "snap", "ties", "screen_linear", "truncate"):
+            mine, theirs, plain = getattr(self, name), getattr(other, name), getattr(default, name)
+            if mine != plain and theirs != plain and mine != theirs:
+                return None
+            fields[name] = mine if mine != plain else theirs
+        return Rules(**fields)
 
 
 class Flaw(enum.IntFlag):
@@ -158,6 +173,8 @@ class Flaw(enum.IntFlag):
     # OpenGL's precision (section 2.1.1: about 1 part in 10^5), see GATE_PRECISION
     GATE_OPEN = 128                 # f_i = (n . l > -GATE_PRECISION)
     GATE_CLOSED = 256               # f_i = (n . l > GATE_PRECISION)
+    # another engine's lighting model in place of OpenGL's (the catalogue's kind "model")
+    THREE_PHONG = 512               # three.js MeshPhongMaterial's highlight: see lighting.py
 
 
 GATE_PRECISION = 1e-5

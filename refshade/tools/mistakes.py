@@ -63,7 +63,7 @@ MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-n
             "light-colours-clamped", "two-side-abs", "snapped-to-pixels",
             "viewport-off-by-half", "gamma-2.2-as-srgb", "analytic-vs-tessellated",
             "specular-from-diffuse", "light-ambient-missing", "exponents-clamped-128",
-            "per-pixel-lighting")
+            "per-pixel-lighting", "three-phong", "lambert-over-pi", "truncated-to-pixels")
 """The ids of the catalogue (tools rely on them). The last four are the conventions of
 established engines that depart from OpenGL's fixed function (VTK 9's OpenGL2 polydata
 mapper among them: one colour per light, no per-light ambient, exponents limited to 128,
@@ -111,6 +111,15 @@ DESCRIPTIONS = {
     "exponents-clamped-128": "shininess and spot exponents clamped to 128 (OpenGL 2.1's "
                              "limit for glMaterial and glLight; refshade's scenes may go beyond)",
     "per-pixel-lighting": "lit per pixel (Phong) where per-vertex lighting (Gouraud) is asked",
+    "three-phong": "your renderer uses three.js's MeshPhongMaterial, the scene asks for "
+                   "OpenGL's: a normalised Blinn-Phong highlight (s + 2)/8 (n.h)^s times n.l "
+                   "and Schlick's Fresnel, seen from the eye (three.js r150+, the light's "
+                   "intensity times pi so that its Lambert is OpenGL's)",
+    "truncated-to-pixels": "window coordinates truncated to whole pixels (a cast to int: no "
+                           "sub-pixel bits, no rounding)",
+    "lambert-over-pi": "your renderer divides Lambert's diffuse by pi (k_d / pi, three.js "
+                       "r155+ and physically based engines) without the light's intensity "
+                       "multiplied by pi: diffuse and ambient light pi times too dark",
 }
 
 KINDS = {
@@ -123,17 +132,19 @@ KINDS = {
                     "lighting"),
     **dict.fromkeys(("normal-not-renormalised", "per-vertex-lighting", "flat-normals",
                      "per-pixel-lighting"), "shading"),
-    **dict.fromkeys(("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half"),
-                    "rasterisation"),
+    **dict.fromkeys(("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half",
+                     "truncated-to-pixels"), "rasterisation"),
     **dict.fromkeys(("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically",
                      "gamma-2.2-as-srgb"), "encoding"),
+    **dict.fromkeys(("three-phong", "lambert-over-pi"), "model"),
     "analytic-vs-tessellated": "hint",
 }
 """Each entry's kind: ``lighting`` (the equation or its inputs), ``shading``
 (interpolation and normals), ``rasterisation`` (where samples are taken), ``encoding``
-(how the right colours are written), and ``hint`` (not a mistake: a setting of the scene)."""
+(how the right colours are written), ``model`` (another engine's lighting model where the
+scene asks for OpenGL's) and ``hint`` (not a mistake: a setting of the scene)."""
 
-KIND_ORDER = ("lighting", "shading", "rasterisation", "encoding", "hint", "pair")
+KIND_ORDER = ("lighting", "model", "shading", "rasterisation", "encoding", "hint", "pair")
 
 Image = np.ndarray
 Change = Callable[[ShadingInput], ShadingInput]
@@ -141,7 +152,7 @@ Change = Callable[[ShadingInput], ShadingInput]
 INPUT_MISTAKES = ("viewer-swapped", "ambient-missing", "phong-blinn-swapped", "attenuation-ignored",
                   "spot-ignored", "two-side-ignored", "spot-direction-not-transformed",
                   "lights-in-world-space", "light-colours-clamped", "specular-from-diffuse",
-                  "light-ambient-missing", "exponents-clamped-128")
+                  "light-ambient-missing", "exponents-clamped-128", "lambert-over-pi")
 METHOD_MISTAKES = {"per-vertex-lighting": ("gouraud", None), "flat-normals": ("flat", "polygon"),
                    "per-pixel-lighting": ("phong", None)}
 """Mistake -> (shading method, constant shading's mode) it shades with instead (the face
@@ -154,7 +165,8 @@ FLAWS = {"specular-not-gated": Flaw.SPECULAR_NOT_GATED,
 """The equation mistakes made per pixel (Phong and exact scenes)."""
 ANY_METHOD_FLAWS = {"viewer-reversed": Flaw.VIEWER_REVERSED, "two-side-abs": Flaw.TWO_SIDE_ABS}
 """The equation mistakes a per-vertex or per-face lighting makes as well."""
-RASTER_MISTAKES = ("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half")
+RASTER_MISTAKES = ("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half",
+                   "truncated-to-pixels")
 IMAGE_MISTAKES = ("srgb-encoded", "gamma-2.2", "gamma-2.2-as-srgb", "channels-swapped",
                   "flipped-vertically")
 PERMUTING = ("channels-swapped", "flipped-vertically")
@@ -171,6 +183,12 @@ def _lights_changed(data: ShadingInput, **fields: Any) -> ShadingInput:
 def _unit(v: Any) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
+
+
+def _has_highlights(scene: Scene) -> bool:
+    """Whether a light and a material of the scene both have a specular colour."""
+    return any(light.colour("specular").any() for light in scene.lights) and any(
+        np.any(m.specular[:3]) for obj in scene.objects for m in (obj.material, obj.back_material))
 
 
 def _outside_unit(scene: Scene) -> bool:
@@ -210,6 +228,16 @@ def _exponents_clamped(data: ShadingInput) -> ShadingInput:
         data, front=table(data.front), back=table(data.back),
         lights=[dataclasses.replace(e, spot_exponent=min(e.spot_exponent, 128.0))
                 for e in data.lights])
+
+
+def _lambert_over_pi(data: ShadingInput) -> ShadingInput:
+    """The inputs with every diffuse and ambient light divided by pi: three.js's
+    ``BRDF_Lambert = RECIPROCAL_PI * diffuseColor`` (``bsdfs.glsl.js``, r155+: lights in
+    physical units) for the direct and the ambient light, the intensity not compensated."""
+    return dataclasses.replace(
+        data, global_ambient=np.asarray(data.global_ambient) / np.pi,
+        lights=[dataclasses.replace(e, diffuse=np.asarray(e.diffuse) / np.pi,
+                                    ambient=np.asarray(e.ambient) / np.pi) for e in data.lights])
 
 
 def face_normals(data: ShadingInput) -> ShadingInput:
@@ -282,6 +310,8 @@ def input_change(scene: Scene, mistake: str) -> Change | None:
         if not any(light.colour("ambient").any() for light in lights) or not np.any(lm.ambient[:3]):
             return None
         return lambda d: _lights_changed(d, ambient=BLACK)
+    if mistake == "lambert-over-pi":
+        return _lambert_over_pi
     if mistake == "exponents-clamped-128":
         materials = [m for obj in scene.objects for m in (obj.material, obj.back_material)]
         if not any(m.shininess > 128 for m in materials) and not any(
@@ -308,9 +338,13 @@ class Recipe:
     def then(self, other: Recipe) -> Recipe | None:
         """Both mistakes made, or None where they cannot be combined (two methods, two sets
         of rules, two image steps, a hint)."""
+        rules = self.rules or other.rules
+        if self.rules and other.rules:
+            rules = self.rules.with_(other.rules)       # two rasterisers' choices at once
+            if rules is None:
+                return None
         if (self.scene is not None or other.scene is not None
-                or (self.method and other.method) or (self.rules and other.rules)
-                or (self.image and other.image)):
+                or (self.method and other.method) or (self.image and other.image)):
             return None
         first, second = self.change, other.change
         change = first or second
@@ -318,8 +352,7 @@ class Recipe:
             def change(d: ShadingInput) -> ShadingInput:
                 return second(first(d))
         return Recipe(change, self.flaws | other.flaws, self.method or other.method,
-                      self.rules or other.rules, self.image or other.image,
-                      self.permutes or other.permutes)
+                      rules, self.image or other.image, self.permutes or other.permutes)
 
 
 def _image_step(mistake: str) -> Callable[[Image], Image]:
@@ -343,6 +376,8 @@ def _raster_rules(scene: Scene, mistake: str) -> Rules | None:
         return Rules(offset=(-0.5 * ss, -0.5 * ss))
     if mistake == "snapped-to-pixels":         # a ray-cast scene has no vertices to snap
         return None if scene.shading.method == "exact" else Rules(snap=float(ss))
+    if mistake == "truncated-to-pixels":
+        return None if scene.shading.method == "exact" else Rules(snap=float(ss), truncate=True)
     if mistake == "viewport-off-by-half":
         return Rules(scale=((w - 0.5) / w, (h - 0.5) / h))
     raise KeyError(mistake)
@@ -371,6 +406,13 @@ def recipes(scene: Scene, encoding: str = "linear") -> dict[str, Recipe]:
         out[mistake] = Recipe(method=instead)
     if method in ("phong", "gouraud"):
         out["flat-normals"] = Recipe(change=face_normals)
+    if method in ("phong", "exact") and _has_highlights(scene):
+        # three.js looks from the eye under a perspective camera (geometryViewDir), from
+        # (0, 0, 1) under an orthographic one
+        eye = not scene.camera.orthographic
+        out["three-phong"] = Recipe(
+            change=lambda d: dataclasses.replace(d, local_viewer=eye),
+            flaws=int(Flaw.THREE_PHONG))
     for mistake in RASTER_MISTAKES:
         rules = _raster_rules(scene, mistake)
         if rules is not None:
@@ -646,6 +688,7 @@ class Explanation:
     rest_nearest: str = ""  # of a partial cause: the entry that explains most of the rest
     rest_explained: float = 0.0   # and the share of the rest it explains
     same_image: tuple[str, ...] = ()   # entries that draw the same image in this scene
+    failing_left: float | None = None  # share of the judged pixels still failing against it
 
     @property
     def kind(self) -> str:
@@ -702,6 +745,10 @@ pair explains all of it, is named the cause of that part, and the rest is report
 failing on its own (issue 34): the residual's RMS is then at most a third of the
 difference's (sqrt(0.1)), so the entry's signature is most of what the eye sees; a real
 renderer's lighting bug drawn by a rasteriser that also deviates lands here."""
+REST_FAILING = 0.25
+"""And against its image at most this share of the pixels that failed against refshade's
+may still fail: the entry must move most pixels into the tolerance, not only remove most
+of the squared difference (one large term put right can leave every pixel a little off)."""
 NEAREST = 3
 """How many nearest entries are listed when no mistake explains the image."""
 PAIR_POOL = 5
@@ -729,7 +776,7 @@ def _squared_levels(theirs_levels: Image, image: Image) -> float:
 
 HIGHLIGHT_FAMILY = ("phong-blinn-swapped", "viewer-swapped", "viewer-reversed",
                     "specular-not-gated", "specular-times-diffuse", "specular-from-diffuse",
-                    "exponents-clamped-128", "light-vector-not-normalised")
+                    "exponents-clamped-128", "light-vector-not-normalised", "three-phong")
 """The entries that change the highlight alone: tried two at a time when the term split
 finds only highlights changed and nothing else explains the image (two changes of the
 highlight's shape, such as VTK's (R.V)^s with a local viewer, can each make it worse alone,
@@ -795,8 +842,16 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
         difference = suspect.difference(image, permuted)
         return suspect.energy(difference), difference
 
-    total = (_squared_levels(theirs_levels, ours) if suspect is None
-             else suspect.energy(suspect.own_difference()))
+    failing_before = 1.0
+    if suspect is None:
+        total = _squared_levels(theirs_levels, ours)
+    else:
+        own = suspect.own_difference()
+        total = suspect.energy(own)
+        judged_pixels = int(suspect.smooth.sum())
+        if judged_pixels:
+            off = np.abs(own[suspect.smooth]).max(axis=-1) > suspect.tolerance
+            failing_before = float(off.sum()) / judged_pixels
     if total == 0.0:
         return []
     passes = Passes(scene) if passes is None else passes
@@ -809,6 +864,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
 
     def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
         remains = ""
+        failing_left = None
         permuted = recipe.image if recipe.permutes else None
         image = passes.image(recipe, ours)
         left, difference = remaining(image, permuted)
@@ -830,13 +886,15 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             if verdict.passed:
                 passing.add(name)
             cause = verdict.passed or (cause and not (verdict.regions and verdict.regions[0].eroded))
+            failing_left = 1.0 - verdict.within
             if not cause:
                 remains = verdict.reasons[0] if verdict.reasons else ""
         if cause:
             drawn[name] = _levels(image)
         description = (" and ".join(DESCRIPTIONS[p] for p in parts) if parts
                        else DESCRIPTIONS[name])
-        return Explanation(name, explained, description, cause, parts, remains)
+        return Explanation(name, explained, description, cause, parts, remains,
+                           failing_left=failing_left)
 
     def by_strength(e: Explanation) -> tuple[bool, float]:
         return (e.id not in passing, -e.explained)
@@ -881,7 +939,9 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
                 if share[a] + share[b] < PAIR_REACH and (a, b) not in highlights:
                     continue
                 both = found[a].then(found[b])
-                if both is not None and {KINDS[a], KINDS[b]} & {"lighting", "shading"}:
+                # two rasterisation entries together are one renderer's rasteriser
+                if both is not None and ({KINDS[a], KINDS[b]} & {"lighting", "shading", "model"}
+                                         or KINDS[a] == KINDS[b] == "rasterisation"):
                     alone = max(share[a], share[b])
                     pair = judged(f"{a}+{b}", both, (a, b))
                     if lead is not None and lead.id in (a, b) and lead.explained < 1.0:
@@ -895,7 +955,8 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
     if causes:
         return _same_images_together(causes, drawn,
                                      2.0 if suspect is None else suspect.tolerance)
-    if lead is not None and lead.explained >= REMAINDER_SHARE:
+    if (lead is not None and lead.explained >= REMAINDER_SHARE and lead.failing_left is not None
+            and lead.failing_left <= REST_FAILING * failing_before):
         # most of the difference is this entry's; what is left fails on its own account
         return [dataclasses.replace(lead, cause=True, partial=True, rest_nearest=best_rest[0],
                                     rest_explained=best_rest[1])]

@@ -526,3 +526,24 @@ def test_the_engine_starts_without_numbas_blas_probe_and_others_numba_code_keeps
             "print(skipped, value, arraymath._HAVE_BLAS, scipy.linalg.det([[2.0]]))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["True", "5.0", "True", "2.0"]
+
+
+@pytest.mark.parametrize("method", ["phong", "exact"])
+@pytest.mark.parametrize("flaw", [f for f in __import__("refshade.engines.records", fromlist=["Flaw"]).Flaw
+                                  if f], ids=lambda f: f.name)
+def test_each_flaw_of_the_equation_is_made_alike_by_both_engines(flaw, method):
+    """The diagnosis shades its equation mistakes, the envelope's gate and the other
+    engines' models (``Flaw``) in whichever engine runs: both agree on each, as on the
+    equation itself."""
+    from refshade import _pipeline
+
+    spec = random_scene(np.random.default_rng(21))
+    if method == "exact":                              # analytic surfaces only
+        spec["objects"] = [o for o in spec["objects"] if o["shape"] in ("sphere", "cube", "die")]
+    scene = refshade.scene_from_dict({**spec, "shading": {"method": method}})
+    oracle, compiled = (_pipeline.sample(scene, engine=e).shade(flaws=int(flaw)).image
+                        for e in ("numpy", "numba"))
+    assert np.abs(oracle - compiled).max() <= FLOAT_BOUND
+    if flaw.name == "THREE_PHONG":                     # the flaw does change the image
+        plain = _pipeline.sample(scene, engine="numpy").shade().image
+        assert np.abs(plain - oracle).max() > 1 / 255

@@ -151,7 +151,8 @@ def test_every_mistake_has_a_kind_and_the_json_and_the_docs_say_it(tmp_path):
     from refshade.tools.mistakes import KINDS, MISTAKES
 
     assert set(KINDS) == set(MISTAKES)
-    assert set(KINDS.values()) == {"lighting", "shading", "rasterisation", "encoding", "hint"}
+    assert set(KINDS.values()) == {"lighting", "shading", "rasterisation", "encoding", "model",
+                                   "hint"}
     docs = (Path(__file__).resolve().parents[2] / "docs" / "check.md").read_text()
     for mistake in MISTAKES:
         assert f"| `{mistake}` | {KINDS[mistake]} |" in docs, mistake

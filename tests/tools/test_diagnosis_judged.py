@@ -64,16 +64,16 @@ def _without_ambient(data):
     return dataclasses.replace(data, global_ambient=np.zeros(3), lights=lights)
 
 
-@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights", "check/spot-card"])
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights"])
 def test_a_lighting_mistake_drawn_by_a_rasteriser_that_also_deviates_is_the_cause_of_its_part(name):
-    """Issue 34, item 3: the tests' model rasteriser truncating window coordinates to whole
-    pixels (a deviation no catalogue entry draws) with the ambient term left out: the
-    ambient's entry is named as the cause of most of the difference, and the rest is said
-    to fail on its own, in the words and in the JSON."""
+    """Issue 34, item 3: the tests' model rasteriser truncating window coordinates to half
+    pixels (1 sub-pixel bit, cut: a deviation no catalogue entry draws) with the ambient
+    term left out: the ambient's entry is named as the cause of most of the difference, and
+    the rest is said to fail on its own, in the words and in the JSON."""
     from model_raster import model_render
 
     scene = refshade.load_scene(SCENES / f"{name}.toml")
-    image = refshade.to_8bit(model_render(scene, bits=0, rounding="floor",
+    image = refshade.to_8bit(model_render(scene, bits=1, rounding="floor",
                                           change=_without_ambient))
     verdict = check_image(scene, image)
     assert not verdict.passed
@@ -86,11 +86,50 @@ def test_a_lighting_mistake_drawn_by_a_rasteriser_that_also_deviates_is_the_caus
     assert entry["explained"] >= 0.9
 
 
-def test_the_truncating_rasteriser_alone_names_no_lighting_cause():
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights"])
+def test_the_half_pixel_truncating_rasteriser_alone_names_no_lighting_cause(name):
     """The same rasteriser with the lighting right: no lighting entry becomes a cause of a
     part (what is wrong is the rasterisation, which no entry explains by 90 %)."""
     from model_raster import model_render
 
-    scene = refshade.load_scene(SCENES / "check" / "sphere-two-lights.toml")
-    verdict = check_image(scene, refshade.to_8bit(model_render(scene, bits=0, rounding="floor")))
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    verdict = check_image(scene, refshade.to_8bit(model_render(scene, bits=1, rounding="floor")))
+    assert not verdict.passed
     assert not any(e.cause and e.kind == "lighting" for e in verdict.diagnosis), verdict.report()
+
+
+SCENE_NAMES = ["check/die", "check/sphere-two-lights", "check/spot-card"]
+
+
+@pytest.mark.parametrize("name", SCENE_NAMES)
+def test_window_coordinates_truncated_to_whole_pixels_are_named(name):
+    """Issue 34, item 4: a rasteriser that casts window coordinates to int (the model
+    rasteriser with 0 sub-pixel bits, truncated) is named, beside the rounded
+    snapped-to-pixels."""
+    from model_raster import model_render
+
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    verdict = check_image(scene, refshade.to_8bit(model_render(scene, bits=0, rounding="floor")))
+    assert verdict.causes and verdict.causes[0].id == "truncated-to-pixels", verdict.report()
+
+
+@pytest.mark.parametrize("name", SCENE_NAMES)
+def test_two_rasterisation_mistakes_together_are_one_rasteriser(name):
+    """Truncated to pixels and the viewport half a pixel short: the pair of two
+    rasterisation entries, and with the ambient left out, the lighting mistake beside it."""
+    from model_raster import model_render
+
+    scene = refshade.load_scene(SCENES / f"{name}.toml")
+    w, h = scene.image.width, scene.image.height
+    short = ((w - 0.5) / w, (h - 0.5) / h)
+    verdict = check_image(scene, refshade.to_8bit(model_render(
+        scene, bits=0, rounding="floor", viewport=short)))
+    first = verdict.causes[0] if verdict.causes else None
+    assert first is not None and set(first.parts) == {"truncated-to-pixels",
+                                                      "viewport-off-by-half"}, verdict.report()
+    assert first.kinds == ["rasterisation", "rasterisation"]
+    verdict = check_image(scene, refshade.to_8bit(model_render(
+        scene, bits=0, rounding="floor", change=_without_ambient)))
+    first = verdict.causes[0] if verdict.causes else None
+    assert first is not None and set(first.parts) == {"truncated-to-pixels", "ambient-missing"}, \
+        verdict.report()

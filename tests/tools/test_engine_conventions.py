@@ -90,3 +90,24 @@ def test_entries_that_draw_the_same_image_are_one_cause_with_the_other_named():
         assert {first.id, *first.same_image} == {"phong-blinn-swapped", "viewer-reversed"}
         assert "draws the same image in this scene as" in verdict.report()
         assert verdict.as_json()["diagnosis"][0]["same_image"] == list(first.same_image)
+
+
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights", "check/spot-card",
+                                  "check/backlit"])
+def test_three_js_phong_is_named_as_another_lighting_model(name):
+    """Issue 34, item 5: three.js's MeshPhongMaterial, reproduced by the tests' shader from
+    its published equations (``_three_phong``), on every catalogue scene with a highlight:
+    named with the kind ``model``, in words a user porting from three.js recognises."""
+    scene = load(name)
+    first, verdict = named(scene, to_levels(shade_like_a_user(scene, "three-phong")),
+                           "three-phong")
+    assert first.id == "three-phong" and first.kind == "model", verdict.report()
+    assert "three.js" in verdict.report()
+
+
+@pytest.mark.parametrize("name", ["check/die", "check/sphere-two-lights", "opengl/two-side"])
+def test_lambert_over_pi_is_named_as_another_lighting_model(name):
+    scene = load(name, method="gouraud")
+    image = to_levels(shade_like_a_user(scene, ("per-vertex-lighting", "lambert-over-pi")))
+    first, verdict = named(scene, image, "lambert-over-pi")
+    assert first.id == "lambert-over-pi" and first.kind == "model", verdict.report()
