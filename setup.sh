@@ -31,6 +31,30 @@ if [ ${#missing[@]} -gt 0 ]; then
   fi
 fi
 
+# three.js and Khronos's glTF validator, pinned by examples/webgl/package-lock.json, for the
+# browser examples and their tests (they stay in examples/webgl/node_modules); npm ci runs
+# again only when the lock file changed, in the background beside the Python set-up (it
+# needs none of it: the network and the disk, where the kernels' compile needs a core)
+NPM_PID=
+NPM_LOG=$(mktemp)
+if [ -z "${REFSHADE_MINIMAL:-}" ]; then
+  WEBGL=examples/webgl
+  LOCK_SUM=$(sha256sum "$WEBGL/package-lock.json" | cut -d' ' -f1)
+  if [ -f "$WEBGL/node_modules/.refshade-stamp" ] \
+     && [ "$(cat "$WEBGL/node_modules/.refshade-stamp")" = "$LOCK_SUM" ]; then
+    :
+  elif command -v npm >/dev/null; then
+    ( npm ci --prefix "$WEBGL" --no-audit --no-fund --loglevel=error >/dev/null \
+        && echo "$LOCK_SUM" > "$WEBGL/node_modules/.refshade-stamp" \
+        && echo "setup: three.js and the glTF validator installed ($WEBGL/node_modules)" \
+        || echo "setup: npm ci failed: the three.js example's and the glTF validator's tests skip" ) \
+      > "$NPM_LOG" 2>&1 &
+    NPM_PID=$!
+  else
+    echo "setup: npm is missing: the three.js example's and the glTF validator's tests skip" >&2
+  fi
+fi
+
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
 
@@ -60,24 +84,19 @@ echo "$WANT" > "$STAMP"
 "$VENV/bin/python" -m compileall -q refshade
 if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
   # compile the engine's kernels once into numba's on-disk cache, so that the first
-  # `refshade render` does not pay for it
-  "$VENV/bin/python" -c "from refshade._pipeline import compile_engine; print(f'setup: compiled engine ready ({compile_engine():.1f} s)')"
+  # `refshade render` does not pay for it; the methods in two processes, one per core
+  # (numba writes each cache file by an atomic rename, so kernels both compile are safe)
+  COMPILE=(-c "import sys; from refshade._pipeline import compile_engine; compile_engine(tuple(sys.argv[1:]))")
+  SECONDS=0
+  "$VENV/bin/python" "${COMPILE[@]}" exact flat &
+  FIRST=$!
+  "$VENV/bin/python" "${COMPILE[@]}" gouraud phong
+  wait "$FIRST"
+  echo "setup: compiled engine ready (${SECONDS} s)"
 fi
-# three.js and Khronos's glTF validator, pinned by examples/webgl/package-lock.json, for the
-# browser examples and their tests (they stay in examples/webgl/node_modules); npm ci runs
-# again only when the lock file changed
-if [ -z "${REFSHADE_MINIMAL:-}" ]; then
-  WEBGL=examples/webgl
-  LOCK_SUM=$(sha256sum "$WEBGL/package-lock.json" | cut -d' ' -f1)
-  if [ -f "$WEBGL/node_modules/.refshade-stamp" ] \
-     && [ "$(cat "$WEBGL/node_modules/.refshade-stamp")" = "$LOCK_SUM" ]; then
-    :
-  elif command -v npm >/dev/null; then
-    npm ci --prefix "$WEBGL" --no-audit --no-fund --loglevel=error >/dev/null \
-      && echo "$LOCK_SUM" > "$WEBGL/node_modules/.refshade-stamp" \
-      && echo "setup: three.js and the glTF validator installed ($WEBGL/node_modules)"
-  else
-    echo "setup: npm is missing: the three.js example's and the glTF validator's tests skip" >&2
-  fi
+if [ -n "$NPM_PID" ]; then
+  wait "$NPM_PID" || true
 fi
+cat "$NPM_LOG"
+rm -f "$NPM_LOG"
 echo "setup: ready ($VENV)"
