@@ -417,10 +417,15 @@ class OutputFolder:
         """Empty a twin an interrupted publish left (the folder's next version not yet
         swapped in, or its old one swapped out): what the folder holds as the same file, or
         what either version's manifest recorded, goes; anything else returns to the folder
-        or stays in the twin (see :mod:`refshade.tools._swap`)."""
+        or stays in the twin (see :mod:`refshade.tools._swap`). A twin another user owns is
+        not refshade's (planted by someone who may write the parent folder but not this
+        one): it is left alone, and nothing of it enters the folder."""
         try:
             fd = os.open(twin, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
         except OSError:
+            return
+        if os.fstat(fd).st_uid != os.geteuid():
+            os.close(fd)
             return
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -160,3 +160,23 @@ def test_where_the_swap_cannot_be_made_the_journal_publishes(tmp_path, monkeypat
         (staging / "b.png").write_bytes(b"2")
     assert (out / "a.png").read_bytes() == b"2" and (out / "b.png").read_bytes() == b"2"
     assert sorted(os.listdir(out)) == [MANIFEST, "a.png", "b.png"]
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="planting a folder of another user needs root")
+def test_a_twin_planted_by_another_user_is_left_alone(tmp_path):
+    """Someone who may write the parent folder plants a twin of the output folder with a
+    file and a folder in it: the next run's recovery brings nothing of it into the folder
+    (it is not refshade's) and does not touch it."""
+    out = tmp_path / "out"
+    with building(out, "report") as staging:
+        (staging / "index.html").write_bytes(b"1")
+    planted = tmp_path / (_swap.twin_key(out) + "planted")
+    planted.mkdir()
+    (planted / "evil.html").write_text("planted")
+    (planted / "sub").mkdir()
+    for path in (planted / "evil.html", planted / "sub", planted):
+        os.chown(path, 54321, 54321)
+    with building(out, "report") as staging:
+        (staging / "index.html").write_bytes(b"2")
+    assert sorted(os.listdir(out)) == [MANIFEST, "index.html"]
+    assert sorted(os.listdir(planted)) == ["evil.html", "sub"]
