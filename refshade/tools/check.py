@@ -674,11 +674,16 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         with part(0.2, 0.35):
             verdict.terms = term_split(scene, reference.image, theirs_linear, obj, passes)
         with part(0.35, 1.0):
-            verdict.diagnosis = rank(scene, reference.image, theirs_linear, passes,
+            verdict.diagnosis = rank(scene, reference.image, passes,
                                      Suspect(theirs.values, bounds, ours, encoding, theirs.bits,
-                                             obj, smooth, tolerance, share), terms=verdict.terms)
+                                             obj, smooth, tolerance, share, judged),
+                                     terms=verdict.terms)
             verdict.diagnosed = True
     return verdict
+
+
+ROUNDING_LEVELS = 1.0
+"""The part of a pixel's difference that two 8-bit roundings of one colour may make."""
 
 
 @dataclass
@@ -695,6 +700,7 @@ class Suspect:
     smooth: np.ndarray
     tolerance: float
     share: float
+    judged: Judgement            # the verdict against the envelope itself
 
     def difference(self, image: np.ndarray,
                    permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
@@ -705,19 +711,14 @@ class Suspect:
         bounds = self.bounds.around(mistaken, self.ours, permuted)
         return in_levels(self.values, bounds.nearest(self.values), self.bits)
 
-    def own_difference(self) -> np.ndarray:
-        """The image's difference from the envelope itself (its set of renders): the
-        verdict's, what each entry's share is a share of."""
-        return in_levels(self.values, self.bounds.nearest(self.values), self.bits)
-
     def energy(self, difference: np.ndarray) -> float:
         """``sum(max(|d| - 1, 0)^2)`` over the pixels the verdict judges (the object's, away
         from outlines and colour jumps), ``d`` a :meth:`difference`: what a diagnosis entry's
         share is taken over. Outline pixels are another rasteriser's coverage, which the
         verdict does not judge, so they neither make nor block a cause; one level is what
-        rounding both images may make (:data:`refshade.tools.mistakes.ROUNDING_LEVELS`)."""
+        rounding both images may make (:data:`ROUNDING_LEVELS`)."""
         d = np.abs(difference[self.smooth])
-        np.subtract(d, 1.0, out=d)
+        np.subtract(d, ROUNDING_LEVELS, out=d)
         np.maximum(d, 0.0, out=d)
         return float(np.einsum("ij,ij->", d, d))
 

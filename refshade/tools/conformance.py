@@ -57,6 +57,7 @@ from .._pipeline import Sampled
 from ..encoding import encode
 from ..engines.records import Flaw, Rules
 from ..image import channel_max, quantise
+from ..scene import Scene
 
 __all__ = ["FREEDOMS", "Envelope", "envelope", "envelope_rules"]
 
@@ -266,17 +267,28 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
                     None if near is None else near.chosen, spread, apart)
 
 
+def lights_have_highlights(scene: Scene) -> bool:
+    """Whether the scene is lit in RGBA and a light has a specular colour."""
+    return scene.shading.color_mode == "rgba" and any(
+        light.specular is not None and any(light.specular[:3]) for light in scene.lights)
+
+
+def scene_has_highlights(scene: Scene) -> bool:
+    """Whether a light and a material of ``scene``'s objects both have a specular colour
+    (the materials as the scene gives them: no glColorMaterial tracking)."""
+    return lights_have_highlights(scene) and any(
+        any(m.specular[:3]) for obj in scene.objects for m in (obj.material, obj.back_material))
+
+
 def has_highlights(sampled: Sampled) -> bool:
     """Whether a light and a material of ``sampled``'s scene both have a specular colour (a
     matte scene's gate decides nothing)."""
     scene = sampled.scene
-    if scene.shading.color_mode != "rgba" or not any(
-            light.specular is not None and any(light.specular[:3]) for light in scene.lights):
-        return False
     data = sampled.data
     if data is None:                  # ray cast: the materials of the scene's objects
-        return any(any(m.specular[:3]) for obj in scene.objects
-                   for m in (obj.material, obj.back_material))
+        return scene_has_highlights(scene)
+    if not lights_have_highlights(scene):
+        return False
     tracked = data.colors is not None and any(
         slots is not None and slots[..., 2].any() for slots in (data.color_front, data.color_back))
     return bool(tracked or data.front.specular.any() or data.back.specular.any())

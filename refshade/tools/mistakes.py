@@ -52,7 +52,7 @@ from ..scene import Scene
 from ..shading import MaterialTable, ShadingInput
 from ..shapes import SHAPES
 from ..transforms import look_at
-from .conformance import TIES
+from .conformance import TIES, scene_has_highlights
 
 MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-normalised",
             "viewer-swapped", "srgb-encoded", "gamma-2.2", "ambient-missing",
@@ -183,12 +183,6 @@ def _lights_changed(data: ShadingInput, **fields: Any) -> ShadingInput:
 def _unit(v: Any) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
-
-
-def _has_highlights(scene: Scene) -> bool:
-    """Whether a light and a material of the scene both have a specular colour."""
-    return any(light.colour("specular").any() for light in scene.lights) and any(
-        np.any(m.specular[:3]) for obj in scene.objects for m in (obj.material, obj.back_material))
 
 
 def _outside_unit(scene: Scene) -> bool:
@@ -406,7 +400,7 @@ def recipes(scene: Scene, encoding: str = "linear") -> dict[str, Recipe]:
         out[mistake] = Recipe(method=instead)
     if method in ("phong", "gouraud"):
         out["flat-normals"] = Recipe(change=face_normals)
-    if method in ("phong", "exact") and _has_highlights(scene):
+    if method in ("phong", "exact") and scene_has_highlights(scene):
         # three.js looks from the eye under a perspective camera (geometryViewDir), from
         # (0, 0, 1) under an orthographic one
         eye = not scene.camera.orthographic
@@ -755,25 +749,6 @@ PAIR_POOL = 5
 """The best single entries tried two at a time (with every rasterisation mistake)."""
 
 
-ROUNDING_LEVELS = 1.0
-"""The part of a pixel's difference that two 8-bit roundings of one colour may make."""
-
-
-def _squared_levels(theirs_levels: Image, image: Image) -> float:
-    """``sum(max(|theirs - q| - 1, 0)^2)`` with ``q`` the image's 8-bit levels
-    (``round(255 clip(c))``, as :func:`refshade.image.to_8bit` rounds), in one buffer: the
-    difference beyond what rounding both images makes (:data:`ROUNDING_LEVELS`), so that a
-    small mistake's share is not drowned in the rounding of every pixel."""
-    d = np.clip(image, 0.0, 1.0) * 255.0
-    np.rint(d, out=d)
-    np.subtract(theirs_levels, d, out=d)
-    np.abs(d, out=d)
-    np.subtract(d, ROUNDING_LEVELS, out=d)
-    np.maximum(d, 0.0, out=d)
-    np.multiply(d, d, out=d)
-    return float(d.sum())
-
-
 HIGHLIGHT_FAMILY = ("phong-blinn-swapped", "viewer-swapped", "viewer-reversed",
                     "specular-not-gated", "specular-times-diffuse", "specular-from-diffuse",
                     "exponents-clamped-128", "light-vector-not-normalised", "three-phong")
@@ -810,54 +785,37 @@ def _same_images_together(causes: list[Explanation], drawn: dict[str, np.ndarray
     return kept
 
 
-def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = None,
-             suspect: Any = None, encoding: str = "linear",
+def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
              terms: TermSplit | None = None) -> list[Explanation]:
-    """The causes of ``theirs`` differing from ``ours`` (both linear), then the nearest
-    entries.
+    """The causes of the image under test (``suspect``, :class:`refshade.tools.check.Suspect`)
+    differing from ``ours`` (refshade's linear render), then the nearest entries.
 
     Each entry's share is ``1 - sum(e(d_variant)) / sum(e(d_ours))``, ``e(d) = max(|d| - 1,
-    0)^2``, in levels of 255: with a ``suspect``, over the pixels its verdict judges (the
-    object's away from outlines and colour jumps) with ``d`` the image's difference beyond
-    the envelope's spread around each render (:meth:`refshade.tools.check.Suspect.energy`),
-    so that another rasteriser's coverage along outlines neither makes a cause nor hides
-    one; without, over the whole image (:func:`_squared_levels`); a rasterisation mistake is
+    0)^2``, in levels of 255, over the pixels the verdict judges (the object's away from
+    outlines and colour jumps) with ``d`` the image's difference beyond the envelope's
+    spread around each render (:meth:`refshade.tools.check.Suspect.energy`), so that
+    another rasteriser's coverage along outlines neither makes a cause nor hides one; a
+    rasterisation mistake is
     judged under the best fitting of the four tie rules (its pairs under that one). An entry
     is a cause when the image passes the verdict against its variant
     (``suspect.against(variant)``, :class:`refshade.tools.check.Suspect`: the same share,
     regions and bias, under the conformance envelope's spread), or when it removes
-    :data:`CAUSE_SHARE` of the squared difference and leaves no failing region; without a
-    ``suspect``, by the share alone. When no single entry passes, pairs are tried
+    :data:`CAUSE_SHARE` of the squared difference and leaves no failing region. When no
+    single entry passes, pairs are tried
     (:data:`PAIR_POOL`). Returns the causes, those the image passes against first, then by
     share, or else the :data:`NEAREST` entries that remove anything, with ``cause`` false."""
-    theirs_levels = theirs * 255.0
-
     def remaining(image: Image, permuted: Callable[[Image], Image] | None = None
-                  ) -> tuple[float, Any]:
-        """The squared difference left against ``image`` (and the difference, for the
-        verdict against it): over the judged pixels beyond the envelope's spread with a
-        ``suspect``, else over the whole image."""
-        if suspect is None:
-            return _squared_levels(theirs_levels, image), None
+                  ) -> tuple[float, np.ndarray]:
+        """The squared difference left against ``image`` over the judged pixels beyond the
+        envelope's spread, and the difference (for the verdict against it)."""
         difference = suspect.difference(image, permuted)
         return suspect.energy(difference), difference
 
-    failing_before = 1.0
-    if suspect is None:
-        total = _squared_levels(theirs_levels, ours)
-    else:
-        own = suspect.own_difference()
-        total = suspect.energy(own)
-        judged_pixels = int(suspect.smooth.sum())
-        if judged_pixels:
-            off = np.abs(own[suspect.smooth]).max(axis=-1) > suspect.tolerance
-            failing_before = float(off.sum()) / judged_pixels
+    total = suspect.energy(suspect.judged.difference)
+    failing_before = 1.0 - suspect.judged.within
     if total == 0.0:
         return []
-    passes = Passes(scene) if passes is None else passes
-    if suspect is not None:
-        encoding = suspect.encoding
-    found = recipes(scene, encoding)
+    found = recipes(scene, suspect.encoding)
 
     passing: set[str] = set()          # the causes whose image the image passes against
     drawn: dict[str, np.ndarray] = {}  # each cause's image, in 8-bit levels
@@ -881,7 +839,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
                     explained, difference = 1.0 - twin_left / total, twin_difference
         cause = explained >= CAUSE_SHARE
         # two mistakes fit more images than one: a pair must also come within CAUSE_SHARE
-        if suspect is not None and explained >= (CAUSE_SHARE if parts else PASSING_SHARE):
+        if explained >= (CAUSE_SHARE if parts else PASSING_SHARE):
             verdict = suspect.against(image, permuted, difference)
             if verdict.passed:
                 passing.add(name)
@@ -953,8 +911,7 @@ def diagnose(scene: Scene, ours: Image, theirs: Image, passes: Passes | None = N
             ranked = sorted(singles + pairs, key=by_strength)
             causes = [e for e in ranked if e.cause]
     if causes:
-        return _same_images_together(causes, drawn,
-                                     2.0 if suspect is None else suspect.tolerance)
+        return _same_images_together(causes, drawn, suspect.tolerance)
     if (lead is not None and lead.explained >= REMAINDER_SHARE and lead.failing_left is not None
             and lead.failing_left <= REST_FAILING * failing_before):
         # most of the difference is this entry's; what is left fails on its own account
