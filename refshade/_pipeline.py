@@ -26,7 +26,7 @@ from ._checks import SceneError, checking
 from ._exact import trace
 from ._limits import check_memory
 from ._progress import part, report
-from ._raster import Fragments, Frame, Rules, moved_clip, under_rules
+from ._raster import Fragments, Frame, Rules, fixed_point_spans, moved_clip, under_rules
 from .colorindex import palette_colors
 from .engines import choose_engine, numpy_engine
 from .lighting import EyeLight, normalize
@@ -512,18 +512,28 @@ class Sampled:
         if rules == self.rules:
             return self
         if self.exact:
-            if rules.snap is not None or rules.ties != DEFAULT_RULES.ties or rules.screen_linear:
-                raise ValueError("a ray-cast scene has no vertices to snap or interpolate")
+            if rules.snap is not None or rules.ties != DEFAULT_RULES.ties or rules.screen_linear \
+                    or rules.depth_bits is not None:
+                raise ValueError("a ray-cast scene has no vertices to snap or interpolate, "
+                                 "nor a depth buffer")
         elif rules.same_coverage_as == self.rules.same_coverage_as and self.keep:
             assert self.frame is not None
             twin = copy.copy(self)
             twin.rules = rules
             twin.frame = Frame(under_rules(self.frame.setup, rules), self.width, self.height,
-                               self.engine)
+                               self.engine, rules.depth_levels)
             twin._pixel_coverage = self._pixel_coverage
             self._fill()
             return twin
         return Sampled(self.scene, keep=self.keep, rules=rules, _like=self)
+
+    def same_owners(self, other: Sampled) -> bool:
+        """Whether ``other`` (the same scene under other rules) gives every sample the same
+        owner: its renders are this one's then, unless only its interpolation differs."""
+        if self.exact or other.exact or self.bands != other.bands:
+            return False
+        return all(np.array_equal(self._samples_of(rows), other._samples_of(rows))
+                   for rows in self.bands)
 
     def _fill(self) -> None:
         """Find and keep every band's owners now (twins share them)."""
@@ -576,6 +586,8 @@ class Sampled:
                 coverage = self._coverage_of(rows, owner)
                 samples = self.engine.shade_band(data, self.frame.setup, owner, rows, width,
                                                  method, flat, self.clear, flaws)
+                if self.rules.span_bits is not None:
+                    samples = fixed_point_spans(samples, owner, width, self.rules.span_bits)
                 margin = geometry = None
                 if margins or aovs:
                     fragments = self.frame.fragments(rows, margins=margins, owner=owner)
@@ -653,7 +665,7 @@ def frame_of(scene: Scene, width: int, height: int, engine: ModuleType | None = 
         data = prepare(scene, tessellate(scene), view, scene.shading.specular)
     clip = moved_clip(homogeneous(projection_of(scene), data.positions), width, height, rules)
     setup = engine.setup_triangles(clip, data.faces, width, height, scene.shading.cull)
-    return data, Frame(under_rules(setup, rules), width, height, engine)
+    return data, Frame(under_rules(setup, rules), width, height, engine, rules.depth_levels)
 
 
 def rasterize_scene(scene: Scene, width: int, height: int,

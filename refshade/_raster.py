@@ -169,6 +169,44 @@ def moved_clip(clip: np.ndarray, width: int, height: int, rules: Rules) -> np.nd
 DEFAULT_TIES = Rules().ties
 
 
+def fixed_point_spans(samples: np.ndarray, owner: np.ndarray, width: int,
+                      bits: int) -> np.ndarray:
+    """The band's shaded ``samples`` ((n, 3), linear in [0, 1]) as a rasteriser that steps
+    colour along spans in fixed point writes them: per row, each run of samples one triangle
+    owns (``owner``, flat rows of ``width``) starts from its first sample's colour, truncated
+    to ``bits`` fraction bits below a level of 255, and adds the same increment at every
+    sample, the exact step truncated toward zero to whole units (a C cast to int); the
+    written level is the integer part (the high bits, not rounded).
+
+    This is the 8.8 colour of TinyGL's ``zbuffer.h`` (``ZB_POINT_RED_MAX`` 0xff00: 8
+    fraction bits) with the integer increments of its ``ztriangle.h``. The exact step is the
+    run's own (its colours are affine along a row when interpolated in the window, eq. 3.9,
+    so the ends give it); a run starts again where another triangle hides part of it, and
+    the value a real rasteriser carries down the triangle's left edge (stepped the same
+    way) is taken exact: the error modelled is the one along the span, ``k`` steps of up to
+    ``2^-bits`` of a level each, and the truncation of the written value."""
+    unit = 255.0 * 2.0 ** bits
+    level = 2.0 ** bits
+    n = len(owner)
+    x = np.arange(n) % width
+    starts = (owner >= 0) & ((x == 0) | (owner != np.roll(owner, 1)))
+    covered = np.flatnonzero(owner >= 0)
+    if not len(covered):
+        return samples
+    run = np.cumsum(starts)[covered] - 1                    # each covered sample's run
+    first = np.flatnonzero(starts)
+    ends = (owner >= 0) & ((x == width - 1) | (owner != np.roll(owner, -1)))
+    last = np.flatnonzero(ends)
+    length = (last - first)[:, None]
+    c0 = samples[first] * unit
+    step = np.where(length > 0, (samples[last] * unit - c0) / np.maximum(length, 1), 0.0)
+    k = (covered - first[run])[:, None]
+    value = np.floor(c0)[run] + k * np.trunc(step)[run]
+    out = samples.copy()
+    out[covered] = np.clip(np.floor(value / level), 0.0, 255.0) / 255.0
+    return out
+
+
 def under_rules(setup: Setup, rules: Rules) -> Setup:
     """``setup`` (from :func:`moved_clip`'s coordinates) with the tie rule and the
     interpolation of ``rules``.
@@ -341,13 +379,17 @@ class Frame:
     module of :mod:`refshade.engines`): a band's fragments are exactly the rows' share of
     the whole frame's (each pixel's winner is decided by the triangles covering it alone)."""
 
-    def __init__(self, setup: Setup, width: int, height: int, engine: Any):
+    def __init__(self, setup: Setup, width: int, height: int, engine: Any,
+                 depth_levels: float = 0.0):
         self.setup, self.width, self.height, self.engine = setup, width, height, engine
         self.planes = engine.depth_planes(setup)
+        self.depth_levels = depth_levels
 
     def owners(self, rows: range) -> np.ndarray:
-        """The set-up triangle owning each pixel of ``rows`` (-1: none): the depth test."""
-        return self.engine.owners(self.setup, self.planes, self.width, self.height, rows)
+        """The set-up triangle owning each pixel of ``rows`` (-1: none): the depth test
+        (window z kept to ``depth_levels``, :attr:`~refshade.engines.records.Rules.depth_levels`)."""
+        return self.engine.owners(self.setup, self.planes, self.width, self.height, rows,
+                                  self.depth_levels)
 
     def fragments(self, rows: range, *, margins: bool = False,
                   owner: np.ndarray | None = None) -> Fragments:
@@ -383,15 +425,20 @@ def fragments_of(setup: Setup, owner: np.ndarray, rows: range, width: int, engin
                      edge_margin=_edge_margin(s, t, pixel, width) if margins else None)
 
 
-def visible(s: Setup, planes: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+def visible(s: Setup, planes: np.ndarray, width: int, height: int,
+            depth_levels: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Every covered pixel (increasing) and the set-up triangle that owns it: the nearest
-    fragment, and on a depth tie the first drawn (GL_LESS)."""
+    fragment, and on a depth tie the first drawn (GL_LESS); with ``depth_levels`` > 0 the
+    depths compared are ``rint(z_w levels)``, a fixed-point depth buffer (OpenGL 2.1
+    section 2.11.1)."""
     zbuffer = np.full(width * height, np.inf)
     pixels, depths, tris = [], [], []
     for t, px, py in covered_runs(s):
         pixel = py * width + px
         plane = planes[t]
         depth = plane[:, 0] + plane[:, 1] * (px + 0.5) + plane[:, 2] * (py + 0.5)
+        if depth_levels:
+            depth = np.floor(depth * depth_levels + 0.5)
         np.minimum.at(zbuffer, pixel, depth)
         pixels.append(pixel)
         depths.append(depth)
@@ -407,10 +454,11 @@ def visible(s: Setup, planes: np.ndarray, width: int, height: int) -> tuple[np.n
     return pixel[winner], t[winner]
 
 
-def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range) -> np.ndarray:
+def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range,
+           depth_levels: float = 0.0) -> np.ndarray:
     """The set-up triangle owning each pixel of ``rows`` (-1: none), flat from ``rows.start``:
     the nearest fragment, the first drawn on a tie (:func:`visible`)."""
-    pixel, t = visible(setup, planes, width, height)
+    pixel, t = visible(setup, planes, width, height, depth_levels)
     owner = np.full(len(rows) * width, -1, dtype=np.int64)
     inside = (pixel >= rows.start * width) & (pixel < rows.stop * width)
     owner[pixel[inside] - rows.start * width] = t[inside]

@@ -12,6 +12,7 @@ the per-pixel equation of :mod:`refshade.shading`, fed with this rasteriser's fr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -38,12 +39,18 @@ def model_render(scene: Scene, *, bits: int | None = None, rounding: str = "near
                  tie: str = "right-down", linear: bool = False,
                  pattern: str | tuple[tuple[float, float], ...] = REGULAR,
                  change=None, flaws: int = 0,
-                 viewport: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+                 viewport: tuple[float, float] = (1.0, 1.0), depth_bits: int | None = None,
+                 span_bits: int | None = None) -> np.ndarray:
     """(H, W, 3) linear colours of ``scene`` drawn by the model, one sample per pixel at its
     centre (or ``pattern``'s samples, averaged, for a supersampled scene); ``viewport``
     scales GL's window coordinates (origin bottom left), as a wrong viewport transform
-    would; ``bits = 0`` snaps to whole pixels."""
+    would; ``bits = 0`` snaps to whole pixels. ``depth_bits``: a depth buffer of that many
+    bits (window z rounded to ``2^m - 1`` steps, GL_LESS); ``span_bits``: a Gouraud colour
+    stepped along each triangle's row span from its left end in fixed point, the step the
+    exact gradient truncated to ``2^-span_bits`` of a level, the written level the integer
+    part (TinyGL's 8.8 colours at 8)."""
     width, height, ss = scene.image.width, scene.image.height, scene.shading.supersample
+    linear = linear or span_bits is not None         # a constant step is linear in the window
     if pattern == REGULAR:
         offsets = tuple(((i + 0.5) / ss, (j + 0.5) / ss) for j in range(ss) for i in range(ss))
     else:
@@ -63,12 +70,16 @@ def model_render(scene: Scene, *, bits: int | None = None, rounding: str = "near
     z = 0.5 * (clip[:, 2] / w + 1.0)
     total = np.zeros((height * width, 3))
     for ox, oy in offsets:
-        total += _draw(scene, data, x, y, z, w, width, height, ox, oy, tie, linear, flaws)
+        total += _draw(scene, data, x, y, z, w, width, height, ox, oy, tie, linear, flaws,
+                       depth_bits, span_bits)
     return (total / len(offsets)).reshape(height, width, 3)
 
 
-def _draw(scene: Scene, data, x, y, z, w, width, height, ox, oy, tie, linear, flaws):
+def _draw(scene: Scene, data, x, y, z, w, width, height, ox, oy, tie, linear, flaws,
+          depth_bits=None, span_bits=None):
     depth = np.full(height * width, np.inf)
+    span_start = np.zeros(height * width, dtype=np.int64)   # the triangle's row span's left end
+    span_step = np.zeros((height * width, 3))                # its weights' change per pixel
     face = np.full(height * width, -1)
     weights = np.zeros((height * width, 3))
     front = np.zeros(height * width, dtype=bool)
@@ -112,8 +123,16 @@ def _draw(scene: Scene, data, x, y, z, w, width, height, ox, oy, tie, linear, fl
         lam = np.stack(lam, axis=1)[inside]
         pixel = iy[inside] * width + ix[inside]
         zf = lam @ z[[a, b, c]]
+        if depth_bits is not None:
+            zf = np.floor(zf * (2.0 ** depth_bits - 1.0) + 0.5)
+        rows_in = iy[inside]
+        starts = np.full(height, width)
+        np.minimum.at(starts, rows_in, ix[inside])
+        d_lam = np.array([-(ys[(k + 2) % 3] - ys[(k + 1) % 3]) / area for k in range(3)])
         nearer = zf < depth[pixel]
         pixel, zf, lam = pixel[nearer], zf[nearer], lam[nearer]
+        span_start[pixel] = starts[rows_in[nearer]]
+        span_step[pixel] = d_lam
         if linear:
             bary = lam
         else:
@@ -128,9 +147,28 @@ def _draw(scene: Scene, data, x, y, z, w, width, height, ox, oy, tie, linear, fl
         method = scene.shading.method
         if method == "flat":
             colour = shading.flat_shading(data, fragments, mode=scene.shading.flat, flaws=flaws)
+        elif method == "gouraud" and span_bits is not None:
+            colour = _stepped(data, fragments, span_start[covered], span_step[covered], flaws,
+                              span_bits)
         elif method == "gouraud":
             colour = shading.gouraud_shading(data, fragments, flaws=flaws)
         else:
             colour = shading.phong_shading(data, fragments, flaws=flaws)
         image[covered] = colour
     return image
+
+
+def _stepped(data, fragments: Fragments, start, step, flaws, bits):
+    """Gouraud colours as a span walker in fixed point writes them: from the colour at the
+    span's left end (the window weights moved back ``x - start`` pixels), ``x - start``
+    increments of the colour's exact change per pixel, each truncated toward zero to
+    ``2^-bits`` of a level; the level written is the integer part."""
+    x = fragments.pixel % fragments.width
+    back = (x - start)[:, None]
+    at_start = dataclasses.replace(fragments, weights=fragments.weights - back * step)
+    one_on = dataclasses.replace(at_start, weights=at_start.weights + step)
+    c0 = shading.gouraud_shading(data, at_start, flaws=flaws)
+    increment = shading.gouraud_shading(data, one_on, flaws=flaws) - c0
+    unit = 255.0 * 2.0 ** bits
+    value = np.floor(c0 * unit) + back * np.trunc(increment * unit)
+    return np.clip(np.floor(value / 2.0 ** bits), 0.0, 255.0) / 255.0

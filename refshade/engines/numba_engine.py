@@ -312,14 +312,15 @@ def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.nda
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes: np.ndarray,
             width: int, first_row: int, rows: int, tile_rows: int,
-            subpixel: int) -> np.ndarray:  # pragma: no cover - compiled
+            subpixel: int, depth_levels: float) -> np.ndarray:  # pragma: no cover - compiled
     """The set-up triangle owning each pixel of rows ``first_row .. first_row + rows - 1``
     (-1: none), flat from ``first_row``: :func:`refshade._raster.rasterize`'s row spans and
     depth test, per tile.
 
     ``a, b, c`` (T, 3) int64 edge functions, ``box`` (4, T) the bounding boxes, ``planes``
     (T, 3) the depth planes ``z = z0 + dz/dx px + dz/dy py``; ``subpixel`` the steps per
-    pixel of the snapped coordinates (:data:`refshade._raster.SUBPIXEL`).
+    pixel of the snapped coordinates (:data:`refshade._raster.SUBPIXEL`); ``depth_levels``
+    > 0 compares ``rint(z levels)``, a fixed-point depth buffer (OpenGL 2.1 section 2.11.1).
     """
     half = subpixel // 2
     owner = np.full(width * rows, -1, dtype=np.int64)
@@ -355,6 +356,8 @@ def _owners(a: np.ndarray, b: np.ndarray, c: np.ndarray, box: np.ndarray, planes
                 base = (row - first_row) * width
                 for px in range(lo, hi + 1):
                     z = z0 + dzdx * (px + 0.5) + dzdy * (row + 0.5)
+                    if depth_levels > 0.0:
+                        z = np.floor(z * depth_levels + 0.5)
                     if z < depth[base + px]:
                         depth[base + px] = z
                         owner[base + px] = t
@@ -703,8 +706,10 @@ def depth_planes(setup: Setup) -> np.ndarray:
     return _depth_planes(*_contiguous(setup.x, setup.y, setup.z, dtype=np.float64))
 
 
-def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range) -> np.ndarray:
-    """The set-up triangle owning each pixel of ``rows`` (-1: none), flat from ``rows.start``."""
+def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: range,
+           depth_levels: float = 0.0) -> np.ndarray:
+    """The set-up triangle owning each pixel of ``rows`` (-1: none), flat from ``rows.start``
+    (``depth_levels``: :attr:`refshade.engines.records.Rules.depth_levels`)."""
     from .._raster import SUBPIXEL
 
     a, b, c = _contiguous(*setup.edges, dtype=np.int64)
@@ -713,7 +718,7 @@ def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: rang
     # triangle list stays short beside its pixels (every tile reads every bounding box)
     tiles = max(1, min(-(-len(rows) // TILE_ROWS), 4 * numba.get_num_threads()))
     return _owners(a, b, c, box, np.ascontiguousarray(planes), width, rows.start, len(rows),
-                   -(-len(rows) // tiles), SUBPIXEL)
+                   -(-len(rows) // tiles), SUBPIXEL, float(depth_levels))
 
 
 def weight_planes(setup: Setup, triangles: np.ndarray) -> np.ndarray:

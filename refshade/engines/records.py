@@ -121,7 +121,15 @@ class Rules:
       and ``s_b b > 0``. refshade's own is ``(1, -1)``; the other three are the rule
       mirrored (``(-1, 1)``) and the two mixed ones, as other rasterisers choose;
     * ``screen_linear``: attributes interpolated linearly in window coordinates, as eq. 3.9
-      approximates eq. 3.8 (allowed under GL_PERSPECTIVE_CORRECTION_HINT, section 5.6).
+      approximates eq. 3.8 (allowed under GL_PERSPECTIVE_CORRECTION_HINT, section 5.6);
+    * ``depth_bits``: the depth test compares window z kept in fixed point of this many
+      bits, ``rint(z_w (2^m - 1))`` (section 2.11.1: z_w is kept to at least the depth
+      buffer's precision, whose bits are the implementation's; 4.1.5: GL_LESS, so on equal
+      stored values the first drawn stays), None: refshade's float64 depth;
+    * ``span_bits``: colour stepped along each row's run of a triangle in fixed point with
+      this many fraction bits below a level of 255 (a mistake of software rasterisers,
+      :func:`refshade._raster.fixed_point_spans`; GL's colours are interpolated, eq. 3.8 or
+      3.9, and converted once, 2.14.9), None: interpolated exactly.
     """
 
     offset: tuple[float, float] = (0.0, 0.0)
@@ -130,6 +138,8 @@ class Rules:
     ties: tuple[int, int] = (1, -1)
     screen_linear: bool = False
     truncate: bool = False
+    depth_bits: int | None = None
+    span_bits: int | None = None
 
     @property
     def moves_geometry(self) -> bool:
@@ -138,20 +148,27 @@ class Rules:
 
     @property
     def same_coverage_as(self) -> Rules:
-        """The rules with the same samples and owners (interpolation aside)."""
-        return Rules(self.offset, self.scale, self.snap, self.ties, False, self.truncate)
+        """The rules with the same samples and owners (interpolation and colour steps aside)."""
+        return Rules(self.offset, self.scale, self.snap, self.ties, False, self.truncate,
+                     self.depth_bits, None)
 
     def with_(self, other: Rules) -> Rules | None:
         """Both sets of rules at once (two rasterisation mistakes together), or None where
         they set the same choice two ways."""
         default = Rules()
         fields = {}
-        for name in ("offset", "scale", "snap", "ties", "screen_linear", "truncate"):
+        for name in ("offset", "scale", "snap", "ties", "screen_linear", "truncate",
+                     "depth_bits", "span_bits"):
             mine, theirs, plain = getattr(self, name), getattr(other, name), getattr(default, name)
             if mine != plain and theirs != plain and mine != theirs:
                 return None
             fields[name] = mine if mine != plain else theirs
         return Rules(**fields)
+
+    @property
+    def depth_levels(self) -> float:
+        """The depth buffer's largest stored value ``2^m - 1`` (0: refshade's float64)."""
+        return 0.0 if self.depth_bits is None else float(2 ** self.depth_bits - 1)
 
 
 class Flaw(enum.IntFlag):

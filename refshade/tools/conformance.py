@@ -34,6 +34,10 @@ around each mistaken render (:meth:`Envelope.around`). The freedoms covered, eac
   arithmetic; elsewhere the two are the same image. Only where the scene has a highlight;
   under a perspective camera each also with the attributes linear in window coordinates
   (a renderer may make both choices: as members of a set, the combination is rendered).
+* **the depth buffer's bits** (2.11.1 keeps window z to the buffer's precision, the bits
+  the implementation's; 4.1.5's GL_LESS keeps the first drawn of equal stored values):
+  the depth test on z rounded to 16 bits (:data:`DEPTH_BITS`), rendered only where it
+  gives a sample another owner (surfaces within 2^-16 of each other in depth).
 
 Not rendered, because the tolerance covers them: the conversion to fixed point (2.14.9:
 each component is rounded to nearest to at least as many bits as the framebuffer has, so
@@ -65,6 +69,11 @@ TIES = ((-1, 1), (1, 1), (-1, -1))
 """The tie rules other than refshade's ``(1, -1)``: all four consistent ones are rendered."""
 SNAP = 1.0 / 16.0
 """OpenGL's coarsest sub-pixel grid (4 bits), in pixels."""
+DEPTH_BITS = 16
+"""The coarsest depth buffer the envelope allows: the bits are the implementation's
+(OpenGL 2.1 section 2.11.1 keeps window z to the buffer's precision; 16 bits is the least
+that GL implementations and window systems offer for a depth buffer in common use, and what
+software rasterisers keep)."""
 
 FREEDOMS = {
     "subpixel-4-bit": "vertices snapped to 1/16 pixel, samples moved by 1/16 pixel (3.5, appendix A)",
@@ -72,6 +81,8 @@ FREEDOMS = {
     "screen-linear": "attributes interpolated linearly in window coordinates (3.5.1 eq. 3.9, 5.6)",
     "sample-pattern": "a supersampled scene's samples moved by half a sample (3.2.1)",
     "specular-gate": "the highlight's gate n.l > 0 decided to 1 part in 10^5 (2.1.1, 2.14.1)",
+    "depth-16-bit": "window z kept in a 16-bit depth buffer: surfaces within 2^-16 of each "
+                    "other in depth may show either (2.11.1, 4.1.5)",
 }
 """The freedoms of the envelope, by id, with OpenGL 2.1's sections."""
 
@@ -248,6 +259,13 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
         if rule == linear:
             beside[rule] = image
     renders = len(rules)
+    depth = None if sampled.exact else sampled.under(Rules(depth_bits=DEPTH_BITS))
+    if depth is not None and not depth.same_owners(sampled):
+        # only where surfaces lie within 2^-16 of each other does the coarse buffer decide
+        # otherwise: coincident or touching surfaces, closed meshes along their outlines
+        image = widen(depth.shade().image)
+        renders += 1
+        freedoms = freedoms + ["depth-16-bit"]
     spread = None
     apart = None
     if has_highlights(sampled):

@@ -63,7 +63,8 @@ MISTAKES = ("specular-not-gated", "normal-not-renormalised", "light-vector-not-n
             "light-colours-clamped", "two-side-abs", "snapped-to-pixels",
             "viewport-off-by-half", "gamma-2.2-as-srgb", "analytic-vs-tessellated",
             "specular-from-diffuse", "light-ambient-missing", "exponents-clamped-128",
-            "per-pixel-lighting", "three-phong", "lambert-over-pi", "truncated-to-pixels")
+            "per-pixel-lighting", "three-phong", "lambert-over-pi", "truncated-to-pixels",
+            "fixed-point-spans")
 """The ids of the catalogue (tools rely on them). The last four are the conventions of
 established engines that depart from OpenGL's fixed function (VTK 9's OpenGL2 polydata
 mapper among them: one colour per light, no per-light ambient, exponents limited to 128,
@@ -117,6 +118,9 @@ DESCRIPTIONS = {
                    "intensity times pi so that its Lambert is OpenGL's)",
     "truncated-to-pixels": "window coordinates truncated to whole pixels (a cast to int: no "
                            "sub-pixel bits, no rounding)",
+    "fixed-point-spans": "colour stepped along each span in fixed point (8 fraction bits, as "
+                         "TinyGL's 8.8 colours, or fewer), the steps and the written level "
+                         "truncated, not rounded",
     "lambert-over-pi": "your renderer divides Lambert's diffuse by pi (k_d / pi, three.js "
                        "r155+ and physically based engines) without the light's intensity "
                        "multiplied by pi: diffuse and ambient light pi times too dark",
@@ -133,7 +137,7 @@ KINDS = {
     **dict.fromkeys(("normal-not-renormalised", "per-vertex-lighting", "flat-normals",
                      "per-pixel-lighting"), "shading"),
     **dict.fromkeys(("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half",
-                     "truncated-to-pixels"), "rasterisation"),
+                     "truncated-to-pixels", "fixed-point-spans"), "rasterisation"),
     **dict.fromkeys(("srgb-encoded", "gamma-2.2", "channels-swapped", "flipped-vertically",
                      "gamma-2.2-as-srgb"), "encoding"),
     **dict.fromkeys(("three-phong", "lambert-over-pi"), "model"),
@@ -166,7 +170,12 @@ FLAWS = {"specular-not-gated": Flaw.SPECULAR_NOT_GATED,
 ANY_METHOD_FLAWS = {"viewer-reversed": Flaw.VIEWER_REVERSED, "two-side-abs": Flaw.TWO_SIDE_ABS}
 """The equation mistakes a per-vertex or per-face lighting makes as well."""
 RASTER_MISTAKES = ("half-pixel-shift", "snapped-to-pixels", "viewport-off-by-half",
-                   "truncated-to-pixels")
+                   "truncated-to-pixels", "fixed-point-spans")
+SPAN_BITS = (8, 4, 0)
+"""The fraction bits ``fixed-point-spans`` is judged under first (TinyGL's 8.8 colours, 4
+bits, whole levels stepped: the span's colour a staircase), then two and one bits either
+side of the best fitting; the best is kept (0 to 8 bits: past 8 the steps' error stays
+under a level on spans of 256 pixels, inside the tolerance)."""
 IMAGE_MISTAKES = ("srgb-encoded", "gamma-2.2", "gamma-2.2-as-srgb", "channels-swapped",
                   "flipped-vertically")
 PERMUTING = ("channels-swapped", "flipped-vertically")
@@ -374,6 +383,11 @@ def _raster_rules(scene: Scene, mistake: str) -> Rules | None:
         return None if scene.shading.method == "exact" else Rules(snap=float(ss), truncate=True)
     if mistake == "viewport-off-by-half":
         return Rules(scale=((w - 0.5) / w, (h - 0.5) / h))
+    if mistake == "fixed-point-spans":
+        # colours stepped by a constant increment are linear in the window (eq. 3.9); only
+        # an interpolated colour is stepped (Gouraud's)
+        return Rules(screen_linear=True, span_bits=SPAN_BITS[0]) \
+            if scene.shading.method == "gouraud" else None
     raise KeyError(mistake)
 
 
@@ -828,6 +842,28 @@ def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
         left, difference = remaining(image, permuted)
         explained = 1.0 - left / total
         rasterised = not passes.sampled.exact or recipe.method is not None
+        if recipe.rules is not None and recipe.rules.span_bits is not None:
+            # a rasteriser's own fraction bits: SPAN_BITS, then halving the step around
+            # the best (the fit is unimodal in the bits: each bit halves the steps' error)
+            tried = {recipe.rules.span_bits}
+            candidates = list(SPAN_BITS)
+            for step in (None, 2, 1):
+                if step is not None:
+                    best = recipe.rules.span_bits
+                    candidates = [best - step, best + step]
+                for bits in candidates:
+                    if bits in tried or not 0 <= bits <= SPAN_BITS[0]:
+                        continue
+                    tried.add(bits)
+                    stepped = dataclasses.replace(
+                        recipe, rules=dataclasses.replace(recipe.rules, span_bits=bits))
+                    twin = passes.image(stepped, ours)
+                    twin_left, twin_difference = remaining(twin, permuted)
+                    if 1.0 - twin_left / total > explained:
+                        image, recipe = twin, stepped
+                        explained, difference = 1.0 - twin_left / total, twin_difference
+            if not parts:
+                found[name] = recipe
         if recipe.rules is not None and rasterised and not parts and explained >= TIES_SHARE:
             # a mistaken rasterisation has its own tie rule: the best of the four is kept
             for ties in TIES:
@@ -851,6 +887,8 @@ def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
             drawn[name] = _levels(image)
         description = (" and ".join(DESCRIPTIONS[p] for p in parts) if parts
                        else DESCRIPTIONS[name])
+        if recipe.rules is not None and recipe.rules.span_bits is not None:
+            description += f" ({recipe.rules.span_bits} fraction bits fit best)"
         return Explanation(name, explained, description, cause, parts, remains,
                            failing_left=failing_left)
 
@@ -894,7 +932,10 @@ def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
             pairs = []
             highlights = set(tried) - set(itertools.combinations(pool, 2))
             for a, b in tried:
-                if share[a] + share[b] < PAIR_REACH and (a, b) not in highlights:
+                # colour stepped along runs depends on where the runs start, which the
+                # other rasterisation entry moves: neither alone need come near
+                stepped = "fixed-point-spans" in (a, b) and KINDS[a] == KINDS[b]
+                if share[a] + share[b] < PAIR_REACH and (a, b) not in highlights and not stepped:
                     continue
                 both = found[a].then(found[b])
                 # two rasterisation entries together are one renderer's rasteriser

@@ -333,3 +333,51 @@ def test_the_ambient_missing_on_a_grazing_highlight_fails_and_is_named():
     verdict = check_image(scene, to_levels(shade_like_a_user(scene, "ambient-missing")))
     assert not verdict.passed
     assert verdict.causes and verdict.causes[0].id == "ambient-missing", verdict.report()
+
+
+def two_cards(gap, engine="auto"):
+    """A red card, drawn first, and a green one ``gap`` nearer the eye in front of it: a
+    perspective camera with near 1 and far 100 at 3 from them, where one step of a 16-bit
+    depth buffer is 1.4e-4 in eye space."""
+    def card(z, colour):
+        return {"shape": "mesh", "positions": [[-1, -1, z], [1, -1, z], [1, 1, z], [-1, 1, z]],
+                "faces": [[0, 1, 2], [0, 2, 3]], "normals": [[0, 0, 1]] * 4,
+                "material": {"ambient": colour, "diffuse": colour, "specular": [0, 0, 0, 1]}}
+
+    return refshade.scene_from_dict({
+        "format": 1, "image": {"width": 48, "height": 48},
+        "camera": {"eye": [0, 0, 3], "target": [0, 0, 0], "fovy": 30.0, "near": 1.0,
+                   "far": 100.0},
+        "shading": {"method": "gouraud", "engine": engine},
+        "lights": [{"position": [0.3, 0.4, 1.0, 0.0]}],
+        "objects": [card(0.0, [0.8, 0.1, 0.1, 1]), card(gap, [0.1, 0.8, 0.1, 1])]})
+
+
+def test_a_16_bit_depth_buffer_may_show_either_of_two_surfaces_closer_than_its_step():
+    """Issue 34, item 4: OpenGL 2.1 leaves the depth buffer's bits to the implementation
+    (2.11.1) and GL_LESS keeps the first drawn on equal stored depths (4.1.5): with the
+    cards 2e-5 apart the model rasteriser's 16-bit buffer shows the red card drawn first,
+    refshade's float64 depth the green one; both pass, and the envelope names the freedom.
+    With the cards 0.05 apart (hundreds of steps) the red card is a bug."""
+    near = two_cards(2e-5)
+    coarse = refshade.to_8bit(model_render(near, depth_bits=16))
+    assert (coarse[..., 0] > coarse[..., 1]).mean() > 0.2        # the red card shows
+    verdict = check_image(near, coarse)
+    assert verdict.passed, verdict.report()
+    assert "depth-16-bit" in verdict.as_json()["envelope"]["freedoms"]
+    assert check_image(near, refshade.to_8bit(model_render(near))).passed
+    apart = two_cards(0.05)
+    green = refshade.to_8bit(model_render(apart, depth_bits=16))
+    assert (green[..., 1] > green[..., 0]).mean() > 0.2          # the buffer orders them
+    red = refshade.to_8bit(model_render(two_cards(2e-5), depth_bits=16))
+    assert not check_image(apart, red).passed
+
+
+@pytest.mark.parametrize("gap", [2e-5, 1e-4, 0.05])
+def test_both_engines_keep_depth_to_the_same_16_bits(gap):
+    """The depth test on 16-bit window z gives every sample the same owner on both engines."""
+    owners = []
+    for engine in ("numpy", "numba"):
+        sampled = sample(two_cards(gap, engine)).under(Rules(depth_bits=16))
+        owners.append(np.concatenate([sampled.frame.owners(rows) for rows in sampled.bands]))
+    assert np.array_equal(*owners)

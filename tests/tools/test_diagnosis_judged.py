@@ -133,3 +133,70 @@ def test_two_rasterisation_mistakes_together_are_one_rasteriser(name):
     first = verdict.causes[0] if verdict.causes else None
     assert first is not None and set(first.parts) == {"truncated-to-pixels", "ambient-missing"}, \
         verdict.report()
+
+
+GOURAUD_SCENES = ["diffuse/sphere-point", "opengl/directional-sphere",
+                  "opengl/positional-attenuation"]
+
+
+def _gouraud(name):
+    """A catalogue scene lit per vertex at one sample per pixel, as the software
+    rasterisers that step colour in fixed point draw it."""
+    from refshade._pipeline import with_overrides
+
+    return with_overrides(refshade.load_scene(SCENES / f"{name}.toml"), method="gouraud",
+                          supersample=1, width=320, height=240)
+
+
+@pytest.mark.parametrize("name", GOURAUD_SCENES)
+def test_colour_stepped_in_fixed_point_along_spans_is_named_with_its_bits(name):
+    """Issue 34, item 4: the model rasteriser walks each triangle's row span from its left
+    end with the colour's step truncated to whole levels (0 fraction bits): the staircase
+    is named as the cause with the bits that draw it; alone, and beside a lighting
+    mistake as the pair's second part."""
+    from model_raster import model_render
+
+    scene = _gouraud(name)
+    verdict = check_image(scene, refshade.to_8bit(model_render(scene, span_bits=0)))
+    assert verdict.causes and verdict.causes[0].id == "fixed-point-spans", verdict.report()
+    assert "0 fraction bits" in verdict.causes[0].description
+    verdict = check_image(scene, refshade.to_8bit(model_render(
+        scene, span_bits=0, change=_without_ambient)))
+    first = verdict.causes[0] if verdict.causes else None
+    assert first is not None and set(first.parts) == {"fixed-point-spans", "ambient-missing"}, \
+        verdict.report()
+
+
+@pytest.mark.parametrize("name", GOURAUD_SCENES)
+def test_truncated_coordinates_with_stepped_colour_are_one_rasteriser(name):
+    """Window coordinates cast to int and colour stepped in whole levels (a small software
+    GL's rasteriser): the pair of the two rasterisation entries, though the staircase's
+    runs start elsewhere than either alone draws them."""
+    from model_raster import model_render
+
+    scene = _gouraud(name)
+    verdict = check_image(scene, refshade.to_8bit(model_render(
+        scene, span_bits=0, bits=0, rounding="floor")))
+    first = verdict.causes[0] if verdict.causes else None
+    assert first is not None and set(first.parts) == {"fixed-point-spans",
+                                                      "truncated-to-pixels"}, verdict.report()
+
+
+def test_fewer_fraction_bits_are_fitted_and_tinygls_eight_pass():
+    """On the spot-lit card's large triangles 2 and 4 fraction bits fail and are named
+    with their own bits; 8 (TinyGL's 8.8 colour) keeps every step's error under the
+    tolerance of 2 levels over these spans, and passes (GL converts colours to fixed point
+    too, 2.14.9)."""
+    from model_raster import model_render
+
+    from refshade._pipeline import with_overrides
+
+    scene = with_overrides(refshade.load_scene(SCENES / "check/spot-card.toml"),
+                           method="gouraud", supersample=1)
+    for bits in (2, 4):
+        verdict = check_image(scene, refshade.to_8bit(model_render(scene, span_bits=bits)))
+        assert verdict.causes and verdict.causes[0].id == "fixed-point-spans", verdict.report()
+        assert f"{bits} fraction bits" in verdict.causes[0].description
+    for name in ["check/spot-card", *GOURAUD_SCENES]:
+        scene = _gouraud(name)
+        assert check_image(scene, refshade.to_8bit(model_render(scene, span_bits=8))).passed
