@@ -14,7 +14,13 @@ Pillow only; :mod:`refshade.tools` (command line, checking, reports) and
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from typing import Unpack
+
+    from .tools.check import Verdict
+    from .tools.options import CheckOptions
 
 from ._checks import SceneError
 from ._pipeline import Rendered, matrices, render, render_color_index, render_detailed, tessellate
@@ -39,10 +45,36 @@ def export(scene: Scene | str | os.PathLike[str] | dict[str, Any], folder: str |
     return write_export(scene, Path(folder), **options)
 
 
+def check_image(scene: Scene | str | os.PathLike[str], image: Any,
+                **options: "Unpack[CheckOptions]") -> "Verdict":
+    """Judge ``image`` (a path of a PNG, EXR or ``.npy``, or an array) against refshade's
+    render of ``scene`` (a Scene or a scene file's path) as ``refshade check`` does: the
+    conformance envelope, and for a failing image the diagnosis (``diagnose=False``: the
+    verdict alone). ``options`` are the check's (``tolerance``, ``share``, ``encoding``,
+    ``size``, ``ignore_background``, ``strict``, ``alpha``) and the render overrides
+    (``method``, ``specular``, ``flat``, ``supersample``); an unknown name or a bad value
+    raises :class:`SceneError` naming it. Returns the
+    :class:`~refshade.tools.check.Verdict` (``passed``, ``causes``, ``report()``,
+    ``as_json()``); loaded on first use, so that ``import refshade`` stays free of the
+    tools (docs/api.md)."""
+    from .tools.check import check_image as judge
+    from .tools.options import overridden, read_options
+
+    given = dict(options)
+    diagnose = given.pop("diagnose", True)
+    if not isinstance(diagnose, bool):
+        raise SceneError("check_image", "diagnose", f"must be true or false, got {diagnose!r}")
+    checked, render = read_options(given, "check_image", also=("diagnose",))
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    scene = overridden(scene, render, {k: ("check_image", k) for k in render})
+    return judge(scene, image, diagnose=diagnose, **checked)
+
+
 __all__ = [
     "load_scene", "scene_from_dict", "render", "render_detailed", "render_color_index", "Rendered",
     "tessellate",
-    "matrices", "export",
+    "matrices", "export", "check_image",
     "save_image", "load_image", "RefshadeWarning",
     "to_8bit", "builtin_scene", "builtin_scene_path", "vertex_normals", "SceneError",
     "Scene", "Camera", "ImageSpec", "Shading", "LightModel", "Light", "Material",

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Literal, TypedDict
 
 from .._checks import Check, SceneError, boolean, choice, number, vector
 from .._pipeline import with_overrides
@@ -38,6 +38,25 @@ RENDER_OVERRIDES = ("method", "specular", "flat", "supersample")
 OPTION_NAMES = (*CHECK_OPTIONS, "size", *RENDER_OVERRIDES)
 """Every option of a check, as a manifest key and a keyword; the flag is
 ``--NAME`` with ``_`` written ``-`` (:func:`flag`)."""
+
+
+class CheckOptions(TypedDict, total=False):
+    """The keywords of :func:`refshade.check_image` (the check's options and the render
+    overrides of :data:`OPTION_NAMES`, with ``diagnose``), typed for a type checker; the
+    values are checked at run time as a manifest's are."""
+
+    tolerance: float
+    share: float
+    encoding: Literal["linear", "srgb"]
+    size: tuple[int, int] | Literal["image"]
+    ignore_background: bool
+    strict: bool
+    alpha: Literal["composite", "ignore", "refuse"]
+    method: Literal["exact", "flat", "gouraud", "phong"]
+    specular: Literal["blinn", "phong"]
+    flat: Literal["polygon", "provoking"]
+    supersample: int
+    diagnose: bool
 
 
 def flag(name: str) -> str:

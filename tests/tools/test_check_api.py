@@ -1,0 +1,52 @@
+"""The check as public API: ``refshade.check_image(scene, image, **options)`` (docs/api.md)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refshade
+
+SCENE = Path(__file__).resolve().parents[2] / "scenes" / "check" / "sphere-two-lights.toml"
+
+
+def test_a_scene_path_and_its_own_render_pass_and_a_brighter_image_is_diagnosed():
+    ours = refshade.render(SCENE)
+    assert refshade.check_image(SCENE, ours).passed
+    assert refshade.check_image(str(SCENE), refshade.to_8bit(ours)).passed
+    verdict = refshade.check_image(refshade.load_scene(SCENE), np.clip(ours * 1.25, 0.0, 1.0))
+    assert not verdict.passed and verdict.diagnosis
+    assert verdict.as_json()["passed"] is False
+    quiet = refshade.check_image(SCENE, np.clip(ours * 1.25, 0.0, 1.0), diagnose=False)
+    assert not quiet.passed and not quiet.diagnosis
+
+
+def test_render_overrides_draw_the_scene_as_the_flag_would():
+    """An image lit per face passes against the scene drawn flat, not against its own method."""
+    flat = refshade.render(SCENE, method="flat")
+    assert refshade.check_image(SCENE, flat, method="flat").passed
+    assert not refshade.check_image(SCENE, flat, diagnose=False).passed
+
+
+@pytest.mark.parametrize("options, named", [
+    ({"tolerence": 3}, "tolerence: unknown option (did you mean 'tolerance'?)"),
+    ({"encoding": "gamma"}, "encoding: must be one of linear, srgb"),
+    ({"share": 2.0}, "share:"),
+    ({"method": "raytrace"}, "method:"),
+    ({"diagnose": "yes"}, "diagnose: must be true or false"),
+])
+def test_a_bad_option_is_one_error_naming_it(options, named):
+    with pytest.raises(refshade.SceneError) as caught:
+        refshade.check_image(SCENE, np.zeros((4, 4, 3)), **options)
+    assert str(caught.value).startswith("check_image: ") and named in str(caught.value)
+
+
+def test_import_refshade_does_not_load_the_check():
+    """The check is loaded on first use: a plain render imports none of the tools."""
+    code = ("import sys, refshade; print(any(m.startswith('refshade.tools') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
