@@ -71,10 +71,30 @@ def check_image(scene: Scene | str | os.PathLike[str], image: Any,
     return judge(scene, image, diagnose=diagnose, **checked)
 
 
+def check_vertices(scene: Scene | str | os.PathLike[str], vertices: str | os.PathLike[str], *,
+                   tolerance: float = 2.0, share: float = 0.999,
+                   diagnose: bool = True) -> Any:
+    """Judge a renderer's lit vertex colours (a ``.npy``, float32 ``.bin`` or ``.csv`` file
+    of V x 3 front or V x 2 x 3 front and back colours, in the scene's vertex order) against
+    refshade's, as ``refshade check --vertices`` does; returns the
+    :class:`~refshade.tools.vertices.VertexVerdict` (``passed``, ``causes``, ``report()``,
+    ``as_json()``). A bad value of ``tolerance`` or ``share`` raises :class:`SceneError`
+    naming it, an unreadable file :class:`refshade.tools.check.CheckError`."""
+    from .tools.options import read_options
+    from .tools.vertices import check_vertices as judge
+
+    checked, _ = read_options({"tolerance": tolerance, "share": share}, "check_vertices")
+    if not isinstance(diagnose, bool):
+        raise SceneError("check_vertices", "diagnose", f"must be true or false, got {diagnose!r}")
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    return judge(scene, Path(vertices), checked["tolerance"], checked["share"], diagnose=diagnose)
+
+
 __all__ = [
     "load_scene", "scene_from_dict", "render", "render_detailed", "render_color_index", "Rendered",
     "tessellate",
-    "matrices", "export", "check_image",
+    "matrices", "export", "check_image", "check_vertices",
     "save_image", "load_image", "RefshadeWarning",
     "to_8bit", "builtin_scene", "builtin_scene_path", "vertex_normals", "SceneError",
     "Scene", "Camera", "ImageSpec", "Shading", "LightModel", "Light", "Material",

@@ -50,3 +50,18 @@ def test_import_refshade_does_not_load_the_check():
     code = ("import sys, refshade; print(any(m.startswith('refshade.tools') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_lit_vertices_are_judged_from_a_file(tmp_path):
+    """refshade's own lit vertices pass; with every colour 20 % darker they fail."""
+    from refshade.tools.export import lit_vertices
+
+    scene = refshade.load_scene(SCENE)
+    colours = lit_vertices(scene)[:, 0]
+    np.save(tmp_path / "ours.npy", colours)
+    np.save(tmp_path / "dark.npy", colours * 0.8)
+    assert refshade.check_vertices(SCENE, tmp_path / "ours.npy").passed
+    verdict = refshade.check_vertices(SCENE, tmp_path / "dark.npy")
+    assert not verdict.passed and "FAIL" in verdict.report()
+    with pytest.raises(refshade.SceneError, match="check_vertices: share:"):
+        refshade.check_vertices(SCENE, tmp_path / "ours.npy", share=3.0)
