@@ -17,8 +17,9 @@ levels or more). Counted: passes (false passes), a cause other than the mistake,
 Issue 34: lighting mistakes drawn by the model rasteriser truncating window coordinates to
 half pixels (a deviation no entry draws: the lighting mistake must be named as the cause
 of its part); the model truncating to whole pixels, alone and with the viewport half a
-pixel short (the rasterisers people write); and each check scene asked in Gouraud drawn
-per pixel (an engine's convention). A cause that draws the same image in the scene as the
+pixel short, and a span walker stepping colour in whole levels, alone, with truncated
+window coordinates and with the ambient left out (the rasterisers people write); and each
+check scene asked in Gouraud drawn per pixel (an engine's convention). A cause that draws the same image in the scene as the
 mistake counts as it.
 """
 
@@ -49,9 +50,13 @@ FREEDOMS = {
     "exact": {}, "4-bit-nearest": {"bits": 4}, "4-bit-truncated": {"bits": 4, "rounding": "floor"},
     "mirrored-ties": {"tie": "left-up"}, "screen-linear": {"linear": True},
     "all-together": {"bits": 4, "rounding": "floor", "tie": "left-up", "linear": True},
+    "depth-16-bit": {"depth_bits": 16},
 }
 FOLDERS = ("check", "opengl", "stiff", "diffuse", "povray")
 CHECK_SCENES = ("die", "sphere-two-lights", "spot-card", "backlit")
+GOURAUD_SCENES = ("diffuse/sphere-point", "opengl/directional-sphere",
+                  "opengl/positional-attenuation", "check/spot-card")
+"""Scenes lit per vertex at 320 x 240, one sample per pixel: the span walkers' cases."""
 
 
 def named(verdict, mistake: str) -> str:
@@ -188,6 +193,25 @@ def main() -> None:
         rows.append({"set": "convention", "scene": f"check/{name}", "variant": "gouraud",
                      "case": "per-pixel-lighting", "envelope": "PASS" if verdict.passed else "FAIL",
                      "strict": "", "cause": cause, "first": ""})
+    for name in GOURAUD_SCENES:
+        scene = with_overrides(refshade.load_scene(ROOT / "scenes" / f"{name}.toml"),
+                               method="gouraud", supersample=1, width=320, height=240)
+        for case, options, expected in (
+                ("stepped in whole levels", {"span_bits": 0}, "fixed-point-spans"),
+                ("stepped, truncated", {"span_bits": 0, "bits": 0, "rounding": "floor"},
+                 "fixed-point-spans+truncated-to-pixels"),
+                ("stepped, ambient missing", {"span_bits": 0, "change": _ambient_missing},
+                 "ambient-missing+fixed-point-spans")):
+            verdict = check_image(scene, refshade.to_8bit(model_render(scene, **options)))
+            cause = named(verdict, expected)
+            if cause != expected and verdict.causes and set(verdict.causes[0].parts) == set(
+                    expected.split("+")):
+                cause = expected
+            counts["rasterisers people write"] += 1
+            counts["cause wrong or missing (rasterisers)"] += cause != expected
+            rows.append({"set": "rasteriser", "scene": name, "variant": case,
+                         "case": expected, "envelope": "PASS" if verdict.passed else "FAIL",
+                         "strict": "", "cause": cause, "first": ""})
     print(f"{'count':<34} value")
     for key in ("conformant", "false fail, envelope", "false fail, strict (before)", "mistaken",
                 "false pass", "first entry wrong (before)", "cause wrong or missing (after)",
