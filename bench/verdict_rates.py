@@ -19,8 +19,8 @@ half pixels (a deviation no entry draws: the lighting mistake must be named as t
 of its part); the model truncating to whole pixels, alone and with the viewport half a
 pixel short, and a span walker stepping colour in whole levels, alone, with truncated
 window coordinates and with the ambient left out (the rasterisers people write); and each
-check scene asked in Gouraud drawn per pixel (an engine's convention). A cause that draws the same image in the scene as the
-mistake counts as it.
+check scene asked in Gouraud drawn per pixel (an engine's convention). A cause that draws
+the same image in the scene as the mistake counts as it.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ from user_shader import shade_like_a_user, to_levels  # noqa: E402
 
 import refshade  # noqa: E402
 from refshade._pipeline import with_overrides  # noqa: E402
-from refshade.tools.check import check_image  # noqa: E402
+from refshade.tools.check import check_image as _check_image  # noqa: E402
 from refshade.tools.mistakes import MISTAKES  # noqa: E402
 
 FREEDOMS = {
@@ -57,6 +57,28 @@ CHECK_SCENES = ("die", "sphere-two-lights", "spot-card", "backlit")
 GOURAUD_SCENES = ("diffuse/sphere-point", "opengl/directional-sphere",
                   "opengl/positional-attenuation", "check/spot-card")
 """Scenes lit per vertex at 320 x 240, one sample per pixel: the span walkers' cases."""
+
+
+VERDICTS: list[dict] = []
+"""Every verdict of the run (``--json``): what a refactoring must leave as it is."""
+
+
+def _rounded(value):
+    if isinstance(value, float):
+        return round(value, 4)
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_rounded(v) for v in value]
+    return value
+
+
+def check_image(scene, image, **options):
+    """:func:`refshade.tools.check.check_image`, each verdict kept for ``--json``."""
+    verdict = _check_image(scene, image, **options)
+    VERDICTS.append({"scene": scene.name, "options": sorted(options), "json": _rounded(
+        verdict.as_json()), "report": verdict.report()})
+    return verdict
 
 
 def named(verdict, mistake: str) -> str:
@@ -109,6 +131,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="own method, no supersampling")
     parser.add_argument("--csv", type=Path, help="write each case's row here")
+    parser.add_argument("--json", type=Path, help="write every verdict's JSON and words here "
+                        "(shares to 4 decimals): to compare before and after a change")
     args = parser.parse_args()
     rows = []
     start = time.perf_counter()
@@ -225,6 +249,10 @@ def main() -> None:
         if (row["set"] == "conformant" and row["envelope"] == "FAIL") or (
                 row["set"] != "conformant" and row["cause"] != row["case"]):
             print("  ", row)
+    if args.json:
+        import json
+
+        args.json.write_text("\n".join(json.dumps(v, sort_keys=True) for v in VERDICTS) + "\n")
     if args.csv:
         with args.csv.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
