@@ -44,7 +44,7 @@ from user_shader import shade_like_a_user, to_levels  # noqa: E402
 import refshade  # noqa: E402
 from refshade._pipeline import with_overrides  # noqa: E402
 from refshade.tools.check import check_image as _check_image  # noqa: E402
-from refshade.tools.mistakes import MISTAKES  # noqa: E402
+from refshade.verify.catalogue import MISTAKES  # noqa: E402
 
 FREEDOMS = {
     "exact": {}, "4-bit-nearest": {"bits": 4}, "4-bit-truncated": {"bits": 4, "rounding": "floor"},

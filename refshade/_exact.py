@@ -18,7 +18,7 @@ culling and two-sided lighting treat them as OpenGL treats front and back faces.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from .scene import Scene, SceneError
 from .shading import MaterialTable
 from .shapes import SHAPES
 from .transforms import apply_linear, apply_point, look_at, model_matrix, normal_matrix
+
+if TYPE_CHECKING:
+    from .engines.interface import Engine
 
 
 def sample_rays(scene: Scene, width: int, height: int, rows: range | None = None,
@@ -74,7 +77,7 @@ def check_analytic(scene: Scene) -> None:
 
 
 def trace(scene: Scene, width: int, height: int, rows: range | None = None,
-          engine: Any = None, rules: Rules | None = None) -> tuple[
+          engine: Engine | None = None, rules: Rules | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
     """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
 
@@ -84,7 +87,9 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
     compiled engine's twins of the shapes' intersections give the same ``t`` to the last bit.
     """
     if engine is None:
-        from .engines import numpy_engine as engine
+        from .engines import by_name
+
+        engine = by_name("numpy")
     check_analytic(scene)
     o_eye, d_eye, view = sample_rays(scene, width, height, rows, rules)
     rotation = view[:3, :3]

@@ -16,7 +16,6 @@ import os
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -29,6 +28,7 @@ from ._progress import part, report
 from ._raster import Fragments, Frame, Rules, fixed_point_spans, moved_clip, under_rules
 from .colorindex import palette_colors
 from .engines import choose_engine, numpy_engine
+from .engines.interface import Engine
 from .lighting import EyeLight, normalize
 from .material import Material
 from .mesh import Mesh
@@ -650,7 +650,7 @@ def _fragment_geometry(scene: Scene, method: str, data: ShadingInput, fragments:
     return depth, normal
 
 
-def frame_of(scene: Scene, width: int, height: int, engine: ModuleType | None = None,
+def frame_of(scene: Scene, width: int, height: int, engine: Engine | None = None,
              rules: Rules = DEFAULT_RULES,
              data: ShadingInput | None = None) -> tuple[ShadingInput, Frame]:
     """Tessellate, move to eye space, clip and set up the triangles of a ``width`` x
@@ -676,7 +676,7 @@ def rasterize_scene(scene: Scene, width: int, height: int,
 
 
 def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
-                 rows: range | None = None, engine: ModuleType | None = None,
+                 rows: range | None = None, engine: Engine | None = None,
                  change: Change | None = None, flaws: int = 0,
                  traced: Callable[[range], Any] | None = None,
                  lights: list[EyeLight] | None = None) -> tuple[
@@ -725,7 +725,7 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
 
 def _box_filter(image: np.ndarray, coverage: np.ndarray, margin: np.ndarray | None, ss: int, width: int,
                 height: int, geometry: tuple[np.ndarray, np.ndarray] | None = None,
-                engine: ModuleType = numpy_engine,
+                engine: Engine = numpy_engine,
                 pixel_coverage: np.ndarray | None = None) -> Rendered:
     """Average ``ss`` x ``ss`` samples per pixel (a box filter, ``engine.box_mean``); margins
     take the minimum; every sample is already in [0, 1] (lit colours are clamped when lit,

@@ -22,13 +22,16 @@ The conventions are OpenGL 2.1's, chapter 3 and section 2.12-2.13:
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._progress import report
 from .engines.records import Fragments, Rules, Setup
 from .transforms import apply_linear
+
+if TYPE_CHECKING:
+    from .engines.interface import RasterSteps
 
 __all__ = ["Fragments", "Setup", "Rules", "rasterize", "Frame", "fragments_of", "setup_triangles",
            "moved_clip", "under_rules"]
@@ -366,11 +369,7 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int,
     cull : ``"none"``, ``"back"`` or ``"front"`` (glCullFace with GL_CULL_FACE)
     margins : also compute :attr:`Fragments.edge_margin` (for cross-checks)
     """
-    import sys
-
-    # this module's steps have the engine interface's names and signatures
-    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height,
-                  sys.modules[__name__])
+    frame = Frame(setup_triangles(clip, faces, width, height, cull), width, height, NUMPY_STEPS)
     return frame.fragments(range(height), margins=margins)
 
 
@@ -379,7 +378,7 @@ class Frame:
     module of :mod:`refshade.engines`): a band's fragments are exactly the rows' share of
     the whole frame's (each pixel's winner is decided by the triangles covering it alone)."""
 
-    def __init__(self, setup: Setup, width: int, height: int, engine: Any,
+    def __init__(self, setup: Setup, width: int, height: int, engine: RasterSteps,
                  depth_levels: float = 0.0):
         self.setup, self.width, self.height, self.engine = setup, width, height, engine
         self.planes = engine.depth_planes(setup)
@@ -400,7 +399,7 @@ class Frame:
                             height=self.height)
 
 
-def fragments_of(setup: Setup, owner: np.ndarray, rows: range, width: int, engine: Any, *,
+def fragments_of(setup: Setup, owner: np.ndarray, rows: range, width: int, engine: RasterSteps, *,
                  margins: bool = False, height: int | None = None) -> Fragments:
     """The fragments of the pixels of ``rows`` that ``owner`` gives a triangle: the face,
     the facing and the perspective-correct weights of the original vertices (``engine``'s
@@ -508,3 +507,17 @@ def _edge_margin(s: Setup, t: np.ndarray, pixel: np.ndarray, width: int) -> np.n
     sy = (pixel // width) * SUBPIXEL + SUBPIXEL // 2
     distance = (a * sx[:, None] + b * sy[:, None] + c) / np.hypot(a, b)
     return distance.min(axis=1) / SUBPIXEL
+
+
+class _NumPySteps:
+    """This module's depth test and weights as :class:`~refshade.engines.interface.RasterSteps`
+    (the NumPy engine's, :mod:`refshade.engines.numpy_engine`)."""
+
+    depth_planes = staticmethod(depth_planes)
+    owners = staticmethod(owners)
+    weight_planes = staticmethod(weight_planes)
+    weights = staticmethod(weights)
+
+
+NUMPY_STEPS: RasterSteps = _NumPySteps()
+"""The NumPy steps a :class:`Frame` takes where no engine is chosen (:func:`rasterize`)."""

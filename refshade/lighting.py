@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engines.records import Flaw, specular_gate
+from .engines.records import Flaw
 
 __all__ = [
     "normalize", "dot", "emission", "global_ambient", "light_ambient", "lambert",
@@ -188,7 +188,7 @@ def blinn_specular(n: np.ndarray, l: np.ndarray, v: np.ndarray, s_cm: np.ndarray
     s_rm : (...) or scalar shininess
     gated : False for the diagnosis's ``SPECULAR_NOT_GATED`` (``f_i = 1`` everywhere)
     gate : ``f_i = (n . l > gate)``: 0 as specified, or the conformance envelope's
-        ``+-GATE_PRECISION`` (:data:`refshade.engines.records.GATE_PRECISION`)
+        ``+-GATE_PRECISION`` (:data:`refshade.verify.envelope.GATE_PRECISION`)
     """
     return _gated_power(dot(n, half_vector(l, v)), dot(n, l), s_rm, s_cm, s_cli, gated, gate)
 
@@ -292,7 +292,8 @@ def attenuation_and_spot(light: EyeLight, l: np.ndarray, d: np.ndarray | None) -
 
 def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
           lights: Sequence[EyeLight], a_cs: np.ndarray, *, local_viewer: bool = False,
-          specular_model: str = "blinn", clamp: bool = True, flaws: int = 0) -> np.ndarray:
+          specular_model: str = "blinn", clamp: bool = True, flaws: int = 0,
+          gate: float = 0.0) -> np.ndarray:
     """The whole equation of [GL21 2.14.1] at points ``p`` with normals ``n``, eye space.
 
     Only the terms the inputs can make non-zero are evaluated: no power without a
@@ -312,6 +313,9 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
     clamp : clamp the result to [0, 1] as OpenGL does
     flaws : :class:`refshade.engines.records.Flaw` switches, each one step of the equation
         done wrong (the diagnosis's equation mistakes); 0 is the specification's equation
+    gate : the highlight's gate ``f_i = (n . l > gate)``: 0 as specified; a choice of the
+        shading pass (the conformance envelope decides it to OpenGL's precision either way),
+        not a mistake
 
     Returns
     -------
@@ -353,7 +357,7 @@ def shade(p: np.ndarray, n: np.ndarray, material: SurfaceMaterial,
         elif use_specular:
             term += specular_term(n_lit, lit_by, v, s_cm, light.specular, material.shininess,
                                   gated=not flaws & Flaw.SPECULAR_NOT_GATED,
-                                  gate=specular_gate(flaws))
+                                  gate=gate)
         factor = attenuation_and_spot(light, l, d)
         c += term if factor is None else factor[..., None] * term
     return np.clip(c, 0.0, 1.0) if clamp else c

@@ -88,6 +88,8 @@ class ShadingInput:
     colors : (V, 3) or None, per-vertex colours (GL_COLOR_MATERIAL)
     color_front, color_back : (V, 4) bool or None, slots following the colour per side
     lights, global_ambient, local_viewer, two_side, specular_model : the light set-up
+    specular_gate : the highlight's gate ``n . l > specular_gate`` (0: OpenGL's; the
+        conformance envelope shades both ends of OpenGL's precision, a choice of the pass)
     """
 
     positions: np.ndarray
@@ -106,6 +108,7 @@ class ShadingInput:
     color_front: np.ndarray | None = None
     color_back: np.ndarray | None = None
     color_index: bool = False
+    specular_gate: float = 0.0
 
     @functools.cached_property
     def vertex_attributes(self) -> np.ndarray:
@@ -124,7 +127,7 @@ class ShadingInput:
             return np.repeat(index[..., None], 3, axis=-1)
         return shade(p, n, material, self.lights, self.global_ambient,
                      local_viewer=self.local_viewer, specular_model=self.specular_model,
-                     flaws=flaws)
+                     flaws=flaws, gate=self.specular_gate)
 
     def in_precision(self, dtype: type) -> ShadingInput:
         """Every quantity lighting reads (vertices, materials, lights) cast to ``dtype``:

@@ -7,7 +7,7 @@ steps compiled) are modules of functions with identical signatures::
     classify(clip, faces, guard)                     -> per face: inside, crossing, outside
     setup_triangles(clip, faces, width, height, cull) -> records.Setup
     depth_planes(setup)                              -> per triangle z0, dz/dx, dz/dy
-    owners(setup, planes, width, height, rows)       -> each pixel's triangle, the depth test
+    owners(setup, planes, width, height, rows, depth_levels) -> each pixel's triangle, the depth test
     weight_planes(setup, triangles), weights(pixel, planes, slot, width)
     shade_band(data, setup, owner, rows, width, method, flat, clear, flaws) -> colours
     shade_points(data, front, flaws)                 -> the exact method's colours
@@ -15,6 +15,7 @@ steps compiled) are modules of functions with identical signatures::
     intersect(shape, params, o, d)                   -> ray entry and exit
     start_render()
 
+typed as :class:`.interface.Engine` (a Protocol both modules are checked against).
 :func:`choose_engine` is the one place a scene's ``shading.engine`` is read; the pipeline
 (:class:`refshade._pipeline.Sampled`) passes the module it returns down. Nothing below the
 pipeline imports the compiled engine.
@@ -24,11 +25,11 @@ from __future__ import annotations
 
 import importlib.util
 import threading
-from types import ModuleType
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from ..scene import Scene
+    from .interface import Engine
 
 __all__ = ["choose_engine", "by_name", "numba_installed", "started"]
 
@@ -45,7 +46,7 @@ def numba_installed() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def by_name(name: str) -> ModuleType:
+def by_name(name: str) -> Engine:
     """The engine module called ``name`` (``"numpy"`` or ``"numba"``)."""
     from . import numpy_engine
 
@@ -58,7 +59,7 @@ def by_name(name: str) -> ModuleType:
     raise ValueError(f"unknown engine {name!r} (numpy or numba)")
 
 
-def choose_engine(scene: Scene) -> ModuleType:
+def choose_engine(scene: Scene) -> Engine:
     """The engine that renders ``scene``: ``shading.engine``, where ``"auto"`` is numba when
     the compiled engine is started in this process
     (:func:`refshade._pipeline.start_compiled_engine`: by a tool, or by a process's second

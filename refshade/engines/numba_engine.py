@@ -41,7 +41,7 @@ from numba import prange  # noqa: E402
 from .._heap import keep_freed_memory  # noqa: E402
 from ..lighting import ATTENUATION_FLOOR, SCHLICK_EXP2, normalize, spot_cos_cutoff  # noqa: E402
 from . import numpy_engine  # noqa: E402
-from .records import GATE_PRECISION, SLOT_BITS, Flaw, LightArrays, MaterialArrays, Setup  # noqa: E402
+from .records import SLOT_BITS, Flaw, LightArrays, MaterialArrays, Setup  # noqa: E402
 
 if TYPE_CHECKING:
     from ..lighting import EyeLight
@@ -63,9 +63,6 @@ _THREE_PHONG = int(Flaw.THREE_PHONG)
 _SCHLICK_A, _SCHLICK_B = SCHLICK_EXP2
 _VIEWER_REVERSED = int(Flaw.VIEWER_REVERSED)
 _TWO_SIDE_ABS = int(Flaw.TWO_SIDE_ABS)
-_GATE_OPEN = int(Flaw.GATE_OPEN)
-_GATE_CLOSED = int(Flaw.GATE_CLOSED)
-_GATE_PRECISION = GATE_PRECISION
 _AMBIENT, _DIFFUSE = SLOT_BITS["ambient"], SLOT_BITS["diffuse"]
 _SPECULAR, _EMISSION = SLOT_BITS["specular"], SLOT_BITS["emission"]
 
@@ -139,7 +136,7 @@ def _spot(lights: LightArrays, i: int, u0: float, u1: float,
 def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
            table: MaterialArrays, row: int, tracked: int, r: float, g: float, b: float,
            lights: LightArrays, a_cs: np.ndarray, local_viewer: bool, phong_model: bool,
-           flaws: int) -> tuple[float, float, float]:  # pragma: no cover - compiled
+           gate: float, flaws: int) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """:func:`refshade.lighting.shade` at one point, the same terms in the same order:
     ``e_cm + a_cm a_cs + sum_i att_i spot_i (a_cm a_cli + (n (.) l) d_cm d_cli
     + f_i (n (.) h)^s_rm s_cm s_cli)``, clamped to [0, 1].
@@ -170,11 +167,6 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
         v0, v1, v2 = 0.0, 0.0, 1.0
     if flaws & _VIEWER_REVERSED:
         v0, v1, v2 = -v0, -v1, -v2
-    gate = 0.0              # refshade.engines.records.specular_gate
-    if flaws & _GATE_OPEN:
-        gate = -_GATE_PRECISION
-    elif flaws & _GATE_CLOSED:
-        gate = _GATE_PRECISION
     l_specular = lights.specular
     for i in range(lights.point.shape[0]):
         u0, u1, u2, l0, l1, l2, distance, positional = _towards_light(lights, i, p0, p1, p2, flaws)
@@ -231,7 +223,7 @@ def _phong_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, row: i
               back_face: bool, attributes: np.ndarray, front: MaterialArrays,
               back: MaterialArrays, colors: np.ndarray, slots_front: np.ndarray,
               slots_back: np.ndarray, lights: LightArrays, a_cs: np.ndarray,
-              local_viewer: bool, phong_model: bool,
+              local_viewer: bool, phong_model: bool, gate: float,
               flaws: int) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """:func:`refshade.shading.phong_shading` at one fragment of the triangle ``i0 i1 i2``
     with weights ``w``: position and normal interpolated, the normal renormalised (unless
@@ -260,7 +252,7 @@ def _phong_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, row: i
     side = flaws if back_face else flaws & ~_TWO_SIDE_ABS
     return _shade(q0, q1, q2, sign * (q3 / length), sign * (q4 / length), sign * (q5 / length),
                   back if back_face and not side & _TWO_SIDE_ABS else front, row, tracked,
-                  r, g, b, lights, a_cs, local_viewer, phong_model, side)
+                  r, g, b, lights, a_cs, local_viewer, phong_model, gate, side)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
@@ -270,7 +262,7 @@ def _phong_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarra
                   attributes: np.ndarray, front: MaterialArrays, back: MaterialArrays,
                   colors: np.ndarray, slots_front: np.ndarray, slots_back: np.ndarray,
                   lights: LightArrays, a_cs: np.ndarray, local_viewer: bool, phong_model: bool,
-                  flaws: int) -> None:  # pragma: no cover - compiled
+                  gate: float, flaws: int) -> None:  # pragma: no cover - compiled
     """Phong shading straight into a band of the image: each pixel's owning set-up triangle
     (``owner``, -1 for none: the clear colour), its weights (:func:`_weights_at`) and
     :func:`_phong_at`, with no fragment arrays between."""
@@ -284,13 +276,13 @@ def _phong_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarra
         image[p, 0], image[p, 1], image[p, 2] = _phong_at(
             w0, w1, w2, faces[f, 0], faces[f, 1], faces[f, 2], material_ids[f], use_back[t],
             attributes, front, back, colors, slots_front, slots_back, lights, a_cs,
-            local_viewer, phong_model, flaws)
+            local_viewer, phong_model, gate, flaws)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.ndarray,
             front: MaterialArrays, back: MaterialArrays, lights: LightArrays, a_cs: np.ndarray,
-            local_viewer: bool, phong_model: bool,
+            local_viewer: bool, phong_model: bool, gate: float,
             flaws: int) -> np.ndarray:  # pragma: no cover - compiled
     """The equation at given points and unit normals (the exact method's surface hits)."""
     count = p.shape[0]
@@ -301,7 +293,7 @@ def _points(p: np.ndarray, n: np.ndarray, material: np.ndarray, use_back: np.nda
         side = flaws if back_face else flaws & ~_TWO_SIDE_ABS
         c = _shade(p[f, 0], p[f, 1], p[f, 2], sign * n[f, 0], sign * n[f, 1], sign * n[f, 2],
                    back if back_face and not side & _TWO_SIDE_ABS else front, material[f], 0,
-                   0.0, 0.0, 0.0, lights, a_cs, local_viewer, phong_model, side)
+                   0.0, 0.0, 0.0, lights, a_cs, local_viewer, phong_model, gate, side)
         out[f, 0], out[f, 1], out[f, 2] = c
     return out
 
@@ -780,10 +772,10 @@ def light_arrays(lights: list[EyeLight]) -> LightArrays:
 
 def _lighting(d: ShadingInput) -> tuple[Any, ...]:
     """What :func:`_shade` reads of a scene besides the point: front and back materials,
-    lights, global ambient, the local viewer, the specular model."""
+    lights, global ambient, the local viewer, the specular model, the highlight's gate."""
     return (material_arrays(d.front), material_arrays(d.back), light_arrays(d.lights),
             np.asarray(d.global_ambient, dtype=np.float64), bool(d.local_viewer),
-            d.specular_model == "phong")
+            d.specular_model == "phong", float(d.specular_gate))
 
 
 def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range, width: int,
@@ -793,15 +785,12 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     What is per vertex or per face (Gouraud's lit vertices, flat colours) is lit in NumPy
     as the NumPy engine lights it (:func:`refshade.shading.lit_vertices`,
     :func:`refshade.shading.face_colors`), for the triangles that own a pixel, a side at a
-    time. Colour-index lighting (a different equation, :mod:`refshade.colorindex`) is shaded
-    over fragments by the NumPy engine's shading."""
+    time. Colour-index lighting (a different equation, :mod:`refshade.colorindex`) is the
+    NumPy engine's band."""
     from ..shading import distinct, face_colors, lit_vertices
 
     if data.color_index:
-        from .._raster import fragments_of
-
-        fragments = fragments_of(setup, owner, rows, width, sys.modules[__name__])
-        return numpy_engine.shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
+        return numpy_engine.shade_band(data, setup, owner, rows, width, method, flat, clear, flaws)
     s = setup
     image = np.empty((len(owner), 3))
     clear = np.ascontiguousarray(np.broadcast_to(clear, 3), dtype=np.float64)
@@ -830,13 +819,13 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
                         lit_front, lit_back, True, clear, image)
         return image
     tracked = data.colors is not None
-    front, back, lights, a_cs, local_viewer, phong_model = _lighting(data)
+    front, back, lights, a_cs, local_viewer, phong_model, gate = _lighting(data)
     _phong_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
                   np.ascontiguousarray(data.material_ids), clear, image,
                   np.ascontiguousarray(data.vertex_attributes), front, back,
                   np.ascontiguousarray(data.colors) if tracked else np.zeros((0, 3)),
                   slot_bits(data.color_front), slot_bits(data.color_back),
-                  lights, a_cs, local_viewer, phong_model, int(flaws))
+                  lights, a_cs, local_viewer, phong_model, gate, int(flaws))
     return image
 
 
@@ -845,10 +834,10 @@ def shade_points(data: ShadingInput, front_facing: np.ndarray, flaws: int = 0) -
     if data.color_index:
         return numpy_engine.shade_points(data, front_facing, flaws)
     p, n = _contiguous(data.positions, data.normals)
-    front, back, lights, a_cs, local_viewer, phong_model = _lighting(data)
+    front, back, lights, a_cs, local_viewer, phong_model, gate = _lighting(data)
     return _points(p, n, np.ascontiguousarray(data.material_ids),
                    np.ascontiguousarray(data.sides(front_facing)), front, back, lights, a_cs,
-                   local_viewer, phong_model, int(flaws))
+                   local_viewer, phong_model, gate, int(flaws))
 
 
 def box_mean(samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarray:

@@ -8,7 +8,6 @@ shapes' own ray intersections), which import no compiled code.
 
 from __future__ import annotations
 
-import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -50,7 +49,7 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     """(len(rows) * width, 3): the band's samples shaded by ``method`` from each pixel's owner
     (``owner``, :func:`owners`), ``flat`` the constant shading's mode, ``flaws`` the
     equation's :class:`~refshade.engines.records.Flaw` switches."""
-    fragments = _raster.fragments_of(setup, owner, rows, width, sys.modules[__name__])
+    fragments = _raster.fragments_of(setup, owner, rows, width, _raster.NUMPY_STEPS)
     return shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
 
 

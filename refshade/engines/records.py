@@ -20,8 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Setup", "Fragments", "LightArrays", "MaterialArrays", "Flaw", "Rules", "SLOT_BITS",
-           "GATE_PRECISION", "specular_gate"]
+__all__ = ["Setup", "Fragments", "LightArrays", "MaterialArrays", "Flaw", "Rules", "SLOT_BITS"]
 
 
 @dataclass
@@ -186,21 +185,5 @@ class Flaw(enum.IntFlag):
     SPECULAR_TIMES_DIFFUSE = 16     # s_cm d_cm instead of s_cm
     VIEWER_REVERSED = 32            # v = (0, 0, -1), or p - eye normalised: the viewer behind
     TWO_SIDE_ABS = 64               # two-sided back faces: |n . l|, the front material
-    # not mistakes: the conformance envelope's two ends of deciding f_i = (n . l > 0) to
-    # OpenGL's precision (section 2.1.1: about 1 part in 10^5), see GATE_PRECISION
-    GATE_OPEN = 128                 # f_i = (n . l > -GATE_PRECISION)
-    GATE_CLOSED = 256               # f_i = (n . l > GATE_PRECISION)
     # another engine's lighting model in place of OpenGL's (the catalogue's kind "model")
     THREE_PHONG = 512               # three.js MeshPhongMaterial's highlight: see lighting.py
-
-
-GATE_PRECISION = 1e-5
-"""How far from 0 ``n . l`` may be misjudged: OpenGL 2.1 section 2.1.1 asks floating-point
-results to be accurate to about 1 part in 10^5, and ``n . l`` of unit vectors is at most 1."""
-
-
-def specular_gate(flaws: int) -> float:
-    """The threshold of the highlight's gate ``n . l > gate`` under ``flaws``."""
-    if flaws & Flaw.GATE_OPEN:
-        return -GATE_PRECISION
-    return GATE_PRECISION if flaws & Flaw.GATE_CLOSED else 0.0

@@ -26,7 +26,6 @@ import codecs
 import dataclasses
 import functools
 import io
-import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -562,12 +561,13 @@ def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np
     if (form > 2).any():
         return None
     columns = form + 1 - doubled                   # v 1, v/vt 2, v/vt/vn 3, v//vn 2
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)      # a stop: the count tells
-        try:
-            numbers = np.fromstring(text.replace(b"/", b" ").decode("ascii"), dtype=np.int64, sep=" ")
-        except ValueError:
-            return None
+    # text mode (a separator given) is not deprecated; the bytes are digits, signs before a
+    # digit and separators only (checked above), so the parse reads to the end, and NumPy 2
+    # raises where it could not
+    try:
+        numbers = np.fromstring(text.replace(b"/", b" ").decode("ascii"), dtype=np.int64, sep=" ")
+    except ValueError:
+        return None
     sizes = np.diff(np.r_[np.searchsorted(starts, np.flatnonzero(data == ord("\n"))), len(starts)])
     if numbers.size != columns.sum() or (sizes < 3).any() or (np.abs(numbers) >= 2**62).any():
         return None                                # int64 saturates: a longer index is caught

@@ -11,6 +11,7 @@ import refshade
 from refshade._progress import shares
 from refshade._raster import SUBPIXEL
 from refshade.image import level_difference, neighbours
+from refshade.verify.judge import share_within
 
 from . import PEERS, get_peer
 from .base import Kept, PeerRow
@@ -103,7 +104,7 @@ def level_agreement(name: str, method: str, ours: np.ndarray, our_cover: np.ndar
     n = int(counted.sum())
     return LevelAgreement(
         scene=name, method=method, both=int(both.sum()),
-        share_within_1=float((diff[counted] <= 1).mean()) if n else 1.0,
+        share_within_1=share_within(diff[counted], 1),
         max_levels=int(diff[counted].max()) if n else 0,
         share_one_only=float((union & ~both).sum() / max(int(union.sum()), 1)),
         edge_ties=int(ties.sum()), difference=diff, off_tie_one_level=off_tie)

@@ -37,6 +37,7 @@ from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files
 from .options import OPTION_NAMES, RENDER_OVERRIDES, did_you_mean, overridden, read_options
 from .outputs import XML_MARK, json_text, publish_files
+from .words import NO_CAUSE
 
 CASE_KEYS = {"scene", "image", "name", *OPTION_NAMES}
 
@@ -181,7 +182,7 @@ def case_line(case: Case, width: int = 24) -> str:
     if v.causes:
         why += f"; caused by {v.causes[0].id} ({v.causes[0].share_text()} %)"
     elif v.diagnosed and v.object_failed:
-        why += "; no known mistake explains it"
+        why += f"; {NO_CAUSE}"
     return f"FAIL  {name:<{width}} {numbers}: {why}"
 
 

@@ -20,14 +20,13 @@ Each bound is measured (``tests/tools/test_verdict.py``): renders sampled differ
 (one sample against 2 x 2 or 4 x 4 supersampling, float32 arithmetic, truncation instead
 of rounding, another interpolation order, Mesa's own images) pass, and every classic
 mistake that shows in a scene fails. A failure is then diagnosed
-(:mod:`refshade.tools.mistakes`): the catalogue's mistakes ranked by how much of the
+(:mod:`refshade.verify.diagnose`): the catalogue's mistakes ranked by how much of the
 difference each explains, and the least-squares split onto the terms.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,33 +37,26 @@ from .._pipeline import Rendered, Sampled, sample, start_compiled_engine, with_o
 from .._progress import part
 from ..encoding import decode, encode
 from ..image import (
-    channel_max,
-    connected_regions,
-    dilate_square,
-    erode_square,
-    level_difference,
     read_alpha,
     read_image,
     silhouette_band,
     to_8bit,
 )
 from ..scene import Scene
-from .conformance import Envelope, envelope, stored
+from ..verify.envelope import Envelope, envelope, stored
+from ..verify.judge import (
+    BIAS_LEVELS,
+    DEFAULT_SHARE,
+    DEFAULT_TOLERANCE,
+    Region,
+    Suspect,
+    judge,
+    jumps,
+    signed,
+)
 from .options import ALPHA_CHOICES
+from .words import DIAGNOSIS_SKIPPED, NO_CAUSE, NO_CAUSE_FOR_REST, NOTHING_NEAR
 
-DEFAULT_TOLERANCE = 2
-DEFAULT_SHARE = 0.999
-BIAS_LEVELS = 0.75
-"""Truncating instead of rounding shifts every channel by half a level on average (measured
--0.51 on the die): a correct choice, so the bound is above it; a shift of a whole level
-(an ambient or emission a level off) fails."""
-ERODE = 3
-JUMP_LEVELS = 16
-"""Measured on ``scenes/check``: every pixel where a 2 x 2 or 4 x 4 supersampled render
-differs from the one-sample one by more than the tolerance lies within one pixel of a
-jump of more than 16 levels; smooth shading changes by a few levels a pixel. Away from
-those jumps, no correct render tried (supersampled, float32, truncated, Mesa's) has a
-single pixel off by more than the tolerance: hence the share of 99.9 %."""
 TOLERANCE_HELP = (
     "A pixel passes when every channel is within TOLERANCE levels of 255 (default 2): Mesa's "
     "fixed-function OpenGL, computing the same equations in float32, stays within 1 level of "
@@ -77,22 +69,6 @@ TOLERANCE_HELP = (
 
 class CheckError(ValueError):
     """Bad input to a check (unreadable image, wrong size): a one-line message."""
-
-
-@dataclass
-class Region:
-    """A connected region of failing object pixels: its bounding box (inclusive) and size."""
-
-    x0: int
-    y0: int
-    x1: int
-    y1: int
-    pixels: int
-    eroded: int             # pixels left after the 3 x 3 erosion (0: a thin line)
-
-    def words(self) -> str:
-        return (f"{self.pixels} pixels in x {self.x0}..{self.x1}, y {self.y0}..{self.y1}"
-                + ("" if self.eroded else " (a thin line)"))
 
 
 @dataclass
@@ -258,15 +234,15 @@ class Verdict:
     def diagnosis_lines(self) -> list[str]:
         """The diagnosis in words, grouped by kind: the causes, or "no known mistake
         explains it" and the nearest entries."""
-        from .mistakes import KIND_ORDER
+        from ..verify.catalogue import KIND_ORDER
 
         if not self.object_failed:
             return []
         if not self.diagnosed:
-            return ["diagnosis skipped"]
+            return [DIAGNOSIS_SKIPPED]
         causes = self.causes
-        lines = [] if causes else ["no known mistake explains it" + (
-            "" if self.diagnosis else "; nothing in the catalogue comes near")]
+        lines = [] if causes else [NO_CAUSE + (
+            "" if self.diagnosis else f"; {NOTHING_NEAR}")]
         shown = causes[:3] if causes else self.diagnosis
         for kind in KIND_ORDER:
             for e in (e for e in shown if e.kind == kind):
@@ -281,7 +257,7 @@ class Verdict:
                     why_not = f"; the rest fails too: {e.remains}; " + (
                         f"nearest for the rest: {e.rest_nearest} explains "
                         f"{100 * e.rest_explained:.0f} % of it" if e.rest_nearest else
-                        "no known mistake explains the rest")
+                        NO_CAUSE_FOR_REST)
                 lines.append(f"{role} ({what}): {e.id} explains {e.share_text()} % "
                              f"({e.description}){why_not}")
         return lines
@@ -332,11 +308,6 @@ class OtherImage:
     @property
     def size(self) -> tuple[int, int]:
         return self.values.shape[1], self.values.shape[0]
-
-
-def signed(value: float) -> str:
-    """``+1.25``, ``-0.40``, and ``+0.00`` for a value that rounds to zero (never ``-0.00``)."""
-    return f"{round(value, 2) + 0.0:+.2f}"
 
 
 JPEG_SIGNATURE = b"\xff\xd8\xff"
@@ -474,94 +445,11 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def in_levels(theirs: np.ndarray, ours: np.ndarray, bits: int | None) -> np.ndarray:
-    """theirs - ours in levels of 255; integer images differ by whole levels of their own
-    precision (computed on integers, so an 8-bit difference is exact)."""
-    if bits is None:
-        return (theirs - ours) * 255.0
-    top = float((1 << bits) - 1)
-    steps = np.rint(theirs * top) - np.rint(ours * top)
-    return steps if bits == 8 else steps * (255.0 / top)
-
-
-def failing_regions(failing: np.ndarray) -> list[Region]:
-    """Connected (8-neighbour) regions of ``failing``, largest first, each with the pixels
-    left after a 3 x 3 erosion (:func:`refshade.image.connected_regions`)."""
-    found = connected_regions(failing, erode_square(failing))
-    regions = [Region(*values) for values in found]
-    regions.sort(key=lambda r: (-r.eroded, -r.pixels))
-    return regions
-
-
-def jumps(levels: np.ndarray) -> np.ndarray:
-    """Pixels within one pixel of a jump of more than :data:`JUMP_LEVELS` to a neighbour."""
-    levels = levels.astype(np.int16)
-    steep = np.zeros(levels.shape[:2], dtype=bool)
-    # each of the 4 directions marks both ends of a steep step: the 8 neighbours, each once
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        h, w = levels.shape[0] - dy, levels.shape[1] - abs(dx)
-        a = levels[:h, max(0, -dx):max(0, -dx) + w]
-        b = levels[dy:dy + h, max(0, dx):max(0, dx) + w]
-        step = level_difference(a, b) > JUMP_LEVELS
-        steep[:h, max(0, -dx):max(0, -dx) + w] |= step
-        steep[dy:dy + h, max(0, dx):max(0, dx) + w] |= step
-    return dilate_square(steep)
-
-
 def _most_common(pixels: np.ndarray) -> tuple[int, ...]:
     """The most common 8-bit colour (the smallest of equally common ones)."""
     packed = pixels.reshape(-1, 3).astype(np.int64) @ np.array([1 << 16, 1 << 8, 1])
     value = int(np.argmax(np.bincount(packed, minlength=1)))
     return (value >> 16, (value >> 8) & 255, value & 255)
-
-
-@dataclass
-class Judgement:
-    """An image judged against an envelope (:func:`judge`): what the object's rules say."""
-
-    difference: np.ndarray        # (H, W, 3) levels of 255 outside the envelope, signed
-    levels: np.ndarray            # (H, W) the largest channel's |difference|
-    failing: np.ndarray           # (H, W) object pixels off by more than the tolerance
-    within: float                 # share of the pixels away from jumps within the tolerance
-    bias: tuple[float, ...]
-    regions: list[Region]
-    reasons: list[str]
-
-    @property
-    def passed(self) -> bool:
-        return not self.reasons
-
-
-def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarray,
-          smooth: np.ndarray, tolerance: float, share: float,
-          difference: np.ndarray | None = None) -> Judgement:
-    """The object's verdict for stored ``values`` against the envelope ``bounds``: the
-    share away from jumps (``smooth``), the regions that survive erosion, the bias
-    (``difference``: the values' difference from the envelope, where already at hand)."""
-    if difference is None:
-        difference = in_levels(values, bounds.nearest(values), bits)
-    levels = channel_max(np.abs(difference))
-    failing = obj & (levels > tolerance)
-    counted = int(smooth.sum())
-    within = 1.0 - float((failing & smooth).sum()) / counted if counted else 1.0
-    # the bias, as the share, away from the jumps: a shift along edges is sampling, not a bug
-    biased = smooth if counted else obj
-    bias = (tuple(float(b) for b in difference[biased].mean(axis=0)) if biased.any()
-            else (0.0, 0.0, 0.0))
-    regions = failing_regions(failing)
-    reasons = []
-    if within < share:
-        reasons.append(f"{100 * (1 - within):.2f} % of the object's pixels away from edges are "
-                       f"off by more than {tolerance:g} levels (at most {100 * (1 - share):g} % "
-                       "may be)")
-    if regions and regions[0].eroded:
-        reasons.append(f"a region of wrong pixels, not a line along an edge: "
-                       f"{regions[0].words()}")
-    if any(abs(b) > BIAS_LEVELS for b in bias):
-        reasons.append(f"the object is shifted on average by "
-                       f"{' '.join(signed(b) for b in bias)} levels (R G B; at most "
-                       f"{BIAS_LEVELS:g} may be)")
-    return Judgement(difference, levels, failing, within, bias, regions, reasons)
 
 
 def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
@@ -582,7 +470,7 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     reference : refshade's render, when it is already at hand (a stored reference; the
         envelope's spread is still rendered, around it)
     strict : compare with refshade's one render only; otherwise an image that fails against
-        it is compared with the conformance envelope (:mod:`refshade.tools.conformance`)
+        it is compared with the conformance envelope (:mod:`refshade.verify.envelope`)
     alpha : what to do with a transparent image (:func:`with_alpha`): ``"composite"`` over
         the scene's clear colour (the default, said in a note), ``"ignore"``, ``"refuse"``
     """
@@ -666,8 +554,9 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         renders=bounds.renders, freedoms=bounds.freedoms, strict=strict, enveloped=enveloped,
         notes=[alpha_note] if alpha_note else [], smooth=smooth)
     if diagnose and verdict.object_failed:
-        from .mistakes import Passes, term_split
-        from .mistakes import diagnose as rank
+        from ..verify.diagnose import diagnose as rank
+        from ..verify.passes import Passes
+        from ..verify.terms import term_split
 
         theirs_linear = decode(theirs.values, encoding)
         passes = Passes(scene, sampled)
@@ -680,60 +569,6 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                                      terms=verdict.terms)
             verdict.diagnosed = True
     return verdict
-
-
-ROUNDING_LEVELS = 1.0
-"""The part of a pixel's difference that two 8-bit roundings of one colour may make."""
-
-
-@dataclass
-class Suspect:
-    """The image under test as the diagnosis judges a mistake: does the render with the
-    mistake, under the envelope's spread, pass where refshade's did not?"""
-
-    values: np.ndarray
-    bounds: Envelope
-    ours: np.ndarray              # refshade's render, stored as the image is
-    encoding: str
-    bits: int | None
-    obj: np.ndarray
-    smooth: np.ndarray
-    tolerance: float
-    share: float
-    judged: Judgement            # the verdict against the envelope itself
-
-    def difference(self, image: np.ndarray,
-                   permuted: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
-        """The image's difference (levels of 255, signed) from the envelope's spread around
-        ``image`` (linear) in place of refshade's render; ``permuted``: how the mistake moved
-        pixels or channels (the spread moves too)."""
-        mistaken = stored(image, self.encoding, self.bits)
-        bounds = self.bounds.around(mistaken, self.ours, permuted)
-        return in_levels(self.values, bounds.nearest(self.values), self.bits)
-
-    def energy(self, difference: np.ndarray) -> float:
-        """``sum(max(|d| - 1, 0)^2)`` over the pixels the verdict judges (the object's, away
-        from outlines and colour jumps), ``d`` a :meth:`difference`: what a diagnosis entry's
-        share is taken over. Outline pixels are another rasteriser's coverage, which the
-        verdict does not judge, so they neither make nor block a cause; one level is what
-        rounding both images may make (:data:`ROUNDING_LEVELS`)."""
-        d = np.abs(difference[self.smooth])
-        np.subtract(d, ROUNDING_LEVELS, out=d)
-        np.maximum(d, 0.0, out=d)
-        return float(np.einsum("ij,ij->", d, d))
-
-    def against(self, image: np.ndarray,
-                permuted: Callable[[np.ndarray], np.ndarray] | None = None,
-                difference: np.ndarray | None = None) -> Judgement:
-        """The verdict on the image against ``image`` (linear) in place of refshade's render
-        (``difference``: its :meth:`difference`, where already at hand)."""
-        if difference is None:
-            difference = self.difference(image, permuted)
-        mistaken = stored(image, self.encoding, self.bits)
-        # away from the edges of both images: a mistake may move the edges
-        smooth = self.smooth & ~jumps(to_8bit(mistaken))
-        return judge(self.values, self.bounds, self.bits, self.obj, smooth, self.tolerance,
-                     self.share, difference)
 
 
 def write_json(verdict: Verdict, path: Path | None) -> None:

@@ -139,7 +139,8 @@ WORKING_DIRECTORY = "relative to the working directory"
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     from ..peers import PEERS
-    from .check import DEFAULT_SHARE, DEFAULT_TOLERANCE, TOLERANCE_HELP
+    from ..verify.judge import DEFAULT_SHARE, DEFAULT_TOLERANCE
+    from .check import TOLERANCE_HELP
     from .options import ALPHA_CHOICES
 
     common = Parser(add_help=False)
@@ -584,7 +585,7 @@ def _render(args: argparse.Namespace) -> int:
                 images["index"] = indices
         if "terms" in args.aov:
             from .._pipeline import sample
-            from .mistakes import MATERIAL_TERMS
+            from ..verify.terms import MATERIAL_TERMS
 
             sampled = sample(scene)
             images |= {term: sampled.shade(change).image for term, change in MATERIAL_TERMS.items()}

@@ -34,9 +34,10 @@ from refshade.peers.compare import compare_all
 
 from .._files import is_plain_file
 from .._pipeline import with_overrides
-from .check import BIAS_LEVELS, CheckError, Verdict, check_image, signed
+from ..verify.judge import BIAS_LEVELS, signed
+from ..verify.terms import MATERIAL_TERMS
+from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files, landing
-from .mistakes import MATERIAL_TERMS
 from .outputs import building, safe_name
 from .progress import Progress
 from .sheet import save_difference
@@ -122,7 +123,7 @@ def user_row(name: str, page: str, image: Path, verdict: Verdict | None, error: 
                f"{BIAS_LEVELS:g}), failing regions (not lines along edges) "
                f"{sum(r.eroded > 0 for r in verdict.regions)} (none allowed)")
     lines = verdict.diagnosis_lines()
-    if lines and lines[0].startswith("no known mistake explains it"):
+    if lines and verdict.diagnosed and not verdict.causes:
         lines[0] = "unexplained: " + lines[0]
     explanation = "; ".join(lines)
     if verdict.term_words():

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from .words import DIAGNOSIS_SKIPPED, NO_CAUSE
+
 GAP = 4
 MIN_PANEL = 256
 """Panels of an image narrower than this are magnified by a whole factor to reach it."""
@@ -210,7 +212,7 @@ def _compose(verdict: Any) -> _Canvas:
     width = max(max(sum(image.shape[1] + GAP for image, _ in row) - GAP for row in rows), 320)
 
     first = verdict.causes[0].id if verdict.causes else (
-        "no known mistake explains it" if verdict.diagnosed else "diagnosis skipped")
+        NO_CAUSE if verdict.diagnosed else DIAGNOSIS_SKIPPED)
     title = _wrap(("PASS" if verdict.passed else f"FAIL: {first}")
                   + f"; {100 * verdict.share_within:.3f} % of the judged pixels within "
                     f"{verdict.tolerance:g} levels", width - 4)

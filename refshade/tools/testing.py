@@ -53,6 +53,7 @@ from ..scenefile import load_scene
 from .check import CheckError, Verdict, check_image, write_results
 from .options import OPTION_NAMES, overridden, read_options
 from .outputs import OutputError, OutputFolder, add_file, building, safe_name
+from .words import DIAGNOSIS_SKIPPED, NO_CAUSE
 
 __all__ = ["assert_matches_reference", "result_folder", "scene_digest", "store_reference",
            "stored_reference", "reference_name", "image_hash", "write_summary"]
@@ -85,10 +86,10 @@ def _failure(verdict: Verdict, folder: Path | None, scene: str = "") -> str:
         cause = verdict.causes[0]
         lines.append(f"  caused by {cause.id} ({100 * cause.explained:.0f} %): {cause.description}")
     elif not verdict.diagnosed:
-        lines.append("  diagnosis skipped")
+        lines.append(f"  {DIAGNOSIS_SKIPPED}")
     elif verdict.object_failed:
         nearest = f" (nearest: {verdict.diagnosis[0].id})" if verdict.diagnosis else ""
-        lines.append(f"  no known mistake explains it{nearest}")
+        lines.append(f"  {NO_CAUSE}{nearest}")
     else:
         lines.append(f"  {verdict.reasons[0]}")
     if folder is not None:
@@ -294,7 +295,7 @@ def write_summary(results: Path, records: list[Record], tool: str) -> Path:
         explanation = ""
         if v is not None and not v.passed:
             explanation = (f"caused by {v.causes[0].id}: {v.causes[0].description}" if v.causes
-                           else "unexplained (no known mistake explains it)" if v.diagnosed
+                           else f"unexplained ({NO_CAUSE})" if v.diagnosed
                            and v.object_failed else "")
         reasons = [r.error] if r.error else []
         reasons += v.reasons if v is not None else (["passed on its hash"] if r.hashed else [])

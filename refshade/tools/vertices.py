@@ -5,7 +5,7 @@ Gouraud shading lights the vertices, then interpolates (OpenGL 2.1, sections 2.1
 vertex, front (and, under two-sided lighting, back), against refshade's, on the rules the
 image verdict uses (the share of vertices within the tolerance, the bias bound), and when
 it fails, the catalogue's lighting mistakes evaluated per vertex, the same recipes that make
-the image diagnosis's variants (:func:`refshade.tools.mistakes.recipes`).
+the image diagnosis's variants (:func:`refshade.verify.catalogue.vertex_recipes`).
 
 The vertices are the export's (``refshade export``: ``mesh.bin`` order); the file holds V x 2
 x 3 values (front, back) or V x 3 (front only), as ``.npy``, raw little-endian float32
@@ -24,22 +24,12 @@ from .._paths import regular_file_error
 from .._pipeline import tessellate
 from ..scene import Scene
 from ..shading import distinct
-from .check import BIAS_LEVELS, DEFAULT_SHARE, DEFAULT_TOLERANCE, MAX_FLOAT_VALUE, CheckError, signed
+from ..verify.catalogue import DESCRIPTIONS, vertex_recipes
+from ..verify.diagnose import CAUSE_SHARE, NEAREST, PASSING_SHARE, Explanation
+from ..verify.judge import DEFAULT_SHARE, DEFAULT_TOLERANCE, judge_colours, signed
+from .check import MAX_FLOAT_VALUE, CheckError
 from .export import lit_vertices
-from .mistakes import (
-    ANY_METHOD_FLAWS,
-    CAUSE_SHARE,
-    DESCRIPTIONS,
-    FLAWS,
-    INPUT_MISTAKES,
-    KINDS,
-    MISTAKES,
-    NEAREST,
-    PASSING_SHARE,
-    Explanation,
-    Recipe,
-    input_change,
-)
+from .words import NO_CAUSE, NOTHING_NEAR
 
 MAX_VERTEX_FILE = 1 << 31
 
@@ -180,8 +170,7 @@ class VertexVerdict:
                 lines += [f"cause ({e.kind}): {e.id} explains {e.share_text()} % "
                           f"({e.description})" for e in self.causes]
             else:
-                lines.append("no known mistake explains it" + (
-                    "" if self.diagnosis else "; nothing in the catalogue comes near"))
+                lines.append(NO_CAUSE + ("" if self.diagnosis else f"; {NOTHING_NEAR}"))
                 lines += [f"nearest ({e.kind}): {e.id} explains {e.share_text()} % "
                           f"({e.description})" for e in self.diagnosis]
         lines.append("PASS" if self.passed else "FAIL")
@@ -197,38 +186,6 @@ class VertexVerdict:
                 "explained_by": [e.id for e in self.causes]}
 
 
-def _judge(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share: float
-           ) -> tuple[float, float, int, np.ndarray, list[str]]:
-    """(share within, max, worst row, bias, reasons) of (N, 3) colours in [0, 1]."""
-    levels = np.abs(theirs - ours).max(axis=-1) * 255.0
-    within = float((levels <= tolerance).mean()) if len(levels) else 1.0
-    bias = (theirs - ours).mean(axis=0) * 255.0 if len(levels) else np.zeros(3)
-    reasons = []
-    if within < share:
-        reasons.append(f"{100 * (1 - within):.2f} % of the lit colours are off by more than "
-                       f"{tolerance:g} levels (at most {100 * (1 - share):.1f} % may be)")
-    if np.abs(bias).max() > BIAS_LEVELS:
-        reasons.append(f"the colours are shifted on average by {' '.join(signed(b) for b in bias)} "
-                       f"levels (R G B; at most {BIAS_LEVELS:g} may be)")
-    worst = int(np.argmax(levels)) if len(levels) else 0
-    return within, float(levels.max()) if len(levels) else 0.0, worst, bias, reasons
-
-
-def vertex_recipes(scene: Scene) -> dict[str, Recipe]:
-    """The catalogue's lighting mistakes, made per vertex: changes of the inputs and the
-    equation's switches (those an image diagnosis makes only per pixel included, since here
-    the equation is evaluated at each vertex)."""
-    out: dict[str, Recipe] = {}
-    for mistake in INPUT_MISTAKES:
-        change = input_change(scene, mistake)
-        if change is not None:
-            out[mistake] = Recipe(change=change)
-    for mistake, flaw in (FLAWS | ANY_METHOD_FLAWS).items():
-        if mistake != "two-side-abs" or scene.light_model.two_side:
-            out[mistake] = Recipe(flaws=int(flaw))
-    return {m: out[m] for m in MISTAKES if m in out and KINDS[m] == "lighting"}
-
-
 def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANCE,
                    share: float = DEFAULT_SHARE, *, diagnose: bool = True) -> VertexVerdict:
     """Judge the lit vertex colours in ``path`` against refshade's (:func:`lit_vertices`).
@@ -236,8 +193,8 @@ def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANC
     Judged: every vertex a triangle uses, front colour, and back colour under two-sided
     lighting (one-sided lighting draws back faces with the front colour, 2.14.1). A mistake
     is a cause when refshade's colours with it pass against the file's and it removes
-    :data:`~refshade.tools.mistakes.PASSING_SHARE` of the squared difference, or when it
-    removes :data:`~refshade.tools.mistakes.CAUSE_SHARE`, as for images."""
+    :data:`~refshade.verify.diagnose.PASSING_SHARE` of the squared difference, or when it
+    removes :data:`~refshade.verify.diagnose.CAUSE_SHARE`, as for images."""
     ours_all = lit_vertices(scene)
     theirs_all = read_vertices(path, len(ours_all))
     used = used_vertices(scene)
@@ -250,7 +207,7 @@ def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANC
         return np.concatenate([colours[used, s] for s in sides]) if len(used) else np.zeros((0, 3))
 
     ours, theirs = picked(ours_all), picked(theirs_all)
-    within, worst_levels, worst, bias, reasons = _judge(ours, theirs, tolerance, share)
+    within, worst_levels, worst, bias, reasons = judge_colours(ours, theirs, tolerance, share)
     # the worst row of the front-then-back list, as a vertex index
     worst_vertex = int(used[worst % len(used)]) if len(used) else 0
     verdict = VertexVerdict(not reasons, len(ours), within, worst_levels, worst_vertex,
@@ -262,7 +219,7 @@ def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANC
         for mistake, recipe in vertex_recipes(scene).items():
             variant = picked(lit_vertices(scene, recipe.change, recipe.flaws))
             explained = 1.0 - float(np.sum((theirs - variant) ** 2)) / total if total else 0.0
-            passes = not _judge(variant, theirs, tolerance, share)[4]
+            passes = not judge_colours(variant, theirs, tolerance, share)[4]
             cause = explained >= CAUSE_SHARE or (passes and explained >= PASSING_SHARE)
             found.append(Explanation(mistake, explained, DESCRIPTIONS[mistake], cause))
         found.sort(key=lambda e: (not e.cause, -e.explained))

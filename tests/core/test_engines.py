@@ -383,19 +383,23 @@ def mistakes_in_both_engines(scene):
     """The diagnosis's variants (inputs changed, methods, equation flaws, the terms alone)
     shaded by both engines over their own samples: within the engines' contract."""
     from refshade._pipeline import sample
-    from refshade.tools import mistakes
+    from refshade.verify.catalogue import CATALOGUE, variants
+    from refshade.verify.passes import Passes
+    from refshade.verify.terms import term_images
 
     method = scene.shading.method
     images = []
     for engine in ("numpy", "numba"):
         picked = refshade._pipeline.with_overrides(scene, engine=engine)
-        passes = mistakes.Passes(picked, sample(picked))
+        passes = Passes(picked, sample(picked))
         reference = passes.sampled.shade().image
-        images.append({**mistakes.variants(picked, reference, passes),
-                       **mistakes.term_images(picked, passes)})
+        images.append({**variants(picked, reference, passes), **term_images(picked, passes)})
     assert images[0].keys() == images[1].keys()
     if method in ("phong", "exact"):
-        assert set(mistakes.FLAWS) <= images[0].keys()
+        # every step of the equation made per pixel shows in a per-pixel scene
+        per_pixel = {"specular-not-gated", "normal-not-renormalised", "light-vector-not-normalised",
+                     "lambert-not-clamped", "specular-times-diffuse"}
+        assert per_pixel <= images[0].keys() and per_pixel <= set(CATALOGUE)
     for name in images[0]:
         difference = np.abs(images[0][name] - images[1][name]).max()
         assert difference <= FLOAT_BOUND, (method, name, difference)

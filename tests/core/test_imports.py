@@ -90,10 +90,12 @@ def is_core(name: str) -> bool:
                 or name in ("refshade.testing", "refshade.__main__"))
 
 
-DOORS = {"refshade": {"refshade.tools.export"}}
+DOORS = {"refshade": {"refshade.tools.export", "refshade.tools.check", "refshade.tools.options",
+                      "refshade.tools.vertices"}}
 """Deferred imports of the tools from the core, each a door users call: the package's
-``refshade.export`` loads the tools' export on its first call. ``import refshade`` itself
-loads no tool (tested below)."""
+``refshade.export``, ``refshade.check_image`` and ``refshade.check_vertices`` load the
+tools' export and check on their first call. ``import refshade`` itself loads no tool
+(tested below)."""
 
 
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if is_core(n)))
@@ -123,3 +125,47 @@ def test_importing_refshade_loads_no_tool():
             "('refshade.tools', 'refshade.peers'))); print(loaded); assert not loaded")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def all_imports(path: Path) -> set[str]:
+    """What ``path`` imports at run time and for the type checker (``TYPE_CHECKING``)."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+            base = ".".join(anchor + ([node.module] if node.module else []))
+            found |= {f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            found |= {f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in MODULES
+                      else node.module for a in node.names}
+        elif isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+    return found
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith("refshade.verify")))
+def test_the_verdict_knows_nothing_of_the_tools_even_for_types(name):
+    """Issue 35: ``refshade.verify`` (the judge, the envelope, the catalogue, the diagnosis)
+    lies below the tools and the peers, at run time and for the type checker alike."""
+    imports = all_imports(MODULES[name])
+    assert not {i for i in imports if i.startswith(("refshade.tools", "refshade.peers"))}
+
+
+def test_the_verdict_has_no_import_cycle_even_for_types():
+    graph = {name: {i for i in all_imports(MODULES[name]) if i in MODULES and i != name
+                    and i.startswith("refshade.verify")}
+             for name in MODULES if name.startswith("refshade.verify")}
+    seen: dict[str, int] = {}
+
+    def walk(v, path):
+        assert v not in path, " -> ".join([*path, v])
+        if seen.get(v):
+            return
+        for w in graph[v]:
+            walk(w, [*path, v])
+        seen[v] = 1
+
+    for v in graph:
+        walk(v, [])

@@ -575,7 +575,7 @@ def test_an_stl_s_facet_normals_are_one_warning(tmp_path):
 def test_the_terms_of_a_model_file_s_materials_add_up_to_its_render(model):
     import dataclasses
 
-    from refshade.tools.mistakes import term_images
+    from refshade.verify.terms import term_images
 
     scene = refshade.load_scene(SCENES / "opengl" / f"{model}.toml")
     scene = dataclasses.replace(scene, image=dataclasses.replace(scene.image, background=(0, 0, 0)))

@@ -255,3 +255,16 @@ def test_random_files_with_odd_whitespace_read_alike_through_both_readers(tmp_pa
         assert fast_said == careful_said, text
 
     agree()
+
+
+@pytest.mark.parametrize("name", [*WELL_FORMED, *DECLINED])
+def test_the_fast_path_raises_no_warning_of_any_kind(tmp_path, name):
+    """Issue 35: the face numbers are parsed without a warning silenced (every warning an
+    error here): a file the fast path reads, or one it declines, is read without one."""
+    text = {**WELL_FORMED, **DECLINED}[name]
+    statements = obj._Statements(tmp_path / "t.obj", None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RefshadeWarning)     # the file's own: said by design
+        warnings.simplefilter("error", DeprecationWarning)
+        warnings.filterwarnings("error", category=RuntimeWarning)
+        obj._parse_fast(text.encode("utf-8"), statements)

@@ -124,7 +124,7 @@ def test_a_shift_along_the_edges_alone_is_no_bias():
     from pathlib import Path
 
     from refshade.image import silhouette_band
-    from refshade.tools.check import BIAS_LEVELS, jumps
+    from refshade.verify.judge import BIAS_LEVELS, jumps
 
     path = Path(__file__).resolve().parents[2] / "scenes" / "check" / "die.toml"
     scene = refshade._pipeline.with_overrides(refshade.load_scene(path), width=48, height=36)
@@ -148,7 +148,7 @@ def test_every_mistake_has_a_kind_and_the_json_and_the_docs_say_it(tmp_path):
     (or the one hint, which is a setting, not a mistake)."""
     from pathlib import Path
 
-    from refshade.tools.mistakes import KINDS, MISTAKES
+    from refshade.verify.catalogue import KINDS, MISTAKES
 
     assert set(KINDS) == set(MISTAKES)
     assert set(KINDS.values()) == {"lighting", "shading", "rasterisation", "encoding", "model",

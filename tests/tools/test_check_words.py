@@ -15,7 +15,7 @@ from user_shader import shade_like_a_user, to_levels
 
 import refshade
 from refshade.tools.check import check_image
-from refshade.tools.mistakes import Explanation
+from refshade.verify.diagnose import Explanation
 
 
 @pytest.fixture(scope="module")

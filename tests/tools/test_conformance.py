@@ -17,7 +17,7 @@ import refshade
 from refshade._pipeline import sample, with_overrides
 from refshade.engines.records import Rules
 from refshade.tools.check import check_image
-from refshade.tools.conformance import envelope, envelope_rules
+from refshade.verify.envelope import envelope, envelope_rules
 
 ROOT = Path(__file__).resolve().parents[2] / "scenes"
 SCENES = ["check/die", "check/sphere-two-lights", "check/spot-card", "check/backlit",
@@ -305,13 +305,13 @@ def test_an_image_between_two_permitted_renders_fails():
     gate is open in one permitted render and closed in the other (a light in the surface's
     plane); an image halfway between them, which no choice draws, fails, although every
     pixel lies between the lowest and the highest permitted value."""
-    from refshade.engines.records import Flaw
-    from refshade.tools.conformance import stored
+    from refshade.verify.envelope import GATE_PRECISION, stored
 
     scene = load("stiff/grazing")
     sampled = sample(scene)
-    open_, closed = (to_levels(sampled.shade(flaws=int(g)).image).astype(np.int64)
-                     for g in (Flaw.GATE_OPEN, Flaw.GATE_CLOSED))
+    open_, closed = (to_levels(sampled.shade(
+        lambda d, g=g: dataclasses.replace(d, specular_gate=g)).image).astype(np.int64)
+        for g in (-GATE_PRECISION, GATE_PRECISION))
     assert np.abs(open_ - closed).max() > 20          # the gate decides much here
     between = ((open_ + closed) // 2).astype(np.uint8)
     verdict = check_image(scene, between)

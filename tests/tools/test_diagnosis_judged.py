@@ -16,7 +16,7 @@ from user_shader import shade_like_a_user, to_levels
 import refshade
 from refshade.image import silhouette_band
 from refshade.tools.check import check_image
-from refshade.tools.mistakes import KINDS
+from refshade.verify.catalogue import KINDS
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 

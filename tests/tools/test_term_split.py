@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 import refshade
-from refshade.tools.mistakes import Passes, term_images, term_split
+from refshade.verify.passes import Passes
+from refshade.verify.terms import term_images, term_split
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes" / "check"
 

@@ -15,7 +15,7 @@ from user_shader import shade_like_a_user, to_levels
 import refshade
 from refshade.encoding import srgb_encode
 from refshade.tools.check import check_image
-from refshade.tools.mistakes import MISTAKES
+from refshade.verify.catalogue import MISTAKES
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes" / "check"
 NAMES = ["die", "sphere-two-lights", "spot-card", "backlit"]

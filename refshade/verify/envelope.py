@@ -52,6 +52,7 @@ rays through pixel centres) any rasterisation freedom but a supersampled scene's
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -59,9 +60,10 @@ import numpy as np
 
 from .._pipeline import Sampled
 from ..encoding import encode
-from ..engines.records import Flaw, Rules
+from ..engines.records import Rules
 from ..image import channel_max, quantise
 from ..scene import Scene
+from ..shading import ShadingInput
 
 __all__ = ["FREEDOMS", "Envelope", "envelope", "envelope_rules"]
 
@@ -69,6 +71,9 @@ TIES = ((-1, 1), (1, 1), (-1, -1))
 """The tie rules other than refshade's ``(1, -1)``: all four consistent ones are rendered."""
 SNAP = 1.0 / 16.0
 """OpenGL's coarsest sub-pixel grid (4 bits), in pixels."""
+GATE_PRECISION = 1e-5
+"""How far from 0 ``n . l`` may be misjudged: OpenGL 2.1 section 2.1.1 asks floating-point
+results to be accurate to about 1 part in 10^5, and ``n . l`` of unit vectors is at most 1."""
 DEPTH_BITS = 16
 """The coarsest depth buffer the envelope allows: the bits are the implementation's
 (OpenGL 2.1 section 2.11.1 keeps window z to the buffer's precision; 16 bits is the least
@@ -217,6 +222,12 @@ class _Nearest:
         np.minimum(self.distance, distance, out=self.distance)
 
 
+def _gated(gate: float) -> Callable[[ShadingInput], ShadingInput]:
+    """The shading pass with the highlight's gate at ``n . l > gate`` (an input of the pass,
+    :attr:`refshade.shading.ShadingInput.specular_gate`: a freedom, not a mistake)."""
+    return lambda data: dataclasses.replace(data, specular_gate=gate)
+
+
 def stored(image: np.ndarray, encoding: str, bits: int | None) -> np.ndarray:
     """A linear render as an image of ``encoding`` and ``bits`` stores it."""
     return quantise(encode(image, encoding), bits)
@@ -273,8 +284,8 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
         gated, centres = [], []
         for rule, centre_of_rule in beside.items():
             shaded = rasterised[rule.same_coverage_as].under(rule)
-            for gate in (Flaw.GATE_OPEN, Flaw.GATE_CLOSED):
-                gated.append(widen(shaded.shade(flaws=int(gate)).image))
+            for gate in (-GATE_PRECISION, GATE_PRECISION):
+                gated.append(widen(shaded.shade(_gated(gate)).image))
                 centres.append(centre_of_rule)
                 renders += 1
         # beside the render of its own interpolation a gate decides only a few pixels;
