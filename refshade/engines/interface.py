@@ -9,7 +9,7 @@ a frame's rasterisation uses (:class:`refshade._raster.Frame`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -63,7 +63,7 @@ class Engine(RasterSteps, Protocol):
     def box_mean(self, samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarray:
         """Each pixel's ``ss`` x ``ss`` samples averaged."""
 
-    def intersect(self, shape: Shape, params: dict[str, Any], o: np.ndarray,
+    def intersect(self, shape: Shape, params: dict[str, object], o: np.ndarray,
                   d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ray entry and exit distances of an analytic shape."""
 

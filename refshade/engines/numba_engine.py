@@ -32,11 +32,13 @@ import sys
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")     # before numba loads its OpenMP pool
 
-from typing import TYPE_CHECKING, Any  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from numba import prange  # noqa: E402
+from numba.core.registry import CPUDispatcher  # noqa: E402
+from numpy.typing import DTypeLike  # noqa: E402
 
 from .._heap import keep_freed_memory  # noqa: E402
 from ..lighting import ATTENUATION_FLOOR, SCHLICK_EXP2, normalize, spot_cos_cutoff  # noqa: E402
@@ -516,7 +518,7 @@ def _classify(clip: np.ndarray, faces: np.ndarray, guard: float) -> np.ndarray: 
 
 @numba.njit(cache=True, inline="always")
 def _snap(points: np.ndarray, v: int, width: int, height: int,
-          subpixel: int) -> tuple[Any, ...]:  # pragma: no cover - compiled
+          subpixel: int) -> tuple[float, float, float, np.int64, np.int64]:  # pragma: no cover
     """Window x, y, z of clip-space point ``v`` and its x, y snapped to the sub-pixel grid."""
     w = points[v, 3]
     x = (points[v, 0] / w + 1.0) * (0.5 * width)
@@ -660,7 +662,7 @@ def _weight_planes(x: np.ndarray, y: np.ndarray, w: np.ndarray, weights: np.ndar
 
 # -- the engine interface (the signatures of refshade.engines.numpy_engine) ---------------
 
-def _contiguous(*arrays: np.ndarray, dtype: Any = None) -> list[Any]:
+def _contiguous(*arrays: np.ndarray, dtype: DTypeLike | None = None) -> list[np.ndarray]:
     return [np.ascontiguousarray(a, dtype=dtype) for a in arrays]
 
 
@@ -770,7 +772,8 @@ def light_arrays(lights: list[EyeLight]) -> LightArrays:
                              dtype=np.float64).reshape(count, 3))
 
 
-def _lighting(d: ShadingInput) -> tuple[Any, ...]:
+def _lighting(d: ShadingInput) -> tuple[MaterialArrays, MaterialArrays, LightArrays, np.ndarray,
+                                        bool, bool, float]:
     """What :func:`_shade` reads of a scene besides the point: front and back materials,
     lights, global ambient, the local viewer, the specular model, the highlight's gate."""
     return (material_arrays(d.front), material_arrays(d.back), light_arrays(d.lights),
@@ -819,10 +822,10 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
                         lit_front, lit_back, True, clear, image)
         return image
     tracked = data.colors is not None
-    front, back, lights, a_cs, local_viewer, phong_model, gate = _lighting(data)
+    front_table, back_table, lights, a_cs, local_viewer, phong_model, gate = _lighting(data)
     _phong_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
                   np.ascontiguousarray(data.material_ids), clear, image,
-                  np.ascontiguousarray(data.vertex_attributes), front, back,
+                  np.ascontiguousarray(data.vertex_attributes), front_table, back_table,
                   np.ascontiguousarray(data.colors) if tracked else np.zeros((0, 3)),
                   slot_bits(data.color_front), slot_bits(data.color_back),
                   lights, a_cs, local_viewer, phong_model, gate, int(flaws))
@@ -847,7 +850,7 @@ def box_mean(samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarra
     return out[..., 0] if samples.ndim == 1 else out
 
 
-def intersect(shape: Shape, params: dict[str, Any], o: np.ndarray,
+def intersect(shape: Shape, params: dict[str, object], o: np.ndarray,
               d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Entry and exit ``t`` of object-space rays: the compiled twin of the shape's
     intersection (:mod:`refshade.engines.numba_rays`, the same ``t`` to the last bit), or the
@@ -898,7 +901,7 @@ def without_blas_probe() -> None:
     arraymath._HAVE_BLAS = _BlasProbe()
 
 
-def kernels() -> dict[str, Any]:
+def kernels() -> dict[str, CPUDispatcher]:
     """Every kernel of the engine that Python calls or that a kernel calls, by name (the
     ``inline="always"`` ones are compiled into their callers); ``compile_engine`` is tested
     to have compiled each."""
@@ -907,7 +910,7 @@ def kernels() -> dict[str, Any]:
     found = {}
     for module in (globals(), vars(numba_rays)):
         for name, value in module.items():
-            if (isinstance(value, numba.core.registry.CPUDispatcher)
+            if (isinstance(value, CPUDispatcher)
                     and value.targetoptions.get("inline") != "always"):  # inlined into others
                 found[f"{module['__name__']}.{name}"] = value
     return found

@@ -8,7 +8,7 @@ shapes' own ray intersections), which import no compiled code.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -73,7 +73,7 @@ def box_mean(samples: np.ndarray, ss: int, width: int, height: int) -> np.ndarra
     return total
 
 
-def intersect(shape: Shape, params: dict[str, Any], o: np.ndarray,
+def intersect(shape: Shape, params: dict[str, object], o: np.ndarray,
               d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Entry and exit ``t`` of object-space rays: the shape's own NumPy intersection."""
     return shape.intersect(params, o, d)

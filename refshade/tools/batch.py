@@ -37,7 +37,7 @@ from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files
 from .options import OPTION_NAMES, RENDER_OVERRIDES, did_you_mean, overridden, read_options
 from .outputs import XML_MARK, json_text, publish_files
-from .words import NO_CAUSE
+from .words import NO_CAUSE, share_text
 
 CASE_KEYS = {"scene", "image", "name", *OPTION_NAMES}
 
@@ -180,7 +180,7 @@ def case_line(case: Case, width: int = 24) -> str:
         return f"PASS  {name:<{width}} {numbers}"
     why = v.reasons[0] if v.reasons else ""
     if v.causes:
-        why += f"; caused by {v.causes[0].id} ({v.causes[0].share_text()} %)"
+        why += f"; caused by {v.causes[0].id} ({share_text(v.causes[0])} %)"
     elif v.diagnosed and v.object_failed:
         why += f"; {NO_CAUSE}"
     return f"FAIL  {name:<{width}} {numbers}: {why}"

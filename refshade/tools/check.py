@@ -26,8 +26,9 @@ difference each explains, and the least-squares split onto the terms.
 
 from __future__ import annotations
 
+import dataclasses
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,19 +44,19 @@ from ..image import (
     to_8bit,
 )
 from ..scene import Scene
+from ..verify import verdict as verdict_records
 from ..verify.envelope import Envelope, envelope, stored
 from ..verify.judge import (
     BIAS_LEVELS,
     DEFAULT_SHARE,
     DEFAULT_TOLERANCE,
-    Region,
     Suspect,
     judge,
     jumps,
-    signed,
 )
+from ..verify.verdict import BackgroundFailure, BackgroundOff, Failure, most_common
+from . import words
 from .options import ALPHA_CHOICES
-from .words import DIAGNOSIS_SKIPPED, NO_CAUSE, NO_CAUSE_FOR_REST, NOTHING_NEAR
 
 TOLERANCE_HELP = (
     "A pixel passes when every channel is within TOLERANCE levels of 255 (default 2): Mesa's "
@@ -71,151 +72,41 @@ class CheckError(ValueError):
     """Bad input to a check (unreadable image, wrong size): a one-line message."""
 
 
-@dataclass
-class BackgroundOff:
-    """The background's pixels beyond the tolerance: how many, their bounding box
-    (inclusive), the largest difference in levels, and their most common colour."""
-
-    pixels: int
-    x0: int
-    y0: int
-    x1: int
-    y1: int
-    max_levels: float
-    theirs: tuple[int, ...]
-
-    @classmethod
-    def of(cls, off: np.ndarray, levels: np.ndarray, actual: np.ndarray) -> BackgroundOff | None:
-        """``off``: (H, W) the background's pixels beyond tolerance; ``levels``: (H, W) each
-        pixel's difference; ``actual``: (H, W, 3) the image as stored."""
-        ys, xs = np.nonzero(off)
-        if not len(ys):
-            return None
-        return cls(len(ys), int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max()),
-                   float(levels[off].max()), _most_common(actual[off]))
-
-    def words(self, tolerance: float, bits: int | None, scene: tuple[int, ...]) -> str:
-        largest = f"{self.max_levels:.{0 if bits == 8 else 3}f}"
-        return (f"{self.pixels} pixels off by more than {tolerance:g} levels in x "
-                f"{self.x0}..{self.x1}, y {self.y0}..{self.y1}, largest {largest} levels "
-                f"(yours {' '.join(map(str, self.theirs))} there, the scene's "
-                f"{' '.join(map(str, scene))})")
-
-    def as_json(self) -> dict[str, Any]:
-        return {"pixels": self.pixels, "x0": self.x0, "y0": self.y0, "x1": self.x1,
-                "y1": self.y1, "max_levels": round(self.max_levels, 3), "theirs": list(self.theirs)}
-
-
-@dataclass
-class Verdict:
-    passed: bool
-    object_pixels: int
-    share_within: float                       # over the object's pixels away from jumps
-    max_levels: float
-    bias: tuple[float, ...]                   # signed mean (theirs - ours) per channel, levels,
-                                              # over the object's pixels away from jumps
-    regions: list[Region]                     # failing regions, largest first
-    background_pixels: int
-    background_share_within: float
-    background_theirs: tuple[int, ...]        # the most common colour of their background
-    background_scene: tuple[int, ...]
-    tolerance: float
-    share: float
-    reasons: list[str]
-    difference: np.ndarray = field(repr=False)    # (H, W, 3) float, theirs - ours, levels of 255
-    reference: np.ndarray = field(repr=False)     # (H, W, 3) uint8, refshade's image, encoded
-    actual: np.ndarray = field(repr=False)        # (H, W, 3) uint8, theirs, as stored
-    failing: np.ndarray = field(repr=False)       # (H, W) bool
-    diagnosis: list[Any] = field(default_factory=list)   # mistakes.Explanation, causes first
-    diagnosed: bool = False                   # whether the diagnosis ran
-    terms: Any = None
-    rmse: float = 0.0
-    mean_abs: float = 0.0
-    smooth_pixels: int = 0                    # the object's pixels away from jumps
-    bits: int | None = 8                      # the image's precision (None: floats)
-    encoding: str = "linear"
-    size: tuple[int, int] = (0, 0)            # (width, height) compared
-    renders: int = 1                          # renders in the envelope
-    strict: bool = False                      # compared with refshade's one render only
-    enveloped: bool = False                   # failed against it and compared with the envelope
-    freedoms: list[str] = field(default_factory=list)   # the envelope's freedoms
-    notes: list[str] = field(default_factory=list)      # what was done to the image (alpha)
-    smooth: np.ndarray | None = field(default=None, repr=False)   # (H, W) the judged pixels
-    background_off: BackgroundOff | None = None   # the background's pixels beyond tolerance
-    outline_pixels: int = 0                   # along outlines and colour jumps: not judged
-    outline_off: int = 0                      # of those, beyond the tolerance (and envelope)
-    _flip: tuple[np.ndarray, float] | None = field(default=None, repr=False)
+@dataclass(frozen=True)
+class Verdict(verdict_records.Verdict):
+    """The verdict (:class:`refshade.verify.verdict.Verdict`'s records) with its words
+    (:mod:`refshade.tools.words`): ``reasons``, :meth:`report`, :meth:`as_json`, and NVIDIA's
+    FLIP on request."""
 
     @property
-    def precision(self) -> str:
-        return "float" if self.bits is None else f"{self.bits}-bit"
+    def reasons(self) -> list[str]:
+        """Each rule the image breaks, in words (``failures``, typed)."""
+        return words.reasons(self)
 
     @property
     def max_text(self) -> str:
-        """The largest difference as the image's precision can show it: whole levels for
-        8 bits, three decimals for 16 bits and floats."""
-        return f"{self.max_levels:.{0 if self.bits == 8 else 3}f}"
-
-    @property
-    def background_matches(self) -> bool:
-        return self.background_share_within >= self.share
+        return words.max_text(self)
 
     def report(self) -> str:
-        lines = [f"object: {self.object_pixels} pixels ({self.smooth_pixels} away from edges), "
-                 f"within {self.tolerance:g} levels away from edges "
-                 f"{100 * self.share_within:.3f} % "
-                 f"(needed {100 * self.share:g} %), max "
-                 f"{self.max_text} levels, bias "
-                 f"{' '.join(signed(b) for b in self.bias)} "
-                 f"levels (R G B), RMSE {self.rmse:.5f}"]
-        lines += [f"note: {note}" for note in self.notes]
-        if self.background_pixels:
-            if self.background_matches:
-                lines.append(f"background: {self.background_pixels} pixels, as the scene's")
-            else:
-                lines.append("background differs: " + (
-                    self.background_off.words(self.tolerance, self.bits,
-                                              self.background_scene)
-                    if self.background_off is not None else
-                    "yours {}, the scene's {}".format(" ".join(map(str, self.background_theirs)),
-                                                      " ".join(map(str, self.background_scene)))))
-        if self.outline_off:
-            lines.append(f"outlines and colour jumps (coverage, not judged): {self.outline_off} "
-                         f"of {self.outline_pixels} pixels differ by more than "
-                         f"{self.tolerance:g} levels"
-                         + (" beyond the envelope" if self.enveloped else ""))
-        if self.regions:
-            lines.append(f"largest failing region: {self.regions[0].words()}"
-                         + (f" ({len(self.regions)} regions)" if len(self.regions) > 1 else ""))
-        if self.strict:
-            lines.append("compared with refshade's one render (strict)")
-        elif not self.enveloped:
-            lines.append("within refshade's own render (the conformance envelope not needed)")
-        else:
-            lines.append(f"compared with the conformance envelope: {self.renders} renders"
-                         + (f" ({', '.join(self.freedoms)})" if self.freedoms else
-                            " (no freedom applies)"))
-        lines += [f"fails: {reason}" for reason in self.reasons]
-        if not self.passed:
-            lines += self.diagnosis_lines()
-            if self.term_words():
-                lines.append(f"by terms: {', '.join(self.term_words())} (explains "
-                             f"{100 * self.terms.explained:.0f} % of the object's difference)")
-        lines.append("PASS" if self.passed else "FAIL")
-        return "\n".join(lines)
+        return words.report(self)
+
+    def diagnosis_lines(self) -> list[str]:
+        return words.diagnosis_lines(self)
 
     def term_words(self) -> list[str]:
-        """The term split in words, only where no single mistake explains the image (beside
-        a cause, the split's factors are noise: "global ambient x 3.38")."""
-        if self.terms is None or any(e.cause and not e.parts for e in self.diagnosis):
-            return []
-        return list(self.terms.words())
+        return words.term_words(self)
+
+    def as_json(self) -> dict[str, Any]:
+        """The verdict for machines; the schema is in ``docs/check.md``."""
+        computed = self.__dict__.get("_flip")
+        return words.as_json(self, BIAS_LEVELS, None if computed is None else computed[1])
 
     def flip(self) -> tuple[np.ndarray, float] | None:
         """NVIDIA's FLIP (LDR) between refshade's image and the image as displayed: the
         error map as magma colours (H, W, 3) uint8 and the mean error; None without the
         ``flip-evaluator`` package. Computed once, on request: the verdict does not use it."""
-        if self._flip is None:
+        computed = self.__dict__.get("_flip")
+        if computed is None:
             try:
                 import flip_evaluator
             except ImportError:
@@ -223,77 +114,9 @@ class Verdict:
             error, mean, _ = flip_evaluator.evaluate(
                 self.reference.astype(np.float32) / 255.0, self.actual.astype(np.float32) / 255.0,
                 "LDR", applyMagma=True)
-            self._flip = (np.rint(np.clip(error, 0.0, 1.0) * 255.0).astype(np.uint8), float(mean))
-        return self._flip
-
-    @property
-    def causes(self) -> list[Any]:
-        """The diagnosis's entries that explain the image (``cause`` true)."""
-        return [e for e in self.diagnosis if e.cause]
-
-    def diagnosis_lines(self) -> list[str]:
-        """The diagnosis in words, grouped by kind: the causes, or "no known mistake
-        explains it" and the nearest entries."""
-        from ..verify.catalogue import KIND_ORDER
-
-        if not self.object_failed:
-            return []
-        if not self.diagnosed:
-            return [DIAGNOSIS_SKIPPED]
-        causes = self.causes
-        lines = [] if causes else [NO_CAUSE + (
-            "" if self.diagnosis else f"; {NOTHING_NEAR}")]
-        shown = causes[:3] if causes else self.diagnosis
-        for kind in KIND_ORDER:
-            for e in (e for e in shown if e.kind == kind):
-                role = ("hint" if kind == "hint" else "cause") if e.cause else "nearest"
-                what = " + ".join(e.kinds) if e.parts else kind
-                why_not = f"; against its image the image still fails: {e.remains}" \
-                    if e.remains and not e.cause else ""
-                if e.same_image:
-                    why_not += (f"; draws the same image in this scene as "
-                                f"{', '.join(e.same_image)} (the image cannot tell them apart)")
-                if e.partial:
-                    why_not = f"; the rest fails too: {e.remains}; " + (
-                        f"nearest for the rest: {e.rest_nearest} explains "
-                        f"{100 * e.rest_explained:.0f} % of it" if e.rest_nearest else
-                        NO_CAUSE_FOR_REST)
-                lines.append(f"{role} ({what}): {e.id} explains {e.share_text()} % "
-                             f"({e.description}){why_not}")
-        return lines
-
-    @property
-    def object_failed(self) -> bool:
-        return any(not r.startswith("background") for r in self.reasons)
-
-    def as_json(self) -> dict[str, Any]:
-        """The verdict for machines; the schema is in ``docs/check.md``."""
-        return {
-            "passed": self.passed,
-            "reasons": self.reasons,
-            "tolerance": self.tolerance, "share": self.share, "bias_bound": BIAS_LEVELS,
-            "image": {"precision": self.precision, "encoding": self.encoding,
-                      "width": self.size[0], "height": self.size[1]},
-            "object": {"pixels": self.object_pixels, "away_from_edges": self.smooth_pixels,
-                       "share_within": self.share_within,
-                       "max_levels": self.max_levels, "bias": list(self.bias),
-                       "rmse": self.rmse, "mean_abs": self.mean_abs},
-            "background": {"pixels": self.background_pixels, "matches": self.background_matches,
-                           "share_within": self.background_share_within,
-                           "theirs": list(self.background_theirs),
-                           "scene": list(self.background_scene),
-                           "off": None if self.background_off is None
-                           else self.background_off.as_json()},
-            "outline": {"pixels": self.outline_pixels, "off": self.outline_off},
-            "regions": [vars(r) for r in self.regions],
-            "envelope": {"strict": self.strict, "needed": self.enveloped,
-                         "renders": self.renders, "freedoms": list(self.freedoms)},
-            "diagnosis": [e.as_json() for e in self.diagnosis],
-            "explained_by": None if not self.causes else self.causes[0].id,
-            "terms": None if self.terms is None else self.terms.as_json(),
-            "notes": list(self.notes),
-            "flip": None if self._flip is None else round(self._flip[1], 6),
-        }
+            computed = (np.rint(np.clip(error, 0.0, 1.0) * 255.0).astype(np.uint8), float(mean))
+            self.__dict__["_flip"] = computed        # a cache beside the frozen fields
+        return computed
 
 
 @dataclass
@@ -445,13 +268,6 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def _most_common(pixels: np.ndarray) -> tuple[int, ...]:
-    """The most common 8-bit colour (the smallest of equally common ones)."""
-    packed = pixels.reshape(-1, 3).astype(np.int64) @ np.array([1 << 16, 1 << 8, 1])
-    value = int(np.argmax(np.bincount(packed, minlength=1)))
-    return (value >> 16, (value >> 8) & 255, value & 255)
-
-
 def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                 share: float = DEFAULT_SHARE, *, diagnose: bool = True,
                 ignore_background: bool = False, encoding: str = "linear",
@@ -527,32 +343,32 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                               onto=None if stored_reference is None else ours)
         judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
     difference, levels = judged.difference, judged.levels
-    reasons = list(judged.reasons)
+    failures: list[Failure] = list(judged.failures)
     nb = int(background.sum())
     background_within = float(np.mean(levels[background] <= tolerance)) if nb else 1.0
     scene_background = tuple(int(v) for v in to_8bit(encode(scene.image.background, encoding)))
     actual = to_8bit(theirs.values)
-    theirs_background = _most_common(actual[background]) if nb else scene_background
+    theirs_background = most_common(actual[background]) if nb else scene_background
     background_off = BackgroundOff.of(background & (levels > tolerance), levels, actual) \
         if nb and background_within < 1.0 else None
     if nb and background_within < share and not ignore_background:
-        reasons.append("background differs from the scene's")
+        failures.append(BackgroundFailure())
     linear_difference = difference[obj] / 255.0
     outline = band | (obj & ~smooth)
     verdict = Verdict(
-        passed=not reasons, object_pixels=n, share_within=judged.within,
+        failures=tuple(failures), object_pixels=n, share_within=judged.within,
         max_levels=float(levels[obj].max()) if n else 0.0, bias=judged.bias,
         regions=judged.regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
         background_scene=scene_background, background_off=background_off,
         outline_pixels=int(outline.sum()), outline_off=int((outline & (levels > tolerance)).sum()),
-        tolerance=tolerance, share=share, reasons=reasons, difference=difference,
+        tolerance=tolerance, share=share, difference=difference,
         reference=display, actual=actual, failing=judged.failing,
         rmse=float(np.sqrt(np.mean(linear_difference ** 2))) if n else 0.0,
         mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0,
         smooth_pixels=int(smooth.sum()), bits=theirs.bits, encoding=encoding, size=expected,
-        renders=bounds.renders, freedoms=bounds.freedoms, strict=strict, enveloped=enveloped,
-        notes=[alpha_note] if alpha_note else [], smooth=smooth)
+        renders=bounds.renders, freedoms=tuple(bounds.freedoms), strict=strict,
+        enveloped=enveloped, notes=(alpha_note,) if alpha_note else (), smooth=smooth)
     if diagnose and verdict.object_failed:
         from ..verify.diagnose import diagnose as rank
         from ..verify.passes import Passes
@@ -561,13 +377,13 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         theirs_linear = decode(theirs.values, encoding)
         passes = Passes(scene, sampled)
         with part(0.2, 0.35):
-            verdict.terms = term_split(scene, reference.image, theirs_linear, obj, passes)
+            terms = term_split(scene, reference.image, theirs_linear, obj, passes)
         with part(0.35, 1.0):
-            verdict.diagnosis = rank(scene, reference.image, passes,
-                                     Suspect(theirs.values, bounds, ours, encoding, theirs.bits,
-                                             obj, smooth, tolerance, share, judged),
-                                     terms=verdict.terms)
-            verdict.diagnosed = True
+            diagnosis = rank(scene, reference.image, passes,
+                             Suspect(theirs.values, bounds, ours, encoding, theirs.bits,
+                                     obj, smooth, tolerance, share, judged), terms=terms)
+        verdict = dataclasses.replace(verdict, terms=terms, diagnosis=tuple(diagnosis),
+                                      diagnosed=True)
     return verdict
 
 

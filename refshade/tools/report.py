@@ -34,13 +34,14 @@ from refshade.peers.compare import compare_all
 
 from .._files import is_plain_file
 from .._pipeline import with_overrides
-from ..verify.judge import BIAS_LEVELS, signed
+from ..verify.judge import BIAS_LEVELS
 from ..verify.terms import MATERIAL_TERMS
 from .check import CheckError, Verdict, check_image
 from .execution import Execution, Files, landing
 from .outputs import building, safe_name
 from .progress import Progress
 from .sheet import save_difference
+from .words import signed
 
 FIGURES = (("sweep.png", "Error against run time (refshade sweep)"),
            ("mach-bands.png", "Mach bands: a scan line across polygon edges"),

@@ -53,7 +53,7 @@ from ..scenefile import load_scene
 from .check import CheckError, Verdict, check_image, write_results
 from .options import OPTION_NAMES, overridden, read_options
 from .outputs import OutputError, OutputFolder, add_file, building, safe_name
-from .words import DIAGNOSIS_SKIPPED, NO_CAUSE
+from .words import DIAGNOSIS_SKIPPED, NO_CAUSE, region_text
 
 __all__ = ["assert_matches_reference", "result_folder", "scene_digest", "store_reference",
            "stored_reference", "reference_name", "image_hash", "write_summary"]
@@ -79,7 +79,7 @@ def _failure(verdict: Verdict, folder: Path | None, scene: str = "") -> str:
     lines = [f"refshade: the image does not match the reference{f' of {scene}' if scene else ''}",
              f"  {100 * verdict.share_within:.3f} % within {verdict.tolerance:g} levels away from "
              f"edges (needed {100 * verdict.share:g} %); largest difference {verdict.max_text} "
-             f"levels" + (f", largest failing region {verdict.regions[0].words()}"
+             f"levels" + (f", largest failing region {region_text(verdict.regions[0])}"
                           if verdict.regions else "")]
     lines += [f"  {reason}" for reason in verdict.reasons[1:] if reason.startswith("the object")]
     if verdict.causes:

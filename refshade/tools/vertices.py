@@ -25,11 +25,12 @@ from .._pipeline import tessellate
 from ..scene import Scene
 from ..shading import distinct
 from ..verify.catalogue import DESCRIPTIONS, vertex_recipes
-from ..verify.diagnose import CAUSE_SHARE, NEAREST, PASSING_SHARE, Explanation
-from ..verify.judge import DEFAULT_SHARE, DEFAULT_TOLERANCE, judge_colours, signed
+from ..verify.diagnose import CAUSE_SHARE, NEAREST, PASSING_SHARE
+from ..verify.judge import DEFAULT_SHARE, DEFAULT_TOLERANCE, judge_colours
+from ..verify.verdict import Explanation
 from .check import MAX_FLOAT_VALUE, CheckError
 from .export import lit_vertices
-from .words import NO_CAUSE, NOTHING_NEAR
+from .words import NO_CAUSE, NOTHING_NEAR, explanation_json, failure_text, share_text, signed
 
 MAX_VERTEX_FILE = 1 << 31
 
@@ -167,11 +168,11 @@ class VertexVerdict:
         lines += [f"fails: {r}" for r in self.reasons]
         if not self.passed and self.diagnosed:
             if self.causes:
-                lines += [f"cause ({e.kind}): {e.id} explains {e.share_text()} % "
+                lines += [f"cause ({e.kind}): {e.id} explains {share_text(e)} % "
                           f"({e.description})" for e in self.causes]
             else:
                 lines.append(NO_CAUSE + ("" if self.diagnosis else f"; {NOTHING_NEAR}"))
-                lines += [f"nearest ({e.kind}): {e.id} explains {e.share_text()} % "
+                lines += [f"nearest ({e.kind}): {e.id} explains {share_text(e)} % "
                           f"({e.description})" for e in self.diagnosis]
         lines.append("PASS" if self.passed else "FAIL")
         return "\n".join(lines)
@@ -182,7 +183,7 @@ class VertexVerdict:
                 "share_within": round(self.share_within, 6), "max_levels": round(self.max_levels, 4),
                 "worst_vertex": self.worst, "bias": [round(b, 4) for b in self.bias],
                 "tolerance": self.tolerance, "share": self.share, "reasons": self.reasons,
-                "diagnosis": [e.as_json() for e in self.diagnosis],
+                "diagnosis": [explanation_json(e) for e in self.diagnosis],
                 "explained_by": [e.id for e in self.causes]}
 
 
@@ -207,7 +208,8 @@ def check_vertices(scene: Scene, path: Path, tolerance: float = DEFAULT_TOLERANC
         return np.concatenate([colours[used, s] for s in sides]) if len(used) else np.zeros((0, 3))
 
     ours, theirs = picked(ours_all), picked(theirs_all)
-    within, worst_levels, worst, bias, reasons = judge_colours(ours, theirs, tolerance, share)
+    within, worst_levels, worst, bias, failures = judge_colours(ours, theirs, tolerance, share)
+    reasons = [failure_text(f) for f in failures]
     # the worst row of the front-then-back list, as a vertex index
     worst_vertex = int(used[worst % len(used)]) if len(used) else 0
     verdict = VertexVerdict(not reasons, len(ours), within, worst_levels, worst_vertex,

@@ -9,11 +9,12 @@ gives each entry that can show in a scene.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._pipeline import with_overrides
 from .._progress import shares
@@ -35,19 +36,28 @@ under a level on spans of 256 pixels, inside the tolerance)."""
 BLACK = np.zeros(3)
 
 
-def _lights_changed(data: ShadingInput, **fields: Any) -> ShadingInput:
-    return dataclasses.replace(data, lights=[dataclasses.replace(light, **fields)
-                                             for light in data.lights])
+def _lights_changed(data: ShadingInput, *, ambient: np.ndarray | None = None,
+                    attenuation: tuple[float, float, float] | None = None,
+                    spot_cutoff: float | None = None) -> ShadingInput:
+    """Every light with the given colour or factors replaced (the others as they are)."""
+    lights = data.lights
+    if ambient is not None:
+        lights = [dataclasses.replace(e, ambient=ambient) for e in lights]
+    if attenuation is not None:
+        lights = [dataclasses.replace(e, attenuation=attenuation) for e in lights]
+    if spot_cutoff is not None:
+        lights = [dataclasses.replace(e, spot_cutoff=spot_cutoff) for e in lights]
+    return dataclasses.replace(data, lights=lights)
 
 
-def _unit(v: Any) -> np.ndarray:
+def _unit(v: ArrayLike) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
 
 
 def _outside_unit(scene: Scene) -> bool:
     """Whether any light, light-model or material colour of the scene lies outside [0, 1]."""
-    colours: list[Any] = [scene.light_model.ambient]
+    colours: list[Sequence[float] | None] = [scene.light_model.ambient]
     for light in scene.lights:
         colours += [light.ambient, light.diffuse, light.specular]
     for obj in scene.objects:
@@ -58,8 +68,8 @@ def _outside_unit(scene: Scene) -> bool:
 
 def _clamped(data: ShadingInput) -> ShadingInput:
     """The inputs with every light and material colour clamped to [0, 1]."""
-    def clip(a: Any) -> Any:
-        return None if a is None else np.clip(a, 0.0, 1.0)
+    def clip(a: np.ndarray) -> np.ndarray:
+        return np.clip(a, 0.0, 1.0)
 
     def table(t: MaterialTable) -> MaterialTable:
         return dataclasses.replace(t, **{k: clip(getattr(t, k)) for k in
@@ -69,7 +79,7 @@ def _clamped(data: ShadingInput) -> ShadingInput:
                                   specular=clip(light.specular)) for light in data.lights]
     return dataclasses.replace(data, lights=lights, global_ambient=clip(data.global_ambient),
                                front=table(data.front), back=table(data.back),
-                               colors=clip(data.colors))
+                               colors=None if data.colors is None else clip(data.colors))
 
 
 def _exponents_clamped(data: ShadingInput) -> ShadingInput:

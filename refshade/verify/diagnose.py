@@ -9,8 +9,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -18,62 +16,9 @@ from .._progress import shares
 from ..scene import Scene
 from .catalogue import DESCRIPTIONS, KINDS, RASTER_MISTAKES, SPAN_BITS, recipes
 from .envelope import TIES
+from .judge import Suspect
 from .passes import Image, Passes, Recipe
-from .terms import TermSplit
-
-
-@dataclass
-class Explanation:
-    """A catalogue entry (or a pair, ``parts``) against the image under test: the share of
-    the squared difference its image removes, and whether it is the cause (its image
-    explains the image: see :func:`diagnose`) or only the nearest."""
-
-    id: str
-    explained: float
-    description: str
-    cause: bool = False
-    parts: tuple[str, ...] = ()
-    remains: str = ""       # why a near entry is not the cause: what still fails against it
-    partial: bool = False   # the cause of most of the difference; the rest (remains) fails too
-    rest_nearest: str = ""  # of a partial cause: the entry that explains most of the rest
-    rest_explained: float = 0.0   # and the share of the rest it explains
-    same_image: tuple[str, ...] = ()   # entries that draw the same image in this scene
-    failing_left: float | None = None  # share of the judged pixels still failing against it
-
-    @property
-    def kind(self) -> str:
-        """``lighting``, ``shading``, ``rasterisation``, ``encoding``, ``hint``
-        (:data:`KINDS`), or ``pair`` for two mistakes together."""
-        return "pair" if self.parts else KINDS[self.id]
-
-    @property
-    def kinds(self) -> list[str]:
-        """The kinds of the mistakes it is made of."""
-        return [KINDS[p] for p in self.parts] if self.parts else [self.kind]
-
-    def as_json(self) -> dict[str, Any]:
-        out = {"id": self.id, "kind": self.kind, "explained": round(self.explained, 4),
-               "cause": self.cause, "description": self.description}
-        if self.parts:
-            out["parts"] = [{"id": p, "kind": KINDS[p]} for p in self.parts]
-        if self.remains:
-            out["remains"] = self.remains
-        if self.same_image:
-            out["same_image"] = list(self.same_image)
-        if self.partial:
-            out["partial"] = True
-            out["rest"] = {"nearest": self.rest_nearest or None,
-                           "explained": round(self.rest_explained, 4)}
-        return out
-
-    def share_text(self) -> str:
-        """The share in percent, never rounded up to 100 when something is left."""
-        percent = 100 * self.explained
-        whole = f"{percent:.0f}"
-        if whole == "100" and self.explained < 1.0:
-            return f"{min(percent, 99.9):.1f}" if percent < 99.95 else "99.9+"
-        return whole
-
+from .verdict import Explanation, Failure, TermSplit
 
 CAUSE_SHARE = 0.95
 """A mistake that removes this share of the squared difference, leaving no failing region,
@@ -114,7 +59,7 @@ highlight's shape, such as VTK's (R.V)^s with a local viewer, can each make it w
 so neither is among the best single entries)."""
 
 
-def _only_highlights_changed(terms: Any) -> bool:
+def _only_highlights_changed(terms: TermSplit) -> bool:
     changed = [g for g in terms.groups if g.changed]
     return bool(changed) and all(t.endswith("specular") for g in changed for t in g.terms)
 
@@ -141,7 +86,7 @@ def _same_images_together(causes: list[Explanation], drawn: dict[str, np.ndarray
     return kept
 
 
-def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
+def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Suspect,
              terms: TermSplit | None = None) -> list[Explanation]:
     """The causes of the image under test (``suspect``, :class:`refshade.verify.judge.Suspect`)
     differing from ``ours`` (refshade's linear render), then the nearest entries.
@@ -177,7 +122,7 @@ def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
     drawn: dict[str, np.ndarray] = {}  # each cause's image, in 8-bit levels
 
     def judged(name: str, recipe: Recipe, parts: tuple[str, ...] = ()) -> Explanation:
-        remains = ""
+        remains: Failure | None = None
         failing_left = None
         permuted = recipe.image if recipe.permutes else None
         image = passes.image(recipe, ours)
@@ -224,7 +169,7 @@ def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Any,
             cause = verdict.passed or (cause and not (verdict.regions and verdict.regions[0].eroded))
             failing_left = 1.0 - verdict.within
             if not cause:
-                remains = verdict.reasons[0] if verdict.reasons else ""
+                remains = verdict.failures[0] if verdict.failures else None
         if cause:
             drawn[name] = _levels(image)
         description = (" and ".join(DESCRIPTIONS[p] for p in parts) if parts

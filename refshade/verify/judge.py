@@ -35,6 +35,7 @@ from ..image import (
     to_8bit,
 )
 from .envelope import Envelope, stored
+from .verdict import BiasFailure, Failure, Region, RegionFailure, ShareFailure
 
 DEFAULT_TOLERANCE = 2
 DEFAULT_SHARE = 0.999
@@ -49,27 +50,6 @@ differs from the one-sample one by more than the tolerance lies within one pixel
 jump of more than 16 levels; smooth shading changes by a few levels a pixel. Away from
 those jumps, no correct render tried (supersampled, float32, truncated, Mesa's) has a
 single pixel off by more than the tolerance: hence the share of 99.9 %."""
-
-@dataclass
-class Region:
-    """A connected region of failing object pixels: its bounding box (inclusive) and size."""
-
-    x0: int
-    y0: int
-    x1: int
-    y1: int
-    pixels: int
-    eroded: int             # pixels left after the 3 x 3 erosion (0: a thin line)
-
-    def words(self) -> str:
-        return (f"{self.pixels} pixels in x {self.x0}..{self.x1}, y {self.y0}..{self.y1}"
-                + ("" if self.eroded else " (a thin line)"))
-
-
-def signed(value: float) -> str:
-    """``+1.25``, ``-0.40``, and ``+0.00`` for a value that rounds to zero (never ``-0.00``)."""
-    return f"{round(value, 2) + 0.0:+.2f}"
-
 
 
 def in_levels(theirs: np.ndarray, ours: np.ndarray, bits: int | None) -> np.ndarray:
@@ -116,11 +96,11 @@ class Judgement:
     within: float                 # share of the pixels away from jumps within the tolerance
     bias: tuple[float, ...]
     regions: list[Region]
-    reasons: list[str]
+    failures: tuple[Failure, ...]
 
     @property
     def passed(self) -> bool:
-        return not self.reasons
+        return not self.failures
 
 
 def share_within(levels: np.ndarray, tolerance: float) -> float:
@@ -138,22 +118,21 @@ def share_and_bias(levels: np.ndarray, difference: np.ndarray,
 
 
 def judge_colours(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share: float
-                  ) -> tuple[float, float, int, np.ndarray, list[str]]:
-    """(share within, max, worst row, bias, reasons) of (N, 3) colours in [0, 1] (a
+                  ) -> tuple[float, float, int, np.ndarray, tuple[Failure, ...]]:
+    """(share within, max, worst row, bias, failures) of (N, 3) colours in [0, 1] (a
     renderer's lit vertices): the image's share and bias, without regions (colours have no
     neighbours)."""
     difference = (theirs - ours) * 255.0
     levels = np.abs(difference).max(axis=-1) if len(difference) else np.zeros(0)
     within, bias = share_and_bias(levels, difference, tolerance)
-    reasons = []
+    failures: list[Failure] = []
     if within < share:
-        reasons.append(f"{100 * (1 - within):.2f} % of the lit colours are off by more than "
-                       f"{tolerance:g} levels (at most {100 * (1 - share):.1f} % may be)")
+        failures.append(ShareFailure(within, share, tolerance, "colours"))
     if max((abs(b) for b in bias), default=0.0) > BIAS_LEVELS:
-        reasons.append(f"the colours are shifted on average by {' '.join(signed(b) for b in bias)} "
-                       f"levels (R G B; at most {BIAS_LEVELS:g} may be)")
+        failures.append(BiasFailure(bias, BIAS_LEVELS, "colours"))
     worst = int(np.argmax(levels)) if len(levels) else 0
-    return within, float(levels.max()) if len(levels) else 0.0, worst, np.asarray(bias), reasons
+    return (within, float(levels.max()) if len(levels) else 0.0, worst, np.asarray(bias),
+            tuple(failures))
 
 
 def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarray,
@@ -172,19 +151,14 @@ def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarra
     if not smooth.any():
         within = 1.0
     regions = failing_regions(failing)
-    reasons = []
+    failures: list[Failure] = []
     if within < share:
-        reasons.append(f"{100 * (1 - within):.2f} % of the object's pixels away from edges are "
-                       f"off by more than {tolerance:g} levels (at most {100 * (1 - share):g} % "
-                       "may be)")
+        failures.append(ShareFailure(within, share, tolerance))
     if regions and regions[0].eroded:
-        reasons.append(f"a region of wrong pixels, not a line along an edge: "
-                       f"{regions[0].words()}")
+        failures.append(RegionFailure(regions[0]))
     if any(abs(b) > BIAS_LEVELS for b in bias):
-        reasons.append(f"the object is shifted on average by "
-                       f"{' '.join(signed(b) for b in bias)} levels (R G B; at most "
-                       f"{BIAS_LEVELS:g} may be)")
-    return Judgement(difference, levels, failing, within, bias, regions, reasons)
+        failures.append(BiasFailure(bias, BIAS_LEVELS))
+    return Judgement(difference, levels, failing, within, bias, regions, tuple(failures))
 
 
 ROUNDING_LEVELS = 1.0

@@ -10,15 +10,15 @@ object are reported as one group, every factor with its standard error.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from ..lighting import EyeLight
 from ..scene import Scene
 from ..shading import MaterialTable, ShadingInput
 from .catalogue import BLACK
 from .passes import Change, Image, Passes
+from .verdict import TermGroup, TermSplit
 
 
 def _without_emission(data: ShadingInput) -> ShadingInput:
@@ -44,9 +44,12 @@ def keeping(*, emission: bool = False, global_ambient: bool = False,
     ambient, and of the lights ``lights`` (None: all) their ``light_terms`` (ambient,
     diffuse, specular)."""
     def change(data: ShadingInput) -> ShadingInput:
-        dark: dict[str, Any] = {name: BLACK for name in ("ambient", "diffuse", "specular")
-                                if name not in light_terms}
-        kept = [dataclasses.replace(light, **dark)
+        def kept_term(light: EyeLight, term: str) -> np.ndarray:
+            return getattr(light, term) if term in light_terms else BLACK
+
+        kept = [dataclasses.replace(light, ambient=kept_term(light, "ambient"),
+                                    diffuse=kept_term(light, "diffuse"),
+                                    specular=kept_term(light, "specular"))
                 for i, light in enumerate(data.lights) if lights is None or i in lights]
         changed = data if emission else _without_emission(data)
         return dataclasses.replace(changed, lights=kept,
@@ -82,66 +85,6 @@ def term_images(scene: Scene, passes: Passes | None = None) -> dict[str, Image]:
     return {name: image for name, image in images.items() if image.any()}
 
 
-@dataclass
-class TermGroup:
-    """Terms whose images are too alike over the object to be told apart: one factor for
-    them together, with its standard error."""
-
-    terms: list[str]
-    factor: float                  # how many times refshade's terms theirs holds
-    uncertainty: float             # the factor's standard error (least squares)
-
-    @property
-    def separable(self) -> bool:
-        return len(self.terms) == 1
-
-    @property
-    def changed(self) -> bool:
-        """Whether the factor differs from 1 by more than 5 % and twice its error."""
-        return abs(self.factor - 1.0) > max(0.05, 2.0 * self.uncertainty)
-
-    def words(self) -> str:
-        name = " + ".join(self.terms)
-        if abs(self.factor) <= max(0.05, 2.0 * self.uncertainty):
-            said = f"{name} missing"
-        else:
-            said = f"{name} x {self.factor:.2f} +- {self.uncertainty:.2f}"
-        return said if self.separable else f"{said} together (not separable in this scene)"
-
-
-@dataclass
-class TermSplit:
-    """``theirs - ours`` as a sum of ``factor - 1`` times each group of terms' image."""
-
-    groups: list[TermGroup]
-    explained: float               # share of the squared difference the fit explains
-
-    @property
-    def factors(self) -> dict[str, float]:
-        """Each term's factor (a group's members share it)."""
-        return {term: g.factor for g in self.groups for term in g.terms}
-
-    def words(self, limit: int = 3) -> list[str]:
-        """The groups that differ most, in words: "light 2 diffuse missing",
-        "light 1 specular x 0.80 +- 0.01", "... together (not separable in this scene)";
-        none when the fit explains less than :data:`TERMS_FIT` (its factors then bend terms
-        to imitate a difference of another shape: a fit, not a finding)."""
-        if self.explained < TERMS_FIT:
-            return []
-        changed = sorted((g for g in self.groups if g.changed),
-                         key=lambda g: -abs(g.factor - 1.0))
-        return [g.words() for g in changed[:limit]]
-
-    def as_json(self) -> dict[str, Any]:
-        return {"factors": {k: round(v, 4) for k, v in self.factors.items()},
-                "groups": [{"terms": g.terms, "factor": round(g.factor, 4),
-                            "uncertainty": round(g.uncertainty, 4), "separable": g.separable}
-                           for g in self.groups],
-                "explained": round(self.explained, 4), "words": self.words()}
-
-
-TERMS_FIT = 0.95
-"""The share of the difference a term split must explain for its factors to be said."""
 ALIKE = 0.95
 """Two term images (or groups) whose cosine over the object exceeds this are one group."""
 CONDITION = 30.0

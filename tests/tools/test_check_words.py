@@ -15,7 +15,8 @@ from user_shader import shade_like_a_user, to_levels
 
 import refshade
 from refshade.tools.check import check_image
-from refshade.verify.diagnose import Explanation
+from refshade.tools.words import failure_text, share_text
+from refshade.verify.verdict import Explanation
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,7 @@ def die():
 @pytest.mark.parametrize("explained, text", [(1.0, "100"), (0.9996, "99.9+"), (0.996, "99.6"),
                                              (0.95, "95"), (0.0, "0")])
 def test_a_share_is_never_rounded_up_to_the_whole(explained, text):
-    assert Explanation("ambient-missing", explained, "").share_text() == text
+    assert share_text(Explanation("ambient-missing", explained, "")) == text
 
 
 def test_a_block_on_the_background_is_named_by_its_pixels(die):
@@ -79,8 +80,8 @@ def test_a_near_entry_that_is_not_the_cause_says_what_still_fails(die):
     entry = next(e for e in verdict.diagnosis if e.id == "ambient-missing")
     assert 0.5 < entry.explained < 0.9 and not entry.cause and entry.remains
     line = next(x for x in verdict.diagnosis_lines() if "ambient-missing" in x)
-    assert f"explains {entry.share_text()} %" in line
-    assert "against its image the image still fails: " + entry.remains in line
+    assert f"explains {share_text(entry)} %" in line
+    assert "against its image the image still fails: " + failure_text(entry.remains) in line
 
 
 def test_an_entry_that_explains_most_is_the_cause_of_its_part(die):
@@ -91,4 +92,4 @@ def test_an_entry_that_explains_most_is_the_cause_of_its_part(die):
     assert first.id == "ambient-missing" and first.partial and first.explained > 0.9
     line = next(x for x in verdict.diagnosis_lines() if "ambient-missing" in x)
     assert line.startswith("cause (lighting): ambient-missing explains")
-    assert "the rest fails too: " + first.remains in line
+    assert "the rest fails too: " + failure_text(first.remains) in line

@@ -16,6 +16,7 @@ from user_shader import shade_like_a_user, to_levels
 import refshade
 from refshade.image import silhouette_band
 from refshade.tools.check import check_image
+from refshade.tools.words import failure_text
 from refshade.verify.catalogue import KINDS
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
@@ -80,7 +81,7 @@ def test_a_lighting_mistake_drawn_by_a_rasteriser_that_also_deviates_is_the_caus
     first = verdict.causes[0] if verdict.causes else None
     assert first is not None and first.id == "ambient-missing" and first.partial, verdict.report()
     line = next(x for x in verdict.diagnosis_lines() if x.startswith("cause (lighting)"))
-    assert "the rest fails too: " + first.remains in line
+    assert "the rest fails too: " + failure_text(first.remains) in line
     entry = verdict.as_json()["diagnosis"][0]
     assert entry["cause"] is True and entry["partial"] is True and "rest" in entry
     assert entry["explained"] >= 0.9

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 import refshade
+from refshade.tools.words import split_words
 from refshade.verify.passes import Passes
 from refshade.verify.terms import term_images, term_split
 
@@ -43,7 +44,7 @@ def test_a_missing_light_comes_out_near_zero_not_one(two_lights):
     assert missing.separable
     assert abs(missing.factor) < 1e-6
     assert abs(_group_of(split, "light 1 diffuse").factor - 1.0) < 1e-6
-    assert split.words()[0] == "light 2 diffuse missing"
+    assert split_words(split)[0] == "light 2 diffuse missing"
 
 
 def test_a_scaled_term_is_reported_with_its_factor_and_error(two_lights):
@@ -53,7 +54,7 @@ def test_a_scaled_term_is_reported_with_its_factor_and_error(two_lights):
     # a noise-free fit leaves no residual: the standard error is at rounding
     assert group.uncertainty < 1e-6
     assert split.explained > 1.0 - 1e-9
-    assert split.words()[0].startswith("light 1 diffuse x 0.60 +- 0.00")
+    assert split_words(split)[0].startswith("light 1 diffuse x 0.60 +- 0.00")
 
 
 def test_terms_that_look_alike_are_grouped_not_given_wild_factors():
@@ -76,7 +77,7 @@ def test_terms_that_look_alike_are_grouped_not_given_wild_factors():
     assert abs(group.factor - (1.0 + 0.5 / 1.5)) < 1e-6
     assert _group_of(split, "light 1 diffuse").separable
     assert abs(_group_of(split, "light 1 diffuse").factor - 1.0) < 1e-6
-    assert split.words()[0].endswith("together (not separable in this scene)")
+    assert split_words(split)[0].endswith("together (not separable in this scene)")
 
 
 def test_a_difference_of_another_shape_is_not_put_into_terms():
@@ -90,4 +91,4 @@ def test_a_difference_of_another_shape_is_not_put_into_terms():
     theirs = shade_like_a_user(scene, "spot-ignored")
     split = term_split(scene, ours, theirs, ours.any(axis=-1), passes)
     assert split.explained < 0.95
-    assert split.words() == []
+    assert split_words(split) == []
