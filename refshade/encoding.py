@@ -10,10 +10,13 @@ and ``eotf_sRGB``; the tests check these against it.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import numpy as np
 from numpy.typing import ArrayLike
 
-ENCODINGS = ("linear", "srgb")
+Encoding = Literal["linear", "srgb"]
+ENCODINGS: tuple[Encoding, ...] = get_args(Encoding)
 
 
 def srgb_encode(linear: ArrayLike) -> np.ndarray:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -57,14 +57,23 @@ __all__ = ["Scene", "ImageSpec", "Camera", "Shading", "LightModel", "Light", "Sc
 
 Vec3 = tuple[float, float, float]
 
-METHODS = ("exact", "flat", "gouraud", "phong")
-SPECULAR_MODELS = ("blinn", "phong")
-FLAT_MODES = ("polygon", "provoking")
+Method = Literal["exact", "flat", "gouraud", "phong"]
+SpecularModel = Literal["blinn", "phong"]
+FlatMode = Literal["polygon", "provoking"]
+CullMode = Literal["none", "back", "front"]
+ColorMode = Literal["rgba", "index"]
+EngineName = Literal["auto", "numba", "numpy"]
+Precision = Literal["float64", "float32"]
+"""The shading options' values as types (the scene format's ``[shading]`` keys); each
+tuple below is its type's values, in the order the documents list them."""
+METHODS: tuple[Method, ...] = get_args(Method)
+SPECULAR_MODELS: tuple[SpecularModel, ...] = get_args(SpecularModel)
+FLAT_MODES: tuple[FlatMode, ...] = get_args(FlatMode)
 PROJECTIONS = ("perspective", "orthographic")
-CULL_MODES = ("none", "back", "front")
-COLOR_MODES = ("rgba", "index")
-ENGINES = ("auto", "numba", "numpy")
-PRECISIONS = ("float64", "float32")
+CULL_MODES: tuple[CullMode, ...] = get_args(CullMode)
+COLOR_MODES: tuple[ColorMode, ...] = get_args(ColorMode)
+ENGINES: tuple[EngineName, ...] = get_args(EngineName)
+PRECISIONS: tuple[Precision, ...] = get_args(Precision)
 MAX_LIGHTS = 8
 
 
@@ -222,18 +231,18 @@ class ImageSpec:
 
 @dataclass(frozen=True)
 class Shading:
-    method: str = checked("phong", choice(METHODS))
-    specular: str = checked("blinn", choice(SPECULAR_MODELS))
+    method: Method = checked("phong", choice(METHODS))
+    specular: SpecularModel = checked("blinn", choice(SPECULAR_MODELS))
     supersample: int = checked(1, integer(1, MAX_SUPERSAMPLE))
-    flat: str = checked("polygon", choice(FLAT_MODES))
-    cull: str = checked("none", choice(CULL_MODES))
-    engine: str = checked("auto", choice(ENGINES))
+    flat: FlatMode = checked("polygon", choice(FLAT_MODES))
+    cull: CullMode = checked("none", choice(CULL_MODES))
+    engine: EngineName = checked("auto", choice(ENGINES))
     """``"numpy"`` (the oracle), ``"numba"`` (compiled, in parallel tiles; the same image) or
     ``"auto"``: numba where it is installed."""
-    precision: str = checked("float64", choice(PRECISIONS))
+    precision: Precision = checked("float64", choice(PRECISIONS))
     """``"float32"``: lighting and interpolation in single precision, as a GPU computes them
     (in the NumPy engine), to see how far float32 moves an image."""
-    color_mode: str = checked("rgba", choice(COLOR_MODES))
+    color_mode: ColorMode = checked("rgba", choice(COLOR_MODES))
     """``"rgba"`` or ``"index"``: colour-index lighting (OpenGL 2.1, section 2.14.5)."""
 
     def __post_init__(self) -> None:

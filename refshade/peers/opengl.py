@@ -226,9 +226,9 @@ def _draw(GL, scene: refshade.Scene, method: str, width: int, height: int, meshe
 
 def like_for_like(scene: refshade.Scene, method: str) -> refshade.Scene:
     """The refshade settings that match what OpenGL computes: Blinn, one sample, GL_FLAT."""
-    shading = dataclasses.replace(scene.shading, method=method, specular="blinn", supersample=1,
-                                  flat="provoking")
-    return dataclasses.replace(scene, shading=shading)
+    from refshade._pipeline import with_overrides
+
+    return with_overrides(scene, method=method, specular="blinn", supersample=1, flat="provoking")
 
 
 def compare_opengl(scene: refshade.Scene, methods: tuple[str, ...] = ("gouraud", "flat"),

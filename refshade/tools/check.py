@@ -36,7 +36,7 @@ import numpy as np
 
 from .._pipeline import Rendered, Sampled, sample, start_compiled_engine, with_overrides
 from .._progress import part
-from ..encoding import decode, encode
+from ..encoding import Encoding, decode, encode
 from ..image import (
     read_alpha,
     read_image,
@@ -56,7 +56,7 @@ from ..verify.judge import (
 )
 from ..verify.verdict import BackgroundFailure, BackgroundOff, Failure, most_common
 from . import words
-from .options import ALPHA_CHOICES
+from .options import ALPHA_CHOICES, AlphaMode
 
 TOLERANCE_HELP = (
     "A pixel passes when every channel is within TOLERANCE levels of 255 (default 2): Mesa's "
@@ -270,10 +270,10 @@ def _one_line(text: str) -> str:
 
 def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                 share: float = DEFAULT_SHARE, *, diagnose: bool = True,
-                ignore_background: bool = False, encoding: str = "linear",
+                ignore_background: bool = False, encoding: Encoding = "linear",
                 size: tuple[int, int] | str | None = None,
                 reference: Rendered | None = None, strict: bool = False,
-                alpha: str = "composite") -> Verdict:
+                alpha: AlphaMode = "composite") -> Verdict:
     """Compare ``image`` with refshade's render of ``scene`` (see the module docstring).
 
     Parameters

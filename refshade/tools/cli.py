@@ -14,7 +14,7 @@ from typing import Any, NoReturn
 from .._checks import SceneError
 from .._warnings import RefshadeWarning
 from ..encoding import ENCODINGS
-from ..scene import ENGINES, FLAT_MODES, METHODS, SPECULAR_MODELS
+from ..scene import ENGINES
 from .execution import ExecutionError, executing
 from .outputs import (
     OutputError,
@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     from ..peers import PEERS
     from ..verify.judge import DEFAULT_SHARE, DEFAULT_TOLERANCE
     from .check import TOLERANCE_HELP
-    from .options import ALPHA_CHOICES
+    from .options import ALPHA_CHOICES, RENDER_OVERRIDE_VALUES, flag
 
     common = Parser(add_help=False)
     common.add_argument("-q", "--quiet", action="store_true",
@@ -165,10 +165,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="with --workers: serve Dask's dashboard on 127.0.0.1 (off by default: "
                            "it shows the workers' addresses to anyone on the machine)")
     overrides = Parser(add_help=False)
-    overrides.add_argument("--method", choices=METHODS, help="override shading.method")
-    overrides.add_argument("--specular", choices=SPECULAR_MODELS, help="override shading.specular")
-    overrides.add_argument("--flat", choices=FLAT_MODES, help="override shading.flat")
-    overrides.add_argument("--supersample", type=int, metavar="N", help="override shading.supersample")
+    for name, values in RENDER_OVERRIDE_VALUES.items():
+        if values is None:
+            overrides.add_argument(flag(name), type=int, metavar="N", help=f"override shading.{name}")
+        else:
+            overrides.add_argument(flag(name), choices=values, help=f"override shading.{name}")
     parser = Parser(prog="refshade", description="refshade: the classic lighting and shading "
                     "equations, a reference implementation")
     parser.add_argument("--version", action="version", version=f"refshade {__version__}")

@@ -17,14 +17,15 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Mapping
-from typing import Any, Literal, TypedDict
+from typing import Any, Literal, TypedDict, get_args
 
 from .._checks import Check, SceneError, boolean, choice, number, vector
 from .._pipeline import with_overrides
-from ..encoding import ENCODINGS
-from ..scene import Scene
+from ..encoding import ENCODINGS, Encoding
+from ..scene import FLAT_MODES, METHODS, SPECULAR_MODELS, FlatMode, Method, Scene, SpecularModel
 
-ALPHA_CHOICES = ("composite", "ignore", "refuse")
+AlphaMode = Literal["composite", "ignore", "refuse"]
+ALPHA_CHOICES: tuple[AlphaMode, ...] = get_args(AlphaMode)
 """What a check does with an image's transparency (:func:`refshade.tools.check.with_alpha`)."""
 
 CHECK_OPTIONS: dict[str, Check] = {
@@ -32,8 +33,12 @@ CHECK_OPTIONS: dict[str, Check] = {
     "ignore_background": boolean, "strict": boolean, "alpha": choice(ALPHA_CHOICES)}
 """The check's options with a single value each, and the check of that value."""
 
-RENDER_OVERRIDES = ("method", "specular", "flat", "supersample")
-"""The render overrides a check takes (the flags ``--method`` ... of ``refshade render``)."""
+RENDER_OVERRIDE_VALUES: dict[str, tuple[str, ...] | None] = {
+    "method": METHODS, "specular": SPECULAR_MODELS, "flat": FLAT_MODES, "supersample": None}
+"""The render overrides a check takes, each with its values (None: a whole number): the
+flags ``--method`` ... of ``refshade render`` and ``check`` are made from it."""
+RENDER_OVERRIDES = tuple(RENDER_OVERRIDE_VALUES)
+"""Their names, as manifest keys, keywords and (``--NAME``) flags."""
 
 OPTION_NAMES = (*CHECK_OPTIONS, "size", *RENDER_OVERRIDES)
 """Every option of a check, as a manifest key and a keyword; the flag is
@@ -47,14 +52,14 @@ class CheckOptions(TypedDict, total=False):
 
     tolerance: float
     share: float
-    encoding: Literal["linear", "srgb"]
+    encoding: Encoding
     size: tuple[int, int] | Literal["image"]
     ignore_background: bool
     strict: bool
-    alpha: Literal["composite", "ignore", "refuse"]
-    method: Literal["exact", "flat", "gouraud", "phong"]
-    specular: Literal["blinn", "phong"]
-    flat: Literal["polygon", "provoking"]
+    alpha: AlphaMode
+    method: Method
+    specular: SpecularModel
+    flat: FlatMode
     supersample: int
     diagnose: bool
 

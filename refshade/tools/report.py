@@ -34,6 +34,7 @@ from refshade.peers.compare import compare_all
 
 from .._files import is_plain_file
 from .._pipeline import with_overrides
+from ..encoding import Encoding
 from ..verify.judge import BIAS_LEVELS
 from ..verify.terms import MATERIAL_TERMS
 from .check import CheckError, Verdict, check_image
@@ -144,7 +145,7 @@ def _peer_row(name: str, key: str, r: PeerRow, refshade_seconds: float) -> dict[
 
 
 def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: Path, *,
-               image: Path | None = None, encoding: str = "linear", peers: bool = True,
+               image: Path | None = None, encoding: Encoding = "linear", peers: bool = True,
                full_size: tuple[int, int] | None = None) -> dict:
     """Render everything for one scene into ``folder``; the rows and the page's context."""
     ours, refshade_seconds = timed(lambda: render_detailed(scene, margins=False))
@@ -198,7 +199,7 @@ def scene_page(scene: refshade.Scene, source: str, name: str, key: str, folder: 
 
 
 def page_task(scene: refshade.Scene, source: str, name: str, key: str, image: Path | None,
-              encoding: str, peers: bool, full_size: tuple[int, int],
+              encoding: Encoding, peers: bool, full_size: tuple[int, int],
               files: Files) -> tuple[dict, dict[str, bytes]]:
     """One scene's page, where the execution puts it: its context and rows, and the bytes of
     every file it made (the client writes them)."""
@@ -215,7 +216,7 @@ def page_task(scene: refshade.Scene, source: str, name: str, key: str, image: Pa
 def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None = None,
                  progress: bool = True, *, force: bool = False,
                  allow_outside_paths: bool = False, images: Path | None = None,
-                 encoding: str = "linear", peers: bool = True,
+                 encoding: Encoding = "linear", peers: bool = True,
                  max_width: int | None = None, execution: Execution | None = None,
                  overrides: dict[str, Any] | None = None) -> Path:
     """Write the report for ``scene_paths`` into the folder ``out``.

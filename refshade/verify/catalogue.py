@@ -339,29 +339,31 @@ Kind = Literal["lighting", "model", "shading", "rasterisation", "encoding", "hin
 @dataclass(frozen=True)
 class Mistake:
     """One entry of the catalogue: its id (tools rely on it), its kind, what it changes in
-    words, how its image is made (:data:`Maker`), and whether the vertices' check makes it
-    too (a lighting mistake, an input change or one step of the equation)."""
+    words, how its image is made (:data:`Maker`), whether the vertices' check makes it
+    too (a lighting mistake, an input change or one step of the equation), and whether it
+    changes the highlight alone."""
 
     id: str
     kind: Kind
     description: str
     recipe: Maker
     vertices: bool = False
+    highlight: bool = False         # changes the highlight alone (HIGHLIGHT_FAMILY)
 
 
 CATALOGUE: dict[str, Mistake] = {m.id: m for m in (
     Mistake("specular-not-gated", "lighting",
             "the highlight is not switched off where n.l <= 0",
-            _flawed(Flaw.SPECULAR_NOT_GATED, per_pixel=True), vertices=True),
+            _flawed(Flaw.SPECULAR_NOT_GATED, per_pixel=True), vertices=True, highlight=True),
     Mistake("normal-not-renormalised", "shading",
             "the interpolated normal is used without normalising it",
             _flawed(Flaw.NORMAL_NOT_RENORMALISED, per_pixel=True)),
     Mistake("light-vector-not-normalised", "lighting",
             "the vector to a positional light is used unnormalised",
-            _flawed(Flaw.LIGHT_VECTOR_NOT_NORMALISED, per_pixel=True), vertices=True),
+            _flawed(Flaw.LIGHT_VECTOR_NOT_NORMALISED, per_pixel=True), vertices=True, highlight=True),
     Mistake("viewer-swapped", "lighting",
             "local and infinite viewer swapped (GL_LIGHT_MODEL_LOCAL_VIEWER)",
-            _changed(_viewer_swapped), vertices=True),
+            _changed(_viewer_swapped), vertices=True, highlight=True),
     Mistake("srgb-encoded", "encoding",
             "the linear colour written sRGB-encoded (IEC 61966-2-1)",
             _written(srgb_encode, ("linear",))),
@@ -376,10 +378,10 @@ CATALOGUE: dict[str, Mistake] = {m.id: m for m in (
             _flawed(Flaw.LAMBERT_NOT_CLAMPED, per_pixel=True), vertices=True),
     Mistake("specular-times-diffuse", "lighting",
             "the highlight multiplied by the diffuse colour",
-            _flawed(Flaw.SPECULAR_TIMES_DIFFUSE, per_pixel=True), vertices=True),
+            _flawed(Flaw.SPECULAR_TIMES_DIFFUSE, per_pixel=True), vertices=True, highlight=True),
     Mistake("phong-blinn-swapped", "lighting",
             "(R.V)^n and (N.H)^s swapped",
-            _changed(_phong_blinn_swapped), vertices=True),
+            _changed(_phong_blinn_swapped), vertices=True, highlight=True),
     Mistake("attenuation-ignored", "lighting",
             "positional lights not attenuated with distance",
             _changed(_attenuation_ignored), vertices=True),
@@ -407,7 +409,7 @@ CATALOGUE: dict[str, Mistake] = {m.id: m for m in (
     Mistake("viewer-reversed", "lighting",
             "the direction to the viewer taken the wrong way round ((0, 0, -1), or p - eye "
             "for a local viewer)",
-            _flawed(Flaw.VIEWER_REVERSED), vertices=True),
+            _flawed(Flaw.VIEWER_REVERSED), vertices=True, highlight=True),
     Mistake("spot-direction-not-transformed", "lighting",
             "the spot direction used as given, not transformed by the modelview (the "
             "viewing transform) at glLight",
@@ -440,14 +442,14 @@ CATALOGUE: dict[str, Mistake] = {m.id: m for m in (
     Mistake("specular-from-diffuse", "lighting",
             "each light's specular colour taken from its diffuse colour (one colour per "
             "light, as engines with a single light colour do)",
-            _changed(_specular_from_diffuse), vertices=True),
+            _changed(_specular_from_diffuse), vertices=True, highlight=True),
     Mistake("light-ambient-missing", "lighting",
             "the lights' own ambient colours left out (the global ambient kept)",
             _changed(_light_ambient_missing), vertices=True),
     Mistake("exponents-clamped-128", "lighting",
             "shininess and spot exponents clamped to 128 (OpenGL 2.1's limit for glMaterial "
             "and glLight; refshade's scenes may go beyond)",
-            _changed(_exponents_clamped_128), vertices=True),
+            _changed(_exponents_clamped_128), vertices=True, highlight=True),
     Mistake("per-pixel-lighting", "shading",
             "lit per pixel (Phong) where per-vertex lighting (Gouraud) is asked",
             _shaded_by(("phong", None), where=("gouraud",))),
@@ -456,7 +458,7 @@ CATALOGUE: dict[str, Mistake] = {m.id: m for m in (
             "a normalised Blinn-Phong highlight (s + 2)/8 (n.h)^s times n.l and Schlick's "
             "Fresnel, seen from the eye (three.js r150+, the light's intensity times pi so "
             "that its Lambert is OpenGL's)",
-            _three_phong),
+            _three_phong, highlight=True),
     Mistake("lambert-over-pi", "model",
             "your renderer divides Lambert's diffuse by pi (k_d / pi, three.js r155+ and "
             "physically based engines) without the light's intensity multiplied by pi: "
@@ -486,6 +488,11 @@ KINDS: dict[str, str] = {m.id: m.kind for m in CATALOGUE.values()}
 scene asks for OpenGL's) and ``hint`` (not a mistake: a setting of the scene)."""
 KIND_ORDER = ("lighting", "model", "shading", "rasterisation", "encoding", "hint", "pair")
 RASTER_MISTAKES = tuple(m for m in MISTAKES if KINDS[m] == "rasterisation")
+HIGHLIGHT_FAMILY = tuple(m for m in MISTAKES if CATALOGUE[m].highlight)
+"""The entries that change the highlight alone: tried two at a time when the term split
+finds only highlights changed and nothing else explains the image (two changes of the
+highlight's shape, such as VTK's (R.V)^s with a local viewer, can each make it worse alone,
+so neither is among the best single entries)."""
 
 
 def input_change(scene: Scene, mistake: str) -> Change | None:

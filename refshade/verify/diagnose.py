@@ -14,7 +14,7 @@ import numpy as np
 
 from .._progress import shares
 from ..scene import Scene
-from .catalogue import DESCRIPTIONS, KINDS, RASTER_MISTAKES, SPAN_BITS, recipes
+from .catalogue import DESCRIPTIONS, HIGHLIGHT_FAMILY, KINDS, RASTER_MISTAKES, SPAN_BITS, recipes
 from .envelope import TIES
 from .judge import Suspect
 from .passes import Image, Passes, Recipe
@@ -48,15 +48,6 @@ NEAREST = 3
 """How many nearest entries are listed when no mistake explains the image."""
 PAIR_POOL = 5
 """The best single entries tried two at a time (with every rasterisation mistake)."""
-
-
-HIGHLIGHT_FAMILY = ("phong-blinn-swapped", "viewer-swapped", "viewer-reversed",
-                    "specular-not-gated", "specular-times-diffuse", "specular-from-diffuse",
-                    "exponents-clamped-128", "light-vector-not-normalised", "three-phong")
-"""The entries that change the highlight alone: tried two at a time when the term split
-finds only highlights changed and nothing else explains the image (two changes of the
-highlight's shape, such as VTK's (R.V)^s with a local viewer, can each make it worse alone,
-so neither is among the best single entries)."""
 
 
 def _only_highlights_changed(terms: TermSplit) -> bool:
@@ -221,7 +212,9 @@ def diagnose(scene: Scene, ours: Image, passes: Passes, suspect: Suspect,
             for a, b in tried:
                 # colour stepped along runs depends on where the runs start, which the
                 # other rasterisation entry moves: neither alone need come near
-                stepped = "fixed-point-spans" in (a, b) and KINDS[a] == KINDS[b]
+                stepped = KINDS[a] == KINDS[b] and any(
+                    (rules := found[m].rules) is not None and rules.span_bits is not None
+                    for m in (a, b))
                 if share[a] + share[b] < PAIR_REACH and (a, b) not in highlights and not stepped:
                     continue
                 both = found[a].then(found[b])
