@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import refshade  # noqa: E402
-from refshade._pipeline import start_compiled_engine, with_overrides  # noqa: E402
+from refshade._pipeline import with_overrides  # noqa: E402
+from refshade.engines.lifecycle import start_compiled_engine  # noqa: E402
 from refshade.tools.check import check_image  # noqa: E402
 
 CLI = [str(ROOT / ".venv" / "bin" / "refshade")]

@@ -13,21 +13,19 @@ import copy
 import dataclasses
 import functools
 import os
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import engines
 from ._checks import SceneError, checking
 from ._exact import trace
 from ._limits import check_memory
 from ._progress import part, report
 from ._raster import Fragments, Frame, Rules, fixed_point_spans, moved_clip, under_rules
 from .colorindex import palette_colors
-from .engines import choose_engine, numpy_engine
+from .engines import choose_engine, lifecycle, numpy_engine
 from .engines.interface import Engine
 from .lighting import EyeLight, normalize
 from .material import Material
@@ -193,54 +191,7 @@ def compile_engine(methods: tuple[str, ...] = ("exact", "flat", "gouraud", "phon
     return time.perf_counter() - start
 
 
-_start_lock = threading.Lock()              # one start at a time (tools' threads)
-
-
-def start_compiled_engine(*, warm: bool = True) -> bool:
-    """Start the compiled engine now (where numba is installed), so that every later
-    ``engine = "auto"`` render in this process uses it: for tools that render many times
-    (checks, sweeps, reports, batch checks). With ``warm``, its kernels are loaded from the
-    cache here, once per process (:func:`compile_engine`, about 1 s), so that the first
-    render a tool times is not charged for them; without, each kernel loads when first
-    called (a process that renders one scene loads only its kernels). Returns whether it
-    started."""
-    if not engines.numba_installed():
-        return False
-    with _start_lock:
-        if not engines.started():
-            from .engines import numba_engine
-
-            numba_engine.without_blas_probe()
-            if warm:
-                compile_engine()
-            engines.mark_started()
-    return True
-
-
-def auto_start(enabled: bool) -> None:
-    """Whether a process's second ``auto`` render starts the compiled engine
-    (:func:`_count_render`): off where a process renders once (``refshade render``) and in
-    the test suite (a test's engine is its scene's or its fixture's)."""
-    global _auto_start
-    _auto_start = enabled
-
-
-_auto_start = True
-_auto_renders = 0
-
-
-def _count_render(scene: Scene) -> None:
-    """A library user's first small ``auto`` render runs in NumPy (starting numba would
-    cost more than it); the second starts the compiled engine (about a second, each kernel
-    loaded when first called), and every later one is compiled. Starting it in a thread
-    beside the renders was measured slower: on two cores its imports held the GIL and the
-    NumPy renders meanwhile ran 5x slower (``bench/check_speed.py``)."""
-    global _auto_renders
-    if not _auto_start or engines.started() or not _left_to_refshade(scene):
-        return
-    _auto_renders += 1
-    if _auto_renders >= 2:
-        start_compiled_engine(warm=False)
+lifecycle.warm_with(compile_engine)
 
 
 def prepare(scene: Scene, meshes: list[Mesh], view: np.ndarray, specular_model: str) -> ShadingInput:
@@ -474,7 +425,7 @@ class Sampled:
                  _like: Sampled | None = None):
         self.scene, self.rules = scene, rules
         if _like is None:
-            _count_render(scene)
+            lifecycle.count_render(_left_to_refshade(scene))
         self.engine = choose_engine(scene)
         sh = scene.shading
         self.exact = sh.method == "exact"

@@ -37,7 +37,7 @@ def rng(seed=0):
     return np.random.default_rng(seed)
 
 
-refshade._pipeline.auto_start(False)      # a test's engine is its scene's or the fixture's
+refshade.engines.lifecycle.auto_start(False)      # a test's engine is its scene's or the fixture's
 
 
 @pytest.fixture(params=["numpy", "numba"])

@@ -23,15 +23,15 @@ pipeline imports the compiled engine.
 
 from __future__ import annotations
 
-import importlib.util
-import threading
 from typing import TYPE_CHECKING
+
+from .lifecycle import numba_installed, started
 
 if TYPE_CHECKING:
     from ..scene import Scene
     from .interface import Engine
 
-__all__ = ["choose_engine", "by_name", "numba_installed", "started"]
+__all__ = ["choose_engine", "by_name", "numba_installed"]
 
 AUTO_SAMPLES = 1 << 22
 AUTO_TRIANGLES = 100_000
@@ -39,11 +39,6 @@ AUTO_TRIANGLES = 100_000
 not started the compiled engine: below them, the NumPy render takes less time than starting
 numba (about 0.95 s: its import and its cached kernels' loading, 2-core machine)."""
 
-_started = threading.Event()        # the compiled engine is loaded (warmed, or loading kernels as called)
-
-
-def numba_installed() -> bool:
-    return importlib.util.find_spec("numba") is not None
 
 
 def by_name(name: str) -> Engine:
@@ -62,7 +57,7 @@ def by_name(name: str) -> Engine:
 def choose_engine(scene: Scene) -> Engine:
     """The engine that renders ``scene``: ``shading.engine``, where ``"auto"`` is numba when
     the compiled engine is started in this process
-    (:func:`refshade._pipeline.start_compiled_engine`: by a tool, or by a process's second
+    (:func:`refshade.engines.lifecycle.start_compiled_engine`: by a tool, or by a process's second
     render) or the render is worth starting it for
     (:data:`AUTO_SAMPLES`, :data:`AUTO_TRIANGLES`), and NumPy otherwise (also where numba is
     not installed). float32 shading is NumPy's. Both engines give the same image."""
@@ -83,7 +78,7 @@ def choose_engine(scene: Scene) -> Engine:
             raise SceneError(scene.source, "shading.engine",
                              "the numba engine needs numba: pip install 'refshade[fast]'")
         return by_name("numba")
-    if _started.is_set():
+    if started():
         return by_name("numba")
     if not numba_installed():
         return numpy_engine
@@ -92,13 +87,3 @@ def choose_engine(scene: Scene) -> Engine:
     if samples >= AUTO_SAMPLES or triangles >= AUTO_TRIANGLES:
         return by_name("numba")
     return numpy_engine
-
-
-def mark_started() -> None:
-    """The compiled engine is loaded and warm in this process
-    (:func:`refshade._pipeline.start_compiled_engine`)."""
-    _started.set()
-
-
-def started() -> bool:
-    return _started.is_set()

@@ -126,7 +126,7 @@ def check_task(scene: Scene, image: Path, options: dict[str, Any], diagnose: boo
                files: Files) -> tuple[Verdict | None, str, float]:
     """One case, where the execution puts it: (the verdict or None, the error, seconds)."""
     from .._files import timed
-    from .._pipeline import start_compiled_engine
+    from ..engines.lifecycle import start_compiled_engine
     from .execution import landing
 
     start_compiled_engine()      # one engine in every process, so rows match to the bit
@@ -145,7 +145,7 @@ def run_batch(batch: Batch, *, diagnose: bool = True, on_case: Any = None,
               execution: Execution | None = None) -> Batch:
     """Check every case (each a task of ``execution``, default in this process); results
     and ``on_case(case)`` in the manifest's order."""
-    from .._pipeline import start_compiled_engine
+    from ..engines.lifecycle import start_compiled_engine
 
     start_compiled_engine()      # many renders: worth starting numba once
     start = datetime.datetime.now()

@@ -34,9 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from .._pipeline import Rendered, Sampled, sample, start_compiled_engine, with_overrides
+from .._pipeline import Rendered, Sampled, sample, with_overrides
 from .._progress import part
 from ..encoding import Encoding, decode, encode
+from ..engines.lifecycle import start_compiled_engine
 from ..image import (
     read_alpha,
     read_image,

@@ -539,7 +539,8 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _render(args: argparse.Namespace) -> int:
     from .. import load_scene, save_image
-    from .._pipeline import auto_start, render_detailed, with_overrides
+    from .._pipeline import render_detailed, with_overrides
+    from ..engines.lifecycle import auto_start
 
     path = _scene_path(args)
     out = Path(args.output) if args.output else Path(f"{path.stem}.png")

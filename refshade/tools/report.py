@@ -203,7 +203,7 @@ def page_task(scene: refshade.Scene, source: str, name: str, key: str, image: Pa
               files: Files) -> tuple[dict, dict[str, bytes]]:
     """One scene's page, where the execution puts it: its context and rows, and the bytes of
     every file it made (the client writes them)."""
-    from .._pipeline import start_compiled_engine
+    from ..engines.lifecycle import start_compiled_engine
 
     start_compiled_engine()      # one engine in every process, so rows match to the bit
     with landing() as folder, tempfile.TemporaryDirectory(prefix="refshade-page-") as out:
@@ -232,7 +232,7 @@ def build_report(scene_paths: list[Path], out: Path, figures_from: Path | None =
     and a folder holding files refshade did not write is refused (or, with ``force``,
     written beside them without replacing any).
     """
-    from .._pipeline import start_compiled_engine
+    from ..engines.lifecycle import start_compiled_engine
 
     start_compiled_engine()      # many renders: worth starting numba once
     import jinja2

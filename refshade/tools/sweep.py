@@ -140,7 +140,7 @@ def run_sweep(cases: Iterable[Case], levels=(1, 2, 4, 8, 16), supersamples=(1, 2
     computed here, in order, so the rows do not depend on where the renders ran (their
     times do: workers sharing cores time each other's contention). Peers run here.
     """
-    from .._pipeline import start_compiled_engine
+    from ..engines.lifecycle import start_compiled_engine
 
     start_compiled_engine()      # many renders: worth starting numba once
     with Progress("sweep", enabled=None if progress else False):
@@ -152,7 +152,8 @@ def render_task(scene: Scene, method: str, supersample: int, repeats: int,
                 files: Files) -> tuple[np.ndarray, float, int]:
     """One timed render of the sweep, where the execution puts it: the image, the median of
     ``repeats`` warm renders (0: untimed, one render) and the triangle count."""
-    from .._pipeline import start_compiled_engine, tessellate
+    from .._pipeline import tessellate
+    from ..engines.lifecycle import start_compiled_engine
     from .execution import landing
 
     start_compiled_engine()      # one engine in every process, so rows match to the bit

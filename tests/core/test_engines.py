@@ -198,16 +198,16 @@ def test_colour_index_lighting_is_the_same_in_both_engines():
 
 
 def test_the_engine_is_chosen_by_the_scene_the_override_and_auto(monkeypatch):
-    from refshade import engines
+    from refshade.engines import lifecycle
 
     scene = refshade.scene_from_dict({"shading": {"engine": "numpy"}})
     assert choose_engine(scene).NAME == "numpy"
     assert choose_engine(refshade.scene_from_dict({"shading": {"engine": "numba"}})).NAME == "numba"
     big = refshade.scene_from_dict({"image": {"width": 2048, "height": 2048}})
     assert choose_engine(big).NAME == "numba"                          # auto, worth starting
-    monkeypatch.setattr(engines, "_started", __import__("threading").Event())
+    monkeypatch.setattr(lifecycle, "_started", __import__("threading").Event())
     assert choose_engine(refshade.scene_from_dict({})).NAME == "numpy"   # small, not started
-    engines._started.set()
+    lifecycle._started.set()
     assert choose_engine(refshade.scene_from_dict({})).NAME == "numba"   # started in this process
     with pytest.raises(refshade.SceneError, match=r"shading\.engine"):
         refshade.scene_from_dict({"shading": {"engine": "cuda"}})
@@ -218,9 +218,9 @@ def test_the_engine_is_chosen_by_the_scene_the_override_and_auto(monkeypatch):
 def test_without_numba_auto_falls_back_and_numba_is_one_clear_error(monkeypatch):
     import importlib.util
 
-    from refshade import engines
+    from refshade.engines import lifecycle
 
-    monkeypatch.setattr(engines, "_started", __import__("threading").Event())
+    monkeypatch.setattr(lifecycle, "_started", __import__("threading").Event())
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "numba" else real(name, *a))
@@ -228,7 +228,9 @@ def test_without_numba_auto_falls_back_and_numba_is_one_clear_error(monkeypatch)
     assert choose_engine(big).NAME == "numpy"
     with pytest.raises(refshade.SceneError, match=r"shading\.engine: the numba engine needs numba"):
         choose_engine(refshade.scene_from_dict({"shading": {"engine": "numba"}}))
-    assert refshade._pipeline.start_compiled_engine() is False
+    from refshade.engines import lifecycle
+
+    assert lifecycle.start_compiled_engine() is False
 
 
 def test_the_command_line_takes_engine(tmp_path, capsys):
@@ -480,16 +482,16 @@ def test_a_library_user_s_second_render_starts_the_compiled_engine():
 
 
 def test_refshade_render_starts_no_compiled_engine_for_its_one_render(tmp_path, capsys, monkeypatch):
-    from refshade import _pipeline, engines
+    from refshade.engines import lifecycle
 
     from helpers import small_scene
 
-    monkeypatch.setattr(_pipeline, "_auto_start", True)
-    monkeypatch.setattr(_pipeline, "_auto_renders", 5)          # as if it had rendered before
-    monkeypatch.setattr(engines, "_started", __import__("threading").Event())
+    monkeypatch.setattr(lifecycle, "_auto_start", True)
+    monkeypatch.setattr(lifecycle, "_auto_renders", 5)          # as if it had rendered before
+    monkeypatch.setattr(lifecycle, "_started", __import__("threading").Event())
     status, _, err = run(capsys, "render", str(small_scene(tmp_path)), "-o", str(tmp_path / "x.png"))
     assert status == 0, err
-    assert not engines.started() and _pipeline._auto_start is False
+    assert not lifecycle.started() and lifecycle._auto_start is False
 
 
 def test_a_frame_too_large_to_keep_is_sampled_again_for_each_pass(monkeypatch):
@@ -518,8 +520,8 @@ def test_the_engine_starts_without_numbas_blas_probe_and_others_numba_code_keeps
 
     pytest.importorskip("scipy")
     code = ("import sys, numpy as np, numba, refshade\n"
-            "from refshade import _pipeline\n"
-            "_pipeline.start_compiled_engine(warm=False)\n"
+            "from refshade.engines import lifecycle\n"
+            "lifecycle.start_compiled_engine(warm=False)\n"
             "refshade.render({'image': {'width': 16, 'height': 12}, 'lights': [{}],"
             " 'objects': [{'shape': 'sphere'}]}, engine='numba')\n"
             "skipped = 'scipy.linalg' not in sys.modules\n"
