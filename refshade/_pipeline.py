@@ -9,7 +9,6 @@
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import functools
 import os
@@ -409,6 +408,17 @@ Change = Callable[[ShadingInput], ShadingInput]
 shades its mistakes as changes of the reference's inputs over the same samples."""
 
 
+@dataclasses.dataclass
+class _KeptSamples:
+    """A frame's kept samples, per band (by its first row): the owners or ray hits, each
+    sample's coverage, each pixel's coverage. Renders of the same samples under another
+    interpolation share them (:meth:`Sampled.under`)."""
+
+    found: dict[int, Any] = dataclasses.field(default_factory=dict)
+    sample_coverage: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
+    pixel_coverage: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
+
+
 class Sampled:
     """A scene's samples found once, shaded any number of times.
 
@@ -422,11 +432,13 @@ class Sampled:
     """
 
     def __init__(self, scene: Scene, *, keep: bool = True, rules: Rules = DEFAULT_RULES,
-                 _like: Sampled | None = None):
+                 _like: Sampled | None = None, _frame: Frame | None = None,
+                 _kept: _KeptSamples | None = None):
         self.scene, self.rules = scene, rules
         if _like is None:
             lifecycle.count_render(_left_to_refshade(scene))
-        self.engine = choose_engine(scene)
+        # a scene's samples under other rules are drawn by the engine that drew its own
+        self.engine: Engine = choose_engine(scene) if _like is None else _like.engine
         sh = scene.shading
         self.exact = sh.method == "exact"
         self.ss = ss = sh.supersample
@@ -446,15 +458,17 @@ class Sampled:
             self.lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target,
                                                     scene.camera.up))
         else:
-            self.data, self.frame = frame_of(scene, self.width, self.height, self.engine, rules,
-                                             None if _like is None else _like.data)
+            self.data, self.frame = (_like.data, _frame) if _frame is not None and _like is not None \
+                else frame_of(scene, self.width, self.height, self.engine, rules,
+                              None if _like is None else _like.data)
             # the compiled engine in bands of whole pixel rows: memory bounded by a band
             band = max(ss, (SAMPLES_PER_BAND // self.width) // ss * ss) if compiled else self.height
         self.bands = [range(start, min(start + band, self.height))
                       for start in range(0, self.height, band)]
-        self._kept: dict[int, Any] = {}
-        self._sample_coverage: dict[int, np.ndarray] = {}
-        self._pixel_coverage: dict[int, np.ndarray] = {}
+        self._store = _KeptSamples() if _kept is None else _kept
+        self._kept = self._store.found
+        self._sample_coverage = self._store.sample_coverage
+        self._pixel_coverage = self._store.pixel_coverage
 
     def under(self, rules: Rules) -> Sampled:
         """The same scene sampled under other rasterisation ``rules`` (the conformance
@@ -469,13 +483,11 @@ class Sampled:
                                  "nor a depth buffer")
         elif rules.same_coverage_as == self.rules.same_coverage_as and self.keep:
             assert self.frame is not None
-            twin = copy.copy(self)
-            twin.rules = rules
-            twin.frame = Frame(under_rules(self.frame.setup, rules), self.width, self.height,
-                               self.engine, rules.depth_levels)
-            twin._pixel_coverage = self._pixel_coverage
             self._fill()
-            return twin
+            frame = Frame(under_rules(self.frame.setup, rules), self.width, self.height,
+                          self.engine, rules.depth_levels)
+            return Sampled(self.scene, keep=self.keep, rules=rules, _like=self, _frame=frame,
+                           _kept=self._store)
         return Sampled(self.scene, keep=self.keep, rules=rules, _like=self)
 
     def same_owners(self, other: Sampled) -> bool:
