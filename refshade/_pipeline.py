@@ -613,15 +613,14 @@ def _fragment_geometry(scene: Scene, method: str, data: ShadingInput, fragments:
     return depth, normal
 
 
-def frame_of(scene: Scene, width: int, height: int, engine: Engine | None = None,
+def frame_of(scene: Scene, width: int, height: int, engine: Engine,
              rules: Rules = DEFAULT_RULES,
              data: ShadingInput | None = None) -> tuple[ShadingInput, Frame]:
     """Tessellate, move to eye space, clip and set up the triangles of a ``width`` x
     ``height``-sample frame (rasterised a band at a time by :meth:`Frame.owners`), with
-    ``engine`` (the scene's, :func:`refshade.engines.choose_engine`, by default) under the
+    ``engine`` (the scene's, :func:`refshade.engines.choose_engine`) under the
     rasterisation ``rules`` (:class:`~refshade.engines.records.Rules`); ``data``: the
     scene's eye-space inputs, when already at hand."""
-    engine = choose_engine(scene) if engine is None else engine
     if data is None:
         cam = scene.camera
         view = look_at(cam.eye, cam.target, cam.up)
@@ -634,7 +633,7 @@ def frame_of(scene: Scene, width: int, height: int, engine: Engine | None = None
 def rasterize_scene(scene: Scene, width: int, height: int,
                     margins: bool = False) -> tuple[ShadingInput, Fragments]:
     """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
-    data, frame = frame_of(scene, width, height)
+    data, frame = frame_of(scene, width, height, choose_engine(scene))
     return data, frame.fragments(range(height), margins=margins)
 
 
