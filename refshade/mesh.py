@@ -11,7 +11,7 @@ from .lighting import normalize
 from .material import ColorMaterial, Material
 
 if TYPE_CHECKING:
-    from .scene import SceneObject
+    from ._object import SceneObject
 
 
 @dataclass

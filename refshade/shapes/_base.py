@@ -15,8 +15,8 @@ from .._checks import Check, Context, SceneError, join, type_name
 from ..material import Material
 
 if TYPE_CHECKING:
+    from .._object import SceneObject
     from ..mesh import Mesh
-    from ..scene import SceneObject
 
 Rays = tuple[np.ndarray, np.ndarray]
 """(entry t, exit t) per ray, ``inf`` where the ray misses."""

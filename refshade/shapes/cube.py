@@ -12,7 +12,7 @@ from ._base import Rays, Shape
 from ._rays import box_normal, intersect_box
 
 if TYPE_CHECKING:
-    from ..scene import SceneObject
+    from .._object import SceneObject
 
 # (normal, u, v) with u x v = normal, so that (u, v)-counter-clockwise quads face outwards
 FACE_FRAMES = (

@@ -17,7 +17,7 @@ from ._base import Rays, Shape
 from ._rays import quadratic_roots
 
 if TYPE_CHECKING:
-    from ..scene import SceneObject
+    from .._object import SceneObject
 
 SEGMENTS_FOR_PEERS = 1024
 

@@ -31,7 +31,7 @@ from ._rays import box_normal, intersect_box, quadratic_roots
 from .cube import grid_quads
 
 if TYPE_CHECKING:
-    from ..scene import SceneObject
+    from .._object import SceneObject
 
 DEFAULT_PIP_MATERIAL = Material(ambient=(0.02, 0.02, 0.02, 1.0), diffuse=(0.02, 0.02, 0.02, 1.0))
 SUBDIVISIONS_FOR_PEERS = 24

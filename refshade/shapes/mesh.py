@@ -42,7 +42,7 @@ from ..meshfiles import MeshFileError, read_mesh_file
 from ._base import Shape
 
 if TYPE_CHECKING:
-    from ..scene import SceneObject
+    from .._object import SceneObject
 
 
 def _indices(value: Any, key: str, source: str) -> np.ndarray:

@@ -13,7 +13,7 @@ from ._base import Rays, Shape
 from ._rays import missed_as_inf, quadratic_roots
 
 if TYPE_CHECKING:
-    from ..scene import SceneObject
+    from .._object import SceneObject
 
 
 def sphere_triangles(radius: float, segments: int, rings: int) -> tuple[np.ndarray, np.ndarray]:

@@ -153,19 +153,21 @@ def test_the_verdict_knows_nothing_of_the_tools_even_for_types(name):
     assert not {i for i in imports if i.startswith(("refshade.tools", "refshade.peers"))}
 
 
-def test_the_verdict_has_no_import_cycle_even_for_types():
-    graph = {name: {i for i in all_imports(MODULES[name]) if i in MODULES and i != name
-                    and i.startswith("refshade.verify")}
-             for name in MODULES if name.startswith("refshade.verify")}
-    seen: dict[str, int] = {}
+def test_the_package_has_no_import_cycle_even_for_types():
+    """Issue 35: no circle also counting the imports made for the type checker only (the
+    shapes read a scene's object through a Protocol, refshade._object, not the model)."""
+    graph = {name: {i for i in all_imports(MODULES[name]) if i in MODULES and i != name}
+             for name in MODULES}
+    done: set[str] = set()
 
     def walk(v, path):
         assert v not in path, " -> ".join([*path, v])
-        if seen.get(v):
+        if v in done:
             return
-        for w in graph[v]:
+        for w in sorted(graph[v]):
             walk(w, [*path, v])
-        seen[v] = 1
+        done.add(v)
 
-    for v in graph:
+    sys.setrecursionlimit(10000)
+    for v in sorted(graph):
         walk(v, [])
