@@ -2,6 +2,8 @@
 
 import json
 
+import re
+
 import numpy as np
 import pytest
 
@@ -156,6 +158,10 @@ def test_every_mistake_has_a_kind_and_the_json_and_the_docs_say_it(tmp_path):
     docs = (Path(__file__).resolve().parents[2] / "docs" / "check.md").read_text()
     for mistake in MISTAKES:
         assert f"| `{mistake}` | {KINDS[mistake]} |" in docs, mistake
+    # the docs' table of entries is the catalogue's, in its order: none missing, none stale
+    listed = re.findall(r"^\| `([a-z0-9.+-]+)` \| (?:lighting|shading|rasterisation|encoding|"
+                        r"model|hint) \|", docs, flags=re.M)
+    assert listed == list(MISTAKES)
     scene = refshade.load_scene(small_scene(tmp_path))
     verdict = check_image(scene, srgb_encode(refshade.render(scene)))
     first = verdict.as_json()["diagnosis"][0]
