@@ -1,7 +1,6 @@
 """``refshade check`` on the images engines write: 16-bit PNG, EXR, .npy, sRGB, another size."""
 
 import json
-
 import re
 
 import numpy as np
