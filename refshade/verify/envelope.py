@@ -262,11 +262,20 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
     rasterised = {sampled.rules: sampled}        # a rasterisation per coverage, shaded twice
     linear = Rules(screen_linear=True)
     beside = {sampled.rules: first}          # the renders the gate's are kept apart beside
+    made = {sampled.rules: first}            # each member's stored image
     for rule in rules[1:]:
         coverage = rule.same_coverage_as
         if coverage not in rasterised:
             rasterised[coverage] = sampled.under(coverage)
-        image = widen(rasterised[coverage].under(rule).shade().image)
+        # a tie rule that gives no sample another owner draws the image its twin under
+        # refshade's rule draws: that member is the same image, not shaded again
+        untied = dataclasses.replace(rule, ties=Rules().ties)
+        if (rule.ties != untied.ties and untied in made and sampled.keep
+                and rasterised[coverage].same_owners(rasterised[untied.same_coverage_as])):
+            image = made[untied]
+        else:
+            image = widen(rasterised[coverage].under(rule).shade().image)
+        made[rule] = image
         if rule == linear:
             beside[rule] = image
     renders = len(rules)

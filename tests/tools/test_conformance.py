@@ -17,7 +17,7 @@ import refshade
 from refshade._pipeline import sample, with_overrides
 from refshade.engines.records import Rules
 from refshade.tools.check import check_image
-from refshade.verify.envelope import envelope, envelope_rules
+from refshade.verify.envelope import TIES, envelope, envelope_rules
 
 ROOT = Path(__file__).resolve().parents[2] / "scenes"
 SCENES = ["check/die", "check/sphere-two-lights", "check/spot-card", "check/backlit",
@@ -381,3 +381,33 @@ def test_both_engines_keep_depth_to_the_same_16_bits(gap):
         sampled = sample(two_cards(gap, engine)).under(Rules(depth_bits=16))
         owners.append(np.concatenate([sampled.frame.owners(rows) for rows in sampled.bands]))
     assert np.array_equal(*owners)
+
+
+def test_a_tie_rule_that_moves_no_sample_is_not_shaded_again(monkeypatch):
+    """Where a tie rule gives no sample another owner (no shared edge through a sample
+    centre: the sphere's), its member is the image of refshade's rule, under either
+    interpolation: six shadings fewer, and the same envelope as with every member shaded."""
+    from refshade._pipeline import Sampled
+
+    scene = load("check/sphere-two-lights")
+    sampled = sample(scene)
+    reference = sampled.shade().image
+    calls = []
+    real = Sampled.shade
+
+    def counted(self, *args, **kwargs):
+        calls.append(self.rules)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Sampled, "shade", counted)
+    fewer = envelope(sampled, reference, "linear", 8)
+    skipped = len(calls)
+    same = Sampled.same_owners
+    monkeypatch.setattr(Sampled, "same_owners", lambda self, other: (
+        self.rules.ties == Rules().ties and same(self, other)))      # every tie rule shaded
+    calls.clear()
+    every = envelope(sampled, reference, "linear", 8)
+    assert len(calls) - skipped == 2 * len(TIES)
+    assert fewer.renders == every.renders
+    np.testing.assert_array_equal(fewer.low, every.low)
+    np.testing.assert_array_equal(fewer.high, every.high)
