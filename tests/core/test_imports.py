@@ -171,3 +171,11 @@ def test_the_package_has_no_import_cycle_even_for_types():
     sys.setrecursionlimit(10000)
     for v in sorted(graph):
         walk(v, [])
+
+
+def test_every_package_folder_is_a_regular_package():
+    """A folder of modules without ``__init__.py`` is left out of the wheel
+    (``setuptools.packages.find``): an installed refshade would lack it."""
+    folders = {p.parent for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts}
+    assert sorted(str(f.relative_to(PACKAGE)) for f in folders
+                  if not (f / "__init__.py").exists()) == []
