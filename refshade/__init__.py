@@ -23,7 +23,8 @@ if TYPE_CHECKING:
     from .tools.options import CheckOptions
 
 from ._checks import SceneError
-from ._pipeline import Rendered, matrices, render, render_color_index, render_detailed, tessellate
+from ._eye_space import matrices, tessellate
+from ._pipeline import Rendered, render, render_color_index, render_detailed
 from ._version import __version__
 from ._warnings import RefshadeWarning
 from .image import load_image, save_image, to_8bit

@@ -18,7 +18,8 @@ import math
 import numpy as np
 
 from refshade import shading
-from refshade._pipeline import empty_value, prepare, projection_of, tessellate
+from refshade._eye_space import prepare, projection_of, tessellate
+from refshade._pipeline import empty_value
 from refshade._raster import Fragments
 from refshade.scene import Scene
 from refshade.transforms import homogeneous, look_at

@@ -193,7 +193,7 @@ def render_gouraud_colours(scene: refshade.Scene) -> PeerImage:
     reason = _can_render(scene)
     if reason:
         raise RuntimeError(reason)
-    from refshade._pipeline import prepare
+    from refshade._eye_space import prepare
 
     cam = scene.camera
     view = look_at(cam.eye, cam.target, cam.up)

@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from .._pipeline import as_scene, local_viewer, matrices, prepare, tessellate, with_overrides
+from .._eye_space import as_scene, local_viewer, matrices, prepare, tessellate
+from .._pipeline import with_overrides
 from ..mesh import Mesh
 from ..scene import Scene
 from ..shading import vertex_colors

@@ -152,7 +152,7 @@ def render_task(scene: Scene, method: str, supersample: int, repeats: int,
                 files: Files) -> tuple[np.ndarray, float, int]:
     """One timed render of the sweep, where the execution puts it: the image, the median of
     ``repeats`` warm renders (0: untimed, one render) and the triangle count."""
-    from .._pipeline import tessellate
+    from .._eye_space import tessellate
     from ..engines.lifecycle import start_compiled_engine
     from .execution import landing
 

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from .._eye_space import tessellate
 from .._paths import regular_file_error
-from .._pipeline import tessellate
 from ..scene import Scene
 from ..shading import distinct
 from ..verify.catalogue import DESCRIPTIONS, vertex_recipes

@@ -168,7 +168,8 @@ def test_the_compiled_ray_cast_hits_what_the_oracle_hits_to_the_last_bit(shape, 
 
 
 def test_the_fragments_are_identical_not_just_close():
-    from refshade._pipeline import projection_of, rasterize_scene
+    from refshade._eye_space import projection_of
+    from refshade._pipeline import rasterize_scene
 
     scene = refshade.scene_from_dict(random_scene(np.random.default_rng(7)))
     data, _ = rasterize_scene(scene, 200, 150)

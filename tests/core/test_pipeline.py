@@ -9,7 +9,7 @@ from conftest import SQUARE, SQUARE_FACES
 
 import refshade
 from refshade import lighting as L
-from refshade._pipeline import eye_lights
+from refshade._eye_space import eye_lights
 from refshade.transforms import look_at
 
 from helpers import face_normals

@@ -188,7 +188,7 @@ def test_look_at_is_glu():
 def test_front_faces_of_a_closed_convex_mesh_cover_each_pixel_once(shape):
     """No cracks, no double hits: the front of a convex closed mesh is one layer."""
     import refshade
-    from refshade._pipeline import prepare
+    from refshade._eye_space import prepare
 
     scene = refshade.scene_from_dict({"image": {"width": 96, "height": 72},
                                       "camera": {"eye": [2.5, 2.0, 4.0]},
