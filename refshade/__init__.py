@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 
     from .tools.check import Verdict
     from .tools.options import CheckOptions
+    from .tools.vertices import VertexVerdict
 
 from ._checks import SceneError
 from ._eye_space import matrices, tessellate
@@ -74,7 +75,7 @@ def check_image(scene: Scene | str | os.PathLike[str], image: Any,
 
 def check_vertices(scene: Scene | str | os.PathLike[str], vertices: str | os.PathLike[str], *,
                    tolerance: float = 2.0, share: float = 0.999,
-                   diagnose: bool = True) -> Any:
+                   diagnose: bool = True) -> "VertexVerdict":
     """Judge a renderer's lit vertex colours (a ``.npy``, float32 ``.bin`` or ``.csv`` file
     of V x 3 front or V x 2 x 3 front and back colours, in the scene's vertex order) against
     refshade's, as ``refshade check --vertices`` does; returns the

@@ -14,6 +14,7 @@ compiled one (:mod:`refshade.engines.numba_engine`) read the same names.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -148,16 +149,14 @@ class Rules:
     @property
     def same_coverage_as(self) -> Rules:
         """The rules with the same samples and owners (interpolation and colour steps aside)."""
-        return Rules(self.offset, self.scale, self.snap, self.ties, False, self.truncate,
-                     self.depth_bits, None)
+        return dataclasses.replace(self, screen_linear=False, span_bits=None)
 
     def with_(self, other: Rules) -> Rules | None:
         """Both sets of rules at once (two rasterisation mistakes together), or None where
         they set the same choice two ways."""
         default = Rules()
         fields = {}
-        for name in ("offset", "scale", "snap", "ties", "screen_linear", "truncate",
-                     "depth_bits", "span_bits"):
+        for name in (f.name for f in dataclasses.fields(Rules)):
             mine, theirs, plain = getattr(self, name), getattr(other, name), getattr(default, name)
             if mine != plain and theirs != plain and mine != theirs:
                 return None

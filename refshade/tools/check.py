@@ -3,18 +3,10 @@
 The other image (a PNG from a shader, an engine, a GL port) is compared with refshade's
 render of the same scene, in levels of 255, over the object's pixels and the background
 apart, leaving out the pixels within one pixel of an outline (where rasterisers
-legitimately sample silhouettes differently). The object passes when all three hold:
-
-1. at least ``share`` (99.9 %) of its pixels are within ``tolerance`` (2) levels, away
-   from the jumps of refshade's image (pixels within one pixel of a jump of more than
-   :data:`JUMP_LEVELS` between neighbours: pip outlines, creases, a spot's cone, where
-   sampling decides the value);
-2. no two-dimensional region fails: what fails, eroded by a 3 x 3 square, is empty
-   (correct rasterisers differ along polygon edges in lines one or two pixels wide; a
-   blob of wrong pixels is a bug however small);
-3. the signed mean difference of every channel over the object's pixels away from the
-   jumps (as the share is counted) is within :data:`BIAS_LEVELS` of a level (a uniform
-   shift below the per-pixel tolerance is still a bug; a shift along edges is sampling).
+legitimately sample silhouettes differently). The object passes by the three rules of
+:mod:`refshade.verify.judge` (the share within the tolerance away from jumps, no region
+that survives erosion, the bias), against the conformance envelope where refshade's own
+render is not enough (:mod:`refshade.verify.envelope`).
 
 Each bound is measured (``tests/tools/test_verdict.py``): renders sampled differently
 (one sample against 2 x 2 or 4 x 4 supersampling, float32 arithmetic, truncation instead
@@ -48,7 +40,6 @@ from ..scene import Scene
 from ..verify import verdict as verdict_records
 from ..verify.envelope import Envelope, envelope, stored
 from ..verify.judge import (
-    BIAS_LEVELS,
     DEFAULT_SHARE,
     DEFAULT_TOLERANCE,
     Suspect,
@@ -100,7 +91,7 @@ class Verdict(verdict_records.Verdict):
     def as_json(self) -> dict[str, Any]:
         """The verdict for machines; the schema is in ``docs/check.md``."""
         computed = self.__dict__.get("_flip")
-        return words.as_json(self, BIAS_LEVELS, None if computed is None else computed[1])
+        return words.as_json(self, None if computed is None else computed[1])
 
     def flip(self) -> tuple[np.ndarray, float] | None:
         """NVIDIA's FLIP (LDR) between refshade's image and the image as displayed: the

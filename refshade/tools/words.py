@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ..verify.catalogue import KIND_ORDER, KINDS
+from ..verify.judge import BIAS_LEVELS
 from ..verify.verdict import (
     BackgroundFailure,
     BackgroundOff,
@@ -224,13 +225,14 @@ def report(verdict: Verdict) -> str:
     return "\n".join(lines)
 
 
-def as_json(verdict: Verdict, bias_bound: float, flip: float | None) -> dict[str, object]:
-    """The verdict for machines; the schema is in ``docs/check.md``."""
+def as_json(verdict: Verdict, flip: float | None = None) -> dict[str, object]:
+    """The verdict for machines (``flip``: FLIP's mean, where computed); the schema is in
+    ``docs/check.md``."""
     v = verdict
     return {
         "passed": v.passed,
         "reasons": reasons(v),
-        "tolerance": v.tolerance, "share": v.share, "bias_bound": bias_bound,
+        "tolerance": v.tolerance, "share": v.share, "bias_bound": BIAS_LEVELS,
         "image": {"precision": v.precision, "encoding": v.encoding,
                   "width": v.size[0], "height": v.size[1]},
         "object": {"pixels": v.object_pixels, "away_from_edges": v.smooth_pixels,

@@ -283,7 +283,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
     if depth is not None and not depth.same_owners(sampled):
         # only where surfaces lie within 2^-16 of each other does the coarse buffer decide
         # otherwise: coincident or touching surfaces, closed meshes along their outlines
-        image = widen(depth.shade().image)
+        widen(depth.shade().image)
         renders += 1
         freedoms = freedoms + ["depth-16-bit"]
     spread = None

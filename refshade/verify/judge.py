@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -109,12 +110,23 @@ def share_within(levels: np.ndarray, tolerance: float) -> float:
     return 1.0 - float(np.count_nonzero(levels > tolerance)) / levels.size if levels.size else 1.0
 
 
-def share_and_bias(levels: np.ndarray, difference: np.ndarray,
-                   tolerance: float) -> tuple[float, tuple[float, ...]]:
-    """Over the judged items, the share within ``tolerance`` (:func:`share_within`) and the
-    signed mean ``difference`` (N, 3) per channel: the first and third rule of the judge."""
-    bias = tuple(float(b) for b in difference.mean(axis=0)) if len(difference) else (0.0, 0.0, 0.0)
-    return share_within(levels, tolerance), bias
+def mean_shift(difference: np.ndarray) -> tuple[float, ...]:
+    """The signed mean of the judged items' ``difference`` (N, 3) per channel (the bias)."""
+    return tuple(float(b) for b in difference.mean(axis=0)) if len(difference) else (0.0, 0.0, 0.0)
+
+
+def _broken(within: float, bias: tuple[float, ...], share: float, tolerance: float,
+            of: Literal["pixels", "colours"], region: Region | None = None) -> tuple[Failure, ...]:
+    """The rules broken, in the order they are said: the share, a region (images only), the
+    bias."""
+    failures: list[Failure] = []
+    if within < share:
+        failures.append(ShareFailure(within, share, tolerance, of))
+    if region is not None:
+        failures.append(RegionFailure(region))
+    if any(abs(b) > BIAS_LEVELS for b in bias):
+        failures.append(BiasFailure(bias, BIAS_LEVELS, of))
+    return tuple(failures)
 
 
 def judge_colours(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share: float
@@ -124,15 +136,10 @@ def judge_colours(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share:
     neighbours)."""
     difference = (theirs - ours) * 255.0
     levels = np.abs(difference).max(axis=-1) if len(difference) else np.zeros(0)
-    within, bias = share_and_bias(levels, difference, tolerance)
-    failures: list[Failure] = []
-    if within < share:
-        failures.append(ShareFailure(within, share, tolerance, "colours"))
-    if max((abs(b) for b in bias), default=0.0) > BIAS_LEVELS:
-        failures.append(BiasFailure(bias, BIAS_LEVELS, "colours"))
+    within, bias = share_within(levels, tolerance), mean_shift(difference)
     worst = int(np.argmax(levels)) if len(levels) else 0
     return (within, float(levels.max()) if len(levels) else 0.0, worst, np.asarray(bias),
-            tuple(failures))
+            _broken(within, bias, share, tolerance, "colours"))
 
 
 def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarray,
@@ -146,19 +153,12 @@ def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarra
     levels = channel_max(np.abs(difference))
     failing = obj & (levels > tolerance)
     # the share and the bias away from the jumps: a shift along edges is sampling, not a bug
-    counted = smooth if smooth.any() else obj
-    within, bias = share_and_bias(levels[counted], difference[counted], tolerance)
-    if not smooth.any():
-        within = 1.0
+    within = share_within(levels[smooth], tolerance)
+    bias = mean_shift(difference[smooth if smooth.any() else obj])
     regions = failing_regions(failing)
-    failures: list[Failure] = []
-    if within < share:
-        failures.append(ShareFailure(within, share, tolerance))
-    if regions and regions[0].eroded:
-        failures.append(RegionFailure(regions[0]))
-    if any(abs(b) > BIAS_LEVELS for b in bias):
-        failures.append(BiasFailure(bias, BIAS_LEVELS))
-    return Judgement(difference, levels, failing, within, bias, regions, tuple(failures))
+    blob = regions[0] if regions and regions[0].eroded else None
+    return Judgement(difference, levels, failing, within, bias, regions,
+                     _broken(within, bias, share, tolerance, "pixels", blob))
 
 
 ROUNDING_LEVELS = 1.0
