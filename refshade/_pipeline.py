@@ -213,33 +213,47 @@ class _KeptSamples:
 class Sampled:
     """A scene's samples found once, shaded any number of times.
 
-    The engine is chosen here, once (:func:`refshade.engines.choose_engine`), and passed down.
+    The engine is chosen here, and only here, for every render, check, tile and tool's
+    rasterisation (:func:`refshade.engines.choose_engine`), and passed down.
     Rasterising methods tessellate, set up the triangles and run the depth test (each
     sample's owner) a band of rows at a time; the exact method casts its rays. With
     ``keep``, the bands' owners (or hits) are kept, so that :meth:`shade` with other inputs
     (the diagnosis's mistakes, the terms alone) or another shading method over the same
     rasterisation only shades; without it, one :meth:`shade` streams band by band in
     bounded memory.
+
+    ``rows`` (the exact method): only those sample rows, a tile of the image
+    (:func:`refshade.tools.execution.render_tiled`), with a tile's memory.
+    ``samples`` (width, height): the scene rasterised at that many samples whatever its
+    method, for a tool's or a peer's own use of the fragments (:func:`rasterize_scene`).
+    Neither counts as a library user's render (:func:`~refshade.engines.lifecycle.count_render`).
     """
 
     def __init__(self, scene: Scene, *, keep: bool = True, rules: Rules = DEFAULT_RULES,
+                 rows: range | None = None, samples: tuple[int, int] | None = None,
                  _like: Sampled | None = None, _frame: Frame | None = None,
                  _kept: _KeptSamples | None = None):
         self.scene, self.rules = scene, rules
-        if _like is None:
+        if _like is None and rows is None and samples is None:
             lifecycle.count_render(_left_to_refshade(scene))
         # a scene's samples under other rules are drawn by the engine that drew its own
         self.engine: Engine = choose_engine(scene) if _like is None else _like.engine
         sh = scene.shading
-        self.exact = sh.method == "exact"
+        self.exact = sh.method == "exact" and samples is None
         self.ss = ss = sh.supersample
-        self.width, self.height = scene.image.width * ss, scene.image.height * ss
+        self.width, self.height = (scene.image.width * ss, scene.image.height * ss) \
+            if samples is None else samples
+        self.rows = range(self.height) if rows is None else rows
+        self._tile, self._samples_asked = rows, samples          # a twin is asked the same
+        if rows is not None and not self.exact:
+            raise ValueError("only the exact method renders in tiles of rows")
         # kept samples cost 16 bytes each (owner and coverage) beyond the render's bands:
         # past KEEP_SAMPLES every shading pass finds them again instead (bounded memory)
         self.keep = keep and self.width * self.height <= KEEP_SAMPLES
         compiled = self.engine is not numpy_engine
-        check_memory(scene, samples_at_once=SAMPLES_PER_BAND if compiled and not self.exact
-                     else None)
+        at_once = len(self.rows) * self.width if rows is not None \
+            else SAMPLES_PER_BAND if compiled and not self.exact else None
+        check_memory(scene, samples_at_once=at_once)
         self.engine.start_render()
         self.clear = np.ascontiguousarray(np.broadcast_to(empty_value(scene), 3), dtype=np.float64)
         self.data: ShadingInput | None = None
@@ -254,8 +268,8 @@ class Sampled:
                               None if _like is None else _like.data)
             # the compiled engine in bands of whole pixel rows: memory bounded by a band
             band = max(ss, (SAMPLES_PER_BAND // self.width) // ss * ss) if compiled else self.height
-        self.bands = [range(start, min(start + band, self.height))
-                      for start in range(0, self.height, band)]
+        self.bands = [range(start, min(start + band, self.rows.stop))
+                      for start in range(self.rows.start, self.rows.stop, band)]
         self._store = _KeptSamples() if _kept is None else _kept
         self._kept = self._store.found
         self._sample_coverage = self._store.sample_coverage
@@ -277,9 +291,11 @@ class Sampled:
             self._fill()
             frame = Frame(under_rules(self.frame.setup, rules), self.width, self.height,
                           self.engine, rules.depth_levels)
-            return Sampled(self.scene, keep=self.keep, rules=rules, _like=self, _frame=frame,
-                           _kept=self._store)
-        return Sampled(self.scene, keep=self.keep, rules=rules, _like=self)
+            return Sampled(self.scene, keep=self.keep, rules=rules, rows=self._tile,
+                           samples=self._samples_asked, _like=self,
+                           _frame=frame, _kept=self._store)
+        return Sampled(self.scene, keep=self.keep, rules=rules, rows=self._tile,
+                       samples=self._samples_asked, _like=self)
 
     def same_owners(self, other: Sampled) -> bool:
         """Whether ``other`` (the same scene under other rules) gives every sample the same
@@ -373,9 +389,9 @@ class Sampled:
 
     def _shade_exact(self, change: Change | None, flaws: int, aovs: bool) -> Rendered:
         image, coverage, margin, geometry = render_exact(
-            self.scene, self.width, self.height, aovs=aovs, engine=self.engine, change=change,
-            flaws=flaws, traced=self._samples_of, lights=self.lights)
-        return _box_filter(image, coverage, margin, self.ss, self.width, self.height, geometry,
+            self.scene, self.width, self.height, self.engine, aovs=aovs, rows=self.rows,
+            change=change, flaws=flaws, traced=self._samples_of, lights=self.lights)
+        return _box_filter(image, coverage, margin, self.ss, self.width, len(self.rows), geometry,
                            self.engine)
 
 
@@ -423,13 +439,15 @@ def frame_of(scene: Scene, width: int, height: int, engine: Engine,
 
 def rasterize_scene(scene: Scene, width: int, height: int,
                     margins: bool = False) -> tuple[ShadingInput, Fragments]:
-    """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples."""
-    data, frame = frame_of(scene, width, height, choose_engine(scene))
-    return data, frame.fragments(range(height), margins=margins)
+    """Tessellate, move to eye space and rasterise at ``width`` x ``height`` samples (by
+    the scene's engine, whatever its method): the fragments a tool or a peer reads."""
+    sampled = Sampled(scene, keep=False, samples=(width, height))
+    assert sampled.data is not None and sampled.frame is not None
+    return sampled.data, sampled.frame.fragments(range(height), margins=margins)
 
 
-def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
-                 rows: range | None = None, engine: Engine | None = None,
+def render_exact(scene: Scene, width: int, height: int, engine: Engine, *, aovs: bool = False,
+                 rows: range | None = None,
                  change: Change | None = None, flaws: int = 0,
                  traced: Callable[[range], Any] | None = None,
                  lights: list[EyeLight] | None = None) -> tuple[
@@ -441,7 +459,6 @@ def render_exact(scene: Scene, width: int, height: int, *, aovs: bool = False,
 
     Rays are traced in bands of rows; every band is lit by the same equation, so the
     result does not depend on the band size, nor a tile on the others."""
-    engine = choose_engine(scene) if engine is None else engine
     if lights is None:
         lights = eye_lights(scene, look_at(scene.camera.eye, scene.camera.target, scene.camera.up))
     rows = range(height) if rows is None else rows

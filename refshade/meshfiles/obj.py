@@ -536,6 +536,33 @@ def _corner_forms(starts: np.ndarray, slashes: np.ndarray, end: int) -> tuple[np
             np.bincount(corner[1:][np.diff(slashes) == 1], minlength=len(starts)))
 
 
+MAX_DIGITS = 18
+"""The fast face reader's longest index (under 2^63, so int64 holds it exactly); a longer one
+is left to the line-by-line reader, which names its line."""
+
+
+def _integers(data: np.ndarray) -> np.ndarray | None:
+    """Every run of decimal digits in the bytes ``data`` as an integer, negative where a
+    ``-`` opens it, in their order; None where a run is longer than :data:`MAX_DIGITS`.
+
+    The digits are accumulated place by place over all runs at once, each pass over the
+    runs longer than the place: the work is per digit, in arrays as long as the count of
+    numbers (measured 1.0x to 1.4x NumPy's text parser on 50 MB of faces)."""
+    digit = (data >= ord("0")) & (data <= ord("9"))
+    edges = np.diff(digit.view(np.int8), prepend=np.int8(0), append=np.int8(0))
+    first = np.flatnonzero(edges == 1)
+    length = np.flatnonzero(edges == -1) - first
+    longest = int(length.max(initial=0))
+    if longest > MAX_DIGITS:
+        return None
+    values = data[first].astype(np.int64) - ord("0")
+    for place in range(1, longest):
+        longer = np.flatnonzero(length > place)
+        values[longer] = values[longer] * 10 + (data[first[longer] + place].astype(np.int64) - ord("0"))
+    values[data[np.maximum(first - 1, 0)] == ord("-")] *= -1
+    return values
+
+
 def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Per corner the position and normal index (zero-based; -1: none), per face its size;
@@ -561,16 +588,10 @@ def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np
     if (form > 2).any():
         return None
     columns = form + 1 - doubled                   # v 1, v/vt 2, v/vt/vn 3, v//vn 2
-    # text mode (a separator given) is not deprecated; the bytes are digits, signs before a
-    # digit and separators only (checked above), so the parse reads to the end, and NumPy 2
-    # raises where it could not
-    try:
-        numbers = np.fromstring(text.replace(b"/", b" ").decode("ascii"), dtype=np.int64, sep=" ")
-    except ValueError:
-        return None
+    numbers = _integers(data)
     sizes = np.diff(np.r_[np.searchsorted(starts, np.flatnonzero(data == ord("\n"))), len(starts)])
-    if numbers.size != columns.sum() or (sizes < 3).any() or (np.abs(numbers) >= 2**62).any():
-        return None                                # int64 saturates: a longer index is caught
+    if numbers is None or numbers.size != columns.sum() or (sizes < 3).any():
+        return None
     last = np.cumsum(columns) - 1
     has_normal = form == 2
     pos = numbers[last - columns + 1]

@@ -390,17 +390,13 @@ def _private_security() -> Any:
 
 # -- a large render in tiles ----------------------------------------------------------------
 
-def tile_task(scene: Scene, width: int, height: int, rows: range, aovs: bool,
-              files: Files) -> Any:
+def tile_task(scene: Scene, rows: range, aovs: bool, files: Files) -> Any:
     """Sample rows ``rows`` (whole pixel rows) of the exact method, box-filtered to pixels,
     where the execution puts them: only the tile's samples are ever in memory."""
-    from .._pipeline import _box_filter, render_exact
+    from .._pipeline import Sampled
 
-    ss = scene.shading.supersample
     with landing() as folder:
-        image, coverage, margin, geometry = render_exact(files.localised(scene, folder), width,
-                                                         height, aovs=aovs, rows=rows)
-    return _box_filter(image, coverage, margin, ss, width, len(rows), geometry)
+        return Sampled(files.localised(scene, folder), keep=False, rows=rows).shade(aovs=aovs)
 
 
 def whole_task(scene: Scene, aovs: bool, files: Files) -> Any:
@@ -438,7 +434,7 @@ def render_tiled(scene: Scene, execution: Execution, *, aovs: bool = False,
     step = tile_rows or RAYS_PER_BAND // width
     step = max(ss, step // ss * ss)                # whole pixel rows: the box filter's blocks
     check_memory(scene, samples_at_once=step * width)  # a tile at a time, and the whole image
-    tasks = [(scene, width, height, range(start, min(start + step, height)), aovs, files)
+    tasks = [(scene, range(start, min(start + step, height)), aovs, files)
              for start in range(0, height, step)]
     tiles = execution.map(tile_task, tasks)
 

@@ -180,3 +180,36 @@ def test_save_image_rounds_like_opengl(tmp_path):
     back = np.rint(refshade.load_image(tmp_path / "x.png") * 255)
     np.testing.assert_array_equal(back, [[[0, 0, 2], [255, 255, 0]]])   # round half to even
     assert [p.name for p in tmp_path.iterdir()] == ["x.png"]            # no temporary left
+
+
+def test_every_render_path_chooses_its_engine_once(monkeypatch):
+    """A render, a failing check with all its passes, a tool's rasterisation and a tiled
+    render each ask ``choose_engine`` once per scene they draw: every pass of one scene (the
+    envelope's, the mistakes') is drawn by one engine."""
+    from refshade import _pipeline, engines
+    from refshade.tools.check import check_image
+    from refshade.tools.execution import Execution, render_tiled
+
+    asked = []
+
+    def counted(scene):
+        asked.append(scene.shading.method)
+        return engines.choose_engine(scene)
+
+    monkeypatch.setattr(_pipeline, "choose_engine", counted)
+    scene = refshade.builtin_scene()
+    small = dict(width=64, height=48, supersample=1)
+    image = refshade.render(scene, **small)
+    assert len(asked) == 1
+    asked.clear()
+    verdict = check_image(_pipeline.with_overrides(scene, **small), image * 0.8)
+    # the scene's passes, and the same scene by the exact method (the hint it may give)
+    assert not verdict.passed and verdict.diagnosis and asked == ["phong", "exact"]
+    asked.clear()
+    _pipeline.rasterize_scene(scene, 64, 48)
+    assert len(asked) == 1
+    asked.clear()
+    exact = _pipeline.with_overrides(scene, method="exact", **small)
+    tiled = render_tiled(exact, Execution(), tile_rows=8)
+    assert len(asked) == 6                         # one per tile: 48 rows in tiles of 8
+    np.testing.assert_array_equal(tiled.image, refshade.render(exact))

@@ -55,6 +55,8 @@ WELL_FORMED = {
     "v//vn beside v/vt/vn": SQUARE + NORMALS + "f 1//1 2/2/2 -1//-2\n",
     "objects of several forms": SQUARE + NORMALS + "vt 0 0\nf 1/1/1 2/1/2 3/1/3\nf 1//1 3//3 4//4\n"
     "f 1 2 4\nf 2/1 3/1 4/1\n",
+    "zero-padded indices": SQUARE + NORMALS + "f 001//01 0002//2 +03//-0002\n",
+    "many-digit indices": "v 0 0 0\n" * 12345 + "f 12345 1234 123\nf -12345 -1 -10000\n",
     "crlf": ("mtllib m.mtl\n" + SQUARE + NORMALS + "usemtl red\ns 1\nf 1//1 2//2 3//3\n"
              "usemtl blue\nf 1//1 3//3 4//4\nvt 0 0\nvt 1 1\n").replace("\n", "\r\n"),
 }
@@ -72,6 +74,7 @@ DECLINED = {      # read by the line-by-line reader: the fast path must not take
     "slash without vt": SQUARE + "f 1/ 2/ 3/\n",
     "trailing slashes beside v//vn": SQUARE + NORMALS + "f 1//1 2/2/2 3//\n",
     "form feed": SQUARE + "f 1 2 3\x0c\nf 1 3 4\n",
+    "an index of 19 digits": SQUARE + "f 0000000000000000001 2 3\n",    # over int64's 18 safe
     "non-ascii digits": SQUARE + "f 1 2 \u0663\n",         # Python's int() reads them
     # issue 36, item 17: whitespace after the backslash, as str.rstrip reads it
     "continuation, then U+001F": SQUARE + "g a \\\x1f\nb\nf 1 2 3\n",
