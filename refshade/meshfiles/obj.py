@@ -541,24 +541,29 @@ MAX_DIGITS = 18
 is left to the line-by-line reader, which names its line."""
 
 
-def _integers(data: np.ndarray) -> np.ndarray | None:
-    """Every run of decimal digits in the bytes ``data`` as an integer, negative where a
-    ``-`` opens it, in their order; None where a run is longer than :data:`MAX_DIGITS`.
+def _integers(data: np.ndarray, digit: np.ndarray) -> np.ndarray | None:
+    """Every run of decimal digits in the bytes ``data`` (``digit``: where they are) as an
+    integer, negative where a ``-`` opens it, in their order; None where a run is longer
+    than :data:`MAX_DIGITS`.
 
     The digits are accumulated place by place over all runs at once, each pass over the
     runs longer than the place: the work is per digit, in arrays as long as the count of
     numbers (measured 1.0x to 1.4x NumPy's text parser on 50 MB of faces)."""
-    digit = (data >= ord("0")) & (data <= ord("9"))
     edges = np.diff(digit.view(np.int8), prepend=np.int8(0), append=np.int8(0))
     first = np.flatnonzero(edges == 1)
-    length = np.flatnonzero(edges == -1) - first
+    length = np.flatnonzero(edges == -1)
+    del edges
+    length -= first
     longest = int(length.max(initial=0))
     if longest > MAX_DIGITS:
         return None
     values = data[first].astype(np.int64) - ord("0")
-    for place in range(1, longest):
-        longer = np.flatnonzero(length > place)
-        values[longer] = values[longer] * 10 + (data[first[longer] + place].astype(np.int64) - ord("0"))
+    for lo in range(0, len(first), 1 << 20):     # a million numbers at a time: small temporaries
+        block = slice(lo, lo + (1 << 20))
+        starts, lengths, piece = first[block], length[block], values[block]
+        for place in range(1, longest):
+            longer = np.flatnonzero(lengths > place)
+            piece[longer] = piece[longer] * 10 + (data[starts[longer] + place] - ord("0"))
     values[data[np.maximum(first - 1, 0)] == ord("-")] *= -1
     return values
 
@@ -588,7 +593,7 @@ def _faces(lines: _Lines, f_lines: np.ndarray, v_lines: np.ndarray, vn_lines: np
     if (form > 2).any():
         return None
     columns = form + 1 - doubled                   # v 1, v/vt 2, v/vt/vn 3, v//vn 2
-    numbers = _integers(data)
+    numbers = _integers(data, digit[:-1])
     sizes = np.diff(np.r_[np.searchsorted(starts, np.flatnonzero(data == ord("\n"))), len(starts)])
     if numbers is None or numbers.size != columns.sum() or (sizes < 3).any():
         return None
