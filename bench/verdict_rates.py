@@ -1,6 +1,6 @@
 """False fails and false passes of ``refshade check`` over the catalogue (issue 25).
 
-    .venv/bin/python bench/verdict_rates.py [--quick] [--csv reports/verdict-rates.csv]
+    .venv/bin/python bench/verdict_rates.py [--quick] [--csv reports/verdict-rates.csv] [--size 640x480]
 
 Conformant renders: every catalogue scene (check, opengl, stiff, diffuse, povray) that the
 test suite's independent model rasteriser (``tests/model_raster.py``) can draw, in its own
@@ -133,11 +133,21 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, help="write each case's row here")
     parser.add_argument("--json", type=Path, help="write every verdict's JSON and words here "
                         "(shares to 4 decimals): to compare before and after a change")
+    parser.add_argument("--size", help="WxH: the check scenes at this size, the conformant set "
+                        "left out (at 640x480 a clearly failing image is judged on tiles)")
     args = parser.parse_args()
+
+    def load_check(path):
+        scene = refshade.load_scene(path)
+        if args.size:
+            width, height = (int(v) for v in args.size.lower().split("x"))
+            scene = with_overrides(scene, width=width, height=height)
+        return scene
+
     rows = []
     start = time.perf_counter()
     counts: Counter[str] = Counter()
-    for name, label, freedom, scene, options in conformant_cases(args.quick):
+    for name, label, freedom, scene, options in [] if args.size else conformant_cases(args.quick):
         try:
             image = refshade.to_8bit(model_render(scene, **options))
         except AssertionError:            # a vertex behind the eye: the model draws none
@@ -151,7 +161,7 @@ def main() -> None:
                      "envelope": "PASS" if envelope.passed else "FAIL",
                      "strict": "PASS" if strict.passed else "FAIL", "cause": "", "first": ""})
     for name in CHECK_SCENES:
-        scene = refshade.load_scene(ROOT / "scenes" / "check" / f"{name}.toml")
+        scene = load_check(ROOT / "scenes" / "check" / f"{name}.toml")
         correct = to_levels(shade_like_a_user(scene)).astype(int)
         for mistake in MISTAKES:
             srgb = mistake.endswith("as-srgb")
@@ -176,7 +186,7 @@ def main() -> None:
                          "case": mistake, "envelope": "PASS" if verdict.passed else "FAIL",
                          "strict": "", "cause": cause, "first": first})
     for name in CHECK_SCENES:                # issue 34: the rest fails on its own account
-        scene = refshade.load_scene(ROOT / "scenes" / "check" / f"{name}.toml")
+        scene = load_check(ROOT / "scenes" / "check" / f"{name}.toml")
         # a half-pixel grid, cut (1 sub-pixel bit, truncated): a deviation no entry draws
         truncated = refshade.to_8bit(model_render(scene, bits=1, rounding="floor")).astype(int)
         covered = int((refshade.render_detailed(scene, margins=False).coverage > 0).sum())
@@ -218,8 +228,8 @@ def main() -> None:
                      "case": "per-pixel-lighting", "envelope": "PASS" if verdict.passed else "FAIL",
                      "strict": "", "cause": cause, "first": ""})
     for name in GOURAUD_SCENES:
-        scene = with_overrides(refshade.load_scene(ROOT / "scenes" / f"{name}.toml"),
-                               method="gouraud", supersample=1, width=320, height=240)
+        scene = with_overrides(load_check(ROOT / "scenes" / f"{name}.toml"), method="gouraud",
+                               supersample=1, **({} if args.size else {"width": 320, "height": 240}))
         for case, options, expected in (
                 ("stepped in whole levels", {"span_bits": 0}, "fixed-point-spans"),
                 ("stepped, truncated", {"span_bits": 0, "bits": 0, "rounding": "floor"},

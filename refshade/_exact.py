@@ -77,7 +77,8 @@ def check_analytic(scene: Scene) -> None:
 
 
 def trace(scene: Scene, width: int, height: int, rows: range | None = None,
-          engine: Engine | None = None, rules: Rules | None = None) -> tuple[
+          engine: Engine | None = None, rules: Rules | None = None,
+          only: np.ndarray | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[MaterialTable, MaterialTable]]:
     """Nearest allowed hit of every sample: eye-space points, normals, materials, facing.
 
@@ -85,6 +86,7 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
     material (K,) int into the scene-wide table, tables)`` for the K hit samples.
     ``engine`` (a module of :mod:`refshade.engines`, NumPy's by default) intersects: the
     compiled engine's twins of the shapes' intersections give the same ``t`` to the last bit.
+    ``only`` (increasing sample indices in ``rows``): those rays alone, the others missing.
     """
     if engine is None:
         from .engines import by_name
@@ -92,6 +94,9 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
         engine = by_name("numpy")
     check_analytic(scene)
     o_eye, d_eye, view = sample_rays(scene, width, height, rows, rules)
+    samples = len(d_eye)
+    if only is not None:
+        o_eye, d_eye = o_eye[only], d_eye[only]
     rotation = view[:3, :3]
     eye = np.asarray(scene.camera.eye, dtype=np.float64)
     d_world = apply_linear(rotation.T, d_eye)
@@ -141,5 +146,8 @@ def trace(scene: Scene, width: int, height: int, rows: range | None = None,
         fronts += materials
         backs += [obj.back_material] * len(materials)
         offset += len(materials)
+    if only is not None:
+        hit = np.zeros(samples, dtype=bool)
+        hit[only[k]] = True
     return hit, p_eye, n_eye, best_front[k], material, (MaterialTable.of(fronts),
                                                          MaterialTable.of(backs))

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -199,6 +199,30 @@ Change = Callable[[ShadingInput], ShadingInput]
 shades its mistakes as changes of the reference's inputs over the same samples."""
 
 
+class TileSet(Protocol):
+    """Pixels shaded alone, laid side by side (:class:`refshade.verify.tiles.Tiles`)."""
+
+    @property
+    def count(self) -> int: ...
+
+    @property
+    def side(self) -> int: ...
+
+    def band_samples(self, rows: range, ss: int, width: int) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def mosaic(self, image: np.ndarray) -> np.ndarray: ...
+
+
+def _tile_pixels(samples: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """Each pixel's samples (``blocks``: (k, ss * ss) indices, in row order) summed in row
+    order, then divided: the box filter's sum (:func:`_box_filter`), pixel by pixel."""
+    total = samples[blocks[:, 0]]
+    for j in range(1, blocks.shape[1]):
+        total += samples[blocks[:, j]]
+    total /= blocks.shape[1]
+    return total
+
+
 @dataclasses.dataclass
 class _KeptSamples:
     """A frame's kept samples, per band (by its first row): the owners or ray hits, each
@@ -208,6 +232,8 @@ class _KeptSamples:
     found: dict[int, Any] = dataclasses.field(default_factory=dict)
     sample_coverage: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
     pixel_coverage: dict[int, np.ndarray] = dataclasses.field(default_factory=dict)
+    # the exact method's hits of a set of tiles' samples alone, per band and tiles
+    tile_hits: dict[tuple[int, object], Any] = dataclasses.field(default_factory=dict)
 
 
 class Sampled:
@@ -387,6 +413,55 @@ class Sampled:
         assert whole is not None
         return whole
 
+    def shade_tiles(self, tiles: TileSet, change: Change | None = None, *,
+                    method: str | None = None, flat: str | None = None,
+                    flaws: int = 0) -> np.ndarray:
+        """:meth:`shade`'s image on ``tiles`` alone, as their mosaic (``tiles.mosaic``): only
+        the tiles' samples are shaded (``shade_band``'s ``at``), each pixel
+        box-filtered as :meth:`shade` filters it, so that a tile's pixels are the whole
+        render's. Colour stepped along spans (``rules.span_bits``) depends on where each
+        run starts, which may lie outside a tile: that render is shaded whole."""
+        if self.rules.span_bits is not None:
+            return tiles.mosaic(self.shade(change, method=method, flat=flat, flaws=flaws).image)
+        ss, width = self.ss, self.width
+        out = np.empty((tiles.count * tiles.side * tiles.side, 3))
+        if self.exact:
+            everything = range(self.height)
+            blocks, at = tiles.band_samples(everything, ss, width)
+            only = np.zeros(width * self.height, dtype=bool)
+            only[blocks.ravel()] = True
+            wanted = np.flatnonzero(only)
+
+            def traced(rays: range) -> Any:
+                """The band's hits: kept ones, or the tiles' rays alone (kept per tiles)."""
+                if rays.start in self._kept:
+                    return self._kept[rays.start]
+                key = (rays.start, tiles)
+                if key not in self._store.tile_hits:
+                    lo, hi = np.searchsorted(wanted, (rays.start * width, rays.stop * width))
+                    self._store.tile_hits[key] = trace(
+                        self.scene, width, self.height, rays, self.engine, self.rules,
+                        only=wanted[lo:hi] - rays.start * width)
+                return self._store.tile_hits[key]
+
+            image, _, _, _ = render_exact(
+                self.scene, width, self.height, self.engine, change=change, flaws=flaws,
+                traced=traced, lights=self.lights, only=only)
+            out[at] = _tile_pixels(image, blocks)
+            return out.reshape(-1, tiles.side, 3)
+        assert self.data is not None and self.frame is not None
+        sh = self.scene.shading
+        data = self.data if change is None else change(self.data)
+        for rows in self.bands:
+            blocks, at = tiles.band_samples(rows, ss, width)
+            if not len(at):
+                continue
+            samples = self.engine.shade_band(data, self.frame.setup, self._samples_of(rows), rows,
+                                             width, method or sh.method, flat or sh.flat,
+                                             self.clear, flaws, at=blocks.ravel())
+            out[at] = _tile_pixels(samples, np.arange(blocks.size).reshape(blocks.shape))
+        return out.reshape(-1, tiles.side, 3)
+
     def _shade_exact(self, change: Change | None, flaws: int, aovs: bool) -> Rendered:
         image, coverage, margin, geometry = render_exact(
             self.scene, self.width, self.height, self.engine, aovs=aovs, rows=self.rows,
@@ -450,12 +525,14 @@ def render_exact(scene: Scene, width: int, height: int, engine: Engine, *, aovs:
                  rows: range | None = None,
                  change: Change | None = None, flaws: int = 0,
                  traced: Callable[[range], Any] | None = None,
-                 lights: list[EyeLight] | None = None) -> tuple[
+                 lights: list[EyeLight] | None = None,
+                 only: np.ndarray | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
     """Method 0 at ``width`` x ``height`` samples: flat sample arrays (image, coverage,
     margin) and, with ``aovs``, (depth, normal) as :func:`render_detailed` describes;
     with ``rows``, only those sample rows (a tile of the image). ``change`` and ``flaws``
-    as :meth:`Sampled.shade` takes them; ``traced`` gives a band's hits (kept ones).
+    as :meth:`Sampled.shade` takes them; ``traced`` gives a band's hits (kept ones);
+    ``only`` (per sample of ``rows``): shade those samples alone, the others left clear.
 
     Rays are traced in bands of rows; every band is lit by the same equation, so the
     result does not depend on the band size, nor a tile on the others."""
@@ -475,6 +552,10 @@ def render_exact(scene: Scene, width: int, height: int, engine: Engine, *, aovs:
             traced(rays) if traced is not None else trace(scene, width, height, rays, engine))
         offset = (start - rows.start) * width
         samples = np.flatnonzero(hit) + offset
+        if only is not None:
+            chosen = only[samples]
+            samples, p, n, front, material = (samples[chosen], p[chosen], n[chosen],
+                                              front[chosen], material[chosen])
         data = ShadingInput(
             positions=p, normals=n, faces=np.zeros((0, 3), np.int64), material_ids=material,
             vertex_material=material, front=front_table, back=back_table, lights=lights,

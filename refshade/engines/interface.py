@@ -53,8 +53,9 @@ class Engine(RasterSteps, Protocol):
 
     def shade_band(self, data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
                    width: int, method: str, flat: str, clear: np.ndarray,
-                   flaws: int = 0) -> np.ndarray:
-        """A band's samples shaded by ``method`` from each pixel's owner."""
+                   flaws: int = 0, at: np.ndarray | None = None) -> np.ndarray:
+        """A band's samples shaded by ``method`` from each pixel's owner (``at``: only those
+        samples, in that order)."""
 
     def shade_points(self, data: ShadingInput, front_facing: np.ndarray,
                      flaws: int = 0) -> np.ndarray:

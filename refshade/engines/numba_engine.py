@@ -258,7 +258,7 @@ def _phong_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, row: i
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _phong_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
+def _phong_pixels(at: np.ndarray, owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
                   planes: np.ndarray, origin: np.ndarray, use_back: np.ndarray, faces: np.ndarray,
                   material_ids: np.ndarray, clear: np.ndarray, image: np.ndarray,
                   attributes: np.ndarray, front: MaterialArrays, back: MaterialArrays,
@@ -267,15 +267,17 @@ def _phong_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarra
                   gate: float, flaws: int) -> None:  # pragma: no cover - compiled
     """Phong shading straight into a band of the image: each pixel's owning set-up triangle
     (``owner``, -1 for none: the clear colour), its weights (:func:`_weights_at`) and
-    :func:`_phong_at`, with no fragment arrays between."""
-    for p in prange(owner.shape[0]):
+    :func:`_phong_at`, with no fragment arrays between; only the samples ``at`` (their
+    indices in the band, written in that order), or every sample where ``at`` is empty."""
+    for q in prange(at.shape[0] if at.shape[0] else owner.shape[0]):
+        p = at[q] if at.shape[0] else q
         t = owner[p]
         if t < 0:
-            image[p, 0], image[p, 1], image[p, 2] = clear[0], clear[1], clear[2]
+            image[q, 0], image[q, 1], image[q, 2] = clear[0], clear[1], clear[2]
             continue
         w0, w1, w2 = _weights_at(planes, slot[t], p % width + 0.5, first_row + p // width + 0.5)
         f = origin[t]
-        image[p, 0], image[p, 1], image[p, 2] = _phong_at(
+        image[q, 0], image[q, 1], image[q, 2] = _phong_at(
             w0, w1, w2, faces[f, 0], faces[f, 1], faces[f, 2], material_ids[f], use_back[t],
             attributes, front, back, colors, slots_front, slots_back, lights, a_cs,
             local_viewer, phong_model, gate, flaws)
@@ -395,37 +397,39 @@ def _blend_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, lit: n
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _gouraud_pixels(owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
+def _gouraud_pixels(at: np.ndarray, owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
                     planes: np.ndarray, origin: np.ndarray, use_back: np.ndarray,
                     faces: np.ndarray, lit_front: np.ndarray, lit_back: np.ndarray, clamp: bool,
                     clear: np.ndarray, image: np.ndarray) -> None:  # pragma: no cover - compiled
     """Gouraud's blend straight into a band of the image (see :func:`_phong_pixels`);
     ``lit_front`` / ``lit_back`` the lit vertices of either side."""
-    for p in prange(owner.shape[0]):
+    for q in prange(at.shape[0] if at.shape[0] else owner.shape[0]):
+        p = at[q] if at.shape[0] else q
         t = owner[p]
         if t < 0:
-            image[p, 0], image[p, 1], image[p, 2] = clear[0], clear[1], clear[2]
+            image[q, 0], image[q, 1], image[q, 2] = clear[0], clear[1], clear[2]
             continue
         w0, w1, w2 = _weights_at(planes, slot[t], p % width + 0.5, first_row + p // width + 0.5)
         f = origin[t]
         lit = lit_back if use_back[t] else lit_front
         for k in range(3):
-            image[p, k] = _blend_at(w0, w1, w2, faces[f, 0], faces[f, 1], faces[f, 2], lit, k, clamp)
+            image[q, k] = _blend_at(w0, w1, w2, faces[f, 0], faces[f, 1], faces[f, 2], lit, k, clamp)
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def _flat_pixels(owner: np.ndarray, origin: np.ndarray, use_back: np.ndarray,
+def _flat_pixels(at: np.ndarray, owner: np.ndarray, origin: np.ndarray, use_back: np.ndarray,
                  colour_front: np.ndarray, colour_back: np.ndarray, clear: np.ndarray,
                  image: np.ndarray) -> None:  # pragma: no cover - compiled
     """Constant shading straight into a band of the image: the owning face's colour."""
-    for p in prange(owner.shape[0]):
+    for q in prange(at.shape[0] if at.shape[0] else owner.shape[0]):
+        p = at[q] if at.shape[0] else q
         t = owner[p]
         if t < 0:
-            image[p, 0], image[p, 1], image[p, 2] = clear[0], clear[1], clear[2]
+            image[q, 0], image[q, 1], image[q, 2] = clear[0], clear[1], clear[2]
             continue
         colour = colour_back if use_back[t] else colour_front
         f = origin[t]
-        image[p, 0], image[p, 1], image[p, 2] = colour[f, 0], colour[f, 1], colour[f, 2]
+        image[q, 0], image[q, 1], image[q, 2] = colour[f, 0], colour[f, 1], colour[f, 2]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -782,7 +786,8 @@ def _lighting(d: ShadingInput) -> tuple[MaterialArrays, MaterialArrays, LightArr
 
 
 def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range, width: int,
-               method: str, flat: str, clear: np.ndarray, flaws: int = 0) -> np.ndarray:
+               method: str, flat: str, clear: np.ndarray, flaws: int = 0,
+               at: np.ndarray | None = None) -> np.ndarray:
     """:func:`refshade.engines.numpy_engine.shade_band` with no fragment arrays: each pixel's
     owner (the depth test) is shaded straight into the band's image by a per-pixel kernel.
     What is per vertex or per face (Gouraud's lit vertices, flat colours) is lit in NumPy
@@ -793,11 +798,13 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
     from ..shading import distinct, face_colors, lit_vertices
 
     if data.color_index:
-        return numpy_engine.shade_band(data, setup, owner, rows, width, method, flat, clear, flaws)
+        return numpy_engine.shade_band(data, setup, owner, rows, width, method, flat, clear,
+                                       flaws, at)
     s = setup
-    image = np.empty((len(owner), 3))
+    chosen = np.zeros(0, dtype=np.int64) if at is None else np.ascontiguousarray(at, dtype=np.int64)
+    image = np.empty((len(owner) if at is None else len(chosen), 3))
     clear = np.ascontiguousarray(np.broadcast_to(clear, 3), dtype=np.float64)
-    kept = owned(owner, len(s.origin))
+    kept = owned(owner if at is None else np.ascontiguousarray(owner[chosen]), len(s.origin))
     use_back = np.ascontiguousarray(data.sides(s.front))
     faces_of_side = [] if method == "phong" else [
         distinct(s.origin[kept[side]], len(data.faces))[0] for side in (~use_back[kept], use_back[kept])]
@@ -808,7 +815,7 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
             colour[faces] = face_colors(data, faces, bool(back), flat, flaws) if len(faces) else 0.0
             colours.append(colour)
         front_colour, back_colour = _contiguous(*colours, dtype=np.float64)
-        _flat_pixels(owner, s.origin, use_back, front_colour, back_colour, clear, image)
+        _flat_pixels(chosen, owner, s.origin, use_back, front_colour, back_colour, clear, image)
         return image
     slot = np.empty(len(s.origin), dtype=np.int64)
     slot[kept] = np.arange(len(kept))
@@ -818,12 +825,12 @@ def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range,
         lit = [lit_vertices(data, data.faces[f], bool(back), flaws)
                for back, f in enumerate(faces_of_side)]
         lit_front, lit_back = _contiguous(*lit, dtype=np.float64)
-        _gouraud_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
+        _gouraud_pixels(chosen, owner, width, rows.start, slot, planes, s.origin, use_back, faces,
                         lit_front, lit_back, True, clear, image)
         return image
     tracked = data.colors is not None
     front_table, back_table, lights, a_cs, local_viewer, phong_model, gate = _lighting(data)
-    _phong_pixels(owner, width, rows.start, slot, planes, s.origin, use_back, faces,
+    _phong_pixels(chosen, owner, width, rows.start, slot, planes, s.origin, use_back, faces,
                   np.ascontiguousarray(data.material_ids), clear, image,
                   np.ascontiguousarray(data.vertex_attributes), front_table, back_table,
                   np.ascontiguousarray(data.colors) if tracked else np.zeros((0, 3)),

@@ -45,10 +45,16 @@ def shade_fragments(data: ShadingInput, fragments: Fragments, rows: range, width
 
 
 def shade_band(data: ShadingInput, setup: Setup, owner: np.ndarray, rows: range, width: int,
-               method: str, flat: str, clear: np.ndarray, flaws: int = 0) -> np.ndarray:
+               method: str, flat: str, clear: np.ndarray, flaws: int = 0,
+               at: np.ndarray | None = None) -> np.ndarray:
     """(len(rows) * width, 3): the band's samples shaded by ``method`` from each pixel's owner
     (``owner``, :func:`owners`), ``flat`` the constant shading's mode, ``flaws`` the
-    equation's :class:`~refshade.engines.records.Flaw` switches."""
+    equation's :class:`~refshade.engines.records.Flaw` switches; with ``at`` (sample indices
+    in the band), (len(at), 3): those samples alone, the others' fragments never made."""
+    if at is not None:
+        alone = np.full(len(owner), -1, dtype=owner.dtype)
+        alone[at] = owner[at]
+        return shade_band(data, setup, alone, rows, width, method, flat, clear, flaws)[at]
     fragments = _raster.fragments_of(setup, owner, rows, width, _raster.NUMPY_STEPS)
     return shade_fragments(data, fragments, rows, width, method, flat, clear, flaws)
 

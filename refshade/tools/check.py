@@ -46,6 +46,7 @@ from ..verify.judge import (
     judge,
     jumps,
 )
+from ..verify.tiles import OnTiles, on_tiles
 from ..verify.verdict import BackgroundFailure, BackgroundOff, Failure, most_common
 from . import words
 from .options import ALPHA_CHOICES, AlphaMode
@@ -326,16 +327,23 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     enveloped = not strict and not judged.passed
     if enveloped or (diagnose and not judged.passed):
         _room_for_a_failing_check(scene, enveloped)
+    tiled: OnTiles | None = None
     if enveloped:
         with part(0.1, 0.2):
             if sampled is None:
                 sampled = sample(scene)
             own = reference.image if stored_reference is None else sampled.shade().image
-            bounds = envelope(sampled, own, encoding, theirs.bits, theirs.values,
-                              onto=None if stored_reference is None else ours)
-        judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
+            onto = None if stored_reference is None else ours
+            # a clearly failing image: the envelope (and the diagnosis) on tiles alone
+            tiled = on_tiles(sampled, own, ours, theirs.values, encoding, theirs.bits, obj,
+                             smooth, tolerance, share, judged, onto)
+            if tiled is None:
+                bounds = envelope(sampled, own, encoding, theirs.bits, theirs.values, onto=onto)
+                judged = judge(theirs.values, bounds, theirs.bits, obj, smooth, tolerance, share)
+            else:
+                bounds = tiled.bounds
     difference, levels = judged.difference, judged.levels
-    failures: list[Failure] = list(judged.failures)
+    failures: list[Failure] = list(judged.failures if tiled is None else tiled.failures)
     nb = int(background.sum())
     background_within = float(np.mean(levels[background] <= tolerance)) if nb else 1.0
     scene_background = tuple(int(v) for v in to_8bit(encode(scene.image.background, encoding)))
@@ -348,8 +356,10 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     linear_difference = difference[obj] / 255.0
     outline = band | (obj & ~smooth)
     verdict = Verdict(
-        failures=tuple(failures), object_pixels=n, share_within=judged.within,
-        max_levels=float(levels[obj].max()) if n else 0.0, bias=judged.bias,
+        failures=tuple(failures), object_pixels=n,
+        share_within=judged.within if tiled is None else tiled.within,
+        max_levels=float(levels[obj].max()) if n else 0.0,
+        bias=judged.bias if tiled is None else tiled.bias,
         regions=judged.regions, background_pixels=nb, background_share_within=background_within,
         background_theirs=theirs_background,
         background_scene=scene_background, background_off=background_off,
@@ -360,20 +370,29 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         mean_abs=float(np.mean(np.abs(linear_difference))) if n else 0.0,
         smooth_pixels=int(smooth.sum()), bits=theirs.bits, encoding=encoding, size=expected,
         renders=bounds.renders, freedoms=tuple(bounds.freedoms), strict=strict,
-        enveloped=enveloped, notes=(alpha_note,) if alpha_note else (), smooth=smooth)
+        enveloped=enveloped, notes=(alpha_note,) if alpha_note else (), smooth=smooth,
+        estimated=None if tiled is None else tiled.estimate)
     if diagnose and verdict.object_failed:
         from ..verify.diagnose import diagnose as rank
         from ..verify.passes import Passes
         from ..verify.terms import term_split
 
         theirs_linear = decode(theirs.values, encoding)
-        passes = Passes(scene, sampled)
+        if tiled is None:
+            passes = Passes(scene, sampled)
+            suspect = Suspect(theirs.values, bounds, ours, encoding, theirs.bits, obj, smooth,
+                              tolerance, share, judged)
+            own, judged_obj = reference.image, obj
+        else:
+            passes = Passes(scene, sampled, tiled.tiles)
+            suspect = Suspect(tiled.values, bounds, tiled.ours, encoding, theirs.bits, tiled.obj,
+                              tiled.smooth, tolerance, share, tiled.judged)
+            own, judged_obj = tiled.own, tiled.obj
+            theirs_linear = tiled.tiles.mosaic(theirs_linear)
         with part(0.2, 0.35):
-            terms = term_split(scene, reference.image, theirs_linear, obj, passes)
+            terms = term_split(scene, own, theirs_linear, judged_obj, passes)
         with part(0.35, 1.0):
-            diagnosis = rank(scene, reference.image, passes,
-                             Suspect(theirs.values, bounds, ours, encoding, theirs.bits,
-                                     obj, smooth, tolerance, share, judged), terms=terms)
+            diagnosis = rank(scene, own, passes, suspect, terms=terms)
         verdict = dataclasses.replace(verdict, terms=terms, diagnosis=tuple(diagnosis),
                                       diagnosed=True)
     return verdict

@@ -21,6 +21,7 @@ from ..verify.verdict import (
     ShareFailure,
     TermGroup,
     TermSplit,
+    TileEstimate,
 )
 
 if TYPE_CHECKING:
@@ -214,6 +215,8 @@ def report(verdict: Verdict) -> str:
     else:
         lines.append(f"compared with the conformance envelope: {v.renders} renders"
                      + (f" ({', '.join(v.freedoms)})" if v.freedoms else " (no freedom applies)"))
+    if v.estimated is not None:
+        lines.append(estimate_text(v.estimated))
     lines += [f"fails: {reason}" for reason in reasons(v)]
     if not v.passed:
         lines += diagnosis_lines(v)
@@ -223,6 +226,14 @@ def report(verdict: Verdict) -> str:
                          f"{100 * v.terms.explained:.0f} % of the object's difference)")
     lines.append("PASS" if v.passed else "FAIL")
     return "\n".join(lines)
+
+
+def estimate_text(e: TileEstimate) -> str:
+    """What judging on tiles (:mod:`refshade.verify.tiles`) makes of the verdict's numbers."""
+    return (f"fails for certain on {e.tiles} tiles of {e.side}x{e.side} pixels ({e.judged:,} of "
+            f"the {e.of:,} pixels judged), where the envelope and the diagnosis were shaded: "
+            f"the share within is estimated to +-{100 * e.bound:.2f} % (95 %), the bias and "
+            "the diagnosis's shares are estimates, the maps are against refshade's render")
 
 
 def as_json(verdict: Verdict, flip: float | None = None) -> dict[str, object]:
@@ -249,6 +260,10 @@ def as_json(verdict: Verdict, flip: float | None = None) -> dict[str, object]:
         "regions": [vars(r) for r in v.regions],
         "envelope": {"strict": v.strict, "needed": v.enveloped,
                      "renders": v.renders, "freedoms": list(v.freedoms)},
+        "estimated": None if v.estimated is None else {
+            "tiles": v.estimated.tiles, "tile_pixels": v.estimated.side,
+            "judged_pixels": v.estimated.judged, "of": v.estimated.of,
+            "share_within_bound": v.estimated.bound},
         "diagnosis": [explanation_json(e) for e in v.diagnosis],
         "explained_by": None if not v.causes else v.causes[0].id,
         "terms": None if v.terms is None else split_json(v.terms),

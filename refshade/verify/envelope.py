@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._pipeline import Sampled
+from .._pipeline import Sampled, TileSet
 from ..encoding import encode
 from ..engines.records import Rules
 from ..image import channel_max, quantise
@@ -235,12 +235,17 @@ def stored(image: np.ndarray, encoding: str, bits: int | None) -> np.ndarray:
 
 def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
              bits: int | None, values: np.ndarray | None = None,
-             onto: np.ndarray | None = None) -> Envelope:
+             onto: np.ndarray | None = None, tiles: TileSet | None = None) -> Envelope:
     """The envelope of ``sampled``'s scene (``reference``: its render under refshade's own
     rules, at hand) as an image of ``encoding`` and ``bits`` stores it, matched to the
     image under test ``values`` (stored) where given; with ``onto`` (stored), every render
     moved by its difference from the reference onto that image (a stored reference's
-    envelope)."""
+    envelope). With ``tiles``, on those alone: ``reference``, ``values`` and ``onto`` are
+    their mosaics, and so is every render (:meth:`Sampled.shade_tiles`)."""
+    def shaded(of: Sampled, change: Callable[[ShadingInput], ShadingInput] | None = None
+               ) -> np.ndarray:
+        return of.shade(change).image if tiles is None else of.shade_tiles(tiles, change)
+
     first = stored(reference, encoding, bits)
     rules, freedoms = envelope_rules(sampled)
     centre = first
@@ -274,7 +279,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
                 and rasterised[coverage].same_owners(rasterised[untied.same_coverage_as])):
             image = made[untied]
         else:
-            image = widen(rasterised[coverage].under(rule).shade().image)
+            image = widen(shaded(rasterised[coverage].under(rule)))
         made[rule] = image
         if rule == linear:
             beside[rule] = image
@@ -283,7 +288,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
     if depth is not None and not depth.same_owners(sampled):
         # only where surfaces lie within 2^-16 of each other does the coarse buffer decide
         # otherwise: coincident or touching surfaces, closed meshes along their outlines
-        widen(depth.shade().image)
+        widen(shaded(depth))
         renders += 1
         freedoms = freedoms + ["depth-16-bit"]
     spread = None
@@ -292,9 +297,9 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
         spread = (low.copy(), high.copy())
         gated, centres = [], []
         for rule, centre_of_rule in beside.items():
-            shaded = rasterised[rule.same_coverage_as].under(rule)
+            gate_base = rasterised[rule.same_coverage_as].under(rule)
             for gate in (-GATE_PRECISION, GATE_PRECISION):
-                gated.append(widen(shaded.shade(_gated(gate)).image))
+                gated.append(widen(shaded(gate_base, _gated(gate))))
                 centres.append(centre_of_rule)
                 renders += 1
         # beside the render of its own interpolation a gate decides only a few pixels;

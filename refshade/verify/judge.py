@@ -115,7 +115,7 @@ def mean_shift(difference: np.ndarray) -> tuple[float, ...]:
     return tuple(float(b) for b in difference.mean(axis=0)) if len(difference) else (0.0, 0.0, 0.0)
 
 
-def _broken(within: float, bias: tuple[float, ...], share: float, tolerance: float,
+def broken(within: float, bias: tuple[float, ...], share: float, tolerance: float,
             of: Literal["pixels", "colours"], region: Region | None = None) -> tuple[Failure, ...]:
     """The rules broken, in the order they are said: the share, a region (images only), the
     bias."""
@@ -139,7 +139,7 @@ def judge_colours(ours: np.ndarray, theirs: np.ndarray, tolerance: float, share:
     within, bias = share_within(levels, tolerance), mean_shift(difference)
     worst = int(np.argmax(levels)) if len(levels) else 0
     return (within, float(levels.max()) if len(levels) else 0.0, worst, np.asarray(bias),
-            _broken(within, bias, share, tolerance, "colours"))
+            broken(within, bias, share, tolerance, "colours"))
 
 
 def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarray,
@@ -158,7 +158,7 @@ def judge(values: np.ndarray, bounds: Envelope, bits: int | None, obj: np.ndarra
     regions = failing_regions(failing)
     blob = regions[0] if regions and regions[0].eroded else None
     return Judgement(difference, levels, failing, within, bias, regions,
-                     _broken(within, bias, share, tolerance, "pixels", blob))
+                     broken(within, bias, share, tolerance, "pixels", blob))
 
 
 ROUNDING_LEVELS = 1.0

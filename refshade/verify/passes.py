@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._pipeline import Sampled, render, sample, with_overrides
+from .._pipeline import Sampled, TileSet, render, sample, with_overrides
 from ..engines.records import Rules
 from ..scene import Scene
 from ..shading import ShadingInput
@@ -78,16 +78,23 @@ class Passes:
     under the 50 % bar.)
     """
 
-    def __init__(self, scene: Scene, sampled: Sampled | None = None):
-        self.scene = scene
+    def __init__(self, scene: Scene, sampled: Sampled | None = None, tiles: TileSet | None = None):
+        self.scene, self.tiles = scene, tiles
         self.sampled = sample(scene) if sampled is None else sampled
         self._rasterised: Sampled | None = None if scene.shading.method == "exact" else self.sampled
         self._under: dict[tuple[bool, Rules], Sampled] = {}
 
     def variants(self, requests: dict[str, tuple[Change | None, int]]) -> dict[str, Image]:
         """Terms' images, each the inputs changed and the equation flawed."""
-        return {name: self.sampled.shade(change, flaws=flaws).image
+        return {name: self._shaded(self.sampled, change, flaws=flaws)
                 for name, (change, flaws) in requests.items()}
+
+    def _shaded(self, base: Sampled, change: Change | None, method: str | None = None,
+                flat: str | None = None, flaws: int = 0) -> Image:
+        """``base`` shaded: the whole image, or the mosaic of the tiles the passes are on."""
+        if self.tiles is None:
+            return base.shade(change, method=method, flat=flat, flaws=flaws).image
+        return base.shade_tiles(self.tiles, change, method=method, flat=flat, flaws=flaws)
 
     def _base(self, rasterised: bool, rules: Rules | None) -> Sampled:
         if rasterised and self._rasterised is None:
@@ -104,8 +111,12 @@ class Passes:
 
     def image(self, recipe: Recipe, reference: Image) -> Image:
         """The image ``recipe`` makes (``reference``: the scene's own render, for a recipe
-        that only writes it wrongly)."""
+        that only writes it wrongly; with tiles, every image is their mosaic, ``reference``
+        too: the catalogue's image steps are per pixel or a vertical flip, which the
+        mosaic keeps, :mod:`refshade.verify.tiles`)."""
         if recipe.scene is not None:
+            if self.tiles is not None:
+                return self._shaded(sample(recipe.scene), None)
             return render(recipe.scene)
         if recipe.change is None and not recipe.flaws and recipe.method is None \
                 and recipe.rules is None:
@@ -113,5 +124,5 @@ class Passes:
         else:
             base = self._base(recipe.method is not None and self.sampled.exact, recipe.rules)
             method, flat = recipe.method or (None, None)
-            shaded = base.shade(recipe.change, method=method, flat=flat, flaws=recipe.flaws).image
+            shaded = self._shaded(base, recipe.change, method, flat, recipe.flaws)
         return shaded if recipe.image is None else recipe.image(shaded)

@@ -190,6 +190,20 @@ class TermSplit:
 # -- the verdict -----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
+class TileEstimate:
+    """A clearly failing image judged on a sample of tiles (:mod:`refshade.verify.tiles`):
+    ``tiles`` of ``side`` x ``side`` pixels holding ``judged`` of the image's ``of`` judged
+    pixels; the within share and the diagnosis's shares are estimates there, the within
+    share to ``bound`` (1.96 standard errors)."""
+
+    tiles: int
+    side: int
+    judged: int
+    of: int
+    bound: float
+
+
+@dataclass(frozen=True)
 class Verdict:
     """An image judged against refshade's render of a scene (the conformance envelope's
     where needed), diagnosed where it fails."""
@@ -229,6 +243,7 @@ class Verdict:
     background_off: BackgroundOff | None = None   # the background's pixels beyond tolerance
     outline_pixels: int = 0                   # along outlines and colour jumps: not judged
     outline_off: int = 0                      # of those, beyond the tolerance (and envelope)
+    estimated: TileEstimate | None = None     # judged on tiles: the shares are estimates
 
     @property
     def passed(self) -> bool:
