@@ -1,6 +1,7 @@
 """False fails and false passes of ``refshade check`` over the catalogue (issue 25).
 
-    .venv/bin/python bench/verdict_rates.py [--quick] [--csv reports/verdict-rates.csv] [--size 640x480]
+    .venv/bin/python bench/verdict_rates.py [--quick] [--csv reports/verdict-rates.csv]
+                                            [--size 640x480] [--whole]
 
 Conformant renders: every catalogue scene (check, opengl, stiff, diffuse, povray) that the
 test suite's independent model rasteriser (``tests/model_raster.py``) can draw, in its own
@@ -135,7 +136,13 @@ def main() -> None:
                         "(shares to 4 decimals): to compare before and after a change")
     parser.add_argument("--size", help="WxH: the check scenes at this size, the conformant set "
                         "left out (at 640x480 a clearly failing image is judged on tiles)")
+    parser.add_argument("--whole", action="store_true", help="judge every image whole, never "
+                        "on tiles (refshade.verify.tiles): to compare the two")
     args = parser.parse_args()
+    if args.whole:
+        import refshade.tools.check as check_module
+
+        check_module.on_tiles = lambda *arguments, **options: None
 
     def load_check(path):
         scene = refshade.load_scene(path)

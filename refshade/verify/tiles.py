@@ -23,7 +23,8 @@ erosion by pixels one away, so neither reads a neighbouring tile.
 The shares the verdict and the diagnosis give are then estimates over the tiles' pixels.
 Their standard error is that of a ratio estimate over pairs drawn without replacement
 (cluster sampling: Cochran, *Sampling Techniques*, 3rd ed., section 6.5, eq. 6.13, with
-the finite-population correction); :meth:`Tiles.share_bound` gives 1.96 of them (95 %).
+the finite-population correction), estimated in strata of the difference from refshade's
+render (:data:`STRATA`); the bound given is 1.96 of them.
 """
 
 from __future__ import annotations
@@ -45,10 +46,14 @@ TILE = 16
 BORDER = 2
 """Pixels along a tile's sides that are shaded but not judged (a jump is decided two pixels
 away)."""
-PAIRS = 32
-"""Pairs of tiles drawn (64 tiles of 256 pixels: 16,384 shaded, up to 9,216 judged); an
+PAIRS = 24
+"""Pairs of tiles drawn (48 tiles of 256 pixels: 12,288 shaded, up to 6,912 judged); an
 image with fewer than :data:`AT_LEAST` times as many pairs holding judged pixels is judged
-whole (a sample would be most of it)."""
+whole (a sample would be most of it). Measured on the check scenes' mistaken renders at
+640 x 480 (``bench/verdict_rates.py --size 640x480`` against ``--whole``): 16, 24 and 32
+pairs all name the whole image's cause in every case; the within share fell outside its
+bound in 9 of 90, 4 of 89 and 4 of 96 verdicts judged on tiles; the failing check of the
+die took 0.43, 0.52 and 0.61 s (whole: 2.46 s, alternating in one process)."""
 AT_LEAST = 3
 SEED = 20261225
 
@@ -130,23 +135,58 @@ class Tiles:
         block = (np.arange(ss)[:, None] * width + np.arange(ss)[None, :]).ravel()
         return (y * ss * width + x * ss)[:, None] + block[None, :], at
 
-    def share_bound(self, failing: np.ndarray, judged: np.ndarray) -> float:
-        """1.96 standard errors of the failing share estimated from the mosaic's ``failing``
-        among its ``judged`` pixels (both (count * TILE, TILE)): a ratio estimate over the
-        pairs drawn (Cochran eq. 6.13, with the finite-population correction)."""
+    def ratio(self, part: np.ndarray, whole: np.ndarray) -> tuple[float, float]:
+        """The share ``part`` / ``whole`` (mosaic masks, (count * TILE, TILE), ``part`` within
+        ``whole``) and its variance as a ratio estimate over the pairs drawn (Cochran eq.
+        6.13, with the finite-population correction), never under that of a share of
+        ``(part + 1) / (whole + 2)`` among ``whole`` independent pixels (a share seen as 0
+        or 1 on the tiles is not known to be exactly that)."""
         k = self.count // 2
         tile = np.arange(self.count)
         pair = np.minimum(tile, self.count - 1 - tile)
-        per_tile_f = failing.reshape(self.count, -1).sum(axis=1)
-        per_tile_n = judged.reshape(self.count, -1).sum(axis=1)
-        f = np.bincount(pair, per_tile_f, minlength=k)
-        n = np.bincount(pair, per_tile_n, minlength=k)
-        if k < 2 or n.sum() == 0:
-            return 1.0
-        ratio = f.sum() / n.sum()
-        spread = float(np.sum((f - ratio * n) ** 2)) / (k - 1)
-        variance = (1.0 - k / self.pairs_in_image) * spread / (k * n.mean() ** 2)
-        return float(1.96 * np.sqrt(max(variance, 0.0)))
+        f = np.bincount(pair, part.reshape(self.count, -1).sum(axis=1), minlength=k)
+        n = np.bincount(pair, whole.reshape(self.count, -1).sum(axis=1), minlength=k)
+        total = float(n.sum())
+        if k < 2 or total == 0:
+            return 0.0, 0.25
+        share = float(f.sum()) / total
+        spread = float(np.sum((f - share * n) ** 2)) / (k - 1)
+        clustered = (1.0 - k / self.pairs_in_image) * spread / (k * n.mean() ** 2)
+        smoothed = (f.sum() + 1.0) / (total + 2.0)
+        return share, max(clustered, smoothed * (1.0 - smoothed) / total)
+
+
+STRATA = (1.0, 2.0, 4.0, 8.0)
+"""Levels beyond the tolerance against refshade's render that bound the strata in which the
+share the envelope brings within is estimated apart: the envelope's renders differ from
+refshade's by a few levels, so a pixel just beyond the tolerance is brought within far more
+often than one far beyond it (post-stratification: each stratum's count is known in the
+whole image, only its rate is estimated)."""
+
+
+def _rescued(tiles: Tiles, strict_levels: np.ndarray, smooth: np.ndarray,
+             rescued_t: np.ndarray, tolerance: float) -> tuple[float, float]:
+    """The share of the image's judged pixels (``smooth``) that fail against refshade's
+    render (``strict_levels``, (H, W)) and that the envelope brings within, estimated from
+    the tiles' (``rescued_t``, mosaic) stratum by stratum (:data:`STRATA`), and 1.96
+    standard errors of it."""
+    excess = strict_levels - tolerance
+    excess_t = tiles.mosaic(excess)
+    smooth_t = tiles.mosaic(smooth) & tiles.inner()
+    edges = (0.0, *STRATA, np.inf)
+    judged = max(int(smooth.sum()), 1)
+    estimate = variance = 0.0
+    for low, high in zip(edges[:-1], edges[1:]):
+        stratum = smooth & (excess > low) & (excess <= high)
+        count = int(stratum.sum())
+        if not count:
+            continue
+        stratum_t = smooth_t & (excess_t > low) & (excess_t <= high)
+        rate, rate_variance = tiles.ratio(rescued_t & stratum_t, stratum_t)
+        weight = count / judged
+        estimate += weight * rate
+        variance += weight ** 2 * rate_variance
+    return estimate, 1.96 * float(np.sqrt(variance))
 
 
 TRIED_FROM = 0.01
@@ -211,7 +251,8 @@ def on_tiles(sampled: Sampled, own: np.ndarray, ours: np.ndarray, values: np.nda
     # the whole image's share within refshade's render is known; the envelope's part, the
     # pixels it brings within (a few along edges, where it spreads), is what is estimated
     rescued = smooth_t & (mosaic(strict.levels) > tolerance) & ~failing
-    within = strict.within + float(rescued.sum()) / max(int(smooth_t.sum()), 1)
+    brought, bound = _rescued(tiles, strict.levels, smooth, rescued, tolerance)
+    within = strict.within + brought
     # the bias likewise: refshade's render's, moved by the envelope's part on the tiles
     moved = mean_shift(judged.difference[smooth_t] - mosaic(strict.difference)[smooth_t])
     bias = tuple(b + m for b, m in zip(strict.bias, moved))
@@ -219,6 +260,6 @@ def on_tiles(sampled: Sampled, own: np.ndarray, ours: np.ndarray, values: np.nda
     if judged.regions and judged.regions[0].eroded and strict.regions and strict.regions[0].eroded:
         blob = strict.regions[0]
     estimate = TileEstimate(tiles.count, TILE, int(smooth_t.sum()), judged_count,
-                            tiles.share_bound(rescued, smooth_t))
+                            bound)
     return OnTiles(tiles, values_t, ours_t, own_t, obj_t, smooth_t, bounds, judged, within,
                    broken(within, bias, share, tolerance, "pixels", blob), bias, estimate)

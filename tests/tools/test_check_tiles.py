@@ -19,7 +19,7 @@ from refshade.engines.records import Rules
 from refshade.tools import check as check_module
 from refshade.tools.check import check_image, sample
 from refshade.verify.catalogue import recipes
-from refshade.verify.tiles import BORDER, TILE, Tiles
+from refshade.verify.tiles import BORDER, PAIRS, TILE, Tiles
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
@@ -94,17 +94,19 @@ def test_a_clearly_failing_die_is_judged_on_tiles_within_its_bound(monkeypatch):
     assert not tiled.passed and not full.passed
     assert tiled.estimated is not None and full.estimated is None
     e = tiled.estimated
-    assert e.tiles == 64 and 0 < e.judged < e.of == full.smooth_pixels
+    assert e.tiles == 2 * PAIRS and 0 < e.judged < e.of == full.smooth_pixels
     # the within share to the bound it states (1.96 standard errors: a 95 % bound; this
     # image's draw is fixed, so the test is deterministic)
     assert abs(tiled.share_within - full.share_within) <= e.bound, (tiled.share_within,
                                                                      full.share_within, e)
-    # the bias: refshade's render's, moved by the envelope's part on the tiles; that part
-    # is a fraction of a level here, so the estimate is within a tenth of one
-    np.testing.assert_allclose(tiled.bias, full.bias, atol=0.1)
+    # the bias: refshade's render's (exact), moved by the envelope's part estimated on the
+    # tiles; that part is a fraction of a level (the envelope's renders differ from
+    # refshade's by a level or two where they differ), so the estimate is within a third
+    # of the bias bound (0.75 levels) of the whole image's
+    np.testing.assert_allclose(tiled.bias, full.bias, atol=0.25)
     assert [type(f) for f in tiled.failures] == [type(f) for f in full.failures]
-    assert tiled.as_json()["estimated"]["tiles"] == 64 and full.as_json()["estimated"] is None
-    assert "fails for certain on 64 tiles" in tiled.report()
+    assert tiled.as_json()["estimated"]["tiles"] == 2 * PAIRS and full.as_json()["estimated"] is None
+    assert f"fails for certain on {2 * PAIRS} tiles" in tiled.report()
 
 
 @pytest.mark.parametrize("path, mistake", [("check/die.toml", "ambient-missing"),
