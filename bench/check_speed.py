@@ -60,20 +60,32 @@ def wrong(image: np.ndarray) -> np.ndarray:
 
 
 def warm_checks(lines, die, tmp):
+    import refshade.tools.check as check_module
+
     start_compiled_engine()
     ours = refshade.render(die)
     passing = median_of(lambda: check_image(die, ours))
     failing = median_of(lambda: check_image(die, wrong(ours)))
-    lines.append(f"  check of the 640x480 die, warm: passing {passing:.3f} s (target <= 0.15 s), "
-                 f"failing with the diagnosis and the term split {failing:.3f} s (target <= 0.5 s)")
+    on_tiles = check_module.on_tiles
+    check_module.on_tiles = lambda *arguments, **options: None
+    try:
+        whole = median_of(lambda: check_image(die, wrong(ours)))
+    finally:
+        check_module.on_tiles = on_tiles
+    lines.append(f"  check of the 640x480 die, warm: passing {passing:.3f} s, failing with the "
+                 f"diagnosis and the term split {failing:.3f} s (target <= 0.5 s; judged whole, "
+                 f"without tiles: {whole:.3f} s, {whole / failing:.1f}x)")
     refshade.save_image(ours, tmp / "die.png")
     refshade.save_image(wrong(ours), tmp / "wrong.png")
     scene = str(ROOT / "scenes" / "die.toml")
+    render = cold(["render", scene, "-o", str(tmp / "cold.png")])
     ok = cold(["check", scene, str(tmp / "die.png")])
     bad = cold(["check", scene, str(tmp / "wrong.png"), "--no-diff"])
     sheet = cold(["check", scene, str(tmp / "wrong.png"), "--diff", str(tmp / "sheet.png")])
-    lines.append(f"  the same from the command line, cold: passing {ok:.2f} s (target <= 1.2 s), "
-                 f"failing {bad:.2f} s (target <= 2.0 s; {sheet:.2f} s writing the difference sheet)")
+    lines.append(f"  the same from the command line, cold, against one cold render ({render:.2f} s): "
+                 f"passing {ok:.2f} s, {ok / render:.2f}x (target <= 1.5x); failing with the "
+                 f"difference sheet {sheet:.2f} s, {sheet / render:.2f}x (target <= 2.5x; "
+                 f"{bad:.2f} s without it)")
 
 
 def manifest(lines, tmp):
@@ -91,7 +103,7 @@ def manifest(lines, tmp):
     (tmp / "cases.toml").write_text("".join(cases))
     seconds = cold(["check", "--manifest", str(tmp / "cases.toml")], repeats=1)
     lines.append(f"  check --manifest of 100 cases (the catalogue at 320x240, 33 failing): "
-                 f"{seconds:.1f} s (target <= 30 s)")
+                 f"{seconds:.1f} s (target <= 10 s)")
 
 
 REPEATED = """
@@ -149,7 +161,7 @@ def contention(lines):
 
 def check_section(lines):
     lines.append("")
-    lines.append("targets of issue 24 (check in a fraction of a second), measured in this run:")
+    lines.append("targets of issues 24 and 38 (a failing check in half a second), measured in this run:")
     die = refshade.builtin_scene("die")
     with tempfile.TemporaryDirectory(prefix="refshade-bench-") as folder:
         tmp = Path(folder)
