@@ -29,7 +29,7 @@ import numpy as np
 from .._pipeline import Rendered, Sampled, sample, with_overrides
 from .._progress import part
 from ..encoding import Encoding, decode, encode
-from ..engines.lifecycle import start_compiled_engine
+from ..engines.lifecycle import start_compiled_engine, started
 from ..image import (
     read_alpha,
     read_image,
@@ -300,11 +300,6 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         raise CheckError(f"{theirs.name}: {theirs.size[0]}x{theirs.size[1]} pixels, the scene is "
                          f"{expected[0]}x{expected[1]} (render at the image's size with "
                          "--size image)")
-    # checks come many to a process, and a failing one's diagnosis is 15 to 20 shading
-    # passes: the compiled engine, started without warming (each kernel loads when first
-    # called, so a single check loads only its scene's)
-    if scene.shading.engine == "auto":
-        start_compiled_engine(warm=False)
     sampled: Sampled | None = None
     stored_reference = reference
     if reference is None:
@@ -327,6 +322,13 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
     enveloped = not strict and not judged.passed
     if enveloped or (diagnose and not judged.passed):
         _room_for_a_failing_check(scene, enveloped)
+        # a failing check is 20 to 50 shading passes: worth the compiled engine's start
+        # (started without warming: each kernel loads when first called, so a single check
+        # loads only its scene's), which a passing one, a render and a comparison, is not
+        # (``auto``'s own choice draws it); the samples are found again by that engine
+        if scene.shading.engine == "auto" and not started() and start_compiled_engine(warm=False) \
+                and sampled is not None:
+            sampled = sample(scene)
     tiled: OnTiles | None = None
     if enveloped:
         with part(0.1, 0.2):
