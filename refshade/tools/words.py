@@ -204,7 +204,7 @@ def report(verdict: Verdict) -> str:
         lines.append(f"outlines and colour jumps (coverage, not judged): {v.outline_off} "
                      f"of {v.outline_pixels} pixels differ by more than "
                      f"{v.tolerance:g} levels"
-                     + (" beyond the envelope" if v.enveloped else ""))
+                     + (" beyond the envelope" if v.enveloped and v.estimated is None else ""))
     if v.regions:
         lines.append(f"largest failing region: {region_text(v.regions[0])}"
                      + (f" ({len(v.regions)} regions)" if len(v.regions) > 1 else ""))

@@ -47,14 +47,16 @@ BORDER = 2
 """Pixels along a tile's sides that are shaded but not judged (a jump is decided two pixels
 away)."""
 PAIRS = 24
-"""Pairs of tiles drawn (48 tiles of 256 pixels: 12,288 shaded, up to 6,912 judged); an
-image with fewer than :data:`AT_LEAST` times as many pairs holding judged pixels is judged
-whole (a sample would be most of it). Measured on the check scenes' mistaken renders at
+"""Pairs of tiles drawn (48 tiles of 256 pixels: 12,288 shaded, up to 6,912 judged); a
+smaller image draws as many as a third of the pairs holding judged pixels, at least
+:data:`FEWEST` (a smaller one is judged whole: a sample would be most of it, or too few
+pairs to estimate a share's error from). Measured on the check scenes' mistaken renders at
 640 x 480 (``bench/verdict_rates.py --size 640x480`` against ``--whole``): 16, 24 and 32
 pairs all name the whole image's cause in every case; the within share fell outside its
 bound in 9 of 90, 4 of 89 and 4 of 96 verdicts judged on tiles; the failing check of the
 die took 0.43, 0.52 and 0.61 s (whole: 2.46 s, alternating in one process)."""
 AT_LEAST = 3
+FEWEST = 16
 SEED = 20261225
 
 
@@ -81,7 +83,8 @@ class Tiles:
                 if (judged[y:y + TILE, x:x + TILE] & inner).any() \
                         or (judged[mirror:mirror + TILE, x:x + TILE] & inner).any():
                     candidates.append((y, x))
-        if len(candidates) < AT_LEAST * pairs:
+        pairs = min(pairs, len(candidates) // AT_LEAST)
+        if pairs < FEWEST:
             return None
         rng = np.random.default_rng(SEED)
         drawn = sorted(rng.choice(len(candidates), size=pairs, replace=False))

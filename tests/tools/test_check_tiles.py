@@ -19,7 +19,7 @@ from refshade.engines.records import Rules
 from refshade.tools import check as check_module
 from refshade.tools.check import check_image, sample
 from refshade.verify.catalogue import recipes
-from refshade.verify.tiles import BORDER, PAIRS, TILE, Tiles
+from refshade.verify.tiles import AT_LEAST, BORDER, FEWEST, PAIRS, TILE, Tiles
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
@@ -44,7 +44,15 @@ def test_tiles_mirror_each_other_and_are_always_the_same():
     # a tile's inner pixels are its own, BORDER pixels from every side
     inner = tiles.inner().reshape(tiles.count, TILE, TILE)
     assert inner[0, BORDER:-BORDER, BORDER:-BORDER].all() and inner[0].sum() == (TILE - 2 * BORDER) ** 2
-    # an image with few tiles holding judged pixels is judged whole
+    # a smaller image draws a third of the pairs holding judged pixels (at least FEWEST);
+    # one with fewer is judged whole
+    middle = np.zeros((240, 320), dtype=bool)
+    middle[40:200, 60:260] = True     # 5 rows (y 32 to 96) of 14 tiles (x 48 to 256): 70 pairs
+    chosen = Tiles.choose(middle)
+    assert chosen.pairs_in_image == 70 and chosen.count == 2 * (70 // AT_LEAST) < 2 * PAIRS
+    narrow = np.zeros((240, 320), dtype=bool)
+    narrow[40:200, 100:220] = True    # 5 rows of 8 tiles: 40 pairs, a third under FEWEST
+    assert 40 // AT_LEAST < FEWEST and Tiles.choose(narrow) is None
     small = np.zeros((48, 64), dtype=bool)
     small[10:40, 10:50] = True
     assert Tiles.choose(small) is None
