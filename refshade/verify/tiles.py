@@ -126,11 +126,21 @@ class Tiles:
         inner[:, BORDER:TILE - BORDER, BORDER:TILE - BORDER] = True
         return inner.reshape(-1, TILE)
 
-    @functools.lru_cache(maxsize=64)         # noqa: B019 - a check's few tiles, each kept once
+    @functools.cached_property
+    def _bands(self) -> dict[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]]:
+        return {}
+
     def band_samples(self, rows: range, ss: int, width: int) -> tuple[np.ndarray, np.ndarray]:
         """For a band of sample ``rows`` (whole pixel rows) of an image ``width`` samples wide,
         the tiles' pixels in it: each one's ``ss`` x ``ss`` sample indices in the band, in
-        row order (k, ss * ss), and its flat position in the mosaic (k,)."""
+        row order (k, ss * ss), and its flat position in the mosaic (k,); kept per band (every
+        pass of a check asks again)."""
+        key = (rows.start, rows.stop, ss, width)
+        if key not in self._bands:
+            self._bands[key] = self._band_samples(rows, ss, width)
+        return self._bands[key]
+
+    def _band_samples(self, rows: range, ss: int, width: int) -> tuple[np.ndarray, np.ndarray]:
         pixel_rows, pixel_cols = self._index
         first, stop = rows.start // ss, rows.stop // ss
         at = np.flatnonzero((pixel_rows.ravel() >= first) & (pixel_rows.ravel() < stop))

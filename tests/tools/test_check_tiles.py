@@ -81,11 +81,11 @@ def test_a_tile_s_pixels_are_the_whole_render_s(engine, method, supersample):
     """Shading the tiles alone gives, bit for bit, the whole render's pixels there: under
     refshade's rules and under another tie rule and interpolation (an envelope member)."""
     pytest.importorskip(engine)
-    scene = with_overrides(refshade.builtin_scene("die"), width=320, height=240,
-                           supersample=supersample, method=method, engine=engine)
+    scene = with_overrides(refshade.builtin_scene("die"), supersample=supersample,
+                           method=method, engine=engine)
     sampled = sample(scene)
     whole_render = sampled.shade()
-    tiles = Tiles.choose(whole_render.coverage > 0, pairs=8)
+    tiles = Tiles.choose(whole_render.coverage > 0)
     assert tiles is not None
     np.testing.assert_array_equal(sampled.shade_tiles(tiles), tiles.mosaic(whole_render.image))
     if method != "exact":
