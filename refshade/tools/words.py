@@ -232,7 +232,7 @@ def estimate_text(e: TileEstimate) -> str:
     """What judging on tiles (:mod:`refshade.verify.tiles`) makes of the verdict's numbers."""
     return (f"fails for certain on {e.tiles} tiles of {e.side}x{e.side} pixels ({e.judged:,} of "
             f"the {e.of:,} pixels judged), where the envelope and the diagnosis were shaded: "
-            f"the share within is estimated to +-{100 * e.bound:.2f} % (95 %), the bias and "
+            f"the share within is estimated to +-{100 * e.bound:.2f} % (1.96 standard errors), the bias and "
             "the diagnosis's shares are estimates, the maps are against refshade's render")
 
 

@@ -187,6 +187,7 @@ def test_every_render_path_chooses_its_engine_once(monkeypatch):
     render each ask ``choose_engine`` once per scene they draw: every pass of one scene (the
     envelope's, the mistakes') is drawn by one engine."""
     from refshade import _pipeline, engines
+    from refshade.engines.lifecycle import start_compiled_engine
     from refshade.tools.check import check_image
     from refshade.tools.execution import Execution, render_tiled
 
@@ -196,6 +197,9 @@ def test_every_render_path_chooses_its_engine_once(monkeypatch):
         asked.append(scene.shading.method)
         return engines.choose_engine(scene)
 
+    # a failing check starts the compiled engine and finds its samples again with it: once
+    # started, every pass of a scene is drawn by the engine the scene was sampled with
+    start_compiled_engine(warm=False)
     monkeypatch.setattr(_pipeline, "choose_engine", counted)
     scene = refshade.builtin_scene()
     small = dict(width=64, height=48, supersample=1)

@@ -65,3 +65,26 @@ def test_lit_vertices_are_judged_from_a_file(tmp_path):
     assert not verdict.passed and "FAIL" in verdict.report()
     with pytest.raises(refshade.SceneError, match="check_vertices: share:"):
         refshade.check_vertices(SCENE, tmp_path / "ours.npy", share=3.0)
+
+
+def test_only_a_failing_check_starts_the_compiled_engine():
+    """A passing check is one render and a comparison, drawn by ``auto``'s own choice; a
+    failing one (the envelope and the diagnosis: tens of passes) starts numba. In a fresh
+    process, as a command-line check runs."""
+    pytest.importorskip("numba")
+    code = """
+import numpy as np, refshade
+from refshade.engines import lifecycle
+from refshade.tools.check import check_image
+lifecycle.auto_start(False)
+scene = refshade.builtin_scene("die")
+image = refshade.render(scene, width=160, height=120)
+from refshade._pipeline import with_overrides
+scene = with_overrides(scene, width=160, height=120)
+assert check_image(scene, image).passed
+print(lifecycle.started())
+assert not check_image(scene, np.clip(image * 1.2, 0, 1)).passed
+print(lifecycle.started())
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"], out.stderr
