@@ -240,11 +240,12 @@ def on_tiles(sampled: Sampled, own: np.ndarray, ours: np.ndarray, values: np.nda
     ``smooth`` and, on the tiles, more pixels fail against the envelope than the whole image
     may have fail: then it fails for certain. None otherwise (the whole image is needed).
 
-    The failures are the judge's on the tiles (:func:`refshade.verify.judge.judge`). The
-    within share is the whole image's against refshade's render plus the share the
-    envelope brings within, estimated on the tiles (a difference estimate: the known part
-    is not sampled), and so is the bias; a failing region is reported as the whole image's largest against
-    refshade's render, where the tiles hold a region too."""
+    The failures are the judge's rules (:func:`refshade.verify.judge.broken`) applied to the
+    whole image's estimates: the within share is the whole image's against refshade's
+    render plus the share the envelope brings within, estimated on the tiles (a difference
+    estimate: the known part is not sampled), and the bias likewise; a failing region is
+    the whole image's largest against refshade's render, reported where the tiles, judged
+    against the envelope (:func:`refshade.verify.judge.judge`), hold one too."""
     judged_count = int(smooth.sum())
     if 1.0 - strict.within < TRIED_FROM or not judged_count:
         return None
