@@ -31,6 +31,7 @@ from .._progress import part
 from ..encoding import Encoding, decode, encode
 from ..engines.lifecycle import start_compiled_engine, started
 from ..image import (
+    erode_square,
     read_alpha,
     read_image,
     silhouette_band,
@@ -135,6 +136,35 @@ FAILING_BYTES_PER_SAMPLE = 200
 the diagnosis's mistaken images (traced by tracemalloc on the die at 640 x 480, 1 to 3
 samples a side: 582, 1198 and 1975 bytes a pixel with the envelope; 534, 917 and 1412 with
 ``strict``), rounded up."""
+
+
+THUMBNAIL = 4
+"""The guess of :func:`_likely_failing` is drawn at 1 / THUMBNAIL of the image's size."""
+
+
+def _likely_failing(scene: Scene, values: np.ndarray, encoding: str, bits: int | None) -> bool:
+    """A guess, before refshade's render, of whether the stored image ``values`` fails: a
+    thumbnail (a quarter of the size each way, one sample a pixel, NumPy: a few tens of ms)
+    against the image's 4 x 4 means, off by more than 6 levels on a twentieth of the pixels
+    inside the object's outline and away from its colour jumps. It only decides when the
+    compiled engine starts (a wrong guess costs its start, never a verdict): a correct
+    image differs from a thumbnail by the shading's change across a block, a level or two
+    away from edges and highlights (no correct 640 x 480 render of the catalogue's 38
+    scenes is guessed failing)."""
+    from .._pipeline import render_detailed
+
+    height, width = values.shape[0] // THUMBNAIL, values.shape[1] // THUMBNAIL
+    if min(height, width) < 48:                    # a block would span the object's features
+        return False
+    small = with_overrides(scene, width=width, height=height, supersample=1, engine="numpy")
+    thumbnail = render_detailed(small, margins=False)
+    blocks = values[:height * THUMBNAIL, :width * THUMBNAIL, :3].reshape(
+        height, THUMBNAIL, width, THUMBNAIL, 3).mean(axis=(1, 3))
+    inside = erode_square(thumbnail.coverage >= 1.0) & ~jumps(to_8bit(thumbnail.image))
+    if inside.sum() < 64:
+        return False
+    off = np.abs(blocks - stored(thumbnail.image, encoding, bits)).max(axis=-1) * 255.0 > 6.0
+    return bool(off[inside].mean() > 0.05)
 
 
 def _room_for_a_failing_check(scene: Scene, enveloped: bool) -> None:
@@ -300,6 +330,11 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         raise CheckError(f"{theirs.name}: {theirs.size[0]}x{theirs.size[1]} pixels, the scene is "
                          f"{expected[0]}x{expected[1]} (render at the image's size with "
                          "--size image)")
+    if scene.shading.engine == "auto" and not started() and reference is None \
+            and _likely_failing(scene, theirs.values, encoding, theirs.bits):
+        # a failing check is 20 to 50 shading passes: the compiled engine, started before
+        # refshade's render, draws them all (see below for a check that passes)
+        start_compiled_engine(warm=False)
     sampled: Sampled | None = None
     stored_reference = reference
     if reference is None:

@@ -88,3 +88,16 @@ print(lifecycle.started())
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "True"], out.stderr
+
+
+def test_the_guess_that_starts_the_engine_early_tells_a_wrong_die_from_a_right_one():
+    """The thumbnail guess (it only decides when numba starts) is false for refshade's own
+    die, stored in 8 bits, and true for the die 10 % too bright or with its ambient gone
+    (a twentieth of the inside off by more than 6 levels)."""
+    from refshade.tools.check import _likely_failing
+
+    die = refshade.builtin_scene("die")
+    ours = refshade.render(die)
+    assert not _likely_failing(die, np.rint(ours * 255) / 255, "linear", 8)
+    assert _likely_failing(die, np.clip(ours * 1.1, 0, 1), "linear", 8)
+    assert _likely_failing(die, np.clip(ours - 0.05, 0, 1), "linear", 8)
