@@ -413,6 +413,14 @@ class Sampled:
         assert whole is not None
         return whole
 
+    def image(self, change: Change | None = None, *, method: str | None = None,
+              flat: str | None = None, flaws: int = 0, tiles: TileSet | None = None
+              ) -> np.ndarray:
+        """The image :meth:`shade` makes, or with ``tiles`` their mosaic (:meth:`shade_tiles`)."""
+        if tiles is None:
+            return self.shade(change, method=method, flat=flat, flaws=flaws).image
+        return self.shade_tiles(tiles, change, method=method, flat=flat, flaws=flaws)
+
     def shade_tiles(self, tiles: TileSet, change: Change | None = None, *,
                     method: str | None = None, flat: str | None = None,
                     flaws: int = 0) -> np.ndarray:

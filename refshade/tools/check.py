@@ -331,7 +331,8 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
                          f"{expected[0]}x{expected[1]} (render at the image's size with "
                          "--size image)")
     if scene.shading.engine == "auto" and not started() and reference is None \
-            and _likely_failing(scene, theirs.values, encoding, theirs.bits):
+            and (diagnose or not strict) and _likely_failing(scene, theirs.values, encoding,
+                                                              theirs.bits):
         # a failing check is 20 to 50 shading passes: the compiled engine, started before
         # refshade's render, draws them all (see below for a check that passes)
         start_compiled_engine(warm=False)

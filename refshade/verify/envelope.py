@@ -241,11 +241,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
     image under test ``values`` (stored) where given; with ``onto`` (stored), every render
     moved by its difference from the reference onto that image (a stored reference's
     envelope). With ``tiles``, on those alone: ``reference``, ``values`` and ``onto`` are
-    their mosaics, and so is every render (:meth:`Sampled.shade_tiles`)."""
-    def shaded(of: Sampled, change: Callable[[ShadingInput], ShadingInput] | None = None
-               ) -> np.ndarray:
-        return of.shade(change).image if tiles is None else of.shade_tiles(tiles, change)
-
+    their mosaics, and so is every render (:meth:`Sampled.image`)."""
     first = stored(reference, encoding, bits)
     rules, freedoms = envelope_rules(sampled)
     centre = first
@@ -279,7 +275,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
                 and rasterised[coverage].same_owners(rasterised[untied.same_coverage_as])):
             image = made[untied]
         else:
-            image = widen(shaded(rasterised[coverage].under(rule)))
+            image = widen(rasterised[coverage].under(rule).image(tiles=tiles))
         made[rule] = image
         if rule == linear:
             beside[rule] = image
@@ -288,7 +284,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
     if depth is not None and not depth.same_owners(sampled):
         # only where surfaces lie within 2^-16 of each other does the coarse buffer decide
         # otherwise: coincident or touching surfaces, closed meshes along their outlines
-        widen(shaded(depth))
+        widen(depth.image(tiles=tiles))
         renders += 1
         freedoms = freedoms + ["depth-16-bit"]
     spread = None
@@ -299,7 +295,7 @@ def envelope(sampled: Sampled, reference: np.ndarray, encoding: str,
         for rule, centre_of_rule in beside.items():
             gate_base = rasterised[rule.same_coverage_as].under(rule)
             for gate in (-GATE_PRECISION, GATE_PRECISION):
-                gated.append(widen(shaded(gate_base, _gated(gate))))
+                gated.append(widen(gate_base.image(_gated(gate), tiles=tiles)))
                 centres.append(centre_of_rule)
                 renders += 1
         # beside the render of its own interpolation a gate decides only a few pixels;

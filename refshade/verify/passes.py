@@ -86,15 +86,8 @@ class Passes:
 
     def variants(self, requests: dict[str, tuple[Change | None, int]]) -> dict[str, Image]:
         """Terms' images, each the inputs changed and the equation flawed."""
-        return {name: self._shaded(self.sampled, change, flaws=flaws)
+        return {name: self.sampled.image(change, flaws=flaws, tiles=self.tiles)
                 for name, (change, flaws) in requests.items()}
-
-    def _shaded(self, base: Sampled, change: Change | None, method: str | None = None,
-                flat: str | None = None, flaws: int = 0) -> Image:
-        """``base`` shaded: the whole image, or the mosaic of the tiles the passes are on."""
-        if self.tiles is None:
-            return base.shade(change, method=method, flat=flat, flaws=flaws).image
-        return base.shade_tiles(self.tiles, change, method=method, flat=flat, flaws=flaws)
 
     def _base(self, rasterised: bool, rules: Rules | None) -> Sampled:
         if rasterised and self._rasterised is None:
@@ -116,7 +109,7 @@ class Passes:
         mosaic keeps, :mod:`refshade.verify.tiles`)."""
         if recipe.scene is not None:
             if self.tiles is not None:
-                return self._shaded(sample(recipe.scene), None)
+                return sample(recipe.scene).image(tiles=self.tiles)
             return render(recipe.scene)
         if recipe.change is None and not recipe.flaws and recipe.method is None \
                 and recipe.rules is None:
@@ -124,5 +117,6 @@ class Passes:
         else:
             base = self._base(recipe.method is not None and self.sampled.exact, recipe.rules)
             method, flat = recipe.method or (None, None)
-            shaded = self._shaded(base, recipe.change, method, flat, recipe.flaws)
+            shaded = base.image(recipe.change, method=method, flat=flat, flaws=recipe.flaws,
+                                tiles=self.tiles)
         return shaded if recipe.image is None else recipe.image(shaded)

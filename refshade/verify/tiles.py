@@ -178,14 +178,13 @@ whole image, only its rate is estimated)."""
 
 
 def _rescued(tiles: Tiles, strict_levels: np.ndarray, smooth: np.ndarray,
-             rescued_t: np.ndarray, tolerance: float) -> tuple[float, float]:
-    """The share of the image's judged pixels (``smooth``) that fail against refshade's
-    render (``strict_levels``, (H, W)) and that the envelope brings within, estimated from
-    the tiles' (``rescued_t``, mosaic) stratum by stratum (:data:`STRATA`), and 1.96
-    standard errors of it."""
+             smooth_t: np.ndarray, rescued_t: np.ndarray, tolerance: float) -> tuple[float, float]:
+    """The share of the image's judged pixels (``smooth``; on the tiles, ``smooth_t``) that
+    fail against refshade's render (``strict_levels``, (H, W)) and that the envelope brings
+    within, estimated from the tiles' (``rescued_t``, mosaic) stratum by stratum
+    (:data:`STRATA`), and 1.96 standard errors of it."""
     excess = strict_levels - tolerance
     excess_t = tiles.mosaic(excess)
-    smooth_t = tiles.mosaic(smooth) & tiles.inner()
     edges = (0.0, *STRATA, np.inf)
     judged = max(int(smooth.sum()), 1)
     estimate = variance = 0.0
@@ -265,7 +264,7 @@ def on_tiles(sampled: Sampled, own: np.ndarray, ours: np.ndarray, values: np.nda
     # the whole image's share within refshade's render is known; the envelope's part, the
     # pixels it brings within (a few along edges, where it spreads), is what is estimated
     rescued = smooth_t & (mosaic(strict.levels) > tolerance) & ~failing
-    brought, bound = _rescued(tiles, strict.levels, smooth, rescued, tolerance)
+    brought, bound = _rescued(tiles, strict.levels, smooth, smooth_t, rescued, tolerance)
     within = strict.within + brought
     # the bias likewise: refshade's render's, moved by the envelope's part on the tiles
     moved = mean_shift(judged.difference[smooth_t] - mosaic(strict.difference)[smooth_t])
