@@ -10,7 +10,8 @@ PYTHON=${PYTHON:-python3}
 VENV=.venv
 # OSMesa (Mesa and pyrender cross-checks), LLVM >= 16 (Mitsuba's fast backend),
 # Chromium and its driver (the report's browser test), POV-Ray 3.7 (the exact-surface peer)
-# libosmesa6-dev and gcc (the fixed-function C example of docs/integrate.md, built by its tests)
+# libosmesa6-dev and gcc (the fixed-function C example of docs/integrate.md, built by its tests;
+# gcc also links the compiled engine's ahead-of-time kernels)
 SYSTEM_PACKAGES=(libosmesa6 libosmesa6-dev gcc libllvm19 chromium chromium-driver povray)
 
 missing=()
@@ -83,16 +84,13 @@ echo "$WANT" > "$STAMP"
 # set, every cold `refshade render` would otherwise compile refshade's modules (0.1 s)
 "$VENV/bin/python" -m compileall -q refshade
 if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
-  # compile the engine's kernels once into numba's on-disk cache, so that the first
-  # `refshade render` does not pay for it; the methods in two processes, one per core
-  # (numba writes each cache file by an atomic rename, so kernels both compile are safe)
-  COMPILE=(-c "import sys; from refshade._pipeline import compile_engine; compile_engine(tuple(sys.argv[1:]))")
-  SECONDS=0
-  "$VENV/bin/python" "${COMPILE[@]}" exact flat &
-  FIRST=$!
-  "$VENV/bin/python" "${COMPILE[@]}" gouraud phong
-  wait "$FIRST"
-  echo "setup: compiled engine ready (${SECONDS} s)"
+  # the engine's kernels compiled ahead of time into an extension module beside their
+  # sources (refshade/engines/ahead.py: about 20 s, once per change of the kernels), so that
+  # a process starts them in a millisecond without importing numba; numba's own build
+  # compiles into its cache when first asked for (REFSHADE_KERNELS=jit)
+  if ! "$VENV/bin/python" -m refshade.engines.ahead; then
+    echo "setup: the ahead-of-time kernels did not build: numba's own build serves (about a second to start)" >&2
+  fi
 fi
 if [ -n "$NPM_PID" ]; then
   wait "$NPM_PID" || true

@@ -49,22 +49,23 @@ WARM_SCENE = {"image": {"width": 8, "height": 6}, "lights": [{}], "shading": {"e
 
 def compile_engine(methods: tuple[str, ...] = ("exact", "flat", "gouraud", "phong"), *,
                    outputs: bool = True) -> float:
-    """Compile the compiled engine's kernels for ``methods`` (into numba's on-disk cache, or
-    loaded from it) by rendering a tiny scene with each, with and without supersampling, with
-    an equation flaw of the diagnosis, and with ``outputs`` also with margins and AOVs: every
-    kernel with the defaults. The seconds it took (a few when the cache is warm, about a
-    minute when not)."""
+    """Compile numba's just-in-time build of the compiled engine's kernels for ``methods``
+    (into numba's on-disk cache, or loaded from it) by rendering a tiny scene with each,
+    with and without supersampling, with an equation flaw of the diagnosis, and with
+    ``outputs`` also with margins and AOVs: every kernel with the defaults. The seconds it
+    took (a few when the cache is warm, about a minute when not)."""
     import time
 
     from .engines.records import Flaw
 
     start = time.perf_counter()
-    for method in methods:
-        for supersample in (1, 2):
-            render_detailed(WARM_SCENE, method=method, supersample=supersample, aovs=outputs,
-                            margins=outputs)
-        if method in ("exact", "phong"):
-            sample(WARM_SCENE, method=method).shade(flaws=Flaw.SPECULAR_NOT_GATED)
+    with lifecycle.using("jit"):
+        for method in methods:
+            for supersample in (1, 2):
+                render_detailed(WARM_SCENE, method=method, supersample=supersample, aovs=outputs,
+                                margins=outputs)
+            if method in ("exact", "phong"):
+                sample(WARM_SCENE, method=method).shade(flaws=Flaw.SPECULAR_NOT_GATED)
     return time.perf_counter() - start
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .lifecycle import numba_installed, started
+from .lifecycle import ahead_built, compiled_available, numba_installed, started
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -56,9 +56,10 @@ def by_name(name: str) -> Engine:
 
 def choose_engine(scene: Scene) -> Engine:
     """The engine that renders ``scene``: ``shading.engine``, where ``"auto"`` is numba when
-    the compiled engine is started in this process
+    its kernels are built ahead of time (:mod:`refshade.engines.ahead`: they start at once),
+    or it is started in this process
     (:func:`refshade.engines.lifecycle.start_compiled_engine`: by a tool, or by a process's second
-    render) or the render is worth starting it for
+    render), or the render is worth starting numba's own build for
     (:data:`AUTO_SAMPLES`, :data:`AUTO_TRIANGLES`), and NumPy otherwise (also where numba is
     not installed). float32 shading is NumPy's. Both engines give the same image."""
     from .._checks import SceneError
@@ -74,11 +75,11 @@ def choose_engine(scene: Scene) -> Engine:
     if wanted == "numpy":
         return numpy_engine
     if wanted == "numba":
-        if not numba_installed():
+        if not compiled_available():
             raise SceneError(scene.source, "shading.engine",
                              "the numba engine needs numba: pip install 'refshade[fast]'")
         return by_name("numba")
-    if started():
+    if started() or ahead_built():
         return by_name("numba")
     if not numba_installed():
         return numpy_engine

@@ -190,24 +190,3 @@ def _rounded_box(o: np.ndarray, d: np.ndarray, half: float, radius: float,
         entry[r] = lo if hit else np.inf
         exit_[r] = hi if hit else np.inf
     return entry, exit_
-
-
-def intersect(primitive: tuple[str, dict[str, float]], o: np.ndarray,
-              d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Entry and exit ``t`` (inf on a miss) of object-space rays ``o + t d`` (N, 3) with a
-    shape's primitive (:meth:`refshade.shapes.Shape.primitive`). Constants the NumPy twin
-    computes in Python (squares by ``**``) are computed here the same way."""
-    kind, values = primitive
-    o = np.ascontiguousarray(o, dtype=np.float64)
-    d = np.ascontiguousarray(d, dtype=np.float64)
-    if kind == "sphere":
-        return _sphere(o, d, values["radius"] ** 2)
-    if kind == "box":
-        return _box(o, d, values["half"])
-    if kind == "cylinder":
-        radius, half = values["radius"], values["height"] / 2.0
-        eps = 1e-12 * (radius + half)
-        return _cylinder(o, d, radius, half, eps, (radius + eps) ** 2)
-    if kind == "rounded_box":
-        return _rounded_box(o, d, values["half"], values["radius"], values["radius"] ** 2)
-    raise ValueError(f"no compiled intersection for a {kind}")

@@ -29,7 +29,7 @@ import numpy as np
 from .._pipeline import Rendered, Sampled, sample, with_overrides
 from .._progress import part
 from ..encoding import Encoding, decode, encode
-from ..engines.lifecycle import start_compiled_engine, started
+from ..engines.lifecycle import ready, start_compiled_engine
 from ..image import (
     erode_square,
     read_alpha,
@@ -330,7 +330,7 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         raise CheckError(f"{theirs.name}: {theirs.size[0]}x{theirs.size[1]} pixels, the scene is "
                          f"{expected[0]}x{expected[1]} (render at the image's size with "
                          "--size image)")
-    if scene.shading.engine == "auto" and not started() and reference is None \
+    if scene.shading.engine == "auto" and not ready() and reference is None \
             and (diagnose or not strict) and _likely_failing(scene, theirs.values, encoding,
                                                               theirs.bits):
         # a failing check is 20 to 50 shading passes: the compiled engine, started before
@@ -362,7 +362,7 @@ def check_image(scene: Scene, image: Any, tolerance: float = DEFAULT_TOLERANCE,
         # (started without warming: each kernel loads when first called, so a single check
         # loads only its scene's), which a passing one, a render and a comparison, is not
         # (``auto``'s own choice draws it); the samples are found again by that engine
-        if scene.shading.engine == "auto" and not started() and start_compiled_engine(warm=False) \
+        if scene.shading.engine == "auto" and not ready() and start_compiled_engine(warm=False) \
                 and sampled is not None:
             sampled = sample(scene)
     tiled: OnTiles | None = None

@@ -156,12 +156,12 @@ def hard_rays(g: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarra
 def test_the_compiled_ray_cast_hits_what_the_oracle_hits_to_the_last_bit(shape, params):
     """Entry and exit ``t`` equal bit for bit, so every hit decision on a seam, a silhouette or
     the near plane is the same in both engines."""
-    from refshade.engines.numba_rays import intersect
+    from refshade.engines import numba_engine
 
     o, d = hard_rays(np.random.default_rng(5), 30_000)
     with np.errstate(all="ignore"):
         expected = refshade.shapes.SHAPES[shape].intersect(params, o, d)
-    got = intersect(refshade.shapes.SHAPES[shape].primitive(params), o, d)
+    got = numba_engine.intersect(refshade.shapes.SHAPES[shape], params, o, d)
     assert 0.02 < np.isfinite(expected[0]).mean() < 0.98     # the rays both hit and miss
     for oracle, compiled in zip(expected, got):
         np.testing.assert_array_equal(oracle, compiled)
@@ -207,7 +207,11 @@ def test_the_engine_is_chosen_by_the_scene_the_override_and_auto(monkeypatch):
     big = refshade.scene_from_dict({"image": {"width": 2048, "height": 2048}})
     assert choose_engine(big).NAME == "numba"                          # auto, worth starting
     monkeypatch.setattr(lifecycle, "_started", __import__("threading").Event())
+    monkeypatch.setattr(lifecycle, "_ahead_built", False)
     assert choose_engine(refshade.scene_from_dict({})).NAME == "numpy"   # small, not started
+    monkeypatch.setattr(lifecycle, "_ahead_built", True)
+    assert choose_engine(refshade.scene_from_dict({})).NAME == "numba"   # built: starts at once
+    monkeypatch.setattr(lifecycle, "_ahead_built", False)
     lifecycle._started.set()
     assert choose_engine(refshade.scene_from_dict({})).NAME == "numba"   # started in this process
     with pytest.raises(refshade.SceneError, match=r"shading\.engine"):
@@ -222,6 +226,7 @@ def test_without_numba_auto_falls_back_and_numba_is_one_clear_error(monkeypatch)
     from refshade.engines import lifecycle
 
     monkeypatch.setattr(lifecycle, "_started", __import__("threading").Event())
+    monkeypatch.setattr(lifecycle, "_ahead_built", False)      # nor built ahead of time
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "numba" else real(name, *a))
@@ -456,19 +461,23 @@ def test_the_kernel_threads_follow_the_variable_the_role_and_the_free_cores(monk
 def test_the_compiled_engine_runs_on_the_threads_chosen_for_the_render(monkeypatch):
     import numba
 
-    monkeypatch.setenv("REFSHADE_THREADS", "1")
-    refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
-                     "objects": [{"shape": "sphere"}]}, engine="numba")
-    assert numba.get_num_threads() == 1
-    monkeypatch.setenv("REFSHADE_THREADS", str(numba.config.NUMBA_NUM_THREADS))
-    refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
-                     "objects": [{"shape": "sphere"}]}, engine="numba")
-    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
+    from refshade.engines import lifecycle
+
+    with lifecycle.using("jit"):
+        monkeypatch.setenv("REFSHADE_THREADS", "1")
+        refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
+                         "objects": [{"shape": "sphere"}]}, engine="numba")
+        assert numba.get_num_threads() == 1
+        monkeypatch.setenv("REFSHADE_THREADS", str(numba.config.NUMBA_NUM_THREADS))
+        refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
+                         "objects": [{"shape": "sphere"}]}, engine="numba")
+        assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
 
 
 def test_a_library_user_s_second_render_starts_the_compiled_engine():
-    """A fresh process: the first small ``auto`` render runs in NumPy, the second starts the
-    compiled engine and runs in it, as every later one does."""
+    """A fresh process without the ahead-of-time build: the first small ``auto`` render runs
+    in NumPy, the second starts numba's own build and runs in it, as every later one does."""
+    import os
     import subprocess
     import sys
 
@@ -478,7 +487,8 @@ def test_a_library_user_s_second_render_starts_the_compiled_engine():
             " 'objects': [{'shape': 'sphere'}]})\n"
             "names = [_pipeline.Sampled(scene).engine.NAME for _ in range(3)]\n"
             "print(*names)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "REFSHADE_KERNELS": "jit"})
     assert out.stdout.split() == ["numpy", "numba", "numba"]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -68,9 +69,9 @@ def test_lit_vertices_are_judged_from_a_file(tmp_path):
 
 
 def test_only_a_failing_check_starts_the_compiled_engine():
-    """A passing check is one render and a comparison, drawn by ``auto``'s own choice; a
-    failing one (the envelope and the diagnosis: tens of passes) starts numba. In a fresh
-    process, as a command-line check runs."""
+    """Without the ahead-of-time build: a passing check is one render and a comparison,
+    drawn by ``auto``'s own choice; a failing one (the envelope and the diagnosis: tens of
+    passes) starts numba. In a fresh process, as a command-line check runs."""
     pytest.importorskip("numba")
     code = """
 import numpy as np, refshade
@@ -86,7 +87,8 @@ print(lifecycle.started())
 assert not check_image(scene, np.clip(image * 1.2, 0, 1)).passed
 print(lifecycle.started())
 """
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "REFSHADE_KERNELS": "jit"})
     assert out.stdout.split() == ["False", "True"], out.stderr
 
 

@@ -56,9 +56,17 @@ def test_a_sweep_on_two_workers_gives_the_serial_rows(cluster):
 
 
 def kernel_threads() -> int:
-    import numba
+    from refshade.engines import lifecycle, threads
 
-    return numba.get_num_threads()
+    with lifecycle.using("jit"):       # numba's build: its thread pool's count too
+        import numba
+
+        import refshade
+
+        refshade.render({"image": {"width": 16, "height": 12}, "lights": [{}],
+                         "objects": [{"shape": "sphere"}]}, engine="numba")
+        assert numba.get_num_threads() == threads.kernel_threads()
+    return threads.kernel_threads()     # the ahead-of-time build's threads per kernel
 
 
 @needs("numba")
