@@ -15,7 +15,6 @@ by :func:`refshade.engines.threads.kernel_threads`). Both give the same bits.
 
 from __future__ import annotations
 
-import sys
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -378,36 +377,6 @@ def start_render() -> None:
     from .threads import kernel_threads
 
     numba.set_num_threads(min(kernel_threads(), int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-
-
-class _BlasProbe:
-    """numba's ``_HAVE_BLAS`` answered when numba code first asks (``if not _HAVE_BLAS``, in
-    its ``np.dot``/``np.vdot`` typing), by numba's own probe, once: the same answer it would
-    have given at import, only later."""
-
-    def __bool__(self) -> bool:
-        from numba.np import arraymath
-
-        answer = bool(arraymath._check_blas())  # type: ignore[no-untyped-call]
-        arraymath._HAVE_BLAS = answer
-        return answer
-
-
-def without_blas_probe() -> None:
-    """Import numba's array-math registry without its import-time BLAS probe
-    (``numba.np.linalg.ensure_blas`` imports ``scipy.linalg``: 0.3 to 0.4 s of a cold
-    start, for ``np.dot`` and kin, which refshade's kernels do not call). SciPy is hidden
-    during the import, and the probe's answer is replaced by :class:`_BlasProbe`, which
-    asks the same probe when numba code first needs it, so other numba code in the process
-    behaves as it would have. Nothing where SciPy or the registry is already imported."""
-    if "scipy.linalg" in sys.modules or "numba.np.arraymath" in sys.modules:
-        return
-    sys.modules["scipy.linalg"] = None  # type: ignore[assignment]   # import raises ImportError
-    try:
-        from numba.np import arraymath
-    finally:
-        del sys.modules["scipy.linalg"]
-    arraymath._HAVE_BLAS = _BlasProbe()
 
 
 def kernels() -> dict[str, CPUDispatcher]:
