@@ -4,8 +4,9 @@
 
 Warm checks of the 640x480 die (passing, and failing with the full diagnosis and term split),
 the same from the command line (cold processes), a manifest of 100 cases (the catalogue at
-320x240, a third failing), a fresh process's repeated ``render(scene)`` (the compiled engine
-started by the second), and the compiled engine beside a CPU-bound process
+320x240, a third failing), a fresh process's repeated ``render(scene)``, each with the
+kernels built ahead of time (refshade's choice where ./setup.sh built them) and with numba's
+own build (``REFSHADE_KERNELS=jit``), and the compiled engine beside a CPU-bound process
 on every core. Not a unit test: the numbers are the machine's.
 """
 
@@ -45,11 +46,11 @@ def median_of(fn, repeats=5) -> float:
     return statistics.median(times)
 
 
-def cold(args, repeats=3) -> float:
+def cold(args, repeats=3, env=None) -> float:
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
-        subprocess.run(CLI + args, capture_output=True)
+        subprocess.run(CLI + args, capture_output=True, env=env)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
@@ -61,31 +62,42 @@ def wrong(image: np.ndarray) -> np.ndarray:
 
 def warm_checks(lines, die, tmp):
     import refshade.tools.check as check_module
+    from refshade.engines import lifecycle
 
     start_compiled_engine()
     ours = refshade.render(die)
     passing = median_of(lambda: check_image(die, ours))
     failing = median_of(lambda: check_image(die, wrong(ours)))
+    other = "jit" if lifecycle.form() == "ahead" else None
+    if other:
+        with lifecycle.using(other):
+            failing_other = median_of(lambda: check_image(die, wrong(ours)))
     on_tiles = check_module.on_tiles
     check_module.on_tiles = lambda *arguments, **options: None
     try:
         whole = median_of(lambda: check_image(die, wrong(ours)))
     finally:
         check_module.on_tiles = on_tiles
-    lines.append(f"  check of the 640x480 die, warm: passing {passing:.3f} s, failing with the "
-                 f"diagnosis and the term split {failing:.3f} s (target <= 0.5 s; judged whole, "
-                 f"without tiles: {whole:.3f} s, {whole / failing:.1f}x)")
+    lines.append(f"  check of the 640x480 die, warm, kernels {lifecycle.form()}: passing "
+                 f"{passing:.3f} s, failing with the diagnosis and the term split {failing:.3f} s "
+                 f"(target <= 0.5 s; judged whole, without tiles: {whole:.3f} s, "
+                 f"{whole / failing:.1f}x)"
+                 + (f"; numba's own build, failing: {failing_other:.3f} s" if other else ""))
     refshade.save_image(ours, tmp / "die.png")
     refshade.save_image(wrong(ours), tmp / "wrong.png")
     scene = str(ROOT / "scenes" / "die.toml")
-    render = cold(["render", scene, "-o", str(tmp / "cold.png")])
-    ok = cold(["check", scene, str(tmp / "die.png")])
-    bad = cold(["check", scene, str(tmp / "wrong.png"), "--no-diff"])
-    sheet = cold(["check", scene, str(tmp / "wrong.png"), "--diff", str(tmp / "sheet.png")])
-    lines.append(f"  the same from the command line, cold, against one cold render ({render:.2f} s): "
-                 f"passing {ok:.2f} s, {ok / render:.2f}x (target <= 1.5x); failing with the "
-                 f"difference sheet {sheet:.2f} s, {sheet / render:.2f}x (target <= 2.5x; "
-                 f"{bad:.2f} s without it)")
+    for form in (None, "jit"):
+        env = with_kernels(form)
+        render = cold(["render", scene, "-o", str(tmp / "cold.png")], env=env)
+        ok = cold(["check", scene, str(tmp / "die.png")], env=env)
+        bad = cold(["check", scene, str(tmp / "wrong.png"), "--no-diff"], env=env)
+        sheet = cold(["check", scene, str(tmp / "wrong.png"), "--diff", str(tmp / "sheet.png")],
+                     env=env)
+        name = "refshade's choice" if form is None else f"REFSHADE_KERNELS={form}"
+        lines.append(f"  the same from the command line, cold ({name}), against one cold render "
+                     f"({render:.2f} s; target <= 0.5 s): passing {ok:.2f} s, {ok / render:.2f}x "
+                     f"(target <= 1.5x); failing with the difference sheet {sheet:.2f} s, "
+                     f"{sheet / render:.2f}x (target <= 2.5x; {bad:.2f} s without it)")
 
 
 def manifest(lines, tmp):
@@ -112,26 +124,32 @@ s = refshade.builtin_scene("die")
 s = dataclasses.replace(s, image=dataclasses.replace(s.image, width=512, height=512),
                         shading=dataclasses.replace(s.shading, supersample=1, method="phong"))
 times = []
-for _ in range(12):
+for _ in range(20):
     t = time.perf_counter(); refshade.render(s); times.append(time.perf_counter() - t)
-numpy = [time.perf_counter()]
-refshade.render(s, engine="numpy")
-numpy.append(time.perf_counter())
-print(numpy[1] - numpy[0], " ".join(f"{x:.4f}" for x in times))
+from refshade.engines import lifecycle
+print(lifecycle.form(), " ".join(f"{x:.4f}" for x in times))
 """
 
 
+def with_kernels(form: str | None) -> dict[str, str]:
+    """The environment of a fresh process running ``form``'s build (None: refshade's choice,
+    the ahead-of-time build where ./setup.sh built it)."""
+    env = {k: v for k, v in os.environ.items() if k != "REFSHADE_KERNELS"}
+    return env if form is None else {**env, "REFSHADE_KERNELS": form}
+
+
 def repeated_renders(lines):
-    """A library user's loop over ``render(scene)`` in a fresh process: the first in NumPy,
-    the second starting the compiled engine, the rest compiled."""
-    out = subprocess.run([sys.executable, "-c", REPEATED], capture_output=True, text=True,
-                         check=True).stdout.split()
-    numpy_alone, times = float(out[0]), [float(x) for x in out[1:]]
-    compiled = statistics.median(times[2:])
-    lines.append(f"  a fresh process's repeated render(scene), Phong die 512^2: the first "
-                 f"{times[0]:.3f} s (NumPy), the second {times[1]:.3f} s (starting the compiled "
-                 f"engine), then {compiled:.4f} s: {numpy_alone / compiled:.1f}x the NumPy engine "
-                 f"({numpy_alone:.3f} s) from the third call (target >= 5x from the second)")
+    """A library user's loop over ``render(scene)`` in a fresh process, with each build of
+    the compiled kernels: the ahead-of-time one from the first call, numba's own started by
+    the second (the first in NumPy)."""
+    for form in (None, "jit"):
+        out = subprocess.run([sys.executable, "-c", REPEATED], capture_output=True, text=True,
+                             check=True, env=with_kernels(form)).stdout.split()
+        started, times = out[0], [float(x) for x in out[1:]]
+        lines.append(f"  a fresh process's first 20 render(scene), Phong die 512^2, kernels "
+                     f"{started}: slowest {max(times):.3f} s (call {times.index(max(times)) + 1}; "
+                     f"target <= 0.3 s), all 20 {sum(times):.2f} s (target <= 1.5 s); first "
+                     f"{times[0]:.3f} s, then median {statistics.median(times[2:]):.4f} s")
 
 
 @contextlib.contextmanager

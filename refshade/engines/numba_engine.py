@@ -64,19 +64,26 @@ PART = 8192
 """The fewest samples (or points, or rays) per thread for the ahead-of-time build: below
 them a thread's hand-off (tens of microseconds) costs more than it saves."""
 
+SPREAD = 4
+"""Parts per thread: the threads take the next part as each finishes, so a band whose
+object fills one half of the rows keeps both threads busy (with one part per thread the
+Phong die's thread with the empty rows waited 1.7 ms of a 5.6 ms kernel)."""
+
 _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
-def _parts(count: int) -> int:
-    """How many parts the ahead-of-time build splits ``count`` items into, one per thread
-    (:func:`refshade.engines.threads.kernel_threads`); one in the just-in-time build, whose
-    kernels spread ``prange`` over numba's threads themselves."""
+def _plan(count: int) -> tuple[int, int]:
+    """The threads and the parts the ahead-of-time build splits ``count`` items into
+    (:func:`refshade.engines.threads.kernel_threads`, at least :data:`PART` items a thread);
+    one of each in the just-in-time build, whose kernels spread ``prange`` over numba's
+    threads themselves."""
     if lifecycle.form() == "jit" or count < 2 * PART:
-        return 1
+        return 1, 1
     from .threads import kernel_threads
 
-    return max(1, min(kernel_threads(), count // PART))
+    threads = max(1, min(kernel_threads(), count // PART))
+    return threads, threads * SPREAD if threads > 1 else 1
 
 
 def _bounds(count: int, parts: int, step: int = 1) -> list[tuple[int, int]]:
@@ -92,38 +99,57 @@ def _pixels(kernel: Callable[[np.ndarray, np.ndarray, int, np.ndarray], None], a
     threads: of ``at`` (the samples chosen, and their rows of ``image``) where it is given,
     else of whole rows (their ``owner`` and ``image``, the first row's index)."""
     if len(at):
+        threads, parts = _plan(len(at))
         calls = [partial(kernel, at[a:b], owner, first_row, image[a:b])
-                 for a, b in _bounds(len(at), _parts(len(at)))]
+                 for a, b in _bounds(len(at), parts)]
     else:
-        rows = len(owner) // width
+        threads, parts = _plan(len(owner))
         calls = [partial(kernel, at, owner[r0 * width:r1 * width], first_row + r0,
                          image[r0 * width:r1 * width])
-                 for r0, r1 in _bounds(rows, _parts(len(owner)))]
-    _in_threads(calls)
+                 for r0, r1 in _bounds(len(owner) // width, parts)]
+    _in_threads(calls, threads)
 
 
-def _in_threads(calls: Sequence[Callable[[], _T]]) -> list[_T]:
-    """Each call's result, the first in this thread and the others on the kernels' pool:
-    the ahead-of-time kernels let other threads run (their wrappers release the GIL)."""
+def _in_threads(calls: Sequence[Callable[[], _T]], threads: int) -> list[_T]:
+    """Each call's result, in order, the calls run by ``threads`` threads (this one and the
+    kernels' pool's), each taking the next call as it finishes one: the ahead-of-time
+    kernels let other threads run (their wrappers release the GIL)."""
     global _pool
-    if len(calls) == 1:
-        return [calls[0]()]
+    if threads <= 1 or len(calls) == 1:
+        return [call() for call in calls]
     with _pool_lock:
         if _pool is None:
             from .threads import usable_cores
 
             _pool = ThreadPoolExecutor(max_workers=usable_cores(), thread_name_prefix="refshade-kernel")
-    futures = [_pool.submit(call) for call in calls[1:]]
-    first = calls[0]()
-    return [first] + [future.result() for future in futures]
+    results: list[_T | None] = [None] * len(calls)
+    queue = iter(range(len(calls)))
+    taking = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with taking:
+                i = next(queue, None)
+            if i is None:
+                return
+            results[i] = calls[i]()
+
+    helpers = [_pool.submit(work) for _ in range(min(threads, len(calls)) - 1)]
+    try:
+        work()
+    finally:
+        for helper in helpers:
+            helper.result()
+    return results  # type: ignore[return-value]   # every slot filled: each index was taken
 
 
 def _each_part(kernel: Callable[..., _T], count: int, split: tuple[np.ndarray, ...],
                *rest: object) -> list[_T]:
     """``kernel(*parts of split, *rest)`` over consecutive parts of the arrays ``split``
     (each ``count`` long), in threads: a kernel that works item by item."""
+    threads, parts = _plan(count)
     return _in_threads([partial(kernel, *(array[a:b] for array in split), *rest)
-                        for a, b in _bounds(count, _parts(count))])
+                        for a, b in _bounds(count, parts)], threads)
 
 
 # -- the engine interface (the signatures of refshade.engines.numpy_engine) ---------------
@@ -183,8 +209,9 @@ def owners(setup: Setup, planes: np.ndarray, width: int, height: int, rows: rang
         return _k()._owners(a, b, c, box, planes, width, first, count, -(-count // tiles),
                             SUBPIXEL, float(depth_levels))
 
-    parts = _bounds(len(rows), _parts(len(rows) * width), TILE_ROWS)
-    found = _in_threads([partial(band, rows.start + r0, r1 - r0) for r0, r1 in parts])
+    threads, parts = _plan(len(rows) * width)
+    found = _in_threads([partial(band, rows.start + r0, r1 - r0)
+                         for r0, r1 in _bounds(len(rows), parts, TILE_ROWS)], threads)
     return found[0] if len(found) == 1 else np.concatenate(found)
 
 

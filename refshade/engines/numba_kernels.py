@@ -105,12 +105,33 @@ def _attenuation(lights: LightArrays, i: int, distance: float) -> float:  # prag
 
 
 @numba.njit(cache=True, inline="always")
+def _power(x: float, s: float) -> float:  # pragma: no cover - compiled
+    """``x ** s`` for ``x >= 0``: the specular exponent ``s_rm`` and the spot exponent
+    (OpenGL 2.1 section 2.14.1), by repeated squaring where ``s`` is a whole number up to
+    2^16 (every shininess a material file gives in practice, and OpenGL's 0 to 128), else
+    libm's ``pow``. Squaring costs a few multiplies where ``pow`` costs about 50 ns a call;
+    its relative error is at most about ``s`` ulps (2e-13 at shininess 1000), inside the
+    engines' agreement of 1e-9 (``tests/core/test_engines.py``)."""
+    if s == np.floor(s) and 0.0 <= s <= 65536.0:
+        n = int(s)
+        result = 1.0
+        base = x
+        while n:
+            if n & 1:
+                result *= base
+            base *= base
+            n >>= 1
+        return result
+    return x ** s
+
+
+@numba.njit(cache=True, inline="always")
 def _spot(lights: LightArrays, i: int, u0: float, u1: float,
           u2: float) -> float:  # pragma: no cover - compiled
     """:func:`refshade.lighting.spot`: ``(-l . s)^exponent`` inside the cone, 0 outside."""
     s = lights.spot_direction
     cos_spot = -(u0 * s[i, 0] + u1 * s[i, 1] + u2 * s[i, 2])
-    return max(cos_spot, 0.0) ** lights.spot_exponent[i] if cos_spot >= lights.cos_cutoff[i] else 0.0
+    return _power(max(cos_spot, 0.0), lights.spot_exponent[i]) if cos_spot >= lights.cos_cutoff[i] else 0.0
 
 
 @numba.njit(cache=True, inline="always")
@@ -180,7 +201,7 @@ def _shade(p0: float, p1: float, p2: float, n0: float, n1: float, n2: float,
                 cosine = _phong_specular(m0, m1, m2, l0, l1, l2, n_dot_l, v0, v1, v2)
             else:
                 cosine = _blinn_specular(m0, m1, m2, l0, l1, l2, v0, v1, v2)
-            power = max(cosine, 0.0) ** shininess
+            power = _power(max(cosine, 0.0), shininess)
         factor = 1.0
         attenuated = False
         if positional and not (lights.attenuation[i, 0] == 1.0 and lights.attenuation[i, 1] == 0.0

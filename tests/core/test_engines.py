@@ -564,3 +564,20 @@ def test_each_flaw_of_the_equation_is_made_alike_by_both_engines(flaw, method):
     if flaw.name == "THREE_PHONG":                     # the flaw does change the image
         plain = _pipeline.sample(scene, engine="numpy").shade().image
         assert np.abs(plain - oracle).max() > 1 / 255
+
+
+@needs("numba")
+def test_the_compiled_power_is_numpy_s_within_the_bound_the_engines_keep():
+    """Whole exponents up to 2^16 are raised by repeated squaring (about ``s`` ulps of
+    relative error: 2.2e-16 each), others by libm's pow (within an ulp of NumPy's SIMD power)."""
+    from refshade.engines.numba_kernels import _power
+
+    x = np.concatenate([np.linspace(0.0, 1.0, 1001), [1.0 - 1e-12, 1e-300, 1.0 + 1e-15]])
+    for s in (0.0, 1.0, 2.0, 5.0, 60.0, 128.0, 1000.0, 65536.0):
+        got = np.array([_power(v, s) for v in x])
+        np.testing.assert_allclose(got, np.power(x, s), rtol=(s + 1) * 2.3e-16, atol=1e-300,
+                                   err_msg=str(s))
+        assert np.abs(got - np.power(x, s)).max() <= FLOAT_BOUND
+    for s in (0.5, 12.7, 65537.0, 1000.25):
+        np.testing.assert_allclose([_power(v, s) for v in x], np.power(x, s), rtol=4.5e-16,
+                                   atol=1e-300, err_msg=str(s))
