@@ -15,6 +15,7 @@ by :func:`refshade.engines.threads.kernel_threads`). Both give the same bits.
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -70,6 +71,7 @@ object fills one half of the rows keeps both threads busy (with one part per thr
 Phong die's thread with the empty rows waited 1.7 ms of a 5.6 ms kernel)."""
 
 _pool: ThreadPoolExecutor | None = None
+_pool_pid = 0                # the process that started the pool: a forked child starts its own
 _pool_lock = threading.Lock()
 
 
@@ -114,14 +116,17 @@ def _in_threads(calls: Sequence[Callable[[], _T]], threads: int) -> list[_T]:
     """Each call's result, in order, the calls run by ``threads`` threads (this one and the
     kernels' pool's), each taking the next call as it finishes one: the ahead-of-time
     kernels let other threads run (their wrappers release the GIL)."""
-    global _pool
+    global _pool, _pool_pid
     if threads <= 1 or len(calls) == 1:
         return [call() for call in calls]
     with _pool_lock:
-        if _pool is None:
+        # a child forked from a process with the pool inherits its record of threads that
+        # do not exist in the child: handed work, that pool would never run it
+        if _pool is None or _pool_pid != os.getpid():
             from .threads import usable_cores
 
             _pool = ThreadPoolExecutor(max_workers=usable_cores(), thread_name_prefix="refshade-kernel")
+            _pool_pid = os.getpid()
     results: list[_T | None] = [None] * len(calls)
     queue = iter(range(len(calls)))
     taking = threading.Lock()

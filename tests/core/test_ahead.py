@@ -193,3 +193,36 @@ def test_the_variable_chooses_the_build_and_names_itself_when_wrong(monkeypatch)
     monkeypatch.setenv(lifecycle.VARIABLE, "fast")
     with pytest.raises(refshade.SceneError, match="REFSHADE_KERNELS: must be one of ahead, jit"):
         lifecycle.ahead_built()
+
+
+def test_a_forked_child_renders_on_its_own_threads(monkeypatch, kernels_folder):
+    """A process that rendered (its kernel threads started) and then forked, as
+    multiprocessing's default does on Linux: the child's renders split over threads of its
+    own, and finish with the parent's image."""
+    from refshade.engines import numba_engine
+
+    monkeypatch.setattr(numba_engine, "PART", 64)
+    monkeypatch.setenv("REFSHADE_THREADS", "2")
+    scene = with_overrides(refshade.builtin_scene("die"), width=96, height=72)
+    with lifecycle.using("ahead", kernels_folder):
+        parent = refshade.render(scene, engine="numba")
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:                                      # the child: render, report, leave
+            try:
+                same = np.array_equal(refshade.render(scene, engine="numba"), parent)
+                os.write(write, b"same" if same else b"differs")
+            finally:
+                os._exit(0)
+        os.close(write)
+        try:
+            import select
+
+            ready, _, _ = select.select([read], [], [], 60)
+            answer = os.read(read, 16) if ready else b"hung"
+        finally:
+            os.close(read)
+            if not ready:
+                os.kill(pid, 9)
+            os.waitpid(pid, 0)
+    assert answer == b"same"
