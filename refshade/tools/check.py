@@ -51,19 +51,7 @@ from ..verify.tiles import OnTiles, on_tiles
 from ..verify.verdict import BackgroundFailure, BackgroundOff, Failure, most_common
 from . import words
 from .options import ALPHA_CHOICES, AlphaMode
-
-TOLERANCE_HELP = (
-    "A pixel passes when every channel is within TOLERANCE levels of 255 (default 2): Mesa's "
-    "fixed-function OpenGL, computing the same equations in float32, stays within 1 level of "
-    "refshade on 99.9 %% of the pixels of the OpenGL catalogue, and one more level allows for "
-    "a different but correct interpolation order. The object passes when at least SHARE of its "
-    "pixels away from the image's edges pass (default 0.999), no region of failing pixels "
-    "survives a 3 x 3 erosion and no channel's mean is off by 0.75 levels or more. Pixels "
-    "within one pixel of an outline are left out; the background is compared on its own.")
-
-
-class CheckError(ValueError):
-    """Bad input to a check (unreadable image, wrong size): a one-line message."""
+from .options import CheckError as CheckError  # re-exported: the check's error, as before
 
 
 @dataclass(frozen=True)

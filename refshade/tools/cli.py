@@ -140,8 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     from ..peers import PEERS
     from ..verify.judge import DEFAULT_SHARE, DEFAULT_TOLERANCE
-    from .check import TOLERANCE_HELP
-    from .options import ALPHA_CHOICES, RENDER_OVERRIDE_VALUES, flag
+    from .options import ALPHA_CHOICES, RENDER_OVERRIDE_VALUES, TOLERANCE_HELP, flag
 
     common = Parser(add_help=False)
     common.add_argument("-q", "--quiet", action="store_true",
@@ -701,7 +700,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    from .check import CheckError
+    from .options import CheckError
 
     args = build_parser().parse_args(argv)
     commands = {"render": _render, "compare": _compare, "sweep": _sweep, "figures": _figures,

@@ -44,6 +44,23 @@ OPTION_NAMES = (*CHECK_OPTIONS, "size", *RENDER_OVERRIDES)
 """Every option of a check, as a manifest key and a keyword; the flag is
 ``--NAME`` with ``_`` written ``-`` (:func:`flag`)."""
 
+class CheckError(ValueError):
+    """Bad input to a check (unreadable image, wrong size): a one-line message (re-exported
+    by :mod:`refshade.tools.check`; defined here so that the command line catches it without
+    importing the check)."""
+
+
+TOLERANCE_HELP = (
+    "A pixel passes when every channel is within TOLERANCE levels of 255 (default 2): Mesa's "
+    "fixed-function OpenGL, computing the same equations in float32, stays within 1 level of "
+    "refshade on 99.9 %% of the pixels of the OpenGL catalogue, and one more level allows for "
+    "a different but correct interpolation order. The object passes when at least SHARE of its "
+    "pixels away from the image's edges pass (default 0.999), no region of failing pixels "
+    "survives a 3 x 3 erosion and no channel's mean is off by 0.75 levels or more. Pixels "
+    "within one pixel of an outline are left out; the background is compared on its own.")
+"""The check's ``--tolerance`` and ``--share`` explained (``refshade check -h``): here, with
+the other options, so that building the parser does not import the check."""
+
 
 class CheckOptions(TypedDict, total=False):
     """The keywords of :func:`refshade.check_image` (the check's options and the render

@@ -127,6 +127,23 @@ def test_importing_refshade_loads_no_tool():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+
+def test_a_plain_render_from_the_command_line_loads_no_check_and_no_numba(tmp_path):
+    """`refshade render` draws the die and writes it: neither the check (17 ms of a cold
+    start, the tiles and the words with it) nor numba is imported for it."""
+    import subprocess
+
+    code = ("import sys\n"
+            "from refshade.tools import cli\n"
+            f"status = cli.main(['render', '-q', '-o', {str(tmp_path / 'die.png')!r}])\n"
+            "loaded = sorted(m for m in sys.modules if m.startswith(('refshade.tools.check',"
+            " 'refshade.verify.tiles', 'refshade.tools.words', 'numba')))\n"
+            "print(status, loaded)\n"
+            "assert status == 0 and not loaded\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert (tmp_path / "die.png").stat().st_size > 0
+
 def all_imports(path: Path) -> set[str]:
     """What ``path`` imports at run time and for the type checker (``TYPE_CHECKING``)."""
     name = module_name(path)
