@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from .._warnings import RefshadeWarning
 from .records import LightArrays, MaterialArrays
 
 HERE = Path(__file__).resolve().parent
@@ -91,8 +92,9 @@ _NAME = re.compile(r"_ahead_[0-9a-f]{16}")
 
 def digest() -> str:
     """The kernels' build identity: SHA-256 of :data:`SOURCES` (each a few tens of kB, read
-    once per process), 16 hex digits."""
-    sha = hashlib.sha256()
+    once per process) and of NumPy's version (the module's wrappers are compiled against
+    NumPy's C interface), 16 hex digits."""
+    sha = hashlib.sha256(np.__version__.encode())
     for path in SOURCES:
         sha.update(path.read_bytes())
     return sha.hexdigest()[:16]
@@ -166,8 +168,13 @@ def load(directory: Path = HERE) -> SimpleNamespace | None:
         name, path, loader=importlib.machinery.ExtensionFileLoader(name, str(path)))
     if spec is None or spec.loader is None:
         return None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    except (ImportError, OSError) as exc:       # a damaged file, a library gone from the system
+        warnings.warn(f"{path}: the ahead-of-time kernels did not load ({exc}); numba's own "
+                      "build serves (./setup.sh builds them again)", RefshadeWarning, stacklevel=2)
+        return None
     return SimpleNamespace(**{kernel: _guarded(kernel, getattr(module, kernel))
                               for kernel in ARGUMENTS})
 

@@ -226,3 +226,11 @@ def test_a_forked_child_renders_on_its_own_threads(monkeypatch, kernels_folder):
                 os.kill(pid, 9)
             os.waitpid(pid, 0)
     assert answer == b"same"
+
+
+def test_a_damaged_module_is_a_warning_and_numba_s_own_build_serves(tmp_path):
+    """A file where the module should be that does not load (truncated by a full disk, say):
+    one warning naming it, and the kernels come from numba's own build."""
+    (tmp_path / ahead.module_path(tmp_path).name).write_bytes(b"\x7fELF not really")
+    with pytest.warns(refshade.RefshadeWarning, match="did not load"):
+        assert ahead.load(tmp_path) is None
