@@ -62,14 +62,21 @@ def wanted_form() -> str | None:
 
 def ahead_built() -> bool:
     """Whether the ahead-of-time kernels are built for the current sources (checked once per
-    process) and not declined by ``REFSHADE_KERNELS=jit``."""
+    process) and not declined by ``REFSHADE_KERNELS=jit``; an error naming the variable where
+    ``REFSHADE_KERNELS=ahead`` asks for them and they are not built."""
     global _ahead_built
-    if wanted_form() == "jit":
+    wanted = wanted_form()
+    if wanted == "jit":
         return False
     if _ahead_built is None:
         from . import ahead
 
         _ahead_built = ahead.module_path().is_file()
+    if wanted == "ahead" and not _ahead_built:
+        from .._checks import SceneError
+
+        raise SceneError(VARIABLE, "", "the ahead-of-time kernels are not built for these "
+                         "sources: run ./setup.sh, or leave REFSHADE_KERNELS unset")
     return _ahead_built
 
 

@@ -193,6 +193,10 @@ def test_the_variable_chooses_the_build_and_names_itself_when_wrong(monkeypatch)
     monkeypatch.setenv(lifecycle.VARIABLE, "fast")
     with pytest.raises(refshade.SceneError, match="REFSHADE_KERNELS: must be one of ahead, jit"):
         lifecycle.ahead_built()
+    monkeypatch.setattr(lifecycle, "_ahead_built", False)
+    monkeypatch.setenv(lifecycle.VARIABLE, "ahead")
+    with pytest.raises(refshade.SceneError, match="REFSHADE_KERNELS: the ahead-of-time kernels are not"):
+        lifecycle.ahead_built()
 
 
 def test_a_forked_child_renders_on_its_own_threads(monkeypatch, kernels_folder):
