@@ -4,10 +4,11 @@ once, by a tool or by a library user's render; the NumPy engine needs none.
 Two builds of the same kernels (:mod:`refshade.engines.numba_kernels`) give the same bits:
 - ``"ahead"``: compiled ahead of time by ``./setup.sh`` (:mod:`refshade.engines.ahead`);
   starting it loads an extension module in about a millisecond, and numba is not imported.
-  It runs on one thread. Chosen wherever it is built for the current sources.
-- ``"jit"``: numba's just-in-time build, on numba's threads; starting it imports numba and
-  loads the cached kernels (about a second). Where the other is not built, or where
-  ``REFSHADE_KERNELS=jit`` asks for it (many cores and large renders: its threads).
+  Each kernel call runs on one thread; the engine splits a band over its threads
+  (:mod:`refshade.engines.numba_engine`). Chosen wherever it is built for the current sources.
+- ``"jit"``: numba's just-in-time build, whose kernels spread over numba's threads; starting
+  it imports numba and loads the cached kernels (about a second). Where the other is not
+  built, or where ``REFSHADE_KERNELS=jit`` asks for it.
 
 The pipeline registers how to warm the just-in-time build (:func:`warm_with`: rendering a
 tiny scene with every method loads each kernel from numba's cache), so that this module

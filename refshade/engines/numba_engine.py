@@ -8,9 +8,11 @@ NumPy is per triangle or per vertex (clipping the few triangles that cross a pla
 lighting for Gouraud, face colours): linear in the mesh, not in the image.
 
 The kernels are the ones :mod:`refshade.engines.lifecycle` started: built ahead of time
-(:mod:`refshade.engines.ahead`, one thread, no numba imported) or by numba when first
-called (in parallel over tiles of rows on numba's threads, their number chosen per render
-by :func:`refshade.engines.threads.kernel_threads`). Both give the same bits.
+(:mod:`refshade.engines.ahead`, no numba imported; each call runs on one thread, so this
+module splits a band, the exact method's points and its rays into parts that the threads
+take as they finish, :func:`_in_threads`) or by numba when first called (in parallel over
+tiles of rows on numba's threads). Either way the threads are chosen per render by
+:func:`refshade.engines.threads.kernel_threads`, and both builds give the same bits.
 """
 
 from __future__ import annotations
