@@ -63,12 +63,19 @@ PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
 # from (pyproject.toml, this script, the Python, the extras); pip runs only when it differs
 # or the project is no longer installed
 STAMP="$VENV/.refshade-setup-stamp"
+AHEAD_PID=
+AHEAD_LOG=$(mktemp)
 WANT="$( { cat pyproject.toml setup.sh; "$VENV/bin/python" -VV; echo "minimal=${REFSHADE_MINIMAL:-}"; } \
   | sha256sum | cut -d' ' -f1)"
 if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$WANT" ] \
    && "$VENV/bin/python" -c "import importlib.metadata as m; m.version('refshade')" 2>/dev/null; then
   echo "setup: the installed packages match pyproject.toml (nothing to install)"
 elif [ -z "${REFSHADE_MINIMAL:-}" ]; then
+  # the core and numba first: the kernels' ahead-of-time build (below: 20 to 30 s on one
+  # core) then runs beside the rest of the install, which mostly waits on the disk
+  "${PIP[@]}" install -e ".[fast]"
+  ( "$VENV/bin/python" -m refshade.engines.ahead > "$AHEAD_LOG" 2>&1 ) &
+  AHEAD_PID=$!
   "${PIP[@]}" install -e ".[validation,reports,images,cluster,fast,test]"
   # pyrender 0.1.45 pins PyOpenGL==3.1.0, whose OSMesa binding lacks
   # OSMesaCreateContextAttribs. Its real dependencies are listed in the
@@ -83,11 +90,18 @@ echo "$WANT" > "$STAMP"
 # the bytecode cache, as a non-editable install writes it: where PYTHONDONTWRITEBYTECODE is
 # set, every cold `refshade render` would otherwise compile refshade's modules (0.1 s)
 "$VENV/bin/python" -m compileall -q refshade
+if [ -n "$AHEAD_PID" ]; then
+  wait "$AHEAD_PID" || true
+fi
+cat "$AHEAD_LOG"
+rm -f "$AHEAD_LOG"
 if "$VENV/bin/python" -c "import numba" 2>/dev/null; then
   # the engine's kernels compiled ahead of time into an extension module beside their
   # sources (refshade/engines/ahead.py: about 20 s, once per change of the kernels), so that
   # a process starts them in a millisecond without importing numba; numba's own build
-  # compiles into its cache when first asked for (REFSHADE_KERNELS=jit)
+  # compiles into its cache when first asked for (REFSHADE_KERNELS=jit). Built above beside
+  # the install, this only checks (the module's name holds the digest of its sources and of
+  # NumPy's version: one the install changed is built again here)
   if ! "$VENV/bin/python" -m refshade.engines.ahead; then
     echo "setup: the ahead-of-time kernels did not build: numba's own build serves (about a second to start)" >&2
   fi
