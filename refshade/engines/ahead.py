@@ -201,6 +201,21 @@ def signature(name: str) -> tuple[Any, ...]:
     return tuple(_numba_type(token) for token in ARGUMENTS[name].split())
 
 
+def toolchain_missing() -> str | None:
+    """What the build lacks on this machine, in words (None: nothing): numba's ahead-of-time
+    compiler links a C extension, so it needs Python's C compiler and Python's headers."""
+    import shutil
+    import sysconfig
+
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        return f"no C compiler ({compiler}; ./setup.sh installs gcc)"
+    headers = Path(sysconfig.get_paths()["include"]) / "Python.h"
+    if not headers.is_file():
+        return f"no Python headers ({headers}; Debian's python3-dev has them)"
+    return None
+
+
 def _dispatchers() -> dict[str, Any]:
     from . import numba_kernels
 
@@ -269,6 +284,10 @@ def main(argv: list[str] | None = None) -> int:
     if module_path().is_file() and "--force" not in args:
         print(f"refshade: the ahead-of-time kernels are built ({module_path().name})")
         return 0
+    missing = toolchain_missing()
+    if missing is not None:
+        print(f"refshade: the ahead-of-time kernels cannot be built here: {missing}", file=sys.stderr)
+        return 1
     path = build()
     print(f"refshade: built the ahead-of-time kernels ({path.name}, {time.perf_counter() - start:.0f} s)")
     return 0

@@ -30,6 +30,9 @@ STALE = f"_ahead_{'0' * 16}{SUFFIX}"
 def built(tmp_path_factory) -> Path:
     """A build of the current sources in a fresh folder, beside a module this function built
     for other sources (stale) and files it did not write."""
+    missing = ahead.toolchain_missing()
+    if missing is not None:
+        pytest.skip(f"the ahead-of-time build needs a C toolchain: {missing}")
     folder = tmp_path_factory.mktemp("ahead")
     (folder / STALE).write_bytes(b"an older build")
     (folder / f"_ahead_notes{SUFFIX}").write_bytes(b"not ours: not a digest")
@@ -169,6 +172,8 @@ def test_a_fresh_process_renders_and_checks_without_importing_numba():
     """What ./setup.sh builds: a render and a failing check with its whole diagnosis, in a
     fresh process, run the compiled kernels and never import numba."""
     if not ahead.module_path().is_file():
+        if ahead.toolchain_missing() is not None:
+            pytest.skip(f"not built: {ahead.toolchain_missing()}")
         pytest.fail("the ahead-of-time kernels are not built for these sources: run ./setup.sh")
     code = ("import sys, numpy as np, refshade\n"
             "from refshade.engines import lifecycle\n"
@@ -182,6 +187,18 @@ def test_a_fresh_process_renders_and_checks_without_importing_numba():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["ahead", "False", "False"]
+
+
+def test_a_machine_without_the_toolchain_is_told_what_it_lacks(monkeypatch, capsys):
+    """No C compiler: the build says so in one line (exit 1) instead of a compiler's traceback,
+    and ./setup.sh goes on with numba's own build."""
+    import shutil
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert "no C compiler" in ahead.toolchain_missing()
+    monkeypatch.setattr(ahead, "module_path", lambda directory=ahead.HERE: directory / "absent.so")
+    assert ahead.main([]) == 1
+    assert "cannot be built here: no C compiler" in capsys.readouterr().err
 
 
 def test_the_variable_chooses_the_build_and_names_itself_when_wrong(monkeypatch):
