@@ -34,8 +34,6 @@ from . import lifecycle, numpy_engine
 from .records import SLOT_BITS, LightArrays, MaterialArrays, Setup
 
 if TYPE_CHECKING:
-    from numba.core.registry import CPUDispatcher
-
     from ..lighting import EyeLight
     from ..shading import MaterialTable, ShadingInput
     from ..shapes import Shape
@@ -411,10 +409,3 @@ def start_render() -> None:
     from .threads import kernel_threads
 
     numba.set_num_threads(min(kernel_threads(), int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-
-
-def kernels() -> dict[str, CPUDispatcher]:
-    """The just-in-time build's kernels by name (:func:`refshade.engines.numba_kernels.kernels`)."""
-    from . import numba_kernels
-
-    return numba_kernels.kernels()

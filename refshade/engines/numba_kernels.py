@@ -257,6 +257,21 @@ def _phong_at(w0: float, w1: float, w2: float, i0: int, i1: int, i2: int, row: i
                   r, g, b, lights, a_cs, local_viewer, phong_model, gate, side)
 
 
+@numba.njit(cache=True, inline="always")
+def _samples_shaded(at: np.ndarray, owner: np.ndarray) -> int:  # pragma: no cover - compiled
+    """How many samples a pixel kernel shades: those of ``at``, or every sample of the band
+    (``owner``) where ``at`` is empty. A value, not an ``if`` inside ``prange``'s bound."""
+    return at.shape[0] if at.shape[0] else owner.shape[0]
+
+
+@numba.njit(cache=True, inline="always")
+def _sample_at(at: np.ndarray, q: int) -> np.int64:  # pragma: no cover - compiled
+    """The band's sample of a pixel kernel's ``q``-th iteration, signed as ``at``'s are:
+    ``prange`` counts unsigned, and numba unifies int64 with uint64 as float64, which made
+    parfors give up and run the kernel on one thread."""
+    return at[q] if at.shape[0] else np.int64(q)
+
+
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _phong_pixels(at: np.ndarray, owner: np.ndarray, width: int, first_row: int, slot: np.ndarray,
                   planes: np.ndarray, origin: np.ndarray, use_back: np.ndarray, faces: np.ndarray,
@@ -269,9 +284,8 @@ def _phong_pixels(at: np.ndarray, owner: np.ndarray, width: int, first_row: int,
     (``owner``, -1 for none: the clear colour), its weights (:func:`_weights_at`) and
     :func:`_phong_at`, with no fragment arrays between; only the samples ``at`` (their
     indices in the band, written in that order), or every sample where ``at`` is empty."""
-    count = at.shape[0] if at.shape[0] else owner.shape[0]     # a variable: prange's bound
-    for q in prange(count):
-        p = at[q] if at.shape[0] else np.int64(q)        # prange counts unsigned
+    for q in prange(_samples_shaded(at, owner)):
+        p = _sample_at(at, q)
         t = owner[p]
         if t < 0:
             image[q, 0], image[q, 1], image[q, 2] = clear[0], clear[1], clear[2]
@@ -404,9 +418,8 @@ def _gouraud_pixels(at: np.ndarray, owner: np.ndarray, width: int, first_row: in
                     clear: np.ndarray, image: np.ndarray) -> None:  # pragma: no cover - compiled
     """Gouraud's blend straight into a band of the image (see :func:`_phong_pixels`);
     ``lit_front`` / ``lit_back`` the lit vertices of either side."""
-    count = at.shape[0] if at.shape[0] else owner.shape[0]     # a variable: prange's bound
-    for q in prange(count):
-        p = at[q] if at.shape[0] else np.int64(q)        # prange counts unsigned
+    for q in prange(_samples_shaded(at, owner)):
+        p = _sample_at(at, q)
         t = owner[p]
         if t < 0:
             image[q, 0], image[q, 1], image[q, 2] = clear[0], clear[1], clear[2]
@@ -423,9 +436,8 @@ def _flat_pixels(at: np.ndarray, owner: np.ndarray, origin: np.ndarray, use_back
                  colour_front: np.ndarray, colour_back: np.ndarray, clear: np.ndarray,
                  image: np.ndarray) -> None:  # pragma: no cover - compiled
     """Constant shading straight into a band of the image: the owning face's colour."""
-    count = at.shape[0] if at.shape[0] else owner.shape[0]     # a variable: prange's bound
-    for q in prange(count):
-        p = at[q] if at.shape[0] else np.int64(q)        # prange counts unsigned
+    for q in prange(_samples_shaded(at, owner)):
+        p = _sample_at(at, q)
         t = owner[p]
         if t < 0:
             image[q, 0], image[q, 1], image[q, 2] = clear[0], clear[1], clear[2]

@@ -376,10 +376,10 @@ def test_compile_engine_compiles_every_kernel():
     """Every kernel that Python or another kernel calls has a compiled signature once
     ``compile_engine`` has run (the first test that needs one then pays nothing)."""
     from refshade._pipeline import compile_engine
-    from refshade.engines import numba_engine
+    from refshade.engines import numba_kernels
 
     compile_engine()
-    kernels = numba_engine.kernels()
+    kernels = numba_kernels.kernels()
     short = {name.rsplit(".", 1)[1] for name in kernels}
     assert {"_owners", "_setup", "_phong_pixels", "_gouraud_pixels", "_flat_pixels", "_points",
             "_weights", "_box_mean", "_sphere", "_rounded_box"} <= short
